@@ -1,0 +1,75 @@
+"""
+The ``rins`` command line.
+
+``rins`` with no arguments runs the main job on built-in defaults; ``rins <command> -h``
+explains each command.
+"""
+
+import argparse
+from collections.abc import Callable, Sequence
+import sys
+
+from rins_core.schedule import BUILTIN_SCHEMES, builtin_scheme, builtin_scheme_yaml
+
+# The main job (what `rins` does with no arguments), as the argument list it stands for.
+MAIN_JOB = ['schemes', '--show', 'zha16']
+
+
+def _schemes_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--show', metavar='NAME', choices=sorted(BUILTIN_SCHEMES),
+                        help='print the YAML of a built-in scheme (a template for your own)')
+
+
+def _schemes_run(args: argparse.Namespace) -> int:
+    if args.show:
+        scheme = builtin_scheme(args.show)
+        print(f'# {scheme.name}: {len(scheme.moves)} moves, cycle {scheme.cycle_duration:g} s')
+        print(builtin_scheme_yaml(args.show), end='')
+        return 0
+    for name in sorted(BUILTIN_SCHEMES):
+        scheme = builtin_scheme(name)
+        print(f'{name:24s} {len(scheme.moves):3d} moves  cycle {scheme.cycle_duration:7.1f} s  '
+              f'{BUILTIN_SCHEMES[name]["description"]}')
+    return 0
+
+
+Command = tuple[str, Callable[[argparse.ArgumentParser], None],
+                Callable[[argparse.Namespace], int]]
+
+
+def _commands() -> list[Command]:
+    commands: list[Command] = [
+        ('schemes: list the built-in rotation schemes or print one as YAML',
+         _schemes_arguments, _schemes_run),
+    ]
+    return commands
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog='rins',
+        description='Virtual dual-axis rotational INS: turntable, IMU simulator, navigation. '
+                    f'With no command, runs the main job: rins {" ".join(MAIN_JOB)}.',
+    )
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
+    for help_text, add_arguments, run in _commands():
+        name, _, summary = help_text.partition(': ')
+        p = sub.add_parser(name, help=summary, description=summary)
+        add_arguments(p)
+        p.set_defaults(run=run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args_list = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser()
+    args = parser.parse_args(args_list or MAIN_JOB)
+    if not getattr(args, 'run', None):
+        parser.print_help()
+        return 2
+    status: int = args.run(args)
+    return status
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,23 @@
+"""
+Typed wrapper around numba's ``njit``, so compiled kernels keep their signatures for mypy.
+
+Kernels are compiled on first use and cached on disk next to the source (``cache=True``),
+so later processes load them in milliseconds.
+"""
+
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numba
+
+F = TypeVar('F', bound=Callable[..., Any])
+
+
+def jit(function: F) -> F:
+    """
+    Compile ``function`` in nopython mode with on-disk caching.
+
+    ``fastmath`` stays off: reassociation would change results in the last bits between
+    call sites, and bit-identical results across runs are promised.
+    """
+    return cast(F, numba.njit(cache=True)(function))

@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rins_imu_sim</name>
+  <version>0.1.0</version>
+  <description>Navigation-grade IMU simulator node: erroneous gyro and accelerometer increments in the installation frame.</description>
+  <maintainer email="rins@example.org">rins developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rins_core</exec_depend>
+  <exec_depend>rins_ros</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

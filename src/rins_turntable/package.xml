@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rins_turntable</name>
+  <version>0.1.0</version>
+  <description>Virtual dual-axis turntable node: turns the IMU through a rotation scheme and publishes the gimbal angles.</description>
+  <maintainer email="rins@example.org">rins developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rins_core</exec_depend>
+  <exec_depend>rins_ros</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

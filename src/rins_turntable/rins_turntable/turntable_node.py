@@ -1,0 +1,161 @@
+"""
+The turntable node: turns the IMU through a rotation scheme and publishes the gimbal angles.
+
+In simulated time it is the time source: it publishes ``/clock`` and stamps joint state
+``k`` with ``k * period`` exactly (integer nanoseconds, starting at 0).
+"""
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import numpy as np
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rins_core.config import (
+    TURNTABLE_PARAMS,
+    sample_period_ns,
+    seconds_from_ns,
+    turntable_from_params,
+)
+from rins_core.params import ParamSpec
+from rins_ros.node_main import run_node
+from rins_ros.parameters import declare_and_validate
+from rins_ros.ros_conversions import clock_message, diagnostic_array, joint_state_message
+from rins_ros.scheme_files import load_scheme
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+LIVE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('real_time_factor', 1.0,
+              'simulated seconds per wall second; 0 runs as fast as the pipeline allows',
+              minimum=0.0, maximum=1e6),
+    ParamSpec('duration_s', 0.0, 'simulated time to run, then stop; 0 runs until stopped', 's',
+              minimum=0.0),
+    ParamSpec('publish_clock', True, 'publish /clock (be the simulated time source)'),
+    ParamSpec('diagnostics_period_s', 1.0, 'simulated time between /diagnostics messages', 's',
+              minimum=0.01),
+    ParamSpec('max_samples_per_tick', 200,
+              'most joint states published per 10 ms wall tick (bounds latency)', minimum=1),
+)
+
+TURNTABLE_NODE_PARAMS = TURNTABLE_PARAMS + LIVE_PARAMS
+
+# Every sample matters downstream (each joint state makes one IMU sample), so the data
+# topics are reliable and keep everything until delivered.
+LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_ALL)
+
+# /clock only needs its latest value; keep-last never blocks the time source.
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+
+TICK_S = 0.01
+
+
+class TurntableNode(Node):
+    """
+    Virtual dual-axis turntable (rins_turntable).
+
+    Publishes /turntable/joint_states (sensor_msgs/JointState: outer, inner; rad, rad/s) at
+    rate_hz in simulated time, /clock when publish_clock is true, and /diagnostics with the
+    scheme, step and cycle. Parameters: scheme, rate_hz, real_time_factor, duration_s, the
+    encoder and axis imperfections.
+    """
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__('turntable_node', **kwargs)  # type: ignore[arg-type]
+        params = declare_and_validate(self, TURNTABLE_NODE_PARAMS)
+        self._scheme = load_scheme(str(params['scheme']), name='turntable_node.scheme')
+        self._turntable = turntable_from_params(params, self._scheme)
+        self._period_ns = sample_period_ns(float(params['rate_hz']))
+        self._rng = np.random.default_rng(int(params['encoder_seed']))
+        self._factor = float(params['real_time_factor'])
+        duration_ns = round(float(params['duration_s']) * 1e9)
+        self._last_k = duration_ns // self._period_ns if duration_ns > 0 else None
+        self._publish_clock = bool(params['publish_clock'])
+        self._diag_every = max(1, round(float(params['diagnostics_period_s']) * 1e9
+                                        / self._period_ns))
+        self._max_per_tick = int(params['max_samples_per_tick'])
+        self._next_k = 0
+        self._pending: list[tuple[int, JointState, int, int]] = []
+        self._joint_pub = self.create_publisher(JointState, '/turntable/joint_states', LOSSLESS)
+        self._clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._wall_start = time.monotonic()
+        self._timer = self.create_timer(TICK_S, self._tick)
+        self.get_logger().info(
+            f'scheme {self._scheme.name}: {len(self._scheme.moves)} moves, cycle '
+            f'{self._scheme.cycle_duration:g} s, {1e9 / self._period_ns:g} Hz, '
+            f'real_time_factor {self._factor:g}'
+        )
+
+    @property
+    def finished(self) -> bool:
+        """True once ``duration_s`` of simulated time has been published."""
+        return (self._last_k is not None and self._next_k > self._last_k
+                and not self._pending)
+
+    def _due_sample(self) -> int:
+        """Index of the last sample whose simulated time has come."""
+        if self._factor == 0.0:
+            return self._next_k + self._max_per_tick - 1
+        elapsed_ns = (time.monotonic() - self._wall_start) * self._factor * 1e9
+        return int(elapsed_ns // self._period_ns)
+
+    def _tick(self) -> None:
+        if not self._pending:
+            last = min(self._due_sample(), self._next_k + self._max_per_tick - 1)
+            if self._last_k is not None:
+                last = min(last, self._last_k)
+            if last < self._next_k:
+                if self.finished:
+                    self._timer.cancel()
+                    self.get_logger().info('duration reached; stopping')
+                    raise SystemExit(0)
+                return
+            self._pending = self._samples(self._next_k, last)
+            self._next_k = last + 1
+        self._publish_pending()
+
+    def _samples(self, first: int, last: int) -> list[tuple[int, JointState, int, int]]:
+        """Joint-state messages of samples ``first..last`` (encoder noise drawn once)."""
+        k = np.arange(first, last + 1)
+        state = self._turntable.state(seconds_from_ns(k * self._period_ns))
+        alpha, beta = self._turntable.encoder_readings(state.alpha, state.beta, self._rng)
+        return [
+            (int(ki) * self._period_ns,
+             joint_state_message(int(ki) * self._period_ns, alpha[i], beta[i],
+                                 state.alpha_rate[i], state.beta_rate[i]),
+             int(state.step[i]), int(state.cycle[i]))
+            for i, ki in enumerate(k)
+        ]
+
+    def _publish_pending(self) -> None:
+        """
+        Publish the pending samples in order, stopping at back-pressure.
+
+        A keep-all writer whose readers lag reports back-pressure by failing the publish;
+        the rest then waits for the next tick (after the executor has run the other
+        callbacks), so nothing is ever dropped or reordered.
+        """
+        done = 0
+        for stamp_ns, msg, step, cycle in self._pending:
+            try:
+                self._joint_pub.publish(msg)
+            except RCLError:
+                break
+            done += 1
+            if self._publish_clock:
+                self._clock_pub.publish(clock_message(stamp_ns))
+            if (stamp_ns // self._period_ns) % self._diag_every == 0:
+                self._diag_pub.publish(diagnostic_array(stamp_ns, 'turntable', {
+                    'scheme': self._scheme.name, 'step': step, 'cycle': cycle,
+                    'alpha_rad': msg.position[0], 'beta_rad': msg.position[1],
+                }))
+        del self._pending[:done]
+
+
+def main() -> None:
+    """Entry point of ``ros2 run rins_turntable turntable_node``."""
+    raise SystemExit(run_node(TurntableNode))
