@@ -6,15 +6,30 @@ integer-nanosecond stamp. The simulated clock starts at 0, so a stamp of ``k * p
 is sample ``k`` exactly.
 """
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import Imu, JointState, NavSatFix, NavSatStatus
 
 GIMBAL_JOINT_NAMES = ('outer', 'inner')
 NS = 1_000_000_000
+
+IMU_FRAME = 'imu_link'
+"""Frame of /imu/data_raw: the installation frame ``m`` of DESIGN."""
+
+WORLD_FRAME = 'odom'
+"""Local ENU frame of /nav/odometry and /truth/odometry, origin at the start point
+(REP-105: world-fixed, continuous, drifting with the navigation error)."""
+
+BODY_FRAME = 'base_link'
+"""REP-103 vehicle frame: x forward, y left, z up."""
+
+UNKNOWN_COVARIANCE_36 = [-1.0 if i % 7 == 0 else 0.0 for i in range(36)]
+"""Odometry covariance marked unknown: -1 on the diagonal, the sensor_msgs convention for
+"not estimated" (a free-running INS has no covariance of its own)."""
 
 
 def time_from_ns(stamp_ns: int) -> Time:
@@ -84,3 +99,90 @@ def _format(value: object) -> str:
     if isinstance(value, Iterable) and not isinstance(value, str):
         return '[' + ', '.join(_format(v) for v in value) + ']'
     return str(value)
+
+
+def imu_message(
+    stamp_ns: int, angular_velocity_m: Sequence[float], linear_acceleration_m: Sequence[float],
+    angular_velocity_variance: Sequence[float], linear_acceleration_variance: Sequence[float],
+) -> Imu:
+    """
+    ``/imu/data_raw``: interval-mean rates ``dtheta/dt`` (rad/s) and ``dv/dt`` (m/s^2) in ``m``.
+
+    Orientation is not provided (orientation_covariance[0] = -1); the rate covariances are
+    diagonal, from the white-noise model.
+    """
+    msg = Imu()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = IMU_FRAME
+    msg.orientation_covariance = [-1.0] + [0.0] * 8
+    w, a = angular_velocity_m, linear_acceleration_m
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = map(float, w)
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = map(
+        float, a)
+    msg.angular_velocity_covariance = _diagonal9(angular_velocity_variance)
+    msg.linear_acceleration_covariance = _diagonal9(linear_acceleration_variance)
+    return msg
+
+
+def imu_vectors(msg: Imu) -> tuple[int, list[float], list[float]]:
+    """Stamp (ns), angular velocity and linear acceleration (in ``m``) of an Imu message."""
+    w, a = msg.angular_velocity, msg.linear_acceleration
+    return ns_from_time(msg.header.stamp), [w.x, w.y, w.z], [a.x, a.y, a.z]
+
+
+def odometry_message(
+    stamp_ns: int, position_enu: Sequence[float], orientation_xyzw: Sequence[float],
+    linear_velocity_body: Sequence[float], angular_velocity_body: Sequence[float],
+    pose_covariance: Sequence[float] | None = None,
+    twist_covariance: Sequence[float] | None = None,
+) -> Odometry:
+    """
+    Vehicle odometry: pose in the local ENU ``odom`` frame, twist in ``base_link``.
+
+    Covariances are marked unknown unless given.
+    """
+    msg = Odometry()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = WORLD_FRAME
+    msg.child_frame_id = BODY_FRAME
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    p.x, p.y, p.z = map(float, position_enu)
+    q.x, q.y, q.z, q.w = map(float, orientation_xyzw)
+    v, w = msg.twist.twist.linear, msg.twist.twist.angular
+    v.x, v.y, v.z = map(float, linear_velocity_body)
+    w.x, w.y, w.z = map(float, angular_velocity_body)
+    msg.pose.covariance = list(pose_covariance or UNKNOWN_COVARIANCE_36)
+    msg.twist.covariance = list(twist_covariance or UNKNOWN_COVARIANCE_36)
+    return msg
+
+
+def navsatfix_message(
+    stamp_ns: int, latitude_deg: float, longitude_deg: float, altitude_m: float,
+    position_variance_enu: Sequence[float] | None = None,
+) -> NavSatFix:
+    """
+    Geodetic position (WGS-84, degrees, metres) as a NavSatFix.
+
+    A finite altitude and STATUS_FIX, as robot_localization's navsat_transform requires.
+    Covariance type unknown unless given (diagonal E, N, U variances in m^2).
+    """
+    msg = NavSatFix()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = BODY_FRAME
+    msg.status.status = NavSatStatus.STATUS_FIX
+    msg.status.service = 0  # not a GNSS receiver: no GNSS service flags apply
+    msg.latitude = float(latitude_deg)
+    msg.longitude = float(longitude_deg)
+    msg.altitude = float(altitude_m)
+    if position_variance_enu is None:
+        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
+    else:
+        msg.position_covariance = _diagonal9(position_variance_enu)
+        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
+    return msg
+
+
+def _diagonal9(values: Sequence[float]) -> list[float]:
+    out = [0.0] * 9
+    out[0], out[4], out[8] = (float(v) for v in values)
+    return out
