@@ -2,6 +2,7 @@
 
 from nav_msgs.msg import Odometry
 import numpy as np
+
 from rins_bringup.bag import TYPESTORE, CdrBatch, serialize
 
 

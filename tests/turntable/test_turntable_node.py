@@ -12,12 +12,13 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
 from rins_core.config import seconds_from_ns
 from rins_core.schedule import builtin_scheme
 from rins_core.turntable import Turntable
 from rins_turntable.turntable_node import LOSSLESS, TurntableNode
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
 
 
 @pytest.fixture()

@@ -7,12 +7,14 @@ explains each command.
 
 import argparse
 from collections.abc import Callable, Sequence
+from pathlib import Path
 import sys
 
 from rins_core.schedule import BUILTIN_SCHEMES, builtin_scheme, builtin_scheme_yaml
 
 # The main job (what `rins` does with no arguments), as the argument list it stands for.
-MAIN_JOB = ['schemes', '--show', 'zha16']
+MAIN_JOB = ['analyze', '--scheme', 'zha16', '--mount', 'body_diagonal', '--error', 'installation',
+            '--plot', 'out/analyze_zha16_installation.png']
 
 
 def _schemes_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +40,11 @@ Command = tuple[str, Callable[[argparse.ArgumentParser], None],
 
 
 def _commands() -> list[Command]:
+    from rins_bringup import analyze
+
     commands: list[Command] = [
+        ('analyze: error-modulation tables of a scheme (DESIGN 5.3), per step, with a plot',
+         analyze.add_arguments, analyze.run),
         ('schemes: list the built-in rotation schemes or print one as YAML',
          _schemes_arguments, _schemes_run),
     ]
@@ -63,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
+    if not args_list:
+        Path('out').mkdir(exist_ok=True)
+        print(f'rins: main job: rins {" ".join(MAIN_JOB)}', file=sys.stderr)
     args = parser.parse_args(args_list or MAIN_JOB)
     if not getattr(args, 'run', None):
         parser.print_help()

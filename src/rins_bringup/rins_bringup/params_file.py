@@ -10,8 +10,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from rins_core.params import ConfigError
 import yaml
+
+from rins_core.params import ConfigError
 
 WILDCARD = '/**'
 

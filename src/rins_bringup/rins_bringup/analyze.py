@@ -1,0 +1,291 @@
+"""
+``rins analyze``: per-step error-modulation tables of a rotation scheme (DESIGN section 5.3).
+
+For equal errors ``k`` on every gyro axis, with the vehicle level and still and no Earth
+rate, prints the attitude error (E, N, U) and the step-end velocity error (E, N) after each
+step of one cycle, and their means, as an aligned table, CSV or JSON. ``--plot FILE.png``
+also draws the traditional and the body-diagonal mounting side by side. The numbers come
+from :func:`rins_core.analysis.analyze_scheme`; see its module for the sign convention.
+
+Examples::
+
+    rins analyze --scheme zha16 --mount body_diagonal --error installation
+    rins analyze --scheme my_scheme.yaml --mount traditional --error bias --format json
+    rins analyze --scheme zha16 --mount traditional --error scale_factor --plot sf.png
+"""
+
+import argparse
+from collections.abc import Sequence
+import csv
+import io
+import json
+from pathlib import Path
+import sys
+from typing import Any
+
+from rins_core.analysis import ERROR_KINDS, ErrorKind, ModulationTable, analyze_scheme
+from rins_core.schedule import (
+    BUILTIN_SCHEMES,
+    Scheme,
+    SchemeError,
+    builtin_scheme,
+    scheme_from_yaml,
+)
+from rins_core.turntable import MOUNTINGS
+
+PROG = 'rins analyze'
+FORMATS = ('table', 'csv', 'json')
+MOUNT_NAMES = tuple(MOUNTINGS)
+
+# What k is for each error kind, and the unit of the attitude error per unit k.
+_ERROR_LABELS: dict[str, str] = {
+    'scale_factor': 'gyro scale-factor',
+    'installation': 'gyro installation',
+    'bias': 'gyro bias',
+}
+_K_MEANING: dict[str, str] = {
+    'scale_factor': 'scale factor k on every gyro, dimensionless',
+    'installation': 'each of the six installation angles k, rad',
+    'bias': 'bias k on every gyro, rad/s',
+}
+_ATTITUDE_UNIT: dict[str, str] = {
+    'scale_factor': 'rad per unit k',
+    'installation': 'rad per rad of k',
+    'bias': 's, i.e. rad per rad/s of k',
+}
+_ATTITUDE_UNIT_SHORT: dict[str, str] = {
+    'scale_factor': 'rad / k', 'installation': 'rad / k', 'bias': 's',
+}
+
+
+class UsageError(Exception):
+    """Bad command-line input; the message names the option and its value."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the ``rins analyze`` options to ``parser``."""
+    parser.add_argument(
+        '--scheme', required=True, metavar='NAME|FILE',
+        help='built-in scheme (' + ', '.join(sorted(BUILTIN_SCHEMES)) + ') or a scheme YAML '
+             'file (see `rins schemes --show zha16`)')
+    parser.add_argument('--mount', required=True, choices=MOUNT_NAMES,
+                        help='IMU mounting on the inner gimbal')
+    parser.add_argument('--error', required=True, choices=ERROR_KINDS,
+                        help='gyro error, equal value k on every axis')
+    parser.add_argument('--format', default='table', choices=FORMATS,
+                        help='output format (default: table)')
+    parser.add_argument('--plot', metavar='FILE.png', type=Path, default=None,
+                        help='also draw both mountings side by side into this image file')
+
+
+def load_scheme(spec: str) -> Scheme:
+    """
+    A built-in scheme by name, or the scheme in a YAML file.
+
+    Raises
+    ------
+    UsageError
+        Naming ``--scheme`` and the value: neither a built-in name nor a readable, valid file.
+    """
+    if spec in BUILTIN_SCHEMES:
+        return builtin_scheme(spec)
+    path = Path(spec)
+    if not path.is_file():
+        raise UsageError(
+            f'--scheme {spec!r}: not a built-in scheme (' + ', '.join(sorted(BUILTIN_SCHEMES))
+            + ') and not a file')
+    try:
+        text = path.read_text(encoding='utf-8')
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f'--scheme {spec!r}: cannot read the file: {exc}') from exc
+    try:
+        return scheme_from_yaml(text, source=spec)
+    except SchemeError as exc:
+        raise UsageError(f'--scheme {spec!r}: invalid scheme: {exc}') from exc
+
+
+def _check_plot_path(path: Path) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    supported = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    suffix = path.suffix.lower().lstrip('.')
+    if suffix not in supported:
+        raise UsageError(f'--plot {str(path)!r}: unknown image type {path.suffix!r}; allowed: '
+                         + ', '.join('.' + s for s in sorted(supported)))
+    parent = path.parent if str(path.parent) else Path('.')
+    if not parent.is_dir():
+        raise UsageError(f'--plot {str(path)!r}: directory {str(parent)!r} does not exist')
+
+
+def _fixed(x: float) -> str:
+    # Six decimals; adding 0.0 turns a rounded -0.0 into 0.0.
+    return f'{round(float(x), 6) + 0.0:.6f}'
+
+
+def format_table(table: ModulationTable, *, mount: str, scheme: Scheme) -> str:
+    """An aligned, human-readable table with a header that states the units."""
+    unit = _ATTITUDE_UNIT[table.error]
+    lines = [
+        f'Error modulation of scheme {scheme.name} ({len(scheme.moves)} steps, '
+        f'{scheme.cycle_duration:g} s cycle), {mount} mounting',
+        f'{_ERROR_LABELS[table.error].capitalize()} error: {_K_MEANING[table.error]}; '
+        'vehicle level and still, no Earth rate.',
+        'Cumulative errors after each step:',
+        f'  phi  attitude error (E, N, U), in units of k: {unit}',
+        '  dv   velocity error (E, N), in units of k g t_r (t_r: step duration; step-end '
+        'simplification)',
+        '',
+    ]
+    rows = [(str(s.step), *map(_fixed, (*s.attitude_error_enu, *s.velocity_error_en)))
+            for s in table.steps]
+    rows.append(('mean', *map(_fixed, (*table.mean_attitude_error_enu,
+                                       *table.mean_velocity_error_en))))
+    header = ('step', 'phi_E', 'phi_N', 'phi_U', 'dv_E', 'dv_N')
+    width = max(len(cell) for row in [header, *rows] for cell in row[1:]) + 2
+    for row in [header, *rows]:
+        lines.append(f'{row[0]:>4} ' + ''.join(f'{cell:>{width}}' for cell in row[1:]))
+    return '\n'.join(lines) + '\n'
+
+
+CSV_HEADER = ('step', 'attitude_error_e_per_k', 'attitude_error_n_per_k',
+              'attitude_error_u_per_k', 'velocity_error_e_per_k_g_tr',
+              'velocity_error_n_per_k_g_tr')
+
+
+def format_csv(table: ModulationTable) -> str:
+    """CSV: a header row, one row per step, then a ``mean`` row; full precision."""
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator='\n')
+    writer.writerow(CSV_HEADER)
+    for s in table.steps:
+        writer.writerow([s.step, *(repr(float(v)) for v in
+                                   (*s.attitude_error_enu, *s.velocity_error_en))])
+    writer.writerow(['mean', *(repr(float(v)) for v in
+                               (*table.mean_attitude_error_enu, *table.mean_velocity_error_en))])
+    return out.getvalue()
+
+
+def table_to_dict(table: ModulationTable, *, mount: str) -> dict[str, Any]:
+    """The JSON object of one table (plain floats, full precision)."""
+    return {
+        'scheme': table.scheme,
+        'mount': mount,
+        'error': table.error,
+        'steps': [
+            {'step': s.step,
+             'attitude_error_enu': [float(v) for v in s.attitude_error_enu],
+             'velocity_error_en': [float(v) for v in s.velocity_error_en]}
+            for s in table.steps
+        ],
+        'mean_attitude_error_enu': [float(v) for v in table.mean_attitude_error_enu],
+        'mean_velocity_error_en': [float(v) for v in table.mean_velocity_error_en],
+    }
+
+
+def format_json(table: ModulationTable, *, mount: str) -> str:
+    """One JSON object, see :func:`table_to_dict`."""
+    return json.dumps(table_to_dict(table, mount=mount), indent=2) + '\n'
+
+
+def plot_tables(tables: dict[str, ModulationTable], *, scheme: Scheme, path: Path) -> None:
+    """
+    Draw per-step attitude error (grouped bars) and velocity error (steps) per mounting.
+
+    One column per mounting, the same y scale in each row; legends give the cycle means.
+    Uses matplotlib's Agg canvas directly, so no display or global backend is involved.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    import numpy as np
+
+    error = next(iter(tables.values())).error
+    fig = Figure(figsize=(14, 8.5), layout='constrained')
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, len(tables), sharex=True, sharey='row', squeeze=False)
+    colours = {'E': 'tab:blue', 'N': 'tab:orange', 'U': 'tab:green'}
+    width = 0.27
+    # Legends in one row between the title and the axes, so they never hide a bar.
+    legend_style: dict[str, Any] = {
+        'loc': 'lower left', 'bbox_to_anchor': (0.0, 1.0), 'ncol': 3, 'fontsize': 9,
+        'columnspacing': 1.2, 'handlelength': 1.5, 'frameon': False, 'borderaxespad': 0.2}
+    for col, (mount, table) in enumerate(tables.items()):
+        att, vel = table.attitude, table.velocity
+        steps = np.arange(1, len(att) + 1)
+        ax = axes[0, col]
+        for i, axis in enumerate('ENU'):
+            mean = table.mean_attitude_error_enu[i] + 0.0
+            ax.bar(steps + (i - 1) * width, att[:, i], width, color=colours[axis],
+                   label=f'{axis}, cycle mean {round(mean, 4) + 0.0:+.4f}')
+        ax.axhline(0.0, color='black', linewidth=0.8)
+        ax.set_title(f'{mount.replace("_", "-")} mounting: attitude error after each step',
+                     pad=22)
+        ax.set_ylabel(f'attitude error $\\phi$ / k  [{_ATTITUDE_UNIT_SHORT[error]}]')
+        ax.legend(**legend_style)
+        ax.grid(axis='y', alpha=0.3)
+        ax.set_xlabel('step')
+        ax.tick_params(labelbottom=True)
+        ax = axes[1, col]
+        for i, axis in enumerate('EN'):
+            mean = table.mean_velocity_error_en[i] + 0.0
+            ax.plot(steps, vel[:, i], marker='o', color=colours[axis],
+                    label=f'{axis}, cycle mean {round(mean, 4) + 0.0:+.4f}')
+        ax.axhline(0.0, color='black', linewidth=0.8)
+        ax.set_title(f'{mount.replace("_", "-")} mounting: velocity error after each step',
+                     pad=22)
+        ax.set_xlabel('step')
+        ax.set_ylabel(r'velocity error $\delta v$ / (k g $t_r$)')
+        ax.legend(**legend_style)
+        ax.grid(alpha=0.3)
+        ax.set_xticks(steps)
+    fig.suptitle(f'Error modulation of scheme {scheme.name}: {_ERROR_LABELS[error]} error, '
+                 f'{_K_MEANING[error]}', fontsize=13)
+    fig.savefig(path, dpi=110)
+
+
+def run(args: argparse.Namespace) -> int:
+    """
+    Run ``rins analyze`` on parsed arguments; 0 on success, 2 on bad input.
+
+    Every input is checked before any computation; messages go to stderr.
+    """
+    try:
+        if args.mount not in MOUNTINGS:
+            raise UsageError(f'--mount {args.mount!r}: allowed: ' + ', '.join(MOUNT_NAMES))
+        if args.error not in ERROR_KINDS:
+            raise UsageError(f'--error {args.error!r}: allowed: ' + ', '.join(ERROR_KINDS))
+        if args.format not in FORMATS:
+            raise UsageError(f'--format {args.format!r}: allowed: ' + ', '.join(FORMATS))
+        scheme = load_scheme(args.scheme)
+        plot_path = None if args.plot is None else Path(args.plot)
+        if plot_path is not None:
+            _check_plot_path(plot_path)
+    except UsageError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 2
+    error: ErrorKind = args.error
+    mounts = MOUNT_NAMES if plot_path is not None else (args.mount,)
+    tables = {mount: analyze_scheme(scheme, mount, error) for mount in mounts}
+    table = tables[args.mount]
+    if args.format == 'json':
+        sys.stdout.write(format_json(table, mount=args.mount))
+    elif args.format == 'csv':
+        sys.stdout.write(format_csv(table))
+    else:
+        sys.stdout.write(format_table(table, mount=args.mount, scheme=scheme))
+    if plot_path is not None:
+        plot_tables(tables, scheme=scheme, path=plot_path)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point for ``python -m rins_bringup.analyze``."""
+    parser = argparse.ArgumentParser(
+        prog=PROG, description=(__doc__ or '').strip().splitlines()[0].split(': ', 1)[-1],
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == '__main__':
+    sys.exit(main())
