@@ -3,8 +3,9 @@
 from pathlib import Path
 
 import pytest
-from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
 from sensor_msgs.msg import JointState
+
+from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
 
 
 def joint_state(stamp_ns: int, alpha: float) -> bytes:

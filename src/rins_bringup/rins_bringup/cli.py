@@ -13,8 +13,7 @@ import sys
 from rins_core.schedule import BUILTIN_SCHEMES, builtin_scheme, builtin_scheme_yaml
 
 # The main job (what `rins` does with no arguments), as the argument list it stands for.
-MAIN_JOB = ['analyze', '--scheme', 'zha16', '--mount', 'body_diagonal', '--error', 'installation',
-            '--plot', 'out/analyze_zha16_installation.png']
+MAIN_JOB = ['compare']
 
 
 def _schemes_arguments(parser: argparse.ArgumentParser) -> None:
@@ -39,12 +38,35 @@ Command = tuple[str, Callable[[argparse.ArgumentParser], None],
                 Callable[[argparse.Namespace], int]]
 
 
+def _config_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--write', metavar='FILE', help='write it to FILE instead of stdout')
+
+
+def _config_run(args: argparse.Namespace) -> int:
+    from rins_bringup.config_file import render_default_config
+
+    text = render_default_config()
+    if args.write:
+        Path(args.write).write_text(text)
+    else:
+        print(text, end='')
+    return 0
+
+
 def _commands() -> list[Command]:
-    from rins_bringup import analyze
+    from rins_bringup import analyze, batch_cli, bench
 
     commands: list[Command] = [
+        ('compare: the 72 h comparison of traditional and body-diagonal mounting (main job)',
+         batch_cli.compare_arguments, batch_cli.compare_run),
+        ('simulate: one batch run: truth, IMU errors, navigation, error figures and a bag',
+         batch_cli.simulate_arguments, batch_cli.simulate_run),
         ('analyze: error-modulation tables of a scheme (DESIGN 5.3), per step, with a plot',
          analyze.add_arguments, analyze.run),
+        ('bench: speed of the batch pipeline on this machine (72 h runs, per-sample Python)',
+         bench.bench_arguments, bench.bench_run),
+        ('config: print the default params file (every parameter, unit and default)',
+         _config_arguments, _config_run),
         ('schemes: list the built-in rotation schemes or print one as YAML',
          _schemes_arguments, _schemes_run),
     ]
@@ -70,7 +92,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     args_list = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     if not args_list:
-        Path('out').mkdir(exist_ok=True)
         print(f'rins: main job: rins {" ".join(MAIN_JOB)}', file=sys.stderr)
     args = parser.parse_args(args_list or MAIN_JOB)
     if not getattr(args, 'run', None):

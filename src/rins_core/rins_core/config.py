@@ -13,10 +13,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core.imu_model import (
+    IMU_ERROR_PARAMS,
+    ImuErrorModel,
+    error_model_from_params,
+    select_errors,
+)
 from rins_core.params import ParamError, ParamSpec
 from rins_core.schedule import Scheme
-from rins_core.turntable import Turntable, TurntableImperfections
-from rins_core.units import ARCSEC
+from rins_core.strapdown import Calibration
+from rins_core.trajectory import SCENARIO_PARAMS
+from rins_core.turntable import Turntable, TurntableImperfections, mounting_matrix
+from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G, PPM
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
@@ -42,6 +50,23 @@ TURNTABLE_PARAMS: tuple[ParamSpec, ...] = (
               minimum=0.0, maximum=3600.0),
     ParamSpec('encoder_seed', 0, 'seed of the encoder noise', minimum=0),
 )
+
+
+TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('real_time_factor', 1.0,
+              'simulated seconds per wall second; 0 runs as fast as the pipeline allows',
+              minimum=0.0, maximum=1e6),
+    ParamSpec('duration_s', 0.0, 'simulated time to run, then stop; 0 runs until stopped', 's',
+              minimum=0.0),
+    ParamSpec('publish_clock', True, 'publish /clock (be the simulated time source)'),
+    ParamSpec('diagnostics_period_s', 1.0, 'simulated time between /diagnostics messages', 's',
+              minimum=0.01),
+    ParamSpec('max_samples_per_tick', 200,
+              'most joint states published per 10 ms wall tick (bounds latency)', minimum=1),
+)
+
+TURNTABLE_NODE_PARAMS = TURNTABLE_PARAMS + TURNTABLE_LIVE_PARAMS
+"""turntable_node: the turntable and its live-time behaviour (ignored by batch runs)."""
 
 
 def sample_period_ns(rate_hz: float, *, name: str = 'rate_hz') -> int:
@@ -80,3 +105,96 @@ def turntable_from_params(params: Mapping[str, Any], scheme: Scheme) -> Turntabl
             encoder_noise=float(params['encoder_noise_arcsec']) * ARCSEC,
         ),
     )
+
+
+MOUNT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('mount', 'traditional', 'IMU mounting on the inner gimbal',
+              choices=('traditional', 'body_diagonal', 'custom_matrix', 'custom_euler')),
+    ParamSpec('mount_matrix', [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+              'C_m_p row by row, used when mount is custom_matrix (orthonormal, det +1)',
+              length=(9,)),
+    ParamSpec('mount_euler_deg', [0.0, 0.0, 0.0],
+              'C_m_p = Rz(h) Rx(p) Ry(r) from [h, p, r] in degrees, used when mount is '
+              'custom_euler', 'deg', length=(3,)),
+)
+
+
+def mounting_from_params(params: Mapping[str, Any]) -> tuple[str, NDArray[np.float64]]:
+    """The mounting label and ``C_m_p`` from validated ``MOUNT_PARAMS`` values."""
+    mount = str(params['mount'])
+    if mount == 'custom_matrix':
+        return mount, mounting_matrix(list(params['mount_matrix']), name='mount_matrix')
+    if mount == 'custom_euler':
+        return mount, mounting_matrix(list(params['mount_euler_deg']), name='mount_euler_deg')
+    return mount, mounting_matrix(mount, name='mount')
+
+
+def _known_error_specs(triad: str, bias_unit: str, bias_key: str) -> tuple[ParamSpec, ...]:
+    return (
+        ParamSpec(f'calibrated_{triad}_bias_{bias_key}', [0.0],
+                  f'known {triad} bias removed before integration, one value or x y z',
+                  bias_unit, length=(1, 3)),
+        ParamSpec(f'calibrated_{triad}_scale_factor_ppm', [0.0],
+                  f'known {triad} scale-factor error removed before integration', 'ppm',
+                  length=(1, 3)),
+        ParamSpec(f'calibrated_{triad}_installation_arcsec', [0.0],
+                  f'known {triad} installation angles k12 k13 k21 k23 k31 k32, one value or '
+                  'six', 'arcsec', length=(1, 6)),
+    )
+
+
+CALIBRATION_PARAMS: tuple[ParamSpec, ...] = (
+    _known_error_specs('gyro', 'deg/h', 'deg_per_h')
+    + _known_error_specs('accel', 'micro-g', 'ug')
+)
+
+NAV_OUTPUT_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('output_rate_hz', 1.0,
+              'rate of /nav/odometry, /nav/fix and of recorded error figures (decimation of '
+              'the IMU rate)', 'Hz', minimum=1e-3, maximum=10000.0),
+)
+
+
+def calibration_from_params(params: Mapping[str, Any]) -> Calibration | None:
+    """The known errors to remove (None when all are zero) from ``CALIBRATION_PARAMS``."""
+    def values(key: str, scale: float) -> list[float]:
+        return [float(v) * scale for v in params[key]]
+
+    cal = Calibration(
+        gyro_bias=values('calibrated_gyro_bias_deg_per_h', DEG_PER_H),
+        gyro_scale_factor=values('calibrated_gyro_scale_factor_ppm', PPM),
+        gyro_installation=values('calibrated_gyro_installation_arcsec', ARCSEC),
+        accel_bias=values('calibrated_accel_bias_ug', MICRO_G),
+        accel_scale_factor=values('calibrated_accel_scale_factor_ppm', PPM),
+        accel_installation=values('calibrated_accel_installation_arcsec', ARCSEC),
+    )
+    if all(not np.any(getattr(cal, f)) for f in (
+            'gyro_bias', 'gyro_scale_factor', 'gyro_installation', 'accel_bias',
+            'accel_scale_factor', 'accel_installation')):
+        return None
+    return cal
+
+
+IMU_SELECTION_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('errors', 'all', 'which IMU errors are on: none, all, or a comma list of bias, '
+              'random, scale_factor, installation (both triads) or gyro_bias, accel_random, '
+              '... (one triad)'),
+)
+
+IMU_SIM_PARAMS: tuple[ParamSpec, ...] = (
+    MOUNT_PARAMS + SCENARIO_PARAMS + IMU_ERROR_PARAMS + IMU_SELECTION_PARAMS
+    + (ParamSpec('publish_increments', False,
+                 'also publish /imu/dtheta and /imu/dv (geometry_msgs/Vector3Stamped)'),)
+)
+"""imu_sim_node: mounting, vehicle scenario, IMU errors and their selection."""
+
+NAV_PARAMS: tuple[ParamSpec, ...] = (
+    MOUNT_PARAMS + SCENARIO_PARAMS + CALIBRATION_PARAMS + NAV_OUTPUT_PARAMS
+)
+"""nav_node: mounting, the scenario (its true initial state starts the navigation), the
+known IMU errors to compensate, and the output rate."""
+
+
+def imu_errors_from_params(params: Mapping[str, Any]) -> ImuErrorModel:
+    """The IMU error model with the ``errors`` selection applied."""
+    return select_errors(error_model_from_params(params), str(params['errors']))

@@ -191,3 +191,31 @@ def nautical_miles_of_position_error(
     east: Array = np.asarray(longitude_error) * R_N * np.cos(lat) / NAUTICAL_MILE
     return north, east
 
+
+
+def local_enu(
+    latitude: ArrayLike, longitude: ArrayLike, height: ArrayLike, *,
+    origin_latitude: float, origin_longitude: float, origin_height: float,
+) -> Array:
+    """
+    Local East-North-Up coordinates (m) of geodetic positions, origin at a start point.
+
+    Curvilinear: ``x_E = dlambda (R_N0 + h0) cos L0``, ``y_N = dL (R_M0 + h0)``,
+    ``z_U = h - h0`` with the radii at the origin. Exact to first order in the distance
+    (its second-order error is ``d^2 / (2 R)``, 0.3 mm at 1 nmi), which is the accuracy a
+    local odometry frame needs; positions themselves are reported geodetically.
+
+    Returns
+    -------
+    (..., 3) array, m
+    """
+    R_M0, R_N0 = radii_kernel(origin_latitude)
+    lat = np.asarray(latitude, dtype=np.float64)
+    lon = np.asarray(longitude, dtype=np.float64)
+    h = np.asarray(height, dtype=np.float64)
+    d_lon = np.remainder(lon - origin_longitude + np.pi, 2.0 * np.pi) - np.pi
+    return np.stack([
+        d_lon * (R_N0 + origin_height) * np.cos(origin_latitude),
+        (lat - origin_latitude) * (R_M0 + origin_height),
+        h - origin_height + 0.0 * lat,
+    ], axis=-1)

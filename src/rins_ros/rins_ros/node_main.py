@@ -12,6 +12,7 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+
 from rins_core.params import ConfigError
 
 EXIT_BAD_PARAMETER = 2

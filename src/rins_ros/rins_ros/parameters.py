@@ -13,6 +13,7 @@ from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
+
 from rins_core.params import ParamError, ParamSpec, ParamValue, format_params, validate_params
 
 

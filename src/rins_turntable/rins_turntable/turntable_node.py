@@ -12,34 +12,19 @@ import numpy as np
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
 from rins_core.config import (
-    TURNTABLE_PARAMS,
+    TURNTABLE_NODE_PARAMS,
     sample_period_ns,
     seconds_from_ns,
     turntable_from_params,
 )
-from rins_core.params import ParamSpec
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
 from rins_ros.ros_conversions import clock_message, diagnostic_array, joint_state_message
 from rins_ros.scheme_files import load_scheme
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-
-LIVE_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('real_time_factor', 1.0,
-              'simulated seconds per wall second; 0 runs as fast as the pipeline allows',
-              minimum=0.0, maximum=1e6),
-    ParamSpec('duration_s', 0.0, 'simulated time to run, then stop; 0 runs until stopped', 's',
-              minimum=0.0),
-    ParamSpec('publish_clock', True, 'publish /clock (be the simulated time source)'),
-    ParamSpec('diagnostics_period_s', 1.0, 'simulated time between /diagnostics messages', 's',
-              minimum=0.01),
-    ParamSpec('max_samples_per_tick', 200,
-              'most joint states published per 10 ms wall tick (bounds latency)', minimum=1),
-)
-
-TURNTABLE_NODE_PARAMS = TURNTABLE_PARAMS + LIVE_PARAMS
 
 # Every sample matters downstream (each joint state makes one IMU sample), so the data
 # topics are reliable and keep everything until delivered.

@@ -1,0 +1,126 @@
+# rins parameters, in the ROS 2 --params-file format: `ros2 run <pkg> <node> --ros-args
+# --params-file config/rins.yaml`, `rins launch --config`, and `rins simulate --config`.
+# Generated from the parameter specs by `rins config`; every value here is the default.
+# Lists of 1 value apply to every axis; 3 values are x, y, z of the IMU frame m.
+
+/**:
+  ros__parameters:
+    # IMU mounting on the inner gimbal; one of: traditional, body_diagonal, custom_matrix, custom_euler; default 'traditional'
+    mount: 'traditional'
+    # C_m_p row by row, used when mount is custom_matrix (orthonormal, det +1); default [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    mount_matrix: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    # C_m_p = Rz(h) Rx(p) Ry(r) from [h, p, r] in degrees, used when mount is custom_euler [deg]; default [0.0, 0.0, 0.0]
+    mount_euler_deg: [0.0, 0.0, 0.0]
+    # geodetic latitude at t = 0 in degrees [deg]; default 30.58
+    latitude_deg: 30.58
+    # longitude at t = 0 in degrees [deg]; default 114.23
+    longitude_deg: 114.23
+    # height above the WGS-84 ellipsoid in metres (constant) [m]; default 0.0
+    height_m: 0.0
+    # heading sway amplitude in degrees (0: constant heading) [deg]; default 0.5
+    heading_amplitude_deg: 0.5
+    # heading sway period in seconds (> 0) [s]; default 8.0
+    heading_period_s: 8.0
+    # heading sway phase at t = 0 in degrees [deg]; default 0.0
+    heading_phase_deg: 0.0
+    # mean heading in degrees [deg]; default 0.0
+    heading_mean_deg: 0.0
+    # pitch sway amplitude in degrees (0: constant pitch) [deg]; default 5.0
+    pitch_amplitude_deg: 5.0
+    # pitch sway period in seconds (> 0) [s]; default 12.0
+    pitch_period_s: 12.0
+    # pitch sway phase at t = 0 in degrees [deg]; default 0.0
+    pitch_phase_deg: 0.0
+    # mean pitch in degrees [deg]; default 0.0
+    pitch_mean_deg: 0.0
+    # roll sway amplitude in degrees (0: constant roll) [deg]; default 3.0
+    roll_amplitude_deg: 3.0
+    # roll sway period in seconds (> 0) [s]; default 7.0
+    roll_period_s: 7.0
+    # roll sway phase at t = 0 in degrees [deg]; default 0.0
+    roll_phase_deg: 0.0
+    # mean roll in degrees [deg]; default 0.0
+    roll_mean_deg: 0.0
+    # constant East velocity in metres per second (0 with north: moored) [m/s]; default 0.0
+    velocity_east_m_per_s: 0.0
+    # constant North velocity in metres per second (0 with east: moored) [m/s]; default 0.0
+    velocity_north_m_per_s: 0.0
+
+turntable_node:
+  ros__parameters:
+    # rotation scheme: a built-in name (zha16, zha8, single_axis_continuous, single_axis_4pos) or a path to a scheme YAML file; default 'zha16'
+    scheme: 'zha16'
+    # IMU sample rate, equal to the joint-state rate; its period must be a whole number of nanoseconds so that stamps are exact [Hz]; default 100.0
+    rate_hz: 100.0
+    # tilt of the inner gimbal axis out of the plane perpendicular to the outer axis [arcsec]; default 0.0
+    axis_nonorthogonality_arcsec: 0.0
+    # encoder quantisation step of both gimbals, 0 for exact readings [arcsec]; default 0.0
+    encoder_resolution_arcsec: 0.0
+    # standard deviation of white noise on both encoder readings [arcsec]; default 0.0
+    encoder_noise_arcsec: 0.0
+    # seed of the encoder noise; default 0
+    encoder_seed: 0
+    # simulated seconds per wall second; 0 runs as fast as the pipeline allows; default 1.0
+    real_time_factor: 1.0
+    # simulated time to run, then stop; 0 runs until stopped [s]; default 0.0
+    duration_s: 0.0
+    # publish /clock (be the simulated time source); default true
+    publish_clock: true
+    # simulated time between /diagnostics messages [s]; default 1.0
+    diagnostics_period_s: 1.0
+    # most joint states published per 10 ms wall tick (bounds latency); default 200
+    max_samples_per_tick: 200
+
+imu_sim_node:
+  ros__parameters:
+    # gyro constant bias in deg/h (one value for every axis or one per axis x, y, z) [deg/h]; default [0.001]
+    gyro_bias_deg_per_h: [0.001]
+    # gyro angle random walk in deg/sqrt(h), white rate noise (one value for every axis or one per axis x, y, z; 0: off) [deg/sqrt(h)]; default [0.0003]
+    gyro_arw_deg_per_sqrt_h: [0.0003]
+    # gyro scale factor error in ppm (one value for every axis or one per axis x, y, z) [ppm]; default [5.0]
+    gyro_scale_factor_ppm: [5.0]
+    # gyro installation (non-orthogonality) angles in arcsec (one value for all six or k12, k13, k21, k23, k31, k32) [arcsec]; default [5.0]
+    gyro_installation_arcsec: [5.0]
+    # gyro Gauss-Markov bias instability, stationary std in deg/h (one value for every axis or one per axis x, y, z; 0: off) [deg/h]; default [0.0]
+    gyro_bias_instability_deg_per_h: [0.0]
+    # gyro Gauss-Markov correlation time in seconds, > 0 (one value for every axis or one per axis x, y, z) [s]; default [3600.0]
+    gyro_correlation_time_s: [3600.0]
+    # gyro angle increment LSB in arcsec (one value for every axis or one per axis x, y, z; 0: not quantised) [arcsec]; default [0.0]
+    gyro_quantization_arcsec: [0.0]
+    # accelerometer constant bias in micro-g (one value for every axis or one per axis x, y, z) [ug]; default [10.0]
+    accel_bias_ug: [10.0]
+    # accelerometer white noise density in micro-g/sqrt(Hz) (one value for every axis or one per axis x, y, z; 0: off) [ug/sqrt(Hz)]; default [1.0]
+    accel_white_noise_ug_per_sqrt_hz: [1.0]
+    # accelerometer scale factor error in ppm (one value for every axis or one per axis x, y, z) [ppm]; default [10.0]
+    accel_scale_factor_ppm: [10.0]
+    # accelerometer installation (non-orthogonality) angles in arcsec (one value for all six or k12, k13, k21, k23, k31, k32) [arcsec]; default [10.0]
+    accel_installation_arcsec: [10.0]
+    # accelerometer Gauss-Markov bias instability, stationary std in micro-g (one value for every axis or one per axis x, y, z; 0: off) [ug]; default [0.0]
+    accel_bias_instability_ug: [0.0]
+    # accelerometer Gauss-Markov correlation time in seconds, > 0 (one value for every axis or one per axis x, y, z) [s]; default [3600.0]
+    accel_correlation_time_s: [3600.0]
+    # accelerometer velocity increment LSB in m/s (one value for every axis or one per axis x, y, z; 0: not quantised) [m/s]; default [0.0]
+    accel_quantization_m_per_s: [0.0]
+    # seed of every random error process (same seed, same bits); default 1
+    seed: 1
+    # which IMU errors are on: none, all, or a comma list of bias, random, scale_factor, installation (both triads) or gyro_bias, accel_random, ... (one triad); default 'all'
+    errors: 'all'
+    # also publish /imu/dtheta and /imu/dv (geometry_msgs/Vector3Stamped); default false
+    publish_increments: false
+
+nav_node:
+  ros__parameters:
+    # known gyro bias removed before integration, one value or x y z [deg/h]; default [0.0]
+    calibrated_gyro_bias_deg_per_h: [0.0]
+    # known gyro scale-factor error removed before integration [ppm]; default [0.0]
+    calibrated_gyro_scale_factor_ppm: [0.0]
+    # known gyro installation angles k12 k13 k21 k23 k31 k32, one value or six [arcsec]; default [0.0]
+    calibrated_gyro_installation_arcsec: [0.0]
+    # known accel bias removed before integration, one value or x y z [micro-g]; default [0.0]
+    calibrated_accel_bias_ug: [0.0]
+    # known accel scale-factor error removed before integration [ppm]; default [0.0]
+    calibrated_accel_scale_factor_ppm: [0.0]
+    # known accel installation angles k12 k13 k21 k23 k31 k32, one value or six [arcsec]; default [0.0]
+    calibrated_accel_installation_arcsec: [0.0]
+    # rate of /nav/odometry, /nav/fix and of recorded error figures (decimation of the IMU rate) [Hz]; default 1.0
+    output_rate_hz: 1.0

@@ -1,0 +1,150 @@
+"""
+Write a batch run's outputs to a bag with the topics of the live system.
+
+The messages are the ones the live nodes publish (same builders in
+:mod:`rins_ros.ros_conversions`), serialised a chunk at a time by
+:class:`~rins_bringup.bag.CdrBatch`.
+"""
+
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rins_bringup.bag import BagWriter, CdrBatch
+from rins_core.batch import OutputChunk
+from rins_core.compensation import ros_orientation_enu_flu, vector_b_to_base_link
+from rins_core.earth import local_enu
+from rins_core.units import DEG
+from rins_ros.ros_conversions import (
+    imu_message,
+    joint_state_message,
+    navsatfix_message,
+    odometry_message,
+)
+
+TOPICS = {
+    '/nav/odometry': 'nav_msgs/msg/Odometry',
+    '/nav/fix': 'sensor_msgs/msg/NavSatFix',
+    '/truth/odometry': 'nav_msgs/msg/Odometry',
+    '/truth/fix': 'sensor_msgs/msg/NavSatFix',
+    '/turntable/joint_states': 'sensor_msgs/msg/JointState',
+}
+IMU_TOPIC = ('/imu/data_raw', 'sensor_msgs/msg/Imu')
+
+_STAMP = {'sec': ('header.stamp.sec', 'i4'), 'nanosec': ('header.stamp.nanosec', 'u4')}
+_VEC = ('x', 'y', 'z')
+_ODOMETRY_FIELDS = {
+    **_STAMP,
+    **{f'p{a}': (f'pose.pose.position.{a}', 'f8') for a in _VEC},
+    **{f'q{a}': (f'pose.pose.orientation.{a}', 'f8') for a in ('x', 'y', 'z', 'w')},
+    **{f'v{a}': (f'twist.twist.linear.{a}', 'f8') for a in _VEC},
+    **{f'w{a}': (f'twist.twist.angular.{a}', 'f8') for a in _VEC},
+}
+_FIX_FIELDS = {**_STAMP, 'lat': ('latitude', 'f8'), 'lon': ('longitude', 'f8'),
+               'alt': ('altitude', 'f8')}
+_JOINT_FIELDS = {**_STAMP, 'alpha': ('position[0]', 'f8'), 'beta': ('position[1]', 'f8'),
+                 'alpha_rate': ('velocity[0]', 'f8'), 'beta_rate': ('velocity[1]', 'f8')}
+_IMU_FIELDS = {**_STAMP, **{f'w{a}': (f'angular_velocity.{a}', 'f8') for a in _VEC},
+               **{f'a{a}': (f'linear_acceleration.{a}', 'f8') for a in _VEC}}
+
+TRUTH_COVARIANCE_36 = [0.0] * 36
+"""The truth is exact: zero covariance."""
+
+
+def _stamps(sample: NDArray[np.int64], period_ns: int) -> tuple[NDArray[np.int64], ...]:
+    stamp_ns = sample.astype(np.int64) * period_ns
+    sec, nanosec = np.divmod(stamp_ns, 1_000_000_000)
+    return stamp_ns, sec, nanosec
+
+
+class BatchBagSink:
+    """
+    ``on_chunk`` callback of :func:`rins_core.batch.run_batch` writing a bag.
+
+    Parameters
+    ----------
+    path : bag directory to create
+    period_ns : IMU sample period (stamps are ``k * period_ns``)
+    origin : (latitude, longitude, height) of the local ENU frame, rad and m
+    record_imu : also write /imu/data_raw at the full rate
+    imu_variances : per-sample (angular velocity, linear acceleration) variances (3 each)
+    """
+
+    def __init__(self, path: str | Path, *, period_ns: int,
+                 origin: tuple[float, float, float], record_imu: bool = False,
+                 imu_variances: tuple[list[float], list[float]] = ([0.0] * 3, [0.0] * 3),
+                 ) -> None:
+        self._period_ns = period_ns
+        self._origin = origin
+        self._record_imu = record_imu
+        self._bag = BagWriter(path)
+        for topic, msgtype in TOPICS.items():
+            self._bag.add_topic(topic, msgtype)
+        zeros = (0.0, 0.0, 0.0)
+        self._nav_odometry = CdrBatch(
+            lambda: odometry_message(0, zeros, (0, 0, 0, 1), zeros, zeros), _ODOMETRY_FIELDS)
+        self._truth_odometry = CdrBatch(
+            lambda: odometry_message(0, zeros, (0, 0, 0, 1), zeros, zeros,
+                                     TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36),
+            _ODOMETRY_FIELDS)
+        self._nav_fix = CdrBatch(lambda: navsatfix_message(0, 0.0, 0.0, 0.0), _FIX_FIELDS)
+        self._truth_fix = CdrBatch(lambda: navsatfix_message(0, 0.0, 0.0, 0.0, zeros),
+                                   _FIX_FIELDS)
+        self._joints = CdrBatch(lambda: joint_state_message(0, 0.0, 0.0, 0.0, 0.0),
+                                _JOINT_FIELDS)
+        if record_imu:
+            self._bag.add_topic(*IMU_TOPIC)
+            gyro_var, accel_var = imu_variances
+            self._imu = CdrBatch(lambda: imu_message(0, zeros, zeros, gyro_var, accel_var),
+                                 _IMU_FIELDS)
+
+    def _odometry(self, batch: CdrBatch, out: OutputChunk, lat: NDArray[np.float64],
+                  lon: NDArray[np.float64], h: NDArray[np.float64], C_b_n: NDArray[np.float64],
+                  v_n: NDArray[np.float64], w_nb_b: NDArray[np.float64], sec: object,
+                  nanosec: object) -> NDArray[np.uint8]:
+        p = local_enu(lat, lon, h, origin_latitude=self._origin[0],
+                      origin_longitude=self._origin[1], origin_height=self._origin[2])
+        q = ros_orientation_enu_flu(C_b_n)
+        v = vector_b_to_base_link(np.einsum('...ji,...j->...i', C_b_n, v_n))
+        w = vector_b_to_base_link(w_nb_b)
+        return batch.serialize(
+            len(out.sample), sec=sec, nanosec=nanosec,
+            px=p[:, 0], py=p[:, 1], pz=p[:, 2], qx=q[:, 0], qy=q[:, 1], qz=q[:, 2], qw=q[:, 3],
+            vx=v[:, 0], vy=v[:, 1], vz=v[:, 2], wx=w[:, 0], wy=w[:, 1], wz=w[:, 2])
+
+    def __call__(self, out: OutputChunk) -> None:
+        """Write the chunk's messages (IMU samples first, in time order per topic)."""
+        if self._record_imu and out.imu_sample is not None and out.imu_dtheta_m is not None \
+                and out.imu_dv_m is not None:
+            stamp_ns, sec, nanosec = _stamps(out.imu_sample, self._period_ns)
+            rate = 1e9 / self._period_ns
+            w = out.imu_dtheta_m * rate
+            a = out.imu_dv_m * rate
+            rows = self._imu.serialize(len(stamp_ns), sec=sec, nanosec=nanosec,
+                                       wx=w[:, 0], wy=w[:, 1], wz=w[:, 2],
+                                       ax=a[:, 0], ay=a[:, 1], az=a[:, 2])
+            self._bag.write_rows(IMU_TOPIC[0], stamp_ns, rows)
+        if len(out.sample) == 0:
+            return
+        stamp_ns, sec, nanosec = _stamps(out.sample, self._period_ns)
+        n = len(stamp_ns)
+        self._bag.write_rows('/nav/odometry', stamp_ns, self._odometry(
+            self._nav_odometry, out, out.nav_latitude, out.nav_longitude, out.nav_height,
+            out.nav_C_b_n, out.nav_v_n, out.nav_w_nb_b, sec, nanosec))
+        self._bag.write_rows('/nav/fix', stamp_ns, self._nav_fix.serialize(
+            n, sec=sec, nanosec=nanosec, lat=out.nav_latitude / DEG,
+            lon=out.nav_longitude / DEG, alt=out.nav_height))
+        self._bag.write_rows('/truth/odometry', stamp_ns, self._odometry(
+            self._truth_odometry, out, out.true_latitude, out.true_longitude, out.true_height,
+            out.true_C_b_n, out.true_v_n, out.true_w_nb_b, sec, nanosec))
+        self._bag.write_rows('/truth/fix', stamp_ns, self._truth_fix.serialize(
+            n, sec=sec, nanosec=nanosec, lat=out.true_latitude / DEG,
+            lon=out.true_longitude / DEG, alt=out.true_height))
+        self._bag.write_rows('/turntable/joint_states', stamp_ns, self._joints.serialize(
+            n, sec=sec, nanosec=nanosec, alpha=out.encoder_alpha, beta=out.encoder_beta,
+            alpha_rate=out.gimbal_alpha_rate, beta_rate=out.gimbal_beta_rate))
+
+    def close(self) -> None:
+        """Finish the bag."""
+        self._bag.close()

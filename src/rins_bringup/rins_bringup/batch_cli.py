@@ -1,0 +1,246 @@
+"""
+``rins simulate`` (one batch run) and ``rins compare`` (the two mountings side by side).
+
+The components run composed in one process per run; runs go in parallel on the cores.
+"""
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import multiprocessing
+import os
+from pathlib import Path
+import queue
+import sys
+import threading
+import time
+from typing import Any
+
+from rins_bringup.progress import Progress
+from rins_bringup.report import (
+    comparison_rows,
+    format_comparison,
+    plot_comparison,
+    rows_to_csv,
+    summary_dict,
+    write_json,
+)
+from rins_bringup.run_config import RunOptions, build_run_config
+from rins_core.batch import RunConfig, RunResult, run_batch
+from rins_core.config import sample_period_ns
+from rins_core.imu_model import imu_message_covariances
+from rins_core.params import ConfigError
+
+EXIT_USAGE = 2
+MOUNTS = ('traditional', 'body_diagonal')
+
+
+class UsageError(Exception):
+    """A bad option; reported as ``rins <command>: error: ...`` with exit status 2."""
+
+
+def add_run_options(parser: argparse.ArgumentParser, *, with_mount: bool) -> None:
+    """Options shared by simulate and compare."""
+    parser.add_argument('--config', metavar='FILE',
+                        help='params file (the --params-file format of the nodes)')
+    parser.add_argument('--scheme', help='built-in scheme name or a scheme YAML file '
+                        '(default zha16)')
+    if with_mount:
+        parser.add_argument('--mount', help='traditional | body_diagonal | custom_matrix | '
+                            'custom_euler (default traditional)')
+    parser.add_argument('--errors', help='IMU errors: none, all, or a comma list of bias, '
+                        'random, scale_factor, installation, gyro_bias, accel_random, ... '
+                        '(default all)')
+    parser.add_argument('--seed', type=int, help='seed of every random process (default 1)')
+    parser.add_argument('--hours', type=float, help='simulated hours (default 72)')
+    parser.add_argument('--rate-hz', type=float, help='IMU sample rate (default 100)')
+    parser.add_argument('--output-rate-hz', type=float,
+                        help='rate of recorded solutions, errors and bag topics (default 1)')
+    parser.add_argument('--record-imu', action='store_true',
+                        help='also record /imu/data_raw at the full rate (large)')
+    parser.add_argument('--no-bag', action='store_true', help='do not write bags')
+
+
+def options_from(args: argparse.Namespace, *, mount: str | None = None) -> RunOptions:
+    """The overrides given on the command line."""
+    return RunOptions(scheme=args.scheme, mount=mount or getattr(args, 'mount', None),
+                      errors=args.errors, seed=args.seed, hours=args.hours,
+                      rate_hz=args.rate_hz, output_rate_hz=args.output_rate_hz)
+
+
+def _output_folder(given: str | None, command: str) -> Path:
+    """The --out folder, or a new timestamped one under out/ (so reruns never collide)."""
+    if given:
+        return Path(given)
+    stamp = time.strftime('%Y%m%d-%H%M%S')
+    out = Path('out') / f'{command}-{stamp}'
+    suffix = 1
+    while out.exists():
+        suffix += 1
+        out = Path('out') / f'{command}-{stamp}-{suffix}'
+    Path('out').mkdir(exist_ok=True)
+    return out
+
+
+def _prepare_out(out: Path, names: list[str]) -> None:
+    for name in names:
+        if (out / name).exists():
+            raise UsageError(f'--out {str(out)!r}: {name} exists already; choose another '
+                             'folder or remove it')
+    parent = out.parent
+    if not parent.exists():
+        raise UsageError(f'--out {str(out)!r}: the parent folder {str(parent)!r} does not '
+                         'exist')
+
+
+def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
+                progress_queue: Any = None, key: object = None) -> RunResult:
+    """
+    One run, optionally writing its bag; the bag is closed whatever happens.
+
+    Runs in a worker process for compare (progress goes through ``progress_queue``).
+    """
+    from rins_bringup.batch_bag import BatchBagSink
+
+    sink = None
+    if bag_path is not None:
+        sink = BatchBagSink(bag_path, period_ns=sample_period_ns(config.rate_hz),
+                            origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
+                            record_imu=record_imu,
+                            imu_variances=_variances(config))
+
+    def progress(done: int, total: int) -> None:
+        if progress_queue is not None:
+            progress_queue.put((key, done))
+
+    try:
+        return run_batch(config, on_chunk=sink, on_progress=progress, keep_imu=record_imu)
+    finally:
+        if sink is not None:
+            sink.close()
+
+
+def _variances(config: RunConfig) -> tuple[list[float], list[float]]:
+    gyro, accel = imu_message_covariances(config.errors, config.rate_hz)
+    return [float(v) for v in gyro.diagonal()], [float(v) for v in accel.diagonal()]
+
+
+def _pump(progress_queue: Any, bar: Progress, stop: threading.Event) -> None:
+    while not stop.is_set():
+        try:
+            key, done = progress_queue.get(timeout=0.1)
+        except queue.Empty:
+            continue
+        bar.update(key, done)
+
+
+def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bool,
+                 *, label: str) -> dict[str, RunResult]:
+    """Run several configurations in parallel processes with one progress bar."""
+    total = sum(c.n_samples for c in configs.values())
+    rate = next(iter(configs.values())).rate_hz
+    bar = Progress(total, rate_hz=rate, label=label, runs=len(configs))
+    jobs = min(len(configs), os.cpu_count() or 1)
+    context = multiprocessing.get_context('spawn')
+    with context.Manager() as manager:
+        progress_queue = manager.Queue()
+        stop = threading.Event()
+        pump = threading.Thread(target=_pump, args=(progress_queue, bar, stop), daemon=True)
+        pump.start()
+        try:
+            with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+                futures = {
+                    name: pool.submit(
+                        execute_run, cfg,
+                        None if out is None else str(out / f'bag_{name}'),
+                        record_imu, progress_queue, name)
+                    for name, cfg in configs.items()
+                }
+                results = {name: f.result() for name, f in futures.items()}
+        finally:
+            stop.set()
+            pump.join()
+    for name, cfg in configs.items():
+        bar.update(name, cfg.n_samples)
+    bar.finish()
+    return results
+
+
+def simulate_arguments(parser: argparse.ArgumentParser) -> None:
+    add_run_options(parser, with_mount=True)
+    parser.add_argument('--out', metavar='DIR',
+                        help='output folder for the bag and summary (default: a new '
+                        'out/simulate-<date>-<time>)')
+    parser.add_argument('--summary-json', metavar='FILE',
+                        help='also write the summary JSON here')
+
+
+def simulate_run(args: argparse.Namespace) -> int:
+    try:
+        config = build_run_config(args.config, options_from(args))
+        out = _output_folder(args.out, 'simulate')
+        _prepare_out(out, [] if args.no_bag else ['bag'])
+        if args.summary_json and not Path(args.summary_json).parent.exists():
+            raise UsageError(f'--summary-json {args.summary_json!r}: folder does not exist')
+    except (ConfigError, UsageError) as exc:
+        print(f'rins simulate: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    out.mkdir(exist_ok=True)
+    print(f'rins simulate: {config.label}, errors {args.errors or "all"}, seed {config.seed}, '
+          f'{config.duration_s / 3600:g} h at {config.rate_hz:g} Hz '
+          f'({config.n_samples} samples)', file=sys.stderr)
+    results = run_parallel({config.mount: config}, None if args.no_bag else out,
+                           args.record_imu, label='simulate ')
+    result = results[config.mount]
+    if not args.no_bag:
+        (out / f'bag_{config.mount}').rename(out / 'bag')
+    summary = summary_dict(result)
+    write_json(out / 'summary.json', summary)
+    if args.summary_json:
+        write_json(Path(args.summary_json), summary)
+    for key in (*_KEYS_SHOWN, 'samples', 'wall_s'):
+        print(f'{key:32s} {summary[key]}')
+    return 0
+
+
+_KEYS_SHOWN = ('lat_error_final_nmi', 'lat_error_max_nmi', 'lon_error_final_nmi',
+               'lon_error_max_nmi', 'attitude_error_rms_arcsec', 'velocity_error_rms_mps')
+
+
+def compare_arguments(parser: argparse.ArgumentParser) -> None:
+    add_run_options(parser, with_mount=False)
+    parser.add_argument('--out', metavar='DIR',
+                        help='output folder: table, figures, bags (default: a new '
+                        'out/compare-<date>-<time>)')
+
+
+def compare_run(args: argparse.Namespace) -> int:
+    try:
+        configs = {m: build_run_config(args.config, options_from(args, mount=m))
+                   for m in MOUNTS}
+        out = _output_folder(args.out, 'compare')
+        _prepare_out(out, [] if args.no_bag else [f'bag_{m}' for m in MOUNTS])
+    except (ConfigError, UsageError) as exc:
+        print(f'rins compare: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    out.mkdir(exist_ok=True)
+    first = configs['traditional']
+    hours = first.duration_s / 3600
+    print(f'rins compare: {first.turntable.scheme.name}, traditional vs body-diagonal, '
+          f'errors {args.errors or "all"}, seed {first.seed}, {hours:g} h at '
+          f'{first.rate_hz:g} Hz, {len(MOUNTS)} runs in parallel', file=sys.stderr)
+    results = run_parallel(configs, None if args.no_bag else out, args.record_imu,
+                           label='compare ')
+    summaries = {m: summary_dict(r) for m, r in results.items()}
+    rows = comparison_rows(summaries['traditional'], summaries['body_diagonal'])
+    title = (f'{first.turntable.scheme.name}, {hours:g} h at {first.rate_hz:g} Hz, errors '
+             f'{args.errors or "all"}, seed {first.seed}')
+    print(format_comparison(rows, title='rins compare: ' + title))
+    (out / 'compare.csv').write_text(rows_to_csv(rows))
+    write_json(out / 'compare.json', {'runs': summaries, 'comparison': rows})
+    plot_comparison(results, out / 'errors.png', title=f'Navigation errors: {title}')
+    cycle = first.turntable.profile.period
+    plot_comparison(results, out / 'errors_first_cycle.png', window_s=(0.0, cycle),
+                    title=f'First rotation cycle ({cycle:g} s): {title}')
+    print(f'\nwritten: {out}/compare.csv, compare.json, errors.png, errors_first_cycle.png'
+          + ('' if args.no_bag else ', ' + ', '.join(f'bag_{m}/' for m in MOUNTS)))
+    return 0

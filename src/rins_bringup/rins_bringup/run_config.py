@@ -1,0 +1,138 @@
+"""
+From a params file and command-line options to a validated :class:`RunConfig`.
+
+The batch runner reads the same ``config/*.yaml`` the live nodes get with
+``--params-file``: the ``turntable_node``, ``imu_sim_node`` and ``nav_node`` sections (and
+the ``/**`` section shared by all), validated against the same parameter specs. Command-line
+options override file values. Everything is checked before any work starts.
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rins_bringup.params_file import WILDCARD, load_params_file
+from rins_core.batch import RunConfig
+from rins_core.config import (
+    IMU_SIM_PARAMS,
+    NAV_PARAMS,
+    TURNTABLE_NODE_PARAMS,
+    calibration_from_params,
+    imu_errors_from_params,
+    mounting_from_params,
+    sample_period_ns,
+    turntable_from_params,
+)
+from rins_core.params import ConfigError, ParamSpec, validate_params
+from rins_core.trajectory import scenario_from_params
+from rins_ros.scheme_files import load_scheme
+
+NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {
+    'turntable_node': TURNTABLE_NODE_PARAMS,
+    'imu_sim_node': IMU_SIM_PARAMS,
+    'nav_node': NAV_PARAMS,
+}
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Command-line overrides (None: keep the file's or the default value)."""
+
+    scheme: str | None = None
+    mount: str | None = None
+    errors: str | None = None
+    seed: int | None = None
+    hours: float | None = None
+    rate_hz: float | None = None
+    output_rate_hz: float | None = None
+
+
+def node_sections(config: str | Path | None) -> dict[str, dict[str, Any]]:
+    """
+    The raw parameters per node from a params file (or none), wildcard merged.
+
+    Raises
+    ------
+    ConfigError
+        For a file that cannot be read or parsed, an unknown node section, or a wildcard
+        key that no node declares.
+    """
+    sections = load_params_file(config) if config is not None else {}
+    unknown = sorted(set(sections) - set(NODE_SPECS) - {WILDCARD})
+    if unknown:
+        raise ConfigError(f'{config}: unknown node section {unknown[0]!r}; allowed: '
+                          + ', '.join([*NODE_SPECS, WILDCARD]))
+    shared = sections.get(WILDCARD, {})
+    all_names = {s.name for specs in NODE_SPECS.values() for s in specs}
+    stray = sorted(set(shared) - all_names)
+    if stray:
+        raise ConfigError(f'{config}: {WILDCARD}.{stray[0]}: no node has this parameter')
+    result = {}
+    for node, specs in NODE_SPECS.items():
+        names = {s.name for s in specs}
+        result[node] = {**{k: v for k, v in shared.items() if k in names},
+                        **sections.get(node, {})}
+    return result
+
+
+def _override(values: dict[str, Any], key: str, value: Any) -> None:
+    if value is not None:
+        values[key] = value
+
+
+def effective_parameters(config: str | Path | None, options: RunOptions
+                         ) -> dict[str, dict[str, Any]]:
+    """The validated parameters per node: defaults, then the file, then the options."""
+    raw = node_sections(config)
+    _override(raw['turntable_node'], 'scheme', options.scheme)
+    _override(raw['turntable_node'], 'rate_hz', options.rate_hz)
+    _override(raw['imu_sim_node'], 'mount', options.mount)
+    _override(raw['nav_node'], 'mount', options.mount)
+    _override(raw['imu_sim_node'], 'errors', options.errors)
+    _override(raw['imu_sim_node'], 'seed', options.seed)
+    _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
+    return {node: dict(validate_params(NODE_SPECS[node], raw[node], section=node))
+            for node in NODE_SPECS}
+
+
+def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfig:
+    """
+    Validate everything and build the run's configuration.
+
+    Raises
+    ------
+    ConfigError
+        Naming the option or parameter, its value and what is allowed.
+    """
+    params = effective_parameters(config, options)
+    tt, imu, nav = params['turntable_node'], params['imu_sim_node'], params['nav_node']
+    if imu['mount'] != nav['mount'] or imu['mount_matrix'] != nav['mount_matrix'] \
+            or imu['mount_euler_deg'] != nav['mount_euler_deg']:
+        raise ConfigError('imu_sim_node.mount and nav_node.mount differ; put the mounting in '
+                          f'the {WILDCARD} section so both nodes share it')
+    rate_hz = float(tt['rate_hz'])
+    sample_period_ns(rate_hz, name='turntable_node.rate_hz')
+    if options.hours is not None and not options.hours > 0:
+        raise ConfigError(f'--hours = {options.hours!r}: allowed: > 0')
+    hours = options.hours if options.hours is not None else 72.0
+    output_rate = float(nav['output_rate_hz'])
+    output_every = round(rate_hz / output_rate)
+    if output_every < 1 or abs(output_every * output_rate - rate_hz) > 1e-9 * rate_hz:
+        raise ConfigError(f'nav_node.output_rate_hz = {output_rate!r}: allowed: the IMU rate '
+                          f'({rate_hz:g} Hz) divided by a whole number')
+    scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
+    mount, C_m_p = mounting_from_params(imu)
+    return RunConfig(
+        scenario=scenario_from_params(imu),
+        turntable=turntable_from_params(tt, scheme),
+        C_m_p=C_m_p, mount=mount,
+        errors=imu_errors_from_params(imu),
+        seed=int(imu['seed']),
+        rate_hz=rate_hz,
+        duration_s=hours * 3600.0,
+        output_every=output_every,
+        calibration=calibration_from_params(nav),
+        encoder_seed=int(tt['encoder_seed']),
+        label=f'{scheme.name}/{mount}',
+    )
+

@@ -1,0 +1,274 @@
+"""
+One batch run: truth, IMU errors and navigation composed in one process, in chunks.
+
+The same core objects the live nodes wrap (:class:`~rins_core.imu_truth.TruthGenerator`,
+the IMU error injector, :class:`~rins_core.strapdown.Strapdown`, the turntable's encoder
+model and :mod:`rins_core.compensation`) are stepped chunk by chunk, so memory stays bounded
+however long the run and the result does not depend on the chunk size. Every
+``output_every`` samples the navigation solution, the truth and the errors are recorded.
+"""
+
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+import math
+import time
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rins_core.compensation import RateStepDetector, vehicle_attitude, vehicle_rate_b
+from rins_core.earth import earth_rate_n, transport_rate_n
+from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
+from rins_core.imu_truth import TruthGenerator
+from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
+from rins_core.params import ConfigError
+from rins_core.strapdown import Calibration, NavState, Strapdown
+from rins_core.trajectory import Scenario
+from rins_core.turntable import Turntable
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+DEFAULT_CHUNK = 100_000
+"""Samples per chunk: ~20 MB of working arrays, large enough to amortise the call costs."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """
+    Everything one batch run needs, already validated and in SI units.
+
+    Attributes
+    ----------
+    scenario, turntable : the vehicle truth and the true gimbals
+    C_m_p : (3, 3) array, IMU mounting
+    mount : str, a label for reports ('traditional', 'body_diagonal', 'custom')
+    errors : ImuErrorModel, the errors the IMU has
+    seed : int, seed of every random process
+    rate_hz : float, IMU sample rate
+    duration_s : float, simulated time
+    output_every : int, record every this many samples
+    calibration : Calibration or None, the known errors the navigator removes
+    encoder_seed : int, seed of the encoder noise (as the turntable node's parameter)
+    """
+
+    scenario: Scenario
+    turntable: Turntable
+    C_m_p: Array
+    mount: str
+    errors: ImuErrorModel
+    seed: int
+    rate_hz: float
+    duration_s: float
+    output_every: int = 100
+    calibration: Calibration | None = None
+    encoder_seed: int = 0
+    label: str = ''
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
+            raise ConfigError(f'duration = {self.duration_s!r} s: allowed: > 0')
+        if self.output_every < 1:
+            raise ConfigError(f'output_every = {self.output_every!r}: allowed: >= 1')
+
+    @property
+    def n_samples(self) -> int:
+        """Number of IMU samples: the whole samples in ``duration_s``."""
+        return int(math.floor(self.duration_s * self.rate_hz + 1e-9))
+
+
+@dataclass(frozen=True)
+class OutputChunk:
+    """
+    Recorded states at the output samples of one chunk (all arrays length M).
+
+    Attributes
+    ----------
+    sample : sample index k; time = k / rate_hz
+    time : s
+    nav_C_b_n, nav_v_n, nav_latitude, nav_longitude, nav_height : navigation solution
+    true_C_b_n, true_v_n, true_latitude, true_longitude, true_height, true_w_nb_b : truth
+    encoder_alpha, encoder_beta : rad, the encoder readings the navigator used
+    gimbal_alpha_rate, gimbal_beta_rate : rad/s, true gimbal rates
+    nav_w_nb_b : rad/s, vehicle rate from the measured IMU rate of the sample ending there
+    errors : ErrorSeries of these samples
+    imu_dtheta_m, imu_dv_m : (N, 3) measured increments of every sample of the chunk
+        (only when the run was asked to keep them), with ``imu_sample`` their indices
+    """
+
+    sample: IntArray
+    time: Array
+    nav_C_b_n: Array
+    nav_v_n: Array
+    nav_latitude: Array
+    nav_longitude: Array
+    nav_height: Array
+    true_C_b_n: Array
+    true_v_n: Array
+    true_latitude: Array
+    true_longitude: Array
+    true_height: Array
+    true_w_nb_b: Array
+    encoder_alpha: Array
+    encoder_beta: Array
+    gimbal_alpha_rate: Array
+    gimbal_beta_rate: Array
+    nav_w_nb_b: Array
+    errors: ErrorSeries
+    imu_sample: IntArray | None = None
+    imu_dtheta_m: Array | None = None
+    imu_dv_m: Array | None = None
+
+
+def concatenate_errors(parts: list[ErrorSeries]) -> ErrorSeries:
+    """One :class:`ErrorSeries` from consecutive pieces."""
+    names = ('attitude', 'heading', 'pitch', 'roll', 'velocity', 'latitude', 'longitude',
+             'lat_nmi', 'lon_nmi')
+    return ErrorSeries(**{n: np.concatenate([getattr(p, n) for p in parts]) for n in names})
+
+
+@dataclass
+class RunResult:
+    """Outcome of a run: the error series at the output samples and their summary."""
+
+    config: RunConfig
+    time: Array
+    errors: ErrorSeries
+    samples: int
+    wall_s: float
+    summary: ErrorSummary = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.summary = self.errors.summary()
+
+
+def initial_state(config: RunConfig) -> NavState:
+    """The true state at ``t = 0``: the navigator starts from it (DESIGN section 4)."""
+    sc = config.scenario
+    C_b_n = sc.C_b_n(0.0)
+    C_p_b = config.turntable.C_p_b(0.0)
+    latitude, longitude, height = sc.position(0.0)
+    return NavState(C_m_n=C_b_n @ C_p_b @ config.C_m_p, v_n=sc.velocity_n(0.0).reshape(3),
+                    latitude=float(latitude), longitude=float(longitude), height=float(height))
+
+
+class BatchRun:
+    """
+    A run in progress: call :meth:`advance` until :attr:`done`, or iterate :meth:`chunks`.
+
+    Parameters
+    ----------
+    config : RunConfig
+    keep_imu : bool, return the measured increments of every sample (for bags of
+        ``/imu/data_raw``); costs memory per chunk only.
+    """
+
+    def __init__(self, config: RunConfig, *, keep_imu: bool = False) -> None:
+        self.config = config
+        self._keep_imu = keep_imu
+        self._truth = TruthGenerator(config.scenario, config.turntable, config.C_m_p,
+                                     config.rate_hz)
+        self._injector = ImuErrorInjector(config.errors, config.rate_hz, seed=config.seed)
+        self._nav = Strapdown(initial=initial_state(config), rate_hz=config.rate_hz,
+                              calibration=config.calibration)
+        self._encoder_rng = np.random.default_rng(config.encoder_seed)
+        self._rate_steps = RateStepDetector()
+        self._k = 0
+
+    @property
+    def samples_done(self) -> int:
+        """Samples integrated so far."""
+        return self._k
+
+    @property
+    def done(self) -> bool:
+        """True once every sample of the run is integrated."""
+        return self._k >= self.config.n_samples
+
+    def advance(self, n: int = DEFAULT_CHUNK) -> OutputChunk:
+        """Integrate the next ``n`` samples (fewer at the end) and return their outputs."""
+        cfg = self.config
+        k0 = self._k
+        k1 = min(k0 + n, cfg.n_samples)
+        truth = self._truth.increments(k0, k1)
+        dtheta_m, dv_m = self._injector.apply(truth.dtheta_m, truth.dv_m)
+        # Joint-state rates at the ticks t_k0 .. t_k1 (what the turntable node publishes):
+        # the first N are the rates of the sample intervals, for the rate-step flags.
+        ticks = cfg.turntable.state(np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz)
+        interval_rates = np.stack([ticks.alpha_rate[:-1], ticks.beta_rate[:-1]], axis=1)
+        nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
+                            rate_step=self._rate_steps.flags(interval_rates))
+        # Encoder readings of every sample are drawn (as the turntable node does), so the
+        # noise stream is the same whatever the output rate; only the recorded ones are used.
+        alpha_enc, beta_enc = cfg.turntable.encoder_readings(truth.alpha, truth.beta,
+                                                             self._encoder_rng)
+        index = nav.sample - (k0 + 1)
+        t = nav.time
+        nav_C_b_n = vehicle_attitude(nav.C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
+        sc = cfg.scenario
+        true_C_b_n = sc.C_b_n(t)
+        true_lat, true_lon, true_h = sc.position(t)
+        true_v = sc.velocity_n(t)
+        gimbal_rate_alpha = ticks.alpha_rate[1:][index]
+        gimbal_rate_beta = ticks.beta_rate[1:][index]
+        w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
+                                                                 nav.v_n)
+        nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, nav.C_m_n, w_in_n,
+                                    alpha_enc[index], beta_enc[index], gimbal_rate_alpha,
+                                    gimbal_rate_beta, cfg.C_m_p)
+        errors = navigation_errors(
+            C_b_n_nav=nav_C_b_n, v_n_nav=nav.v_n, latitude_nav=nav.latitude,
+            longitude_nav=nav.longitude, C_b_n_true=true_C_b_n, v_n_true=true_v,
+            latitude_true=true_lat, longitude_true=true_lon,
+        )
+        self._k = k1
+        return OutputChunk(
+            sample=nav.sample, time=t, nav_C_b_n=nav_C_b_n, nav_v_n=nav.v_n,
+            nav_latitude=nav.latitude, nav_longitude=nav.longitude, nav_height=nav.height,
+            true_C_b_n=true_C_b_n, true_v_n=true_v, true_latitude=np.asarray(true_lat),
+            true_longitude=np.asarray(true_lon), true_height=np.asarray(true_h),
+            true_w_nb_b=sc.w_nb_b(t), encoder_alpha=alpha_enc[index],
+            encoder_beta=beta_enc[index], gimbal_alpha_rate=gimbal_rate_alpha,
+            gimbal_beta_rate=gimbal_rate_beta, nav_w_nb_b=nav_w_nb_b, errors=errors,
+            imu_sample=np.arange(k0 + 1, k1 + 1, dtype=np.int64) if self._keep_imu else None,
+            imu_dtheta_m=dtheta_m if self._keep_imu else None,
+            imu_dv_m=dv_m if self._keep_imu else None,
+        )
+
+    def chunks(self, n: int = DEFAULT_CHUNK) -> Iterator[OutputChunk]:
+        """Advance chunk by chunk until done."""
+        while not self.done:
+            yield self.advance(n)
+
+
+def run_batch(
+    config: RunConfig, *, chunk: int = DEFAULT_CHUNK,
+    on_chunk: Callable[[OutputChunk], None] | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+    keep_imu: bool = False,
+) -> RunResult:
+    """
+    Run a whole simulation and collect the error series at the output samples.
+
+    Parameters
+    ----------
+    config : RunConfig
+    chunk : samples per chunk (the result does not depend on it)
+    on_chunk : called with every :class:`OutputChunk` (e.g. to write a bag)
+    on_progress : called with (samples done, samples total) after every chunk
+    keep_imu : pass the measured increments of every sample to ``on_chunk``
+    """
+    start = time.perf_counter()
+    run = BatchRun(config, keep_imu=keep_imu)
+    times: list[Array] = []
+    parts: list[ErrorSeries] = []
+    for out in run.chunks(chunk):
+        times.append(out.time)
+        parts.append(out.errors)
+        if on_chunk is not None:
+            on_chunk(out)
+        if on_progress is not None:
+            on_progress(run.samples_done, config.n_samples)
+    return RunResult(config=config, time=np.concatenate(times),
+                     errors=concatenate_errors(parts), samples=run.samples_done,
+                     wall_s=time.perf_counter() - start)

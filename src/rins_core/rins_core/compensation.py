@@ -1,0 +1,227 @@
+"""
+Rotation compensation and the ROS attitude convention.
+
+The navigator integrates the IMU's attitude ``C_m_n``; the vehicle's attitude follows from
+the encoder angles and the mounting (DESIGN section 4):
+``C_b_n = C_m_n @ C_m_b.T`` with ``C_m_b = C_p_b(alpha, beta) @ C_m_p``. The ideal gimbal
+axes are used: the navigator knows the encoder angles, not the axis tilt.
+
+At the ROS boundary the vehicle frame ``b`` (x right, y forward, z up) is replaced by
+REP-103's ``base_link`` (x forward, y left, z up) in ENU. The ``base_link`` axes in ``b``
+are forward = ``b_y``, left = ``-b_x``, up = ``b_z``; as the columns of a matrix they give
+
+    C_baselink_b = [[0, -1, 0],
+                    [1,  0, 0],
+                    [0,  0, 1]]   (= Rz(+90 deg))
+
+which maps ``base_link`` coordinates to ``b`` coordinates (``v_b = C_baselink_b @
+v_baselink``; its first column is the forward axis ``b_y``). The chain rule
+``C_a_c = C_b_c @ C_a_b`` then gives ``C_baselink_n = C_b_n @ C_baselink_b``, whose
+quaternion is the ``orientation`` of ``/nav/odometry``.
+
+References
+----------
+REP-103, Standard Units of Measure and Coordinate Conventions (ROS Enhancement Proposal).
+Wei, Zha & Chang 2022, Meas. Sci. Technol. 33 095105: the vehicle attitude of a dual-axis
+RINS from the IMU attitude and the gimbal angles.
+"""
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rins_core.rotation import dcm_from_quat, euler_from_dcm, quat_from_dcm
+from rins_core.turntable import C_p_b, w_bp_p
+
+Array = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+C_BASELINK_B = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+"""``C_baselink_b``: columns are the ``base_link`` axes (forward, left, up) in ``b``."""
+C_BASELINK_B.setflags(write=False)
+
+
+def vehicle_attitude(
+    C_m_n: ArrayLike, alpha: ArrayLike, beta: ArrayLike, C_m_p: ArrayLike
+) -> Array:
+    """
+    Vehicle attitude ``C_b_n = C_m_n @ (C_p_b(alpha, beta) @ C_m_p).T``.
+
+    Parameters
+    ----------
+    C_m_n : (..., 3, 3) array, IMU attitude from the navigator
+    alpha, beta : (...) arrays, rad, outer and inner encoder angles
+    C_m_p : (3, 3) or (..., 3, 3) array, IMU mounting on the inner gimbal
+
+    Returns
+    -------
+    C_b_n : (..., 3, 3) array
+    """
+    C_m_b = C_p_b(alpha, beta) @ np.asarray(C_m_p, dtype=np.float64)
+    result: Array = np.asarray(C_m_n, dtype=np.float64) @ np.swapaxes(C_m_b, -1, -2)
+    return result
+
+
+def vehicle_euler(
+    C_m_n: ArrayLike, alpha: ArrayLike, beta: ArrayLike, C_m_p: ArrayLike
+) -> tuple[Array, Array, Array]:
+    """
+    Vehicle heading, pitch and roll (rad) in DESIGN's convention, from the IMU attitude.
+
+    See :func:`vehicle_attitude` and :func:`rins_core.rotation.euler_from_dcm`.
+    """
+    return euler_from_dcm(vehicle_attitude(C_m_n, alpha, beta, C_m_p))
+
+
+RATE_STEP_THRESHOLD = 0.1 * math.pi / 180.0
+"""A change of a gimbal rate (rad/s) between consecutive sample intervals larger than this
+is a rate step. 0.1 deg/s in one 10 ms sample would be an acceleration of 10 deg/s^2, more
+than turntables of this class do; the ideal profile's steps are 6 deg/s."""
+
+
+class RateStepDetector:
+    """
+    The ``rate_step`` input of :meth:`rins_core.strapdown.Strapdown.run`, from gimbal rates.
+
+    The previous-sample coning and sculling corrections take the previous interval as
+    evidence about the current one; across a jump of a gimbal rate (the ideal profile jumps
+    between rest and cruise on sample ticks) that evidence is wrong and would add about
+    4e-8 rad of attitude error per jump. Sample ``k`` is flagged when the rate of its
+    interval ``(t_{k-1}, t_k]`` differs from the previous interval's by more than
+    ``threshold``. The live navigator and the batch runner both feed it the joint-state
+    rates at the interval starts, so both flag the same samples.
+
+    Parameters
+    ----------
+    threshold : float, rad/s
+    """
+
+    def __init__(self, threshold: float = RATE_STEP_THRESHOLD) -> None:
+        self.threshold = threshold
+        self._previous: Array | None = None
+
+    def flags(self, interval_rates: ArrayLike) -> BoolArray:
+        """
+        Flags of the next ``N`` samples.
+
+        Parameters
+        ----------
+        interval_rates : (N, 2) array, rad/s, outer and inner gimbal rates of each sample's
+            interval: the joint-state velocities at the interval starts ``t_{k-1}``.
+
+        Returns
+        -------
+        (N,) bool array
+        """
+        rates = np.asarray(interval_rates, dtype=np.float64).reshape(-1, 2)
+        if rates.shape[0] == 0:
+            return np.zeros(0, dtype=np.bool_)
+        previous = rates[:1] if self._previous is None else self._previous
+        before = np.concatenate([previous, rates[:-1]])
+        self._previous = rates[-1:].copy()
+        flags: BoolArray = np.any(np.abs(rates - before) > self.threshold, axis=1)
+        return flags
+
+
+def ros_orientation_enu_flu(C_b_n: ArrayLike) -> Array:
+    """
+    REP-103 orientation of ``base_link`` (x forward, y left, z up) in ENU.
+
+    ``C_baselink_n = C_b_n @ C_BASELINK_B``. A vehicle heading North (DESIGN heading 0)
+    has ROS yaw +pi/2; nose up (positive DESIGN pitch) is negative ROS pitch, since ROS
+    pitch turns about the left axis and turns the forward axis down.
+
+    Parameters
+    ----------
+    C_b_n : (..., 3, 3) array, vehicle attitude (``b``: x right, y forward, z up)
+
+    Returns
+    -------
+    (..., 4) array, quaternion ``[x, y, z, w]`` of ``C_baselink_n``, with ``w >= 0``
+    """
+    return quat_from_dcm(np.asarray(C_b_n, dtype=np.float64) @ C_BASELINK_B)
+
+
+def C_b_n_from_ros_orientation(q_baselink_n: ArrayLike) -> Array:
+    """
+    Inverse of :func:`ros_orientation_enu_flu`: ``C_b_n = C_baselink_n @ C_BASELINK_B.T``.
+
+    Parameters
+    ----------
+    q_baselink_n : (..., 4) array, quaternion ``[x, y, z, w]``
+
+    Returns
+    -------
+    C_b_n : (..., 3, 3) array
+    """
+    result: Array = dcm_from_quat(q_baselink_n) @ C_BASELINK_B.T
+    return result
+
+
+def vector_b_to_base_link(v_b: ArrayLike) -> Array:
+    """
+    Coordinates of a vector from ``b`` to ``base_link``, e.g. a twist's two parts.
+
+    ``v_baselink = C_BASELINK_B.T @ v_b = [v_y, -v_x, v_z]``.
+
+    Parameters
+    ----------
+    v_b : (..., 3) array
+
+    Returns
+    -------
+    (..., 3) array
+    """
+    result: Array = np.asarray(v_b, dtype=np.float64) @ C_BASELINK_B
+    return result
+
+
+def vector_base_link_to_b(v_baselink: ArrayLike) -> Array:
+    """
+    Inverse of :func:`vector_b_to_base_link`: ``v_b = C_BASELINK_B @ v_baselink``.
+
+    Parameters
+    ----------
+    v_baselink : (..., 3) array
+
+    Returns
+    -------
+    (..., 3) array
+    """
+    result: Array = np.asarray(v_baselink, dtype=np.float64) @ C_BASELINK_B.T
+    return result
+
+
+def vehicle_rate_b(
+    w_im_m: ArrayLike, C_m_n: ArrayLike, w_in_n: ArrayLike, alpha: ArrayLike, beta: ArrayLike,
+    alpha_rate: ArrayLike, beta_rate: ArrayLike, C_m_p: ArrayLike,
+) -> Array:
+    """
+    Vehicle angular rate ``w_nb_b`` from the IMU rate and the gimbal motion.
+
+    ``w_nm = w_nb + w_bp`` (the IMU is fixed to ``p``), so
+    ``w_nb_b = C_m_b (w_im_m - C_n_m w_in_n) - C_p_b w_bp_p`` with ``C_m_b = C_p_b C_m_p``.
+    With interval-mean IMU rates the result is the interval mean, not the value at the
+    interval end.
+
+    Parameters
+    ----------
+    w_im_m : (..., 3) rad/s, IMU angular rate (compensated measurement)
+    C_m_n : (..., 3, 3), IMU attitude
+    w_in_n : (..., 3) rad/s, rate of ``n`` relative to inertial space
+    alpha, beta, alpha_rate, beta_rate : (...) encoder angles (rad) and rates (rad/s)
+    C_m_p : (3, 3), mounting
+
+    Returns
+    -------
+    (..., 3) array, rad/s
+    """
+    C_pb = C_p_b(alpha, beta)
+    C_mb = C_pb @ np.asarray(C_m_p, dtype=np.float64)
+    C_nm = np.swapaxes(np.asarray(C_m_n, dtype=np.float64), -1, -2)
+    w_nm_m = np.asarray(w_im_m, dtype=np.float64) - np.einsum(
+        '...ij,...j->...i', C_nm, np.asarray(w_in_n, dtype=np.float64))
+    w_bp = np.einsum('...ij,...j->...i', C_pb, w_bp_p(beta, alpha_rate, beta_rate))
+    result: Array = np.einsum('...ij,...j->...i', C_mb, w_nm_m) - w_bp
+    return result

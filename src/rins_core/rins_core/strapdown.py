@@ -1,0 +1,728 @@
+"""
+Strapdown navigation in ``n`` (ENU): IMU attitude ``C_m_n``, velocity, latitude, longitude.
+
+The navigator integrates the IMU's own attitude ``C_m_n``, its Earth-referenced velocity
+``v_n``, latitude and longitude from the increments of the IMU.
+
+The height is held at the reference (DESIGN section 4: a marine INS; the vertical channel
+is unstable and the paper ignores it). The vertical channel is simply not integrated: after
+every update ``v_U = 0`` and ``h = h_ref``, and the horizontal equations see ``v_U = 0``.
+In ENU the normal gravity ``g_n = [0, 0, -g]`` has an Up component only, so with the
+vertical channel dropped it cancels from the horizontal equations identically and is not
+evaluated at all (nor is the Up specific force).
+
+Algorithm (one update per sample, previous-sample forms; Savage 1998)
+-----------------------------------------------------------------------
+With the increments ``dtheta_k``, ``dv_k`` over ``(t_{k-1}, t_k]`` in ``m`` and
+``dt = t_k - t_{k-1}``:
+
+1. Known IMU errors are removed: ``true = inv(I + K + A) (measured - bias dt)``.
+2. Earth quantities at the interval midpoint, extrapolated from the last change of the
+   state (``L_mid = L_{k-1} + (L_{k-1} - L_{k-2}) / 2``, likewise ``v_mid``): WGS-84 radii,
+   ``w_ie_n``, ``w_en_n`` and ``zeta = w_in_n dt``, the rotation of
+   ``n(k)`` relative to ``n(k-1)`` over the interval.
+3. Velocity: ``dv_sf_m = dv_k + 1/2 dtheta_k x dv_k + 1/6 dtheta_k x (dtheta_k x dv_k)
+   + 1/12 (dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k)`` (rotation compensation through
+   second order in ``dtheta``, and sculling; in ``m(k-1)``), then
+   ``dv_sf_n = (I - 1/2 [zeta x]) C_m_n(k-1) dv_sf_m`` and
+   ``v_k = v_{k-1} + dv_sf_n + (g_n - (2 w_ie_n + w_en_n) x v_mid) dt``, horizontal
+   components only.
+4. Position, trapezoidal in velocity: ``L_k = L_{k-1} + v_N,avg dt / (R_M + h)``,
+   ``lambda_k = lambda_{k-1} + v_E,avg dt / ((R_N + h) cos L)`` with
+   ``v_avg = (v_{k-1} + v_k) / 2`` and the radii and ``cos L`` at ``L_mid``.
+5. Attitude: ``phi_k = dtheta_k + 1/12 dtheta_{k-1} x dtheta_k`` (two-sample coning
+   correction, previous-sample form) is the rotation vector of ``m(k)`` relative to
+   ``m(k-1)``; ``C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1)`` with
+   ``C_m(k)_m(k-1) = exp([phi_k x])`` and ``C_n(k-1)_n(k) = exp(-[zeta x])``.
+
+The attitude is propagated as the quaternion ``q_m_n`` ``[x, y, z, w]``, normalised after
+every update (see :func:`strapdown_kernel` for why). The first sample of a run has no
+previous increments and no previous state change: the coning and sculling corrections and
+the midpoint extrapolation are zero there (one sample's second-order terms, once).
+
+Rate steps
+----------
+The previous-sample coning and sculling terms estimate the motion inside an interval from
+the previous one, assuming rates and specific force smooth across ``t_{k-1}``. An ideal
+turntable (DESIGN's default profile) jumps from rest to 6 deg/s exactly at a sample tick;
+there the estimate is wrong by ``1/12 w_sway x w_gimbal dt^2`` (4e-8 rad, 0.009 arcsec, at
+100 Hz for the Table 4 sway) and ``1/12 f x w_gimbal dt^2`` (8e-6 m/s) at every start and
+stop, which do not cancel: about 0.006 nmi after 72 h of zha16 with no sensor errors. A
+caller that knows the steps (the navigation computer commands the turntable;
+:func:`rins_core.compensation.turntable_rate_steps` reads them off the profile) passes
+``rate_step`` to :meth:`Strapdown.run`; those samples are integrated without the two
+corrections, as first samples are, and the same 72 h stay within 3e-5 nmi.
+
+References
+----------
+Savage 1998, J. Guid. Control Dyn. 21(1) 19-28 (attitude) and 21(2) 208-221 (velocity and
+position). Groves 2013, section 5.5 (the local-navigation-frame equations).
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rins_core._jit import jit
+from rins_core.earth import OMEGA_IE, radii_kernel
+from rins_core.rotation import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+# Layout of the flat state array updated in place by the kernel.
+Q = slice(0, 4)
+"""Attitude quaternion ``q_m_n`` ``[x, y, z, w]``."""
+QX, QY, QZ, QW = 0, 1, 2, 3
+V = slice(4, 7)
+"""Velocity ``v_n`` (m/s, E N U; U stays 0)."""
+VE, VN, VU = 4, 5, 6
+LAT = 7
+"""Geodetic latitude (rad)."""
+LON = 8
+"""Longitude (rad)."""
+HEIGHT = 9
+"""Height above the ellipsoid (m), held at the reference."""
+DTHETA_PREV_X = 10
+DTHETA_PREV = slice(DTHETA_PREV_X, DTHETA_PREV_X + 3)
+"""Compensated angle increment of the previous sample (rad, ``m``)."""
+DV_PREV_X = 13
+DV_PREV = slice(DV_PREV_X, DV_PREV_X + 3)
+"""Compensated velocity increment of the previous sample (m/s, ``m``)."""
+DELTA_V_PREV_E = 16
+DELTA_V_PREV = slice(DELTA_V_PREV_E, DELTA_V_PREV_E + 3)
+"""Change of ``v_n`` over the previous sample, ``v_{k-1} - v_{k-2}`` (m/s)."""
+DELTA_LAT_PREV = 19
+"""Change of latitude over the previous sample (rad)."""
+SAMPLE = 20
+"""Index ``k`` of the last sample processed (an integer held exactly in a float)."""
+LAT_COMP = 21
+"""Low-order part lost from the latitude sum (rad), of compensated (Kahan) summation."""
+LON_COMP = 22
+"""Low-order part lost from the longitude sum (rad)."""
+STATE_SIZE = 23
+
+# Below this rotation angle (rad) the quaternion of a rotation vector is evaluated by its
+# Taylor series through x^6; the first term dropped, x^8 / (2^8 8!), is < 4e-18 there.
+_SERIES_LIMIT2 = 0.05**2
+
+
+class StrapdownError(ValueError):
+    """Bad strapdown configuration or input; the message names the argument."""
+
+
+@dataclass(frozen=True, init=False, eq=False)
+class NavState:
+    """
+    Navigation state: IMU attitude, velocity and position.
+
+    Attributes
+    ----------
+    C_m_n : (3, 3) array, IMU (installation frame) to ENU
+    v_n : (3,) array, m/s, velocity relative to the Earth, E N U. The navigator's vertical
+        velocity is always 0 (the vertical channel is not integrated); an initial ``v_U``
+        is ignored.
+    latitude, longitude : float, rad (geodetic)
+    height : float, m above the ellipsoid, held constant by the navigator
+    """
+
+    C_m_n: Array
+    v_n: Array
+    latitude: float
+    longitude: float
+    height: float
+
+    def __init__(
+        self, *, C_m_n: ArrayLike, v_n: ArrayLike, latitude: float, longitude: float,
+        height: float = 0.0,
+    ) -> None:
+        C = np.array(C_m_n, dtype=np.float64)
+        v = np.array(v_n, dtype=np.float64)
+        if C.shape != (3, 3) or not np.all(np.isfinite(C)):
+            raise StrapdownError(f'C_m_n: expected a finite 3x3 matrix, got {C_m_n!r}')
+        if v.shape != (3,) or not np.all(np.isfinite(v)):
+            raise StrapdownError(f'v_n: expected 3 finite numbers, got {v_n!r}')
+        if not abs(float(latitude)) < 0.5 * math.pi:
+            raise StrapdownError(f'latitude = {latitude!r} rad: allowed: |L| < pi/2')
+        for name, value in (('longitude', longitude), ('height', height)):
+            if not math.isfinite(float(value)):
+                raise StrapdownError(f'{name} = {value!r}: must be finite')
+        C.setflags(write=False)
+        v.setflags(write=False)
+        object.__setattr__(self, 'C_m_n', C)
+        object.__setattr__(self, 'v_n', v)
+        object.__setattr__(self, 'latitude', float(latitude))
+        object.__setattr__(self, 'longitude', float(longitude))
+        object.__setattr__(self, 'height', float(height))
+
+
+def perturbed_state(
+    state: NavState, *,
+    attitude_error_n: ArrayLike = (0.0, 0.0, 0.0),
+    velocity_error_n: ArrayLike = (0.0, 0.0, 0.0),
+    latitude_error: float = 0.0,
+    longitude_error: float = 0.0,
+) -> NavState:
+    """
+    A state with initial errors added, in the convention of :mod:`rins_core.nav_errors`.
+
+    Parameters
+    ----------
+    state : NavState, the true state
+    attitude_error_n : (3,) array, rad, E N U
+        Small-angle attitude error ``phi``: ``C_m_n_nav = exp(-[phi x]) C_m_n``, so
+        ``C_m_n_nav @ C_m_n.T ~ I - [phi x]``.
+    velocity_error_n : (3,) array, m/s, E N U (the vertical component has no effect)
+    latitude_error, longitude_error : float, rad
+
+    Returns
+    -------
+    NavState
+    """
+    phi = np.asarray(attitude_error_n, dtype=np.float64)
+    dv = np.asarray(velocity_error_n, dtype=np.float64)
+    if phi.shape != (3,) or dv.shape != (3,):
+        raise StrapdownError('attitude_error_n and velocity_error_n: expected 3 numbers each')
+    return NavState(
+        C_m_n=dcm_from_rotvec(-phi) @ state.C_m_n,
+        v_n=state.v_n + dv,
+        latitude=state.latitude + latitude_error,
+        longitude=state.longitude + longitude_error,
+        height=state.height,
+    )
+
+
+def error_matrix(scale_factor: ArrayLike, installation: ArrayLike) -> Array:
+    """
+    ``I + K + A`` of one sensor triad, ``measured = (I + K + A) @ true + bias``.
+
+    Parameters
+    ----------
+    scale_factor : (3,) array, dimensionless (``K = diag(scale_factor)``)
+    installation : (6,) array, rad: ``k12 k13 k21 k23 k31 k32`` with ``A[0,1] = k12``,
+        ``A[0,2] = k13``, ``A[1,0] = k21``, ``A[1,2] = k23``, ``A[2,0] = k31``,
+        ``A[2,1] = k32``
+
+    Returns
+    -------
+    (3, 3) array
+    """
+    K = np.asarray(scale_factor, dtype=np.float64)
+    k = np.asarray(installation, dtype=np.float64)
+    if K.shape != (3,) or k.shape != (6,):
+        raise StrapdownError(
+            f'scale factor {K.shape} / installation {k.shape}: expected 3 and 6 values'
+        )
+    M = np.eye(3) + np.diag(K)
+    M[0, 1], M[0, 2], M[1, 0], M[1, 2], M[2, 0], M[2, 1] = k
+    return M
+
+
+def _triple(value: ArrayLike, name: str, length: int = 3) -> Array:
+    a = np.array(value, dtype=np.float64).reshape(-1)
+    if a.size == 1:
+        a = np.full(length, a[0])
+    if a.shape != (length,) or not np.all(np.isfinite(a)):
+        raise StrapdownError(f'{name} = {value!r}: expected 1 or {length} finite numbers')
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, init=False, eq=False)
+class Calibration:
+    """
+    Known (calibrated) IMU errors, removed from the increments before integration.
+
+    Each value may be given once for all axes or per axis (of ``m``).
+
+    Attributes
+    ----------
+    gyro_bias : (3,) rad/s
+    gyro_scale_factor : (3,) dimensionless
+    gyro_installation : (6,) rad, ``k12 k13 k21 k23 k31 k32`` (see :func:`error_matrix`)
+    accel_bias : (3,) m/s^2
+    accel_scale_factor : (3,) dimensionless
+    accel_installation : (6,) rad
+    """
+
+    gyro_bias: Array
+    gyro_scale_factor: Array
+    gyro_installation: Array
+    accel_bias: Array
+    accel_scale_factor: Array
+    accel_installation: Array
+
+    def __init__(
+        self, *,
+        gyro_bias: ArrayLike = 0.0,
+        gyro_scale_factor: ArrayLike = 0.0,
+        gyro_installation: ArrayLike = 0.0,
+        accel_bias: ArrayLike = 0.0,
+        accel_scale_factor: ArrayLike = 0.0,
+        accel_installation: ArrayLike = 0.0,
+    ) -> None:
+        object.__setattr__(self, 'gyro_bias', _triple(gyro_bias, 'gyro_bias'))
+        object.__setattr__(self, 'gyro_scale_factor',
+                           _triple(gyro_scale_factor, 'gyro_scale_factor'))
+        object.__setattr__(self, 'gyro_installation',
+                           _triple(gyro_installation, 'gyro_installation', 6))
+        object.__setattr__(self, 'accel_bias', _triple(accel_bias, 'accel_bias'))
+        object.__setattr__(self, 'accel_scale_factor',
+                           _triple(accel_scale_factor, 'accel_scale_factor'))
+        object.__setattr__(self, 'accel_installation',
+                           _triple(accel_installation, 'accel_installation', 6))
+
+    def inverse_matrices(self) -> tuple[Array, Array]:
+        """``inv(I + K + A)`` of the gyro and the accelerometer triad."""
+        gyro = error_matrix(self.gyro_scale_factor, self.gyro_installation)
+        accel = error_matrix(self.accel_scale_factor, self.accel_installation)
+        for name, M in (('gyro', gyro), ('accel', accel)):
+            if np.linalg.cond(M) > 1e3:
+                raise StrapdownError(f'{name} scale factor / installation: I + K + A is '
+                                     'near singular; allowed: small errors')
+        inverse_gyro = np.asarray(np.linalg.inv(gyro), dtype=np.float64)
+        inverse_accel = np.asarray(np.linalg.inv(accel), dtype=np.float64)
+        return inverse_gyro, inverse_accel
+
+
+@dataclass(frozen=True, eq=False)
+class NavOutput:
+    """
+    Navigation solution at the recorded samples.
+
+    Attributes
+    ----------
+    sample : (M,) int array, sample index ``k`` (state at ``t_k = k / rate_hz``)
+    time : (M,) array, s
+    q_m_n : (M, 4) array, attitude quaternion ``[x, y, z, w]``
+    v_n : (M, 3) array, m/s, E N U
+    latitude, longitude : (M,) arrays, rad
+    height : (M,) array, m (the held reference)
+    """
+
+    sample: IntArray
+    time: Array
+    q_m_n: Array
+    v_n: Array
+    latitude: Array
+    longitude: Array
+    height: Array
+
+    @property
+    def C_m_n(self) -> Array:
+        """Attitude as direction cosine matrices, ``(M, 3, 3)``."""
+        return dcm_from_quat(self.q_m_n)
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+
+@jit
+def _quat_from_rotvec(x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """Quaternion ``[x, y, z, w]`` of a rotation vector (scalar, for the kernel)."""
+    a2 = x * x + y * y + z * z
+    if a2 < _SERIES_LIMIT2:
+        # sin(a/2)/a and cos(a/2) through a^6: no square root or trigonometry per sample.
+        s = 0.5 - a2 * (1.0 / 48.0 - a2 * (1.0 / 3840.0 - a2 / 645120.0))
+        c = 1.0 - a2 * (1.0 / 8.0 - a2 * (1.0 / 384.0 - a2 / 46080.0))
+    else:
+        a = math.sqrt(a2)
+        s = math.sin(0.5 * a) / a
+        c = math.cos(0.5 * a)
+    return s * x, s * y, s * z, c
+
+
+@jit
+def _quat_multiply(
+    px: float, py: float, pz: float, pw: float, qx: float, qy: float, qz: float, qw: float
+) -> tuple[float, float, float, float]:
+    """Hamilton product ``p * q`` (scalar, for the kernel); see rotation.quat_multiply."""
+    return (
+        pw * qx + qw * px + (py * qz - pz * qy),
+        pw * qy + qw * py + (pz * qx - px * qz),
+        pw * qz + qw * pz + (px * qy - py * qx),
+        pw * qw - (px * qx + py * qy + pz * qz),
+    )
+
+
+@jit
+def _quat_rotate(
+    qx: float, qy: float, qz: float, qw: float, x: float, y: float, z: float
+) -> tuple[float, float, float]:
+    """``C(q) @ v`` for a unit quaternion: ``v + w t + q_v x t`` with ``t = 2 q_v x v``."""
+    tx = 2.0 * (qy * z - qz * y)
+    ty = 2.0 * (qz * x - qx * z)
+    tz = 2.0 * (qx * y - qy * x)
+    return (
+        x + qw * tx + (qy * tz - qz * ty),
+        y + qw * ty + (qz * tx - qx * tz),
+        z + qw * tz + (qx * ty - qy * tx),
+    )
+
+
+@jit
+def strapdown_kernel(
+    state: Array,
+    gyro_matrix: Array,
+    gyro_bias_increment: Array,
+    accel_matrix: Array,
+    accel_bias_increment: Array,
+    dt: float,
+    dtheta_m: Array,
+    dv_m: Array,
+    output_every: int,
+    out_sample: IntArray,
+    out_q: Array,
+    out_v: Array,
+    out_lat: Array,
+    out_lon: Array,
+    rate_step: NDArray[np.bool_],
+) -> int:
+    """
+    Integrate ``N`` samples, updating ``state`` in place; record every ``output_every``-th.
+
+    Parameters
+    ----------
+    state : (STATE_SIZE,) array, layout given by the module's index constants
+    gyro_matrix, accel_matrix : (3, 3) arrays, ``inv(I + K + A)`` of each triad
+    gyro_bias_increment, accel_bias_increment : (3,) arrays, ``bias * dt`` (rad, m/s)
+    dt : float, s, sample interval
+    dtheta_m, dv_m : (N, 3) arrays, measured increments (rad, m/s) in ``m``
+    output_every : int >= 1; the state after sample ``k`` is recorded when
+        ``k % output_every == 0``
+    out_sample, out_q, out_v, out_lat, out_lon : preallocated outputs, at least as many
+        rows as recorded samples
+    rate_step : (N,) bool array, True where the rates step at the start of the interval:
+        the coning and sculling corrections of that sample are skipped
+
+    Returns
+    -------
+    int, the number of rows written
+
+    Notes
+    -----
+    Orders of the approximations (Savage 1998; ``x = Omega dt`` for a motion of angular
+    frequency ``Omega``):
+
+    - Rotation compensation ``1/2 dtheta x dv + 1/6 dtheta x (dtheta x dv)``: the first two
+      terms of Savage's exact form for a constant-direction rotation,
+      ``(1 - cos a)/a^2 a x v + (1 - sin a / a)/a^2 a x (a x v)``; the next is O(dtheta^3).
+      With the 1/2 term alone, an IMU turning at a constant rate w in a constant specific
+      force f (a gimbal move) integrates ``w^2 f_perp dt^3 / 6`` of velocity error per
+      sample: 1e-6 m/s^2 (0.1 micro-g) for 6 deg/s about an axis at 45 deg to gravity at
+      100 Hz. The third-order term cancels it.
+    - Coning ``1/12 dtheta_{k-1} x dtheta_k`` and sculling ``1/12 (dtheta_{k-1} x dv_k +
+      dv_{k-1} x dtheta_k)`` are exact for rates and specific forces linear in time over
+      the two intervals; for classical coning of frequency Omega the residual is
+      ``x^2 / 5`` of the coning rate (a^2 x^5 / 60 per update against a^2 x^3 / 12).
+    - ``n``-frame rotation ``exp(-[zeta x])`` from the midpoint ``w_in_n``: midpoint rule,
+      local error O(dt^3); ``|zeta| ~ 1e-6`` so the non-commutativity is negligible.
+    - ``(I - 1/2 [zeta x])`` refers the specific-force increment to the mid-interval ``n``
+      frame to first order in ``zeta``; the neglected ``zeta^2 / 8 ~ 1e-13`` is relative.
+    - Gravity and Coriolis at the extrapolated midpoint: local error O(dt^3), a second-order
+      method overall, as is the trapezoidal position update. The radii and ``cos L`` of the
+      position update come from the extrapolated midpoint latitude, which differs from the
+      true midpoint by O(dt^2 L'') - a relative change of the radii of e^2 times that.
+
+    The quaternion, not the DCM, is propagated: a product of unit quaternions is a unit
+    quaternion, so round-off only moves its norm, and dividing by the norm after every
+    update (a square root and four multiplications) restores it exactly without changing
+    the rotation represented. A propagated DCM would need a 3x3 product per update and a
+    separate re-orthonormalisation whose correction itself rotates the attitude slightly.
+    """
+    n_samples = dtheta_m.shape[0]
+    h = state[HEIGHT]
+    gyro_bx = gyro_bias_increment[0]
+    gyro_by = gyro_bias_increment[1]
+    gyro_bz = gyro_bias_increment[2]
+    accel_bx = accel_bias_increment[0]
+    accel_by = accel_bias_increment[1]
+    accel_bz = accel_bias_increment[2]
+    G = gyro_matrix
+    M = accel_matrix
+
+    qx, qy, qz, qw = state[QX], state[QY], state[QZ], state[QW]
+    v_e, v_north = state[VE], state[VN]
+    lat, lon = state[LAT], state[LON]
+    thp0, thp1, thp2 = state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2]
+    dvp0, dvp1, dvp2 = state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2]
+    delta_ve, delta_vn = state[DELTA_V_PREV_E], state[DELTA_V_PREV_E + 1]
+    delta_lat = state[DELTA_LAT_PREV]
+    lat_comp, lon_comp = state[LAT_COMP], state[LON_COMP]
+    k = np.int64(state[SAMPLE])
+    n_out = 0
+
+    for i in range(n_samples):
+        k += 1
+        if rate_step[i]:
+            # The motion steps at t_{k-1}: the previous interval says nothing about this
+            # one, so neither correction extrapolates from it (as for a first sample).
+            thp0 = thp1 = thp2 = 0.0
+            dvp0 = dvp1 = dvp2 = 0.0
+        # 1. Compensate the known errors: true = inv(I + K + A) (measured - bias dt).
+        x0 = dtheta_m[i, 0] - gyro_bx
+        x1 = dtheta_m[i, 1] - gyro_by
+        x2 = dtheta_m[i, 2] - gyro_bz
+        th0 = G[0, 0] * x0 + G[0, 1] * x1 + G[0, 2] * x2
+        th1 = G[1, 0] * x0 + G[1, 1] * x1 + G[1, 2] * x2
+        th2 = G[2, 0] * x0 + G[2, 1] * x1 + G[2, 2] * x2
+        x0 = dv_m[i, 0] - accel_bx
+        x1 = dv_m[i, 1] - accel_by
+        x2 = dv_m[i, 2] - accel_bz
+        dv0 = M[0, 0] * x0 + M[0, 1] * x1 + M[0, 2] * x2
+        dv1 = M[1, 0] * x0 + M[1, 1] * x1 + M[1, 2] * x2
+        dv2 = M[2, 0] * x0 + M[2, 1] * x1 + M[2, 2] * x2
+
+        # 2. Earth quantities at the midpoint of the interval, extrapolated from the last
+        #    change of latitude and velocity (the new state is not known yet).
+        lat_mid = lat + 0.5 * delta_lat
+        ve_mid = v_e + 0.5 * delta_ve
+        vn_mid = v_north + 0.5 * delta_vn
+        R_M, R_N = radii_kernel(lat_mid)
+        sin_lat = math.sin(lat_mid)
+        cos_lat = math.cos(lat_mid)
+        rm_h = R_M + h
+        rn_h = R_N + h
+        # w_ie_n = [0, Omega cos L, Omega sin L]; w_en_n = [-v_N/(R_M+h), v_E/(R_N+h),
+        # v_E tan L/(R_N+h)]: the rate of n relative to e as the vehicle moves.
+        wie1 = OMEGA_IE * cos_lat
+        wie2 = OMEGA_IE * sin_lat
+        wen0 = -vn_mid / rm_h
+        wen1 = ve_mid / rn_h
+        wen2 = ve_mid * sin_lat / (cos_lat * rn_h)
+        # zeta: rotation vector of n(k) relative to n(k-1), in n.
+        z0 = wen0 * dt
+        z1 = (wie1 + wen1) * dt
+        z2 = (wie2 + wen2) * dt
+
+        # 3. Velocity. Specific-force increment in m(k-1): raw + rotation (through second
+        #    order in dtheta) + sculling (previous-sample form).
+        r0 = th1 * dv2 - th2 * dv1
+        r1 = th2 * dv0 - th0 * dv2
+        r2 = th0 * dv1 - th1 * dv0
+        u0 = dv0 + 0.5 * r0 + (1.0 / 6.0) * (th1 * r2 - th2 * r1) + (1.0 / 12.0) * (
+            (thp1 * dv2 - thp2 * dv1) + (dvp1 * th2 - dvp2 * th1))
+        u1 = dv1 + 0.5 * r1 + (1.0 / 6.0) * (th2 * r0 - th0 * r2) + (1.0 / 12.0) * (
+            (thp2 * dv0 - thp0 * dv2) + (dvp2 * th0 - dvp0 * th2))
+        u2 = dv2 + 0.5 * r2 + (1.0 / 6.0) * (th0 * r1 - th1 * r0) + (1.0 / 12.0) * (
+            (thp0 * dv1 - thp1 * dv0) + (dvp0 * th1 - dvp1 * th0))
+        # In n(k-1) with C_m_n(k-1), then to the mid-interval n: (I - 1/2 [zeta x]).
+        f0, f1, f2 = _quat_rotate(qx, qy, qz, qw, u0, u1, u2)
+        sf_e = f0 - 0.5 * (z1 * f2 - z2 * f1)
+        sf_n = f1 - 0.5 * (z2 * f0 - z0 * f2)
+        # Coriolis -(2 w_ie_n + w_en_n) x v_mid with v_U = 0, horizontal components. Gravity
+        # g_n = [0, 0, -g] and the Up specific force act on the vertical channel only, which
+        # is not integrated (v_U = 0), so neither is evaluated.
+        c2 = 2.0 * wie2 + wen2
+        cor_e = c2 * vn_mid
+        cor_n = -c2 * ve_mid
+        v_e_new = v_e + sf_e + cor_e * dt
+        v_n_new = v_north + sf_n + cor_n * dt
+
+        # 4. Position: trapezoidal in velocity, radii at the midpoint latitude. The sums
+        #    are compensated (Kahan): a slow drift adds ~1e-16 rad a sample, below an ulp
+        #    of the latitude and longitude themselves, which plain summation would round
+        #    away (or round systematically) sample after sample.
+        delta_lat = 0.5 * (v_north + v_n_new) * dt / rm_h
+        delta_lon = 0.5 * (v_e + v_e_new) * dt / (rn_h * cos_lat)
+        y = delta_lat - lat_comp
+        t = lat + y
+        lat_comp = (t - lat) - y
+        lat = t
+        y = delta_lon - lon_comp
+        t = lon + y
+        lon_comp = (t - lon) - y
+        lon = t
+
+        # 5. Attitude. phi: rotation vector of m(k) relative to m(k-1), in m(k-1), with the
+        #    second-order coning correction (previous-sample form).
+        p0 = th0 + (1.0 / 12.0) * (thp1 * th2 - thp2 * th1)
+        p1 = th1 + (1.0 / 12.0) * (thp2 * th0 - thp0 * th2)
+        p2 = th2 + (1.0 / 12.0) * (thp0 * th1 - thp1 * th0)
+        mx, my, mz, mw = _quat_from_rotvec(p0, p1, p2)
+        # q for C_n(k-1)_n(k) = exp(-[zeta x]): n(k) is turned by +zeta from n(k-1).
+        nx, ny, nz, nw = _quat_from_rotvec(-z0, -z1, -z2)
+        # C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1): body side first.
+        qx, qy, qz, qw = _quat_multiply(qx, qy, qz, qw, mx, my, mz, mw)
+        qx, qy, qz, qw = _quat_multiply(nx, ny, nz, nw, qx, qy, qz, qw)
+        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        qx /= norm
+        qy /= norm
+        qz /= norm
+        qw /= norm
+
+        # 6. Remember what the next sample's corrections and extrapolation need.
+        delta_ve = v_e_new - v_e
+        delta_vn = v_n_new - v_north
+        v_e, v_north = v_e_new, v_n_new
+        thp0, thp1, thp2 = th0, th1, th2
+        dvp0, dvp1, dvp2 = dv0, dv1, dv2
+
+        if k % output_every == 0:
+            out_sample[n_out] = k
+            out_q[n_out, 0] = qx
+            out_q[n_out, 1] = qy
+            out_q[n_out, 2] = qz
+            out_q[n_out, 3] = qw
+            out_v[n_out, 0] = v_e
+            out_v[n_out, 1] = v_north
+            out_v[n_out, 2] = 0.0
+            out_lat[n_out] = lat
+            out_lon[n_out] = lon
+            n_out += 1
+
+    state[QX], state[QY], state[QZ], state[QW] = qx, qy, qz, qw
+    state[VE], state[VN], state[VU] = v_e, v_north, 0.0
+    state[LAT], state[LON] = lat, lon
+    state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2] = thp0, thp1, thp2
+    state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2] = dvp0, dvp1, dvp2
+    state[DELTA_V_PREV_E], state[DELTA_V_PREV_E + 1] = delta_ve, delta_vn
+    state[DELTA_LAT_PREV] = delta_lat
+    state[LAT_COMP], state[LON_COMP] = lat_comp, lon_comp
+    state[SAMPLE] = float(k)
+    return n_out
+
+
+def _increments(value: ArrayLike, name: str) -> Array:
+    a = np.ascontiguousarray(value, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3:
+        raise StrapdownError(f'{name}: expected shape (N, 3), got {a.shape}')
+    if not np.all(np.isfinite(a)):
+        raise StrapdownError(f'{name}: contains non-finite values')
+    return a
+
+
+class Strapdown:
+    """
+    Strapdown navigator of the IMU attitude ``C_m_n``, ``v_n``, latitude and longitude.
+
+    Increments are fed with :meth:`run` in chunks of any length (one sample for a live
+    node, 100k for a batch run); the navigator keeps the previous increments and state
+    change between calls, so a chunked run equals one long run bit for bit. See the module
+    docstring for the algorithm and for ``rate_step`` (turntable rate steps).
+
+    Parameters
+    ----------
+    initial : NavState
+        State at sample 0, ``t_0 = 0`` (the truth, or :func:`perturbed_state` of it).
+    rate_hz : float
+        Sample rate; sample ``k`` covers ``((k-1)/rate_hz, k/rate_hz]``.
+    calibration : Calibration or None
+        Known IMU errors removed before integration; None: none.
+    """
+
+    def __init__(
+        self, *, initial: NavState, rate_hz: float, calibration: Calibration | None = None
+    ) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+            raise StrapdownError(f'rate_hz = {rate_hz!r}: allowed: finite, > 0')
+        self._rate_hz = float(rate_hz)
+        self._dt = 1.0 / self._rate_hz
+        cal = calibration if calibration is not None else Calibration()
+        self._calibration = cal
+        gyro_matrix, accel_matrix = cal.inverse_matrices()
+        self._gyro_matrix = np.ascontiguousarray(gyro_matrix)
+        self._accel_matrix = np.ascontiguousarray(accel_matrix)
+        self._gyro_bias_increment = np.array(cal.gyro_bias * self._dt)
+        self._accel_bias_increment = np.array(cal.accel_bias * self._dt)
+        orthogonality = float(np.max(np.abs(initial.C_m_n @ initial.C_m_n.T - np.eye(3))))
+        if orthogonality > 1e-9:
+            raise StrapdownError(f'initial C_m_n: not orthonormal (max |C C^T - I| = '
+                                 f'{orthogonality:.3g}, allowed <= 1e-9)')
+        if np.linalg.det(initial.C_m_n) < 0.0:
+            raise StrapdownError('initial C_m_n: determinant -1, a reflection')
+        state = np.zeros(STATE_SIZE)
+        state[Q] = quat_from_dcm(initial.C_m_n)
+        state[VE], state[VN] = initial.v_n[0], initial.v_n[1]
+        state[LAT], state[LON], state[HEIGHT] = (
+            initial.latitude, initial.longitude, initial.height)
+        self._state = state
+
+    @property
+    def rate_hz(self) -> float:
+        """Sample rate (Hz)."""
+        return self._rate_hz
+
+    @property
+    def calibration(self) -> Calibration:
+        """The known IMU errors being removed."""
+        return self._calibration
+
+    @property
+    def sample(self) -> int:
+        """Index ``k`` of the last sample processed (0 before the first)."""
+        return int(self._state[SAMPLE])
+
+    @property
+    def q_m_n(self) -> Array:
+        """Current attitude quaternion ``[x, y, z, w]`` (a copy)."""
+        return self._state[Q].copy()
+
+    @property
+    def state(self) -> NavState:
+        """Current navigation state (after sample :attr:`sample`)."""
+        s = self._state
+        return NavState(C_m_n=dcm_from_quat(s[Q]), v_n=s[V].copy(), latitude=float(s[LAT]),
+                        longitude=float(s[LON]), height=float(s[HEIGHT]))
+
+    def run(
+        self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, output_every: int = 1,
+        rate_step: ArrayLike | None = None,
+    ) -> NavOutput:
+        """
+        Integrate the next ``N`` samples of measured increments.
+
+        Parameters
+        ----------
+        dtheta_m : (N, 3) array, rad, angle increments in ``m``
+        dv_m : (N, 3) array, m/s, velocity increments in ``m``
+        output_every : int
+            Record the state after every sample ``k`` (counted from the start of the
+            navigation, across calls) with ``k % output_every == 0``.
+        rate_step : (N,) bool array or None
+            True for a sample whose interval starts at a step of the angular rate or the
+            specific force (an ideal gimbal starting or stopping at ``t_{k-1}``): its
+            coning and sculling corrections, which extrapolate from the previous interval,
+            are skipped. None: the motion is smooth at every tick.
+
+        Returns
+        -------
+        NavOutput, the recorded states (possibly none)
+        """
+        dtheta = _increments(dtheta_m, 'dtheta_m')
+        dv = _increments(dv_m, 'dv_m')
+        if dtheta.shape != dv.shape:
+            raise StrapdownError(f'dtheta_m {dtheta.shape} and dv_m {dv.shape}: '
+                                 'expected the same number of samples')
+        if isinstance(output_every, bool) or not isinstance(output_every, int | np.integer) \
+                or output_every < 1:
+            raise StrapdownError(f'output_every = {output_every!r}: allowed: an integer >= 1')
+        every = int(output_every)
+        n = dtheta.shape[0]
+        if rate_step is None:
+            steps = np.zeros(n, dtype=np.bool_)
+        else:
+            steps = np.ascontiguousarray(rate_step)
+            if steps.dtype != np.bool_ or steps.shape != (n,):
+                raise StrapdownError(f'rate_step: expected a bool array of shape ({n},), got '
+                                     f'{steps.dtype} {steps.shape}')
+        k0 = self.sample
+        m = (k0 + n) // every - k0 // every
+        out_sample = np.empty(m, dtype=np.int64)
+        out_q = np.empty((m, 4))
+        out_v = np.empty((m, 3))
+        out_lat = np.empty(m)
+        out_lon = np.empty(m)
+        written = strapdown_kernel(
+            self._state, self._gyro_matrix, self._gyro_bias_increment, self._accel_matrix,
+            self._accel_bias_increment, self._dt, dtheta, dv, every,
+            out_sample, out_q, out_v, out_lat, out_lon, steps,
+        )
+        assert written == m
+        return NavOutput(
+            sample=out_sample, time=out_sample / self._rate_hz, q_m_n=out_q, v_n=out_v,
+            latitude=out_lat, longitude=out_lon,
+            height=np.full(m, self._state[HEIGHT]),
+        )

@@ -1,0 +1,211 @@
+"""
+Tests for rins_core.compensation: vehicle attitude from the IMU attitude and the gimbal
+angles, and the REP-103 (ENU, base_link FLU) orientation at the ROS boundary.
+"""
+
+import copy
+import math
+
+import numpy as np
+from numpy.testing import assert_allclose, assert_array_equal
+import pytest
+from scipy.spatial.transform import Rotation
+
+from rins_core import compensation, rotation, schedule, turntable
+from rins_core.units import DEG
+
+EPS = np.finfo(np.float64).eps
+# Products of a few 3x3 rotations: each element rounds a handful of times.
+MATRIX_TOL = 8 * EPS
+
+
+def _ros_rpy(q):
+    """ROS roll, pitch, yaw of [x, y, z, w] (tf2 getRPY: C = Rz(yaw) Ry(pitch) Rx(roll))."""
+    yaw, pitch, roll = Rotation.from_quat(q).as_euler('ZYX')
+    return roll, pitch, yaw
+
+
+@pytest.mark.parametrize('mounting', ['traditional', 'body_diagonal'])
+def test_vehicle_attitude_inverts_the_chain(mounting):
+    rng = np.random.default_rng(3)
+    n = 50
+    heading = rng.uniform(-np.pi, np.pi, n)
+    pitch = rng.uniform(-0.5, 0.5, n)
+    roll = rng.uniform(-0.5, 0.5, n)
+    alpha = rng.uniform(-2 * np.pi, 2 * np.pi, n)
+    beta = rng.uniform(-2 * np.pi, 2 * np.pi, n)
+    C_m_p = turntable.mounting_matrix(mounting)
+    C_b_n = rotation.dcm_from_euler(heading, pitch, roll)
+    C_m_n = C_b_n @ turntable.C_p_b(alpha, beta) @ C_m_p
+    assert_allclose(compensation.vehicle_attitude(C_m_n, alpha, beta, C_m_p), C_b_n,
+                    rtol=0, atol=MATRIX_TOL)
+    h, p, r = compensation.vehicle_euler(C_m_n, alpha, beta, C_m_p)
+    # Angles from elements accurate to 8 eps, away from the pitch singularity (|p| < 0.5).
+    assert_allclose(h, heading, rtol=0, atol=20 * EPS)
+    assert_allclose(p, pitch, rtol=0, atol=20 * EPS)
+    assert_allclose(r, roll, rtol=0, atol=20 * EPS)
+    # Scalar inputs give a single matrix.
+    one = compensation.vehicle_attitude(C_m_n[0], float(alpha[0]), float(beta[0]), C_m_p)
+    assert one.shape == (3, 3)
+
+
+def test_vehicle_attitude_during_step_two():
+    # DESIGN's check: during zha16 step 2 (alpha = 180 deg, beta = w t), with traditional
+    # mounting C_m_b = [[-1,0,0],[0,-cos,sin],[0,sin,cos]]; a level vehicle heading North
+    # then has C_m_n = C_m_b, and the compensation returns the identity.
+    wt = 0.3
+    C_m_b = np.array([[-1.0, 0.0, 0.0], [0.0, -math.cos(wt), math.sin(wt)],
+                      [0.0, math.sin(wt), math.cos(wt)]])
+    C_b_n = compensation.vehicle_attitude(C_m_b, math.pi, wt, np.eye(3))
+    assert_allclose(C_b_n, np.eye(3), rtol=0, atol=MATRIX_TOL)
+
+
+def test_base_link_axes_in_b():
+    # Columns of C_baselink_b are the base_link axes in b: forward = b_y, left = -b_x,
+    # up = b_z; it is the rotation Rz(+90 deg) and maps base_link coordinates to b.
+    C = compensation.C_BASELINK_B
+    assert_array_equal(C[:, 0], [0.0, 1.0, 0.0])
+    assert_array_equal(C[:, 1], [-1.0, 0.0, 0.0])
+    assert_array_equal(C[:, 2], [0.0, 0.0, 1.0])
+    assert_allclose(C, rotation.rz(math.pi / 2), rtol=0, atol=EPS)
+    assert np.linalg.det(C) == 1.0
+
+
+def test_heading_north_is_ros_yaw_plus_half_pi():
+    q = compensation.ros_orientation_enu_flu(np.eye(3))
+    roll, pitch, yaw = _ros_rpy(q)
+    # Geometry: base_link x (forward) in ENU is the first column; for heading 0 it is North.
+    forward_n = rotation.dcm_from_quat(q)[:, 0]
+    assert_allclose(forward_n, [0.0, 1.0, 0.0], rtol=0, atol=4 * EPS)
+    assert_allclose([roll, pitch, yaw], [0.0, 0.0, math.pi / 2], rtol=0, atol=4 * EPS)
+
+
+def test_heading_west_is_ros_yaw_pi():
+    # DESIGN heading +90 deg is counter-clockwise from North seen from above: West.
+    C_b_n = rotation.dcm_from_euler(math.pi / 2, 0.0, 0.0)
+    assert_allclose(C_b_n[:, 1], [-1.0, 0.0, 0.0], rtol=0, atol=4 * EPS)
+    q = compensation.ros_orientation_enu_flu(C_b_n)
+    assert_allclose(rotation.dcm_from_quat(q)[:, 0], [-1.0, 0.0, 0.0], rtol=0, atol=4 * EPS)
+    _, _, yaw = _ros_rpy(q)
+    assert abs(abs(yaw) - math.pi) < 4 * EPS
+
+
+def test_nose_up_is_negative_ros_pitch():
+    theta = 10.0 * DEG
+    C_b_n = rotation.dcm_from_euler(0.0, theta, 0.0)
+    # Geometry first: positive DESIGN pitch raises the forward axis b_y (nose up).
+    assert C_b_n[2, 1] == pytest.approx(math.sin(theta), abs=4 * EPS)
+    C_bl_n = rotation.dcm_from_quat(compensation.ros_orientation_enu_flu(C_b_n))
+    forward_up = C_bl_n[2, 0]
+    assert forward_up == pytest.approx(math.sin(theta), abs=4 * EPS)
+    # REP-103 pitch turns about y (left): Ry(p) [1, 0, 0] = [cos p, 0, -sin p], so a raised
+    # nose is a negative pitch, and the RPY extraction agrees.
+    assert_allclose(rotation.ry(-theta) @ [1.0, 0.0, 0.0], [math.cos(theta), 0, math.sin(theta)],
+                    rtol=0, atol=4 * EPS)
+    roll, pitch, yaw = _ros_rpy(compensation.ros_orientation_enu_flu(C_b_n))
+    assert_allclose([roll, pitch, yaw], [0.0, -theta, math.pi / 2], rtol=0, atol=8 * EPS)
+
+
+def test_right_side_down_is_positive_ros_roll():
+    gamma = 7.0 * DEG
+    # DESIGN roll is about the forward axis b_y: Ry(gamma) tilts the up axis to the right
+    # (+b_x), i.e. the right side goes down. REP-103 roll about x (forward) with
+    # Rx(r) [0, 0, 1] = [0, -sin r, cos r] tilts up towards -y (right): the same sense.
+    C_b_n = rotation.dcm_from_euler(0.0, 0.0, gamma)
+    assert C_b_n[0, 2] == pytest.approx(math.sin(gamma), abs=4 * EPS)
+    roll, pitch, yaw = _ros_rpy(compensation.ros_orientation_enu_flu(C_b_n))
+    assert_allclose([roll, pitch, yaw], [gamma, 0.0, math.pi / 2], rtol=0, atol=8 * EPS)
+
+
+def test_ros_orientation_round_trip_and_axes():
+    rng = np.random.default_rng(11)
+    C_b_n = rotation.dcm_from_euler(rng.uniform(-np.pi, np.pi, 20), rng.uniform(-1, 1, 20),
+                                    rng.uniform(-np.pi, np.pi, 20))
+    q = compensation.ros_orientation_enu_flu(C_b_n)
+    assert q.shape == (20, 4)
+    assert np.all(q[:, 3] >= 0.0)
+    C_bl_n = rotation.dcm_from_quat(q)
+    # base_link axes in ENU: forward = b_y, left = -b_x, up = b_z of the vehicle.
+    assert_allclose(C_bl_n[:, :, 0], C_b_n[:, :, 1], rtol=0, atol=MATRIX_TOL)
+    assert_allclose(C_bl_n[:, :, 1], -C_b_n[:, :, 0], rtol=0, atol=MATRIX_TOL)
+    assert_allclose(C_bl_n[:, :, 2], C_b_n[:, :, 2], rtol=0, atol=MATRIX_TOL)
+    assert_allclose(compensation.C_b_n_from_ros_orientation(q), C_b_n, rtol=0,
+                    atol=MATRIX_TOL)
+
+
+def test_twist_vectors_b_to_base_link():
+    # Driving forward at 5 m/s: b velocity [0, 5, 0] is base_link x = 5.
+    assert_array_equal(compensation.vector_b_to_base_link([0.0, 5.0, 0.0]), [5.0, 0.0, 0.0])
+    # Moving to the right, b_x: base_link -y.
+    assert_array_equal(compensation.vector_b_to_base_link([1.0, 0.0, 0.0]), [0.0, -1.0, 0.0])
+    # A yaw rate about b_z is the same about base_link z.
+    assert_array_equal(compensation.vector_b_to_base_link([0.0, 0.0, 0.2]), [0.0, 0.0, 0.2])
+    rng = np.random.default_rng(12)
+    v_b = rng.standard_normal((10, 3))
+    v_bl = compensation.vector_b_to_base_link(v_b)
+    assert_array_equal(compensation.vector_base_link_to_b(v_bl), v_b)
+    # The same vector in n either way: C_baselink_n v_baselink = C_b_n v_b.
+    C_b_n = rotation.dcm_from_euler(0.7, 0.1, -0.2)
+    C_bl_n = rotation.dcm_from_quat(compensation.ros_orientation_enu_flu(C_b_n))
+    assert_allclose(v_bl @ C_bl_n.T, v_b @ C_b_n.T, rtol=0, atol=MATRIX_TOL * 4)
+
+
+# ------------------------------------------------------------------------- rate steps
+
+
+def _zha16(acceleration_deg_per_s2=None):
+    doc = copy.deepcopy(schedule.BUILTIN_SCHEMES['zha16'])
+    if acceleration_deg_per_s2 is not None:
+        doc['defaults']['acceleration_deg_per_s2'] = acceleration_deg_per_s2
+    return turntable.Turntable(schedule.scheme_from_mapping(doc))
+
+
+def _interval_rates(tt: turntable.Turntable, k0: int, k1: int, rate_hz: float) -> np.ndarray:
+    # Joint-state rates at the interval starts t_{k-1}, k = k0+1 .. k1.
+    state = tt.state(np.arange(k0, k1) / rate_hz)
+    return np.stack([state.alpha_rate, state.beta_rate], axis=1)
+
+
+def test_rate_steps_of_zha16_at_ticks():
+    tt = _zha16()
+    flags = compensation.RateStepDetector().flags(_interval_rates(tt, 0, 200_000, 100.0))
+    # Every 30 s a gimbal starts or stops (turn 30 s, rest 30 s): the sample whose interval
+    # starts at t = 30, 60, ... s, i.e. k = 3000 j + 1 (the very first sample has no
+    # previous interval; the navigator integrates it without corrections anyway).
+    assert_array_equal(np.nonzero(flags)[0] + 1, np.arange(3000, 200_000, 3000) + 1)
+    # Chunked calls give the same flags.
+    detector = compensation.RateStepDetector()
+    parts = [detector.flags(_interval_rates(tt, k0, min(k0 + 7777, 200_000), 100.0))
+             for k0 in range(0, 200_000, 7777)]
+    assert_array_equal(np.concatenate(parts), flags)
+
+
+def test_rate_steps_none_with_finite_acceleration():
+    # 6 deg/s^2 changes a rate by 0.06 deg/s per 10 ms sample: below the 0.1 deg/s threshold.
+    rates = _interval_rates(_zha16(6.0), 0, 200_000, 100.0)
+    assert not np.any(compensation.RateStepDetector().flags(rates))
+    assert compensation.RateStepDetector().flags(np.zeros((0, 2))).shape == (0,)
+
+
+def test_vehicle_rate_b_inverts_the_rate_chain():
+    # w_im_m = C_n_m w_in_n + C_b_m (w_nb_b + C_p_b w_bp_p): the IMU on the inner gimbal
+    # turns with the vehicle and the gimbals; vehicle_rate_b undoes it.
+    rng = np.random.default_rng(21)
+    n = 30
+    alpha, beta = rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi, np.pi, n)
+    alpha_rate, beta_rate = rng.uniform(-0.1, 0.1, n), rng.uniform(-0.1, 0.1, n)
+    w_nb_b = rng.uniform(-0.05, 0.05, (n, 3))
+    w_in_n = rng.uniform(-1e-4, 1e-4, (n, 3))
+    C_m_p = turntable.mounting_matrix('body_diagonal')
+    C_b_n = rotation.dcm_from_euler(rng.uniform(-np.pi, np.pi, n), rng.uniform(-0.2, 0.2, n),
+                                    rng.uniform(-0.2, 0.2, n))
+    C_p_b = turntable.C_p_b(alpha, beta)
+    C_m_b = C_p_b @ C_m_p
+    C_m_n = C_b_n @ C_m_b
+    w_bp_b = np.einsum('kij,kj->ki', C_p_b, turntable.w_bp_p(beta, alpha_rate, beta_rate))
+    w_im_m = (np.einsum('kji,kj->ki', C_m_n, w_in_n)
+              + np.einsum('kji,kj->ki', C_m_b, w_nb_b + w_bp_b))
+    recovered = compensation.vehicle_rate_b(w_im_m, C_m_n, w_in_n, alpha, beta, alpha_rate,
+                                            beta_rate, C_m_p)
+    # Rates up to 0.2 rad/s through a few 3x3 products: round-off of 0.2 * 8 eps.
+    assert_allclose(recovered, w_nb_b, rtol=0, atol=0.2 * MATRIX_TOL)
