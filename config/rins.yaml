@@ -70,6 +70,14 @@ turntable_node:
     diagnostics_period_s: 1.0
     # most joint states published per 10 ms wall tick (bounds latency); default 200
     max_samples_per_tick: 200
+    # publish nothing until this many subscribers of /turntable/joint_states are matched (so no sample is sent before its consumers listen); default 0
+    wait_for_subscribers: 0
+    # comma list of consumer names whose progress (/rins/progress) bounds how far ahead the time source may run; empty: no back-pressure; default ''
+    backpressure_consumers: ''
+    # most samples published ahead of the slowest back-pressure consumer; default 200
+    max_in_flight: 200
+    # wall seconds to wait, after the last sample, for the consumers to finish [s]; default 60.0
+    finish_timeout_s: 60.0
 
 imu_sim_node:
   ros__parameters:
@@ -124,3 +132,5 @@ nav_node:
     calibrated_accel_installation_arcsec: [0.0]
     # rate of /nav/odometry, /nav/fix and of recorded error figures (decimation of the IMU rate) [Hz]; default 1.0
     output_rate_hz: 1.0
+    # subscribe /truth/odometry and /truth/fix and report the navigation errors (latitude, longitude, attitude) on /diagnostics; default false
+    use_truth: false

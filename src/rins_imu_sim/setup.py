@@ -22,6 +22,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'imu_sim_node = rins_imu_sim.imu_sim_node:main',
         ],
     },
 )

@@ -22,6 +22,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'nav_node = rins_nav.nav_node:main',
         ],
     },
 )

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad_vec
 
-from rins_core import earth
+from rins_core import earth, turntable
 from rins_core.imu_truth import TruthError, TruthGenerator, node_count
 from rins_core.schedule import builtin_scheme, scheme_from_mapping
 from rins_core.trajectory import Scenario, Sway, default_scenario
@@ -281,3 +281,123 @@ def test_bad_sample_range_is_rejected() -> None:
         gen.increments(5, 4)
     with pytest.raises(TruthError, match='chunk_size'):
         list(gen.chunks(10, 0))
+
+
+# --- Gimbal angles from joint states (increments_at_ticks) -----------------------------------
+
+class LinearGimbals:
+    """Gimbals turning at constant rate between ticks: the reference of increments_at_ticks."""
+
+    def __init__(self, k0: int, alpha: Array, beta: Array) -> None:
+        self.k0, self.alpha, self.beta = k0, alpha, beta
+
+    def _interval(self, t: float) -> tuple[int, float, float, float]:
+        i = min(max(int(math.floor(t * RATE_HZ)) - self.k0, 0), len(self.alpha) - 2)
+        t_a = (self.k0 + i) / RATE_HZ
+        # The step over the ticks' float spacing (the integral itself runs over exactly
+        # 1 / rate_hz, as in brute_force).
+        spacing = (self.k0 + i + 1) / RATE_HZ - t_a
+        rate_a = (self.alpha[i + 1] - self.alpha[i]) / spacing
+        rate_b = (self.beta[i + 1] - self.beta[i]) / spacing
+        return i, t - t_a, rate_a, rate_b
+
+    def C_p_b(self, t: float) -> Array:
+        i, tau, rate_a, rate_b = self._interval(t)
+        return turntable.C_p_b(self.alpha[i] + tau * rate_a, self.beta[i] + tau * rate_b)
+
+    def w_bp_p(self, t: float) -> Array:
+        i, tau, rate_a, rate_b = self._interval(t)
+        return turntable.w_bp_p(self.beta[i] + tau * rate_b, rate_a, rate_b)
+
+
+def test_joint_state_angles_reproduce_the_ideal_profile() -> None:
+    sc = default_scenario()
+    tt = Turntable(builtin_scheme('zha16'))
+    n = 30_000  # 300 s: steps 1 to 5, turns of both gimbals and rests
+    state = tt.state(np.arange(n + 1) / RATE_HZ)
+    for mount in ('traditional', 'body_diagonal'):
+        profile = TruthGenerator(sc, tt, mount, RATE_HZ).increments(0, n)
+        ticks = TruthGenerator(sc, None, mount, RATE_HZ)
+        assert ticks.nodes == 3  # as the profile-driven generator: the same quadrature
+        out = ticks.increments_at_ticks(0, state.alpha, state.beta)
+        np.testing.assert_array_equal(out.t, profile.t)
+        np.testing.assert_array_equal(out.alpha, state.alpha[1:])
+        # The ideal profile changes rate only on ticks, so the constant-rate reconstruction
+        # is the profile; what remains is the rounding of the angles at the ticks (joint
+        # states carry alpha_k rounded to ulp(pi) = 4.4e-16 rad, the profile evaluates the
+        # angle inside the interval from its exact segment start). Bound: dv to 1e-15
+        # relative to |dv| (the gravity increment rotated by angles off by ~1 ulp); dtheta
+        # to 2 ulp(pi) = 8.9e-16 rad absolute, i.e. 1e-15 relative to the gimbal angle that
+        # the joint state carries (the increment of a turning gimbal, 1e-3 rad, cannot be
+        # known better than the difference of two rounded angles).
+        np.testing.assert_allclose(out.dv_m, profile.dv_m, rtol=0,
+                                   atol=1e-15 * float(np.max(np.abs(profile.dv_m))))
+        np.testing.assert_allclose(out.dtheta_m, profile.dtheta_m, rtol=0,
+                                   atol=2 * np.spacing(math.pi))
+        # While both gimbals rest, the static path sees the same angles: identical bits.
+        resting = (np.diff(state.alpha) == 0) & (np.diff(state.beta) == 0)
+        assert resting.sum() >= n // 2
+        np.testing.assert_array_equal(out.dtheta_m[resting], profile.dtheta_m[resting])
+        np.testing.assert_array_equal(out.dv_m[resting], profile.dv_m[resting])
+
+
+def test_joint_state_increments_match_brute_force_with_constant_gimbal_rate() -> None:
+    # Irregular angles (each interval its own rate, both gimbals at once, rates up to the
+    # assumed bound) on a swaying vehicle: the kernel's piecewise-linear gimbals against
+    # an adaptive integral of DESIGN's matrix formulas with the same linear gimbals.
+    rng = np.random.default_rng(7)
+    sc = default_scenario()
+    k0, n = 4321, 12
+    rates = rng.uniform(-8.0, 8.0, size=(n, 2)) * DEG
+    rates[3] = 0.0  # one interval at rest, one with the outer gimbal only
+    rates[7, 1] = 0.0
+    alpha = np.concatenate([[1.1], 1.1 + np.cumsum(rates[:, 0]) / RATE_HZ])
+    beta = np.concatenate([[-0.4], -0.4 - np.cumsum(rates[:, 1]) / RATE_HZ])
+    gimbals = LinearGimbals(k0, alpha, beta)
+    for mount in ('traditional', 'body_diagonal'):
+        C_m_p = mounting_matrix(mount)
+        gen = TruthGenerator(sc, None, C_m_p, RATE_HZ)
+        out = gen.increments_at_ticks(k0, alpha, beta)
+        rates_ref = reference_rates(sc, gimbals, C_m_p)  # type: ignore[arg-type]
+        for i in range(n):
+            t_a = (k0 + i) / RATE_HZ
+            result, _ = quad_vec(lambda u, t_a=t_a, f=rates_ref: f(t_a + u), 0.0, 1.0 / RATE_HZ,
+                                 epsabs=1e-21, epsrel=1e-15)
+            reference = np.asarray(result)
+            # 16 ulps of each triad's largest component, as brute_force() argues.
+            scale = np.repeat([np.max(np.abs(reference[:3])),
+                               np.max(np.abs(reference[3:]))], 3)
+            error = np.concatenate([out.dtheta_m[i], out.dv_m[i]]) - reference
+            assert np.all(np.abs(error) <= 16 * np.finfo(float).eps * scale), (i, error)
+
+
+def test_joint_state_increments_do_not_depend_on_chunking() -> None:
+    sc = Scenario(velocity_east=5.0, velocity_north=3.0)
+    tt = Turntable(builtin_scheme('zha16'))
+    k0, n = 2900, 400  # across step 1's end at t = 30 s
+    state = tt.state(np.arange(k0, k0 + n + 1) / RATE_HZ)
+    gen = TruthGenerator(sc, None, 'body_diagonal', RATE_HZ)
+    whole = gen.increments_at_ticks(k0, state.alpha, state.beta)
+    for size in (1, 7, 150):
+        parts = [gen.increments_at_ticks(k0 + a, state.alpha[a:a + size + 1],
+                                         state.beta[a:a + size + 1])
+                 for a in range(0, n, size)]
+        for name in ('t', 'dtheta_m', 'dv_m', 'alpha', 'beta'):
+            np.testing.assert_array_equal(
+                np.concatenate([getattr(p, name) for p in parts]), getattr(whole, name),
+                err_msg=f'{name}, chunks of {size}')
+
+
+def test_generator_without_turntable_rejects_profile_use_and_bad_ticks() -> None:
+    gen = TruthGenerator(default_scenario(), None, 'traditional', RATE_HZ)
+    with pytest.raises(TruthError, match='no turntable profile'):
+        gen.increments(0, 10)
+    with pytest.raises(TruthError, match='k0 = -1'):
+        gen.increments_at_ticks(-1, [0.0, 0.0], [0.0, 0.0])
+    with pytest.raises(TruthError, match='shapes'):
+        gen.increments_at_ticks(0, [0.0, 0.0], [0.0])
+    with pytest.raises(TruthError, match='finite'):
+        gen.increments_at_ticks(0, [0.0, math.nan], [0.0, 0.0])
+    with pytest.raises(TruthError, match='max_gimbal_rate = -1.0'):
+        TruthGenerator(default_scenario(), None, 'traditional', RATE_HZ, max_gimbal_rate=-1.0)
+    assert len(gen.increments_at_ticks(5, [0.1], [0.2]).t) == 0

@@ -13,8 +13,7 @@ from numpy.typing import NDArray
 
 from rins_bringup.bag import BagWriter, CdrBatch
 from rins_core.batch import OutputChunk
-from rins_core.compensation import ros_orientation_enu_flu, vector_b_to_base_link
-from rins_core.earth import local_enu
+from rins_core.compensation import odometry_arrays
 from rins_core.units import DEG
 from rins_ros.ros_conversions import (
     imu_message,
@@ -67,7 +66,8 @@ class BatchBagSink:
     path : bag directory to create
     period_ns : IMU sample period (stamps are ``k * period_ns``)
     origin : (latitude, longitude, height) of the local ENU frame, rad and m
-    record_imu : also write /imu/data_raw at the full rate
+    record_imu : also write /imu/data_raw, and /turntable/joint_states, at the full rate
+        (from sample 0: what the live nodes publish, so ``rins nav`` can navigate the bag)
     imu_variances : per-sample (angular velocity, linear acceleration) variances (3 each)
     """
 
@@ -103,11 +103,7 @@ class BatchBagSink:
                   lon: NDArray[np.float64], h: NDArray[np.float64], C_b_n: NDArray[np.float64],
                   v_n: NDArray[np.float64], w_nb_b: NDArray[np.float64], sec: object,
                   nanosec: object) -> NDArray[np.uint8]:
-        p = local_enu(lat, lon, h, origin_latitude=self._origin[0],
-                      origin_longitude=self._origin[1], origin_height=self._origin[2])
-        q = ros_orientation_enu_flu(C_b_n)
-        v = vector_b_to_base_link(np.einsum('...ji,...j->...i', C_b_n, v_n))
-        w = vector_b_to_base_link(w_nb_b)
+        p, q, v, w = odometry_arrays(lat, lon, h, C_b_n, v_n, w_nb_b, origin=self._origin)
         return batch.serialize(
             len(out.sample), sec=sec, nanosec=nanosec,
             px=p[:, 0], py=p[:, 1], pz=p[:, 2], qx=q[:, 0], qy=q[:, 1], qz=q[:, 2], qw=q[:, 3],
@@ -125,6 +121,9 @@ class BatchBagSink:
                                        wx=w[:, 0], wy=w[:, 1], wz=w[:, 2],
                                        ax=a[:, 0], ay=a[:, 1], az=a[:, 2])
             self._bag.write_rows(IMU_TOPIC[0], stamp_ns, rows)
+        if self._record_imu and out.joint_sample is not None:
+            self._write_joints(out.joint_sample, out.joint_alpha, out.joint_beta,
+                               out.joint_alpha_rate, out.joint_beta_rate)
         if len(out.sample) == 0:
             return
         stamp_ns, sec, nanosec = _stamps(out.sample, self._period_ns)
@@ -141,9 +140,16 @@ class BatchBagSink:
         self._bag.write_rows('/truth/fix', stamp_ns, self._truth_fix.serialize(
             n, sec=sec, nanosec=nanosec, lat=out.true_latitude / DEG,
             lon=out.true_longitude / DEG, alt=out.true_height))
+        if out.joint_sample is None:
+            self._write_joints(out.sample, out.encoder_alpha, out.encoder_beta,
+                               out.gimbal_alpha_rate, out.gimbal_beta_rate)
+
+    def _write_joints(self, sample: NDArray[np.int64], alpha: object, beta: object,
+                      alpha_rate: object, beta_rate: object) -> None:
+        stamp_ns, sec, nanosec = _stamps(sample, self._period_ns)
         self._bag.write_rows('/turntable/joint_states', stamp_ns, self._joints.serialize(
-            n, sec=sec, nanosec=nanosec, alpha=out.encoder_alpha, beta=out.encoder_beta,
-            alpha_rate=out.gimbal_alpha_rate, beta_rate=out.gimbal_beta_rate))
+            len(stamp_ns), sec=sec, nanosec=nanosec, alpha=alpha, beta=beta,
+            alpha_rate=alpha_rate, beta_rate=beta_rate))
 
     def close(self) -> None:
         """Finish the bag."""

@@ -54,7 +54,18 @@ def _config_run(args: argparse.Namespace) -> int:
 
 
 def _commands() -> list[Command]:
-    from rins_bringup import analyze, batch_cli, bench
+    # One import per line: several commands are added independently.
+    from rins_bringup import (
+        analyze,
+        batch_cli,
+        bench,
+        imu_plot,
+        launcher,
+        nav_offline,
+        recorder,
+        replay,
+        sweep,
+    )
 
     commands: list[Command] = [
         ('compare: the 72 h comparison of traditional and body-diagonal mounting (main job)',
@@ -63,8 +74,20 @@ def _commands() -> list[Command]:
          batch_cli.simulate_arguments, batch_cli.simulate_run),
         ('analyze: error-modulation tables of a scheme (DESIGN 5.3), per step, with a plot',
          analyze.add_arguments, analyze.run),
+        ('launch: the live system: turntable, IMU simulator, navigator and recorder processes',
+         launcher.launch_arguments, launcher.launch_run),
+        ('record: record topics losslessly to a rosbag2 bag (MCAP or sqlite3)',
+         recorder.record_arguments, recorder.record_run),
+        ('replay: publish a bag with its original timing and /clock',
+         replay.replay_arguments, replay.replay_run),
+        ('nav: navigate a bag of /imu/data_raw and /turntable/joint_states as the nav node',
+         nav_offline.add_arguments, nav_offline.run),
+        ('imu-plot: gyro and accelerometer outputs over minutes of a scheme, as a PNG',
+         imu_plot.add_arguments, imu_plot.run),
         ('bench: speed of the batch pipeline on this machine (72 h runs, per-sample Python)',
          bench.bench_arguments, bench.bench_run),
+        ('sweep: Monte Carlo and scheme sweeps as Dask tasks, with a Parquet results store',
+         sweep.add_arguments, sweep.run),
         ('config: print the default params file (every parameter, unit and default)',
          _config_arguments, _config_run),
         ('schemes: list the built-in rotation schemes or print one as YAML',

@@ -120,6 +120,10 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
     if output_every < 1 or abs(output_every * output_rate - rate_hz) > 1e-9 * rate_hz:
         raise ConfigError(f'nav_node.output_rate_hz = {output_rate!r}: allowed: the IMU rate '
                           f'({rate_hz:g} Hz) divided by a whole number')
+    if hours * 3600.0 * output_rate < 1.0:
+        raise ConfigError(f'--hours = {hours!r}: allowed: at least one output period '
+                          f'({1.0 / output_rate:g} s at nav_node.output_rate_hz = '
+                          f'{output_rate:g} Hz)')
     scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
     mount, C_m_p = mounting_from_params(imu)
     return RunConfig(

@@ -40,6 +40,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core.params import ConfigError
 from rins_core.schedule import Scheme
 from rins_core.turntable import C_p_b, GimbalProfile, compile_scheme, mounting_matrix, w_bp_p
 
@@ -61,7 +62,7 @@ _GL_NODES, _GL_WEIGHTS = (np.asarray(a, dtype=np.float64)
                           for a in np.polynomial.legendre.leggauss(_GL_ORDER))
 
 
-class AnalysisError(ValueError):
+class AnalysisError(ConfigError):
     """Bad input to the error-modulation analysis; the message names the argument."""
 
 

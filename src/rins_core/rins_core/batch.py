@@ -16,7 +16,12 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from rins_core.compensation import RateStepDetector, vehicle_attitude, vehicle_rate_b
+from rins_core.compensation import (
+    RateStepDetector,
+    initial_state_from_truth,
+    vehicle_attitude,
+    vehicle_rate_b,
+)
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
 from rins_core.imu_truth import TruthGenerator
@@ -94,6 +99,11 @@ class OutputChunk:
     errors : ErrorSeries of these samples
     imu_dtheta_m, imu_dv_m : (N, 3) measured increments of every sample of the chunk
         (only when the run was asked to keep them), with ``imu_sample`` their indices
+    joint_sample, joint_alpha, joint_beta, joint_alpha_rate, joint_beta_rate : the joint
+        states of every sample (kept with the increments, so that a bag can be navigated
+        again): encoder angles (rad) and true gimbal rates (rad/s) at ``t_k``; the first
+        chunk starts with sample 0, whose angles are the true ones (the navigator's
+        initial state uses the true gimbal attitude and no encoder reading is drawn there)
     """
 
     sample: IntArray
@@ -118,6 +128,11 @@ class OutputChunk:
     imu_sample: IntArray | None = None
     imu_dtheta_m: Array | None = None
     imu_dv_m: Array | None = None
+    joint_sample: IntArray | None = None
+    joint_alpha: Array | None = None
+    joint_beta: Array | None = None
+    joint_alpha_rate: Array | None = None
+    joint_beta_rate: Array | None = None
 
 
 def concatenate_errors(parts: list[ErrorSeries]) -> ErrorSeries:
@@ -144,12 +159,8 @@ class RunResult:
 
 def initial_state(config: RunConfig) -> NavState:
     """The true state at ``t = 0``: the navigator starts from it (DESIGN section 4)."""
-    sc = config.scenario
-    C_b_n = sc.C_b_n(0.0)
-    C_p_b = config.turntable.C_p_b(0.0)
-    latitude, longitude, height = sc.position(0.0)
-    return NavState(C_m_n=C_b_n @ C_p_b @ config.C_m_p, v_n=sc.velocity_n(0.0).reshape(3),
-                    latitude=float(latitude), longitude=float(longitude), height=float(height))
+    return initial_state_from_truth(config.scenario, C_p_b=config.turntable.C_p_b(0.0),
+                                    C_m_p=config.C_m_p)
 
 
 class BatchRun:
@@ -222,6 +233,10 @@ class BatchRun:
             latitude_true=true_lat, longitude_true=true_lon,
         )
         self._k = k1
+        # Joint states of every sample for bags that can be navigated again; the first chunk
+        # leads with sample 0 (lead = 1).
+        lead = 1 if k0 == 0 else 0
+        keep = self._keep_imu
         return OutputChunk(
             sample=nav.sample, time=t, nav_C_b_n=nav_C_b_n, nav_v_n=nav.v_n,
             nav_latitude=nav.latitude, nav_longitude=nav.longitude, nav_height=nav.height,
@@ -233,6 +248,11 @@ class BatchRun:
             imu_sample=np.arange(k0 + 1, k1 + 1, dtype=np.int64) if self._keep_imu else None,
             imu_dtheta_m=dtheta_m if self._keep_imu else None,
             imu_dv_m=dv_m if self._keep_imu else None,
+            joint_sample=np.arange(k0 + 1 - lead, k1 + 1, dtype=np.int64) if keep else None,
+            joint_alpha=np.concatenate([ticks.alpha[:lead], alpha_enc]) if keep else None,
+            joint_beta=np.concatenate([ticks.beta[:lead], beta_enc]) if keep else None,
+            joint_alpha_rate=ticks.alpha_rate[1 - lead:] if keep else None,
+            joint_beta_rate=ticks.beta_rate[1 - lead:] if keep else None,
         )
 
     def chunks(self, n: int = DEFAULT_CHUNK) -> Iterator[OutputChunk]:

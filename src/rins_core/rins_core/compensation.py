@@ -31,7 +31,10 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core.earth import local_enu
 from rins_core.rotation import dcm_from_quat, euler_from_dcm, quat_from_dcm
+from rins_core.strapdown import NavState
+from rins_core.trajectory import Scenario
 from rins_core.turntable import C_p_b, w_bp_p
 
 Array = NDArray[np.float64]
@@ -61,6 +64,35 @@ def vehicle_attitude(
     C_m_b = C_p_b(alpha, beta) @ np.asarray(C_m_p, dtype=np.float64)
     result: Array = np.asarray(C_m_n, dtype=np.float64) @ np.swapaxes(C_m_b, -1, -2)
     return result
+
+
+def initial_state_from_truth(
+    scenario: Scenario, *, C_p_b: ArrayLike, C_m_p: ArrayLike, t: float = 0.0
+) -> NavState:
+    """
+    The true navigation state at ``t``: the navigator starts from it (DESIGN section 4).
+
+    ``C_m_n = C_b_n(t) @ C_p_b @ C_m_p`` with the scenario's vehicle attitude; velocity and
+    position are the scenario's. The batch runner passes the true ``C_p_b`` of the
+    turntable, the nav node the ideal ``C_p_b`` of the first joint state's encoder angles
+    (the same matrix for an ideal turntable with exact encoders).
+
+    Parameters
+    ----------
+    scenario : Scenario, the vehicle truth
+    C_p_b : (3, 3) array, gimbal attitude (rotation frame ``p`` to vehicle ``b``) at ``t``
+    C_m_p : (3, 3) array, IMU mounting
+    t : float, s
+
+    Returns
+    -------
+    NavState
+    """
+    C_b_n = scenario.C_b_n(t)
+    latitude, longitude, height = scenario.position(t)
+    C_m_n = C_b_n @ np.asarray(C_p_b, dtype=np.float64) @ np.asarray(C_m_p, dtype=np.float64)
+    return NavState(C_m_n=C_m_n, v_n=scenario.velocity_n(t).reshape(3),
+                    latitude=float(latitude), longitude=float(longitude), height=float(height))
 
 
 def vehicle_euler(
@@ -225,3 +257,37 @@ def vehicle_rate_b(
     w_bp = np.einsum('...ij,...j->...i', C_pb, w_bp_p(beta, alpha_rate, beta_rate))
     result: Array = np.einsum('...ij,...j->...i', C_mb, w_nm_m) - w_bp
     return result
+
+
+def odometry_arrays(
+    latitude: ArrayLike, longitude: ArrayLike, height: ArrayLike, C_b_n: ArrayLike,
+    v_n: ArrayLike, w_nb_b: ArrayLike, *, origin: tuple[float, float, float],
+) -> tuple[Array, Array, Array, Array]:
+    """
+    The numbers of ``/nav/odometry`` and ``/truth/odometry``: one builder for every writer.
+
+    Parameters
+    ----------
+    latitude, longitude : (M,) arrays, rad
+    height : (M,) array, m
+    C_b_n : (M, 3, 3) array, vehicle attitude
+    v_n : (M, 3) array, m/s, velocity E N U
+    w_nb_b : (M, 3) array, rad/s, vehicle rate relative to ``n``, in ``b``
+    origin : (latitude, longitude, height) of the local ENU ``odom`` frame, rad and m
+
+    Returns
+    -------
+    position_enu : (M, 3) array, m, in ``odom``
+    orientation : (M, 4) array, quaternion ``[x, y, z, w]`` of ``base_link`` in ENU
+    linear_velocity : (M, 3) array, m/s, in ``base_link``
+    angular_velocity : (M, 3) array, rad/s, in ``base_link``
+    """
+    C = np.asarray(C_b_n, dtype=np.float64)
+    position = local_enu(latitude, longitude, height, origin_latitude=origin[0],
+                         origin_longitude=origin[1], origin_height=origin[2])
+    orientation = ros_orientation_enu_flu(C)
+    # v_b = C_n_b v_n = C_b_n^T v_n, then from b to base_link coordinates.
+    linear = vector_b_to_base_link(np.einsum('...ji,...j->...i', C,
+                                             np.asarray(v_n, dtype=np.float64)))
+    angular = vector_b_to_base_link(w_nb_b)
+    return position, orientation, linear, angular

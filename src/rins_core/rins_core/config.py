@@ -63,6 +63,18 @@ TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
               minimum=0.01),
     ParamSpec('max_samples_per_tick', 200,
               'most joint states published per 10 ms wall tick (bounds latency)', minimum=1),
+    ParamSpec('wait_for_subscribers', 0,
+              'publish nothing until this many subscribers of /turntable/joint_states are '
+              'matched (so no sample is sent before its consumers listen)', minimum=0),
+    ParamSpec('backpressure_consumers', '',
+              'comma list of consumer names whose progress (/rins/progress) bounds how far '
+              'ahead the time source may run; empty: no back-pressure'),
+    ParamSpec('max_in_flight', 200,
+              'most samples published ahead of the slowest back-pressure consumer',
+              minimum=1),
+    ParamSpec('finish_timeout_s', 60.0,
+              'wall seconds to wait, after the last sample, for the consumers to finish', 's',
+              minimum=0.0),
 )
 
 TURNTABLE_NODE_PARAMS = TURNTABLE_PARAMS + TURNTABLE_LIVE_PARAMS
@@ -190,9 +202,12 @@ IMU_SIM_PARAMS: tuple[ParamSpec, ...] = (
 
 NAV_PARAMS: tuple[ParamSpec, ...] = (
     MOUNT_PARAMS + SCENARIO_PARAMS + CALIBRATION_PARAMS + NAV_OUTPUT_PARAMS
+    + (ParamSpec('use_truth', False,
+                 'subscribe /truth/odometry and /truth/fix and report the navigation errors '
+                 '(latitude, longitude, attitude) on /diagnostics'),)
 )
 """nav_node: mounting, the scenario (its true initial state starts the navigation), the
-known IMU errors to compensate, and the output rate."""
+known IMU errors to compensate, the output rate, and whether to compare with the truth."""
 
 
 def imu_errors_from_params(params: Mapping[str, Any]) -> ImuErrorModel:

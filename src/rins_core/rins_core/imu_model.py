@@ -37,7 +37,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core._jit import jit
-from rins_core.params import ParamError, ParamSpec, ParamValue, per_axis, validate_params
+from rins_core.params import (
+    ConfigError,
+    ParamError,
+    ParamSpec,
+    ParamValue,
+    per_axis,
+    validate_params,
+)
 from rins_core.units import ARCSEC, DEG_PER_H, DEG_PER_SQRT_H, MICRO_G, MICRO_G_PER_SQRT_HZ, PPM
 
 Array = NDArray[np.float64]
@@ -74,7 +81,7 @@ _GROUPS: dict[str, tuple[str, ...]] = {
 }
 
 
-class ImuErrorModelError(ValueError):
+class ImuErrorModelError(ConfigError):
     """An IMU error model or error selection is malformed; the message names the field."""
 
 

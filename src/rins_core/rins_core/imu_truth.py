@@ -56,6 +56,22 @@ integral sample rate the block's start time is reduced modulo the sway period ex
 (:func:`_block_time`), so the phase keeps its digits over a 72 h run. Every value is a
 function of the sample index alone, so the output bits do not depend on the chunking.
 
+Gimbal angles from joint states
+-------------------------------
+:meth:`TruthGenerator.increments_at_ticks` takes the gimbal angles at the sample ends (the
+joint states a live turntable publishes) instead of the scheme's profile. Between two ticks
+the gimbals are taken to turn at the constant rate ``(angle_k - angle_(k-1)) / h``: the
+same kernel runs on a piecewise-linear profile with one segment per sample. For the ideal
+profiles, whose rate changes only on ticks, this is the profile itself, up to the rounding
+of the angles at the ticks (the joint states carry the angle, not its derivation), so the
+increments agree with the profile-driven ones to a few ``ulp`` of the angles (see the
+tests). For trapezoidal profiles it costs, in the samples that contain an acceleration
+phase: an angle error up to ``a h^2 / 8`` inside the interval (2e-7 rad for 1 deg/s^2 at
+100 Hz), hence ``dv`` errs by up to ``g h a h^2 / 8`` (2e-8 m/s, 2e-7 relative) and
+``dtheta`` by the cross-coupling of the mis-shaped rate with the other gimbal and the
+vehicle motion, of order ``(a h / 2) h omega h`` (1e-10 rad); the increment of the turning
+gimbal's own angle stays exact, since the ends are the true angles.
+
 This is analytic kinematics plus quadrature, independent of the strapdown algorithm that
 integrates the increments back.
 """
@@ -69,8 +85,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core._jit import jit
 from rins_core.earth import E2, OMEGA_IE, A, normal_gravity_kernel
+from rins_core.params import ConfigError
 from rins_core.trajectory import MERIDIAN_ARC_COEFFICIENTS, Scenario, rhumb_latitude_kernel
-from rins_core.turntable import Turntable, mounting_matrix
+from rins_core.turntable import GimbalProfile, Turntable, mounting_matrix
 
 Array = NDArray[np.float64]
 
@@ -81,6 +98,11 @@ BLOCK = 512
 """Samples per block of the sway phase tables (a base angle per block, a table within)."""
 
 MIN_NODES, MAX_NODES = 3, 12
+
+DEFAULT_MAX_GIMBAL_RATE = 20.0 * math.pi / 180.0
+"""rad/s: the bound on ``|alpha_rate| + |beta_rate|`` assumed for the quadrature's node
+count when the gimbals come from joint states (no profile to read it from). It keeps 3
+nodes for the default scenario at 100 Hz, as for the built-in schemes."""
 
 # Below |d| < 1/32 rad the angle-addition increments use Taylor series: sin d to d^7 (next
 # term d^9/9! < 3e-18 relative) and cos d - 1 to d^8 (next term < 1e-18 relative); below
@@ -96,7 +118,7 @@ _AMP, _OMEGA, _PHASE, _MEAN, _PERIOD = 0, 1, 2, 3, 4
 _ENV_SIZE = 10
 
 
-class TruthError(ValueError):
+class TruthError(ConfigError):
     """Bad configuration of the truth generator; the message names the argument."""
 
 
@@ -556,21 +578,26 @@ def _gauss_legendre_coefficient(n: int) -> float:
     return float(math.factorial(n) ** 4 / ((2 * n + 1) * math.factorial(2 * n) ** 3))
 
 
-def bandwidth(scenario: Scenario, turntable: Turntable) -> float:
+def bandwidth(scenario: Scenario, turntable: Turntable | None = None, *,
+              max_gimbal_rate: float = 0.0) -> float:
     """
     Estimated angular bandwidth ``Omega`` (rad/s) of the true rates and specific force.
 
     Carson's rule per sway, ``omega (1 + |amplitude|)``, summed over heading, pitch and roll,
-    plus the largest gimbal rates and square roots of the gimbal accelerations, plus the
-    Earth and latitude rates (see the module docstring).
+    plus the largest gimbal rates and square roots of the gimbal accelerations of
+    ``turntable`` (or ``max_gimbal_rate`` when there is none), plus the Earth and latitude
+    rates (see the module docstring).
     """
     total = 0.0
     for sway in (scenario.heading, scenario.pitch, scenario.roll):
         if sway.amplitude != 0.0:
             total += sway.omega * (1.0 + abs(sway.amplitude))
-    p = turntable.profile
-    for rates, accs in ((p.outer_rate0, p.outer_acc), (p.inner_rate0, p.inner_acc)):
-        total += float(np.max(np.abs(rates))) + math.sqrt(float(np.max(np.abs(accs))))
+    if turntable is None:
+        total += max_gimbal_rate
+    else:
+        p = turntable.profile
+        for rates, accs in ((p.outer_rate0, p.outer_acc), (p.inner_rate0, p.inner_acc)):
+            total += float(np.max(np.abs(rates))) + math.sqrt(float(np.max(np.abs(accs))))
     speed = math.hypot(scenario.velocity_east, scenario.velocity_north)
     return total + OMEGA_IE + speed / 6.3e6
 
@@ -603,11 +630,15 @@ class TruthGenerator:
     Parameters
     ----------
     scenario : Scenario
-    turntable : Turntable, the true gimbals (with their imperfections)
+    turntable : Turntable or None, the true gimbals (with their imperfections); None when
+        the gimbal angles come from joint states (:meth:`increments_at_ticks` only, ideal
+        orthogonal axes)
     C_m_p : (3, 3) array or mounting spec (see :func:`rins_core.turntable.mounting_matrix`)
     rate_hz : float, sample rate (Hz), > 0
     nodes : int or None, Gauss-Legendre nodes per interval; None chooses from the error
         bound (:func:`node_count`)
+    max_gimbal_rate : float, rad/s, bound on ``|alpha_rate| + |beta_rate|`` for the node
+        count when ``turntable`` is None (:data:`DEFAULT_MAX_GIMBAL_RATE`)
 
     Attributes
     ----------
@@ -623,13 +654,18 @@ class TruthGenerator:
     """
 
     def __init__(
-        self, scenario: Scenario, turntable: Turntable, C_m_p: ArrayLike | str,
+        self, scenario: Scenario, turntable: Turntable | None, C_m_p: ArrayLike | str,
         rate_hz: float, *, nodes: int | None = None,
+        max_gimbal_rate: float = DEFAULT_MAX_GIMBAL_RATE,
     ) -> None:
         if not isinstance(scenario, Scenario):
             raise TruthError(f'scenario = {scenario!r}: expected a Scenario')
-        if not isinstance(turntable, Turntable):
-            raise TruthError(f'turntable = {turntable!r}: expected a Turntable')
+        if turntable is not None and not isinstance(turntable, Turntable):
+            raise TruthError(f'turntable = {turntable!r}: expected a Turntable or None')
+        if isinstance(max_gimbal_rate, bool) or not isinstance(max_gimbal_rate, int | float) \
+                or not math.isfinite(max_gimbal_rate) or max_gimbal_rate < 0.0:
+            raise TruthError(f'max_gimbal_rate = {max_gimbal_rate!r}: allowed: a number >= 0 '
+                             '[rad/s]')
         if isinstance(rate_hz, bool) or not isinstance(rate_hz, int | float) \
                 or not math.isfinite(rate_hz) or rate_hz <= 0.0:
             raise TruthError(f'rate_hz = {rate_hz!r}: allowed: a number > 0 [Hz]')
@@ -638,7 +674,8 @@ class TruthGenerator:
         self.C_m_p = mounting_matrix(C_m_p if isinstance(C_m_p, str) else np.asarray(C_m_p),
                                      name='C_m_p')
         self.rate_hz = float(rate_hz)
-        self.bandwidth = bandwidth(scenario, turntable)
+        self.max_gimbal_rate = float(max_gimbal_rate)
+        self.bandwidth = bandwidth(scenario, turntable, max_gimbal_rate=self.max_gimbal_rate)
         h_omega = self.bandwidth / self.rate_hz
         if nodes is None:
             nodes = node_count(h_omega)
@@ -671,7 +708,7 @@ class TruthGenerator:
         env[_ENV_VN] = sc.velocity_north
         _environment(sc.latitude, sc.height, sc.velocity_east, sc.velocity_north, env)
         self._env = env
-        delta = self.turntable.imperfections.nonorthogonality
+        delta = 0.0 if self.turntable is None else self.turntable.imperfections.nonorthogonality
         self._cos_delta = math.cos(delta)
         self._sin_delta = math.sin(delta)
         self._C_p_m = np.ascontiguousarray(self.C_m_p.T)
@@ -694,15 +731,86 @@ class TruthGenerator:
                 isinstance(k0, int | np.integer) and isinstance(k1, int | np.integer)) \
                 or not 0 <= k0 <= k1:
             raise TruthError(f'(k0, k1) = ({k0!r}, {k1!r}): allowed: integers 0 <= k0 <= k1')
-        n = int(k1) - int(k0)
+        if self.turntable is None:
+            raise TruthError('increments: this generator has no turntable profile; use '
+                             'increments_at_ticks with the gimbal angles')
+        return self._run(int(k0), int(k1), self.turntable.profile)
+
+    def increments_at_ticks(self, k0: int, alpha: ArrayLike, beta: ArrayLike) -> TruthChunk:
+        """
+        True increments of samples ``k0 + 1 .. k0 + N`` from the gimbal angles at the ticks.
+
+        The gimbals turn at constant rate between ticks (see "Gimbal angles from joint
+        states" in the module docstring); the vehicle, Earth and gravity are as in
+        :meth:`increments`. The result depends on the samples alone, so consecutive calls
+        (sharing their boundary tick) give the bits of one call.
+
+        Parameters
+        ----------
+        k0 : int, index of the first tick, ``t_(k0) = k0 / rate_hz``
+        alpha, beta : (N + 1,) arrays, rad, the outer and inner gimbal angles at
+            ``t_(k0) .. t_(k0 + N)``, continuous (not wrapped to 2 pi)
+
+        Returns
+        -------
+        TruthChunk, with ``alpha``, ``beta`` the given angles at the sample ends
+
+        Raises
+        ------
+        TruthError
+            If ``k0 < 0``, the arrays differ in shape, are not 1-D of length >= 1 or not
+            finite.
+        """
+        if isinstance(k0, bool) or not isinstance(k0, int | np.integer) or k0 < 0:
+            raise TruthError(f'k0 = {k0!r}: allowed: an integer >= 0')
+        a = np.asarray(alpha, dtype=np.float64)
+        b = np.asarray(beta, dtype=np.float64)
+        if a.ndim != 1 or a.shape != b.shape or a.shape[0] < 1:
+            raise TruthError(f'alpha, beta: shapes {a.shape}, {b.shape}; allowed: equal (N + 1,) '
+                             'with N >= 0')
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            raise TruthError('alpha, beta: allowed: finite angles [rad]')
+        k0 = int(k0)
+        n = a.shape[0] - 1
+        ticks = np.arange(k0, k0 + n + 1, dtype=np.int64) / self.rate_hz
+        # One linear segment per sample, starting at its tick; a resting segment covers
+        # [0, t_(k0)) so that the profile starts at 0 like a compiled scheme.
+        # The angles were evaluated at the float ticks, so the step over their rounded
+        # spacing is the profile's rate (to an ulp); the kernel then integrates it over
+        # exactly 1 / rate_hz, as it does the profile's.
+        start = ticks[:-1]
+        spacing = ticks[1:] - ticks[:-1]
+        outer0, inner0 = a[:-1], b[:-1]
+        outer_rate = (a[1:] - a[:-1]) / spacing
+        inner_rate = (b[1:] - b[:-1]) / spacing
+        if k0 > 0:
+            start = np.concatenate([[0.0], start])
+            outer0 = np.concatenate([a[:1], outer0])
+            inner0 = np.concatenate([b[:1], inner0])
+            outer_rate = np.concatenate([[0.0], outer_rate])
+            inner_rate = np.concatenate([[0.0], inner_rate])
+        zeros = np.zeros(start.shape[0])
+        # A period beyond the last tick: the profile never repeats within the samples.
+        profile = GimbalProfile(
+            period=float(ticks[-1]) + 1.0, start=np.ascontiguousarray(start),
+            outer0=np.ascontiguousarray(outer0), outer_rate0=np.ascontiguousarray(outer_rate),
+            outer_acc=zeros, inner0=np.ascontiguousarray(inner0),
+            inner_rate0=np.ascontiguousarray(inner_rate), inner_acc=zeros,
+            step=np.zeros(start.shape[0], dtype=np.int64), net_outer=0.0, net_inner=0.0,
+        )
+        chunk = self._run(k0, k0 + n, profile)
+        return TruthChunk(t=chunk.t, dtheta_m=chunk.dtheta_m, dv_m=chunk.dv_m,
+                          alpha=a[1:].copy(), beta=b[1:].copy())
+
+    def _run(self, k0: int, k1: int, p: GimbalProfile) -> TruthChunk:
+        n = k1 - k0
         t = np.empty(n)
         dtheta_m = np.empty((n, 3))
         dv_m = np.empty((n, 3))
         alpha = np.empty(n)
         beta = np.empty(n)
-        p = self.turntable.profile
         _truth_kernel(
-            int(k0), int(k1), self.rate_hz,
+            k0, k1, self.rate_hz,
             p.period, p.start, p.outer0, p.outer_rate0, p.outer_acc,
             p.inner0, p.inner_rate0, p.inner_acc, p.net_outer, p.net_inner,
             self._cos_delta, self._sin_delta,

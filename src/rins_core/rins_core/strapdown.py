@@ -67,6 +67,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core._jit import jit
 from rins_core.earth import OMEGA_IE, radii_kernel
+from rins_core.params import ConfigError
 from rins_core.rotation import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 
 Array = NDArray[np.float64]
@@ -109,7 +110,7 @@ STATE_SIZE = 23
 _SERIES_LIMIT2 = 0.05**2
 
 
-class StrapdownError(ValueError):
+class StrapdownError(ConfigError):
     """Bad strapdown configuration or input; the message names the argument."""
 
 

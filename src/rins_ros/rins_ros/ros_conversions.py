@@ -79,6 +79,27 @@ def gimbal_angles_from_joint_state(msg: JointState) -> tuple[int, float, float]:
         float(msg.position[inner])
 
 
+def joint_state_values(msg: JointState) -> tuple[int, float, float, float, float]:
+    """
+    Stamp (ns), (alpha, beta) in rad and their rates in rad/s from a joint state, by name.
+
+    Works on rclpy messages and on the rosbags messages of a bag alike.
+
+    Raises
+    ------
+    ValueError
+        If the message lacks the ``outer`` or ``inner`` joint or their velocities.
+    """
+    stamp, alpha, beta = gimbal_angles_from_joint_state(msg)
+    names = list(msg.name)
+    outer, inner = names.index('outer'), names.index('inner')
+    velocity = list(msg.velocity)
+    if len(velocity) != len(names):
+        raise ValueError(f'joint state at {stamp} ns: {len(velocity)} velocities for '
+                         f'{len(names)} joints')
+    return stamp, alpha, beta, float(velocity[outer]), float(velocity[inner])
+
+
 def diagnostic_array(
     stamp_ns: int, name: str, values: Mapping[str, object], *, level: int = 0,
     message: str = 'ok', hardware_id: str = 'rins',

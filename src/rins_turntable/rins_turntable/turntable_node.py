@@ -23,6 +23,7 @@ from rins_core.config import (
 )
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
+from rins_ros.progress import ProgressMonitor
 from rins_ros.ros_conversions import clock_message, diagnostic_array, joint_state_message
 from rins_ros.scheme_files import load_scheme
 
@@ -62,12 +63,18 @@ class TurntableNode(Node):
         self._diag_every = max(1, round(float(params['diagnostics_period_s']) * 1e9
                                         / self._period_ns))
         self._max_per_tick = int(params['max_samples_per_tick'])
+        self._wait_for = int(params['wait_for_subscribers'])
+        self._max_in_flight = int(params['max_in_flight'])
+        self._finish_timeout = float(params['finish_timeout_s'])
+        self._finished_at: float | None = None
         self._next_k = 0
         self._pending: list[tuple[int, JointState, int, int]] = []
         self._joint_pub = self.create_publisher(JointState, '/turntable/joint_states', LOSSLESS)
         self._clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._wall_start = time.monotonic()
+        self._progress = ProgressMonitor(
+            self, str(params['backpressure_consumers']).replace(' ', '').split(','))
+        self._wall_start: float | None = None
         self._timer = self.create_timer(TICK_S, self._tick)
         self.get_logger().info(
             f'scheme {self._scheme.name}: {len(self._scheme.moves)} moves, cycle '
@@ -82,19 +89,57 @@ class TurntableNode(Node):
                 and not self._pending)
 
     def _due_sample(self) -> int:
-        """Index of the last sample whose simulated time has come."""
+        """
+        Index of the last sample that may be published now.
+
+        The simulated time that has come (``real_time_factor`` times the wall time since the
+        start, or without limit at 0), capped at ``max_in_flight`` samples ahead of the
+        slowest consumer.
+        """
+        assert self._wall_start is not None
         if self._factor == 0.0:
-            return self._next_k + self._max_per_tick - 1
-        elapsed_ns = (time.monotonic() - self._wall_start) * self._factor * 1e9
-        return int(elapsed_ns // self._period_ns)
+            due = self._next_k + self._max_per_tick - 1
+        else:
+            elapsed_ns = (time.monotonic() - self._wall_start) * self._factor * 1e9
+            due = int(elapsed_ns // self._period_ns)
+        slowest = self._progress.slowest_ns()
+        if slowest is not None:
+            slowest_k = slowest // self._period_ns if slowest >= 0 else -1
+            due = min(due, slowest_k + self._max_in_flight)
+        return due
+
+    def _started(self) -> bool:
+        """Start the clock once the expected subscribers listen."""
+        if self._wall_start is None:
+            if self._joint_pub.get_subscription_count() < self._wait_for:
+                return False
+            self._wall_start = time.monotonic()
+        return True
+
+    def _consumers_done(self) -> bool:
+        """Whether, after the last sample, every back-pressure consumer has finished it."""
+        slowest = self._progress.slowest_ns()
+        assert self._last_k is not None
+        if slowest is None or slowest >= self._last_k * self._period_ns:
+            return True
+        if self._finished_at is None:
+            self._finished_at = time.monotonic()
+        if time.monotonic() - self._finished_at > self._finish_timeout:
+            self.get_logger().error(
+                f'consumers did not finish within {self._finish_timeout:g} s: '
+                f'{self._progress.lagging()} (stamps in ns)')
+            return True
+        return False
 
     def _tick(self) -> None:
+        if not self._started():
+            return
         if not self._pending:
             last = min(self._due_sample(), self._next_k + self._max_per_tick - 1)
             if self._last_k is not None:
                 last = min(last, self._last_k)
             if last < self._next_k:
-                if self.finished:
+                if self.finished and self._consumers_done():
                     self._timer.cancel()
                     self.get_logger().info('duration reached; stopping')
                     raise SystemExit(0)

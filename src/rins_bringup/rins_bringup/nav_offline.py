@@ -1,0 +1,125 @@
+"""
+``rins nav``: navigate a recorded bag with the nav node's code, without ROS running.
+
+Reads ``/imu/data_raw`` and ``/turntable/joint_states`` from a bag, feeds them in bag
+order to the same :class:`rins_nav.navigator.Navigator` the nav node wraps (the
+``nav_node`` section of ``--config`` configures it, as ``--params-file`` does the node),
+and writes ``/nav/odometry``, ``/nav/fix`` and ``/diagnostics`` (every stream issue, and a
+final status) to a new bag with the messages the node publishes.
+"""
+
+import argparse
+from pathlib import Path
+import sys
+
+from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
+from rins_bringup.run_config import RunOptions, effective_parameters
+from rins_core.config import calibration_from_params, mounting_from_params
+from rins_core.params import ConfigError
+from rins_core.trajectory import scenario_from_params
+from rins_nav.messages import issue_diagnostic, solution_messages, status_diagnostic
+from rins_nav.navigator import IMU_TOPIC, JOINT_TOPIC, Navigator
+from rins_ros.ros_conversions import imu_vectors, joint_state_values
+
+EXIT_USAGE = 2
+INPUT_TYPES = {IMU_TOPIC: 'sensor_msgs/msg/Imu', JOINT_TOPIC: 'sensor_msgs/msg/JointState'}
+OUTPUT_TYPES = {'/nav/odometry': 'nav_msgs/msg/Odometry', '/nav/fix': 'sensor_msgs/msg/NavSatFix',
+                '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
+STEP_EVERY = 1000
+"""Messages read between navigation steps (the result does not depend on it)."""
+
+
+class UsageError(Exception):
+    """A bad option or input; reported with exit status 2 before any work."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of ``rins nav``."""
+    parser.add_argument('--bag', required=True, metavar='IN',
+                        help='bag with /imu/data_raw and /turntable/joint_states (e.g. from '
+                        'rins simulate --record-imu, or ros2 bag record)')
+    parser.add_argument('--out', required=True, metavar='OUT',
+                        help='bag to write (a new folder): /nav/odometry, /nav/fix, '
+                        '/diagnostics')
+    parser.add_argument('--config', metavar='FILE',
+                        help='params file; its nav_node section (and /**) configures the '
+                        'navigator as --params-file does the node')
+
+
+def _check_inputs(bag: Path, out: Path) -> None:
+    if not bag.exists():
+        raise UsageError(f'--bag {str(bag)!r}: not found')
+    if out.exists():
+        raise UsageError(f'--out {str(out)!r}: exists already; choose another path or '
+                         'remove it')
+    if not out.parent.exists():
+        raise UsageError(f'--out {str(out)!r}: the parent folder {str(out.parent)!r} does not '
+                         'exist')
+    try:
+        topics = bag_topics(bag)
+    except Exception as exc:  # rosbags raises several types for an unreadable bag
+        raise UsageError(f'--bag {str(bag)!r}: not a readable rosbag2 bag: {exc}') from exc
+    for topic, msgtype in INPUT_TYPES.items():
+        if topic not in topics or topics[topic][1] == 0:
+            raise UsageError(f'--bag {str(bag)!r}: no {topic} messages (found: '
+                             + (', '.join(sorted(topics)) or 'none') + ')')
+        if topics[topic][0] != msgtype:
+            raise UsageError(f'--bag {str(bag)!r}: {topic} is {topics[topic][0]}, expected '
+                             f'{msgtype}')
+
+
+def navigator_from_config(config: str | None) -> Navigator:
+    """The navigator of the ``nav_node`` parameters in ``config`` (defaults without one)."""
+    params = effective_parameters(config, RunOptions())['nav_node']
+    _, C_m_p = mounting_from_params(params)
+    return Navigator(scenario=scenario_from_params(params, section='nav_node'), C_m_p=C_m_p,
+                     calibration=calibration_from_params(params),
+                     output_rate_hz=float(params['output_rate_hz']))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Navigate the bag; exit status 0, or 2 for bad input."""
+    bag, out = Path(args.bag), Path(args.out)
+    try:
+        _check_inputs(bag, out)
+        navigator = navigator_from_config(args.config)
+    except (ConfigError, UsageError) as exc:
+        print(f'rins nav: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
+    outputs = 0
+    issues = 0
+    last_stamp = 0
+    with BagWriter(out) as writer:
+        for topic, msgtype in OUTPUT_TYPES.items():
+            writer.add_topic(topic, msgtype)
+
+        def flush() -> None:
+            nonlocal outputs, issues
+            solution = navigator.step()
+            for issue in navigator.take_issues():
+                issues += 1
+                print(f'rins nav: {issue.text}', file=sys.stderr)
+                writer.write('/diagnostics', last_stamp, serialize(
+                    issue_diagnostic(last_stamp, issue, navigator.samples)))
+            for stamp, odometry, fix in solution_messages(navigator, solution):
+                writer.write('/nav/odometry', stamp, serialize(odometry))
+                writer.write('/nav/fix', stamp, serialize(fix))
+                outputs += 1
+
+        for count, (topic, _, _, msg) in enumerate(read_bag(bag, list(INPUT_TYPES)), 1):
+            if topic == IMU_TOPIC:
+                last_stamp, w, a = imu_vectors(msg)
+                navigator.add_imu(last_stamp, w, a)
+            else:
+                values = joint_state_values(msg)
+                last_stamp = values[0]
+                navigator.add_joint_state(*values)
+            if count % STEP_EVERY == 0:
+                flush()
+        flush()
+        status = 'halted' if navigator.halted else 'ok'
+        writer.write('/diagnostics', last_stamp, serialize(status_diagnostic(
+            last_stamp, navigator, {'outputs': outputs, 'issues': issues})))
+    print(f'rins nav: {navigator.samples} samples, {outputs} solutions, {issues} issues '
+          f'({status}); written: {out}', file=sys.stderr)
+    return 0

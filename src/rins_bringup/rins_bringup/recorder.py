@@ -1,0 +1,207 @@
+"""
+``rins record``: a lossless rosbag2 recorder built on rclpy and rosbags.
+
+Subscribes to the given topics with reliable, keep-all QoS and writes the serialised
+messages as they come off the wire (no deserialisation) into a bag (version 9, Jazzy types,
+MCAP by default). The bag time of a message is its header stamp, read from the CDR bytes
+(every type on the rins topic contract starts with a ``std_msgs/Header`` or, for
+``/clock``, a ``builtin_interfaces/Time``).
+
+Start-up order matters for losslessness: the subscription to ``/turntable/joint_states``
+(the time source's topic) is created last, once every other recorded topic has a publisher
+matched. A time source that waits for its subscribers (``wait_for_subscribers``) therefore
+starts only when the recorder already listens to everything downstream.
+
+On SIGINT or SIGTERM the bag is closed and every message received before is in it.
+"""
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+import struct
+import sys
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from rins_bringup.bag import STORAGES, TYPESTORE, BagWriter
+from rins_bringup.system import RECORDED_TOPICS
+from rins_ros.progress import ProgressReporter
+
+TIME_SOURCE_TOPIC = '/turntable/joint_states'
+
+CONTRACT_TYPES = {
+    '/clock': 'rosgraph_msgs/msg/Clock',
+    '/turntable/joint_states': 'sensor_msgs/msg/JointState',
+    '/imu/data_raw': 'sensor_msgs/msg/Imu',
+    '/imu/dtheta': 'geometry_msgs/msg/Vector3Stamped',
+    '/imu/dv': 'geometry_msgs/msg/Vector3Stamped',
+    '/truth/odometry': 'nav_msgs/msg/Odometry',
+    '/truth/fix': 'sensor_msgs/msg/NavSatFix',
+    '/nav/odometry': 'nav_msgs/msg/Odometry',
+    '/nav/fix': 'sensor_msgs/msg/NavSatFix',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+"""Types of the topics of DESIGN section 6; other topics are typed from the ROS graph."""
+
+LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_ALL)
+
+_STAMP = struct.Struct('<iI')  # sec, nanosec right after the 4-byte CDR encapsulation
+
+
+def stamp_is_first_field(msgtype: str) -> bool:
+    """Whether a type begins with a Header or a Time (so the stamp sits at bytes 4..12)."""
+    fields = TYPESTORE.fielddefs[msgtype][1]
+    if not fields:
+        return False
+    first = fields[0][1]
+    nested = first[1] if isinstance(first, tuple) and len(first) > 1 else None
+    name = nested[0] if isinstance(nested, tuple) else nested
+    return name in ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
+
+
+def stamp_of(data: bytes) -> int:
+    """Header stamp (ns) of a serialised message whose first field is a Header or Time."""
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def _message_class(msgtype: str) -> type:
+    package, _, name = msgtype.split('/')
+    module = __import__(f'{package}.msg', fromlist=[name])
+    cls: type = getattr(module, name)
+    return cls
+
+
+class Recorder(Node):
+    """
+    Records ``topics`` into a new bag at ``out``.
+
+    Parameters
+    ----------
+    topics : topic names; types from the contract, else from the graph
+    out : bag directory (must not exist)
+    storage : 'mcap' or 'sqlite3'
+    progress_topic : report the stamps recorded on this topic on /rins/progress as
+        ``recorder`` (the time source's back-pressure)
+    """
+
+    def __init__(self, topics: Sequence[str], out: str | Path, *, storage: str = 'mcap',
+                 progress_topic: str | None = '/imu/data_raw', name: str = 'rins_recorder',
+                 **kwargs: object) -> None:
+        super().__init__(name, **kwargs)  # type: ignore[arg-type]
+        self._bag = BagWriter(out, storage=storage)  # type: ignore[arg-type]
+        self._topics = list(dict.fromkeys(topics))
+        self._types: dict[str, str] = {}
+        self._subscribed: set[str] = set()
+        self._subs: list[object] = []
+        self._counts: dict[str, int] = {}
+        self._progress_topic = progress_topic
+        self._progress = ProgressReporter(self, 'recorder') if progress_topic else None
+        self._closed = False
+        self._timer = self.create_timer(0.02, self._subscribe_pending)
+        self._subscribe_pending()
+
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written per topic so far."""
+        return dict(self._counts)
+
+    def _type_of(self, topic: str) -> str | None:
+        if topic in CONTRACT_TYPES:
+            return CONTRACT_TYPES[topic]
+        for name, types in self.get_topic_names_and_types():
+            if name == topic and types:
+                return str(types[0])
+        return None
+
+    def _subscribe(self, topic: str, msgtype: str) -> None:
+        self._types[topic] = msgtype
+        self._bag.add_topic(topic, msgtype)
+        with_stamp = stamp_is_first_field(msgtype)
+        self._counts[topic] = 0
+
+        def on_message(data: bytes, topic: str = topic, with_stamp: bool = with_stamp) -> None:
+            stamp = stamp_of(data) if with_stamp else self.get_clock().now().nanoseconds
+            if not self._closed:
+                self._bag.write(topic, stamp, data)
+                self._counts[topic] += 1
+                if self._progress is not None and topic == self._progress_topic:
+                    self._progress.report(stamp)
+
+        self._subs.append(self.create_subscription(
+            _message_class(msgtype), topic, on_message, LOSSLESS, raw=True))
+        self._subscribed.add(topic)
+
+    def _subscribe_pending(self) -> None:
+        """Subscribe each topic as its type becomes known; the time source's last."""
+        for topic in self._topics:
+            if topic in self._subscribed or topic == TIME_SOURCE_TOPIC:
+                continue
+            msgtype = self._type_of(topic)
+            if msgtype is not None:
+                self._subscribe(topic, msgtype)
+        others = [t for t in self._topics if t != TIME_SOURCE_TOPIC]
+        ready = all(t in self._subscribed for t in others) and all(
+            sub.get_publisher_count() > 0  # type: ignore[attr-defined]
+            for sub in self._subs)
+        if TIME_SOURCE_TOPIC in self._topics and TIME_SOURCE_TOPIC not in self._subscribed \
+                and ready:
+            self._subscribe(TIME_SOURCE_TOPIC, CONTRACT_TYPES[TIME_SOURCE_TOPIC])
+        if all(t in self._subscribed for t in self._topics):
+            self._timer.cancel()
+
+    def close(self) -> None:
+        """Close the bag (index, metadata): safe to call twice."""
+        if not self._closed:
+            self._closed = True
+            self._bag.close()
+
+
+def record_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--topics', nargs='+', default=list(RECORDED_TOPICS),
+                        help='topics to record (default: the whole rins topic contract)')
+    parser.add_argument('--out', required=True, metavar='DIR', help='bag directory to create')
+    parser.add_argument('--storage', choices=STORAGES, default='mcap',
+                        help='storage plugin (default mcap)')
+    parser.add_argument('--progress-topic', default='/imu/data_raw',
+                        help='report progress of this topic on /rins/progress for the time '
+                        "source's back-pressure ('' for none)")
+
+
+def record_run(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if out.exists():
+        print(f'rins record: error: --out {str(out)!r} exists already; allowed: a new path',
+              file=sys.stderr)
+        return 2
+    if not out.parent.exists():
+        print(f'rins record: error: --out {str(out)!r}: folder {str(out.parent)!r} does not '
+              'exist', file=sys.stderr)
+        return 2
+    rclpy.init()
+    recorder = Recorder(args.topics, out, storage=args.storage,
+                        progress_topic=args.progress_topic or None)
+    from rclpy.experimental import EventsExecutor
+
+    executor = EventsExecutor()
+    executor.add_node(recorder)
+    started = time.monotonic()
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        recorder.close()
+        counts = recorder.counts
+        executor.shutdown()
+        recorder.destroy_node()
+        rclpy.try_shutdown()
+    total = sum(counts.values())
+    print(f'rins record: {total} messages in {time.monotonic() - started:.1f} s -> {out}: '
+          + ', '.join(f'{t} {n}' for t, n in counts.items()), file=sys.stderr)
+    return 0

@@ -1,0 +1,140 @@
+"""
+``rins replay BAG``: publish a bag's topics with their original timing, and ``/clock``.
+
+Messages go out as stored (serialised bytes, no conversion) on reliable, keep-all
+publishers, in bag-time order, paced by bag time divided by ``--rate`` (or as fast as the
+subscribers take them with ``--rate max``). When the bag has no ``/clock`` topic the replay
+publishes ``/clock`` itself, with each message's bag time, so that nodes with
+``use_sim_time`` follow the bag. A publish refused for back-pressure is retried, never
+dropped. ``--loop`` starts again at the end (the stamps in the messages repeat, and
+``/clock`` jumps back, as with ``ros2 bag play --loop``).
+"""
+
+import argparse
+from pathlib import Path
+import sys
+import time
+
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from rins_bringup.bag import bag_topics, read_raw
+from rins_bringup.recorder import LOSSLESS, _message_class
+from rins_ros.ros_conversions import clock_message
+
+
+class Replayer(Node):
+    """Publishes a bag's messages; :meth:`play` runs one pass."""
+
+    def __init__(self, bag: Path, topics: list[str] | None, **kwargs: object) -> None:
+        super().__init__('rins_replay', **kwargs)  # type: ignore[arg-type]
+        self.bag = bag
+        available = bag_topics(bag)
+        self.topics = [t for t in (topics or list(available)) if t in available]
+        self._publishers = {t: self.create_publisher(_message_class(available[t][0]), t,
+                                                     LOSSLESS) for t in self.topics}
+        self._own_clock = '/clock' not in self.topics
+        self._clock_pub = self.create_publisher(Clock, '/clock', LOSSLESS) \
+            if self._own_clock else None
+
+    def wait_for_subscribers(self, executor: SingleThreadedExecutor, count: int,
+                             timeout_s: float) -> bool:
+        """Wait until every replayed topic has ``count`` subscribers (or the timeout)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if all(p.get_subscription_count() >= count for p in self._publishers.values()):
+                return True
+            executor.spin_once(timeout_sec=0.05)
+        return False
+
+    def wait_for_delivery(self, *, timeout_s: float) -> None:
+        """Block until every subscriber acknowledged every message (or the timeout)."""
+        from rclpy.duration import Duration
+
+        for publisher in self._publishers.values():
+            publisher.wait_for_all_acked(Duration(seconds=timeout_s))
+
+    def _publish(self, executor: SingleThreadedExecutor, publisher: object, data: object
+                 ) -> None:
+        while True:
+            try:
+                publisher.publish(data)  # type: ignore[attr-defined]
+                return
+            except RCLError:
+                # Back-pressure from a keep-all reader: let the executor run, then retry.
+                executor.spin_once(timeout_sec=0.001)
+
+    def play(self, executor: SingleThreadedExecutor, rate: float) -> int:
+        """One pass over the bag; returns the number of messages published."""
+        start_wall: float | None = None
+        start_bag = 0
+        count = 0
+        for topic, _, stamp, data in read_raw(self.bag, self.topics):
+            if start_wall is None:
+                start_wall, start_bag = time.monotonic(), stamp
+            if rate > 0:
+                due = start_wall + (stamp - start_bag) / 1e9 / rate
+                while (wait := due - time.monotonic()) > 0:
+                    executor.spin_once(timeout_sec=min(wait, 0.01))
+            if self._clock_pub is not None:
+                self._publish(executor, self._clock_pub, clock_message(stamp))
+            self._publish(executor, self._publishers[topic], data)
+            count += 1
+        return count
+
+
+def replay_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('bag', metavar='BAG', help='bag directory')
+    parser.add_argument('--rate', default='1', help='playback rate: a factor > 0 or max')
+    parser.add_argument('--topics', nargs='+', help='only these topics (default: all)')
+    parser.add_argument('--loop', action='store_true', help='start again at the end')
+    parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
+                        help='start once every topic has N subscribers (default 0)')
+
+
+def replay_run(args: argparse.Namespace) -> int:
+    bag = Path(args.bag)
+    if not (bag / 'metadata.yaml').exists():
+        print(f'rins replay: error: BAG {str(bag)!r}: not a rosbag2 bag (no metadata.yaml)',
+              file=sys.stderr)
+        return 2
+    try:
+        rate = 0.0 if args.rate == 'max' else float(args.rate)
+        if rate <= 0 and args.rate != 'max':
+            raise ValueError
+    except ValueError:
+        print(f'rins replay: error: --rate {args.rate!r}: allowed: a factor > 0, or max',
+              file=sys.stderr)
+        return 2
+    missing = sorted(set(args.topics or []) - set(bag_topics(bag)))
+    if missing:
+        print(f'rins replay: error: --topics: {missing} not in the bag; it has: '
+              + ', '.join(bag_topics(bag)), file=sys.stderr)
+        return 2
+    rclpy.init()
+    node = Replayer(bag, args.topics)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    total = 0
+    try:
+        if args.wait_for_subscribers and not node.wait_for_subscribers(
+                executor, args.wait_for_subscribers, 60.0):
+            print('rins replay: error: subscribers did not appear within 60 s', file=sys.stderr)
+            return 1
+        while True:
+            total += node.play(executor, rate)
+            if not args.loop:
+                break
+        # Let the reliable writers deliver what is still queued before the process ends.
+        node.wait_for_delivery(timeout_s=30.0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f'rins replay: {total} messages from {bag}', file=sys.stderr)
+    return 0

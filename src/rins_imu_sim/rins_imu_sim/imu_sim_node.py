@@ -1,0 +1,266 @@
+"""
+The IMU simulator node: true and measured IMU samples driven by the turntable's joint states.
+
+The joint-state stream is the time base. Each joint state stamped ``t_k`` (after the first)
+closes the sample interval ``(t_(k-1), t_k]``: the core's
+:meth:`~rins_core.imu_truth.TruthGenerator.increments_at_ticks` integrates the vehicle
+scenario and the gimbals, turning at constant rate between the two joint states (exact for
+the turntable's ideal profiles, which change rate only on ticks; for trapezoidal profiles
+the samples containing an acceleration phase err by up to ``g h a h^2 / 8`` in ``dv``,
+2e-8 m/s for 1 deg/s^2 at 100 Hz, see :mod:`rins_core.imu_truth`), and the
+:class:`~rins_core.imu_model.ImuErrorInjector` adds the IMU errors sample by sample. Its
+state carries across callbacks, so for the same seed the stream equals the batch run's.
+
+The gimbal angles are the ones the joint states carry, i.e. the encoder readings (exact
+when the turntable has no encoder imperfections); the gimbal axes are taken as orthogonal.
+"""
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from nav_msgs.msg import Odometry
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState, NavSatFix
+
+from rins_core.compensation import ros_orientation_enu_flu, vector_b_to_base_link
+from rins_core.config import (
+    IMU_SIM_PARAMS,
+    NANOSECONDS_PER_SECOND,
+    imu_errors_from_params,
+    mounting_from_params,
+    seconds_from_ns,
+)
+from rins_core.earth import local_enu
+from rins_core.imu_model import ImuErrorInjector, imu_message_covariances
+from rins_core.imu_truth import TruthGenerator
+from rins_core.params import ParamError
+from rins_core.trajectory import scenario_from_params
+from rins_core.units import DEG
+from rins_ros.node_main import run_node
+from rins_ros.parameters import declare_and_validate
+from rins_ros.ros_conversions import (
+    IMU_FRAME,
+    diagnostic_array,
+    gimbal_angles_from_joint_state,
+    imu_message,
+    navsatfix_message,
+    ns_from_time,
+    odometry_message,
+    time_from_ns,
+)
+
+# Every joint state makes one IMU sample: reliable, keep everything until delivered (as the
+# turntable's LOSSLESS publisher).
+LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_ALL)
+
+TRUTH_COVARIANCE_36 = [0.0] * 36
+"""The truth is exact: zero covariance (as the batch bags write it)."""
+
+NODE_NAME = 'imu_sim_node'
+
+OK, WARN = 0, 1
+"""diagnostic_msgs/DiagnosticStatus levels."""
+
+DIAGNOSTICS_PERIOD_NS = 250_000_000
+"""Simulated time between routine /diagnostics messages (4 per simulated second)."""
+
+
+class ImuSimNode(Node):
+    """
+    Navigation-grade IMU simulator (rins_imu_sim).
+
+    Subscribes /turntable/joint_states; per joint state after the first publishes the
+    sample of the interval ending at its stamp on /imu/data_raw (sensor_msgs/Imu in
+    imu_link: interval-mean rates dtheta/dt, dv/dt), the truth on /truth/odometry and
+    /truth/fix, optionally /imu/dtheta and /imu/dv (publish_increments), and /diagnostics.
+    A gap, duplicate or out-of-order stamp is logged and reported, never filled in.
+    Parameters: mounting, scenario, IMU errors, errors (selection), seed.
+    """
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__(NODE_NAME, **kwargs)  # type: ignore[arg-type]
+        params = declare_and_validate(self, IMU_SIM_PARAMS)
+        try:
+            self._mount, self._C_m_p = mounting_from_params(params)
+            self._scenario = scenario_from_params(params, section=NODE_NAME)
+            self._model = imu_errors_from_params(params)
+        except ValueError as exc:
+            # The builders' cross-parameter checks name the parameter ('errors = ...',
+            # 'mount_matrix = ...'), not always the node, and some raise ValueError subclasses
+            # that run_node would not report as a configuration error.
+            text = str(exc)
+            raise ParamError(text if text.startswith(NODE_NAME + '.')
+                             else f'{NODE_NAME}.{text}') from exc
+        self._selection = str(params['errors'])
+        self._publish_increments = bool(params['publish_increments'])
+        lat0, lon0, h0 = self._scenario.position(0.0)
+        self._origin = (float(lat0), float(lon0), float(h0))
+        # Built from the first interval: the joint-state period is the sample period.
+        self._period_ns: int | None = None
+        self._truth: TruthGenerator | None = None
+        self._injector: ImuErrorInjector | None = None
+        self._gyro_var: list[float] = []
+        self._accel_var: list[float] = []
+        self._previous: tuple[int, float, float] | None = None
+        self._samples = 0
+        self._anomalies = 0
+        self._last_anomaly = ''
+        self._rate_bound_exceeded = 0
+        self._next_diag_ns = 0
+        self._imu_pub = self.create_publisher(Imu, '/imu/data_raw', LOSSLESS)
+        self._odom_pub = self.create_publisher(Odometry, '/truth/odometry', LOSSLESS)
+        self._fix_pub = self.create_publisher(NavSatFix, '/truth/fix', LOSSLESS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        if self._publish_increments:
+            self._dtheta_pub = self.create_publisher(Vector3Stamped, '/imu/dtheta', LOSSLESS)
+            self._dv_pub = self.create_publisher(Vector3Stamped, '/imu/dv', LOSSLESS)
+        self.create_subscription(JointState, '/turntable/joint_states', self._on_joint_state,
+                                 LOSSLESS)
+        self.get_logger().info(
+            f'mount {self._mount}, errors {self._selection}, seed {self._model.seed}; '
+            'waiting for /turntable/joint_states')
+
+    @property
+    def samples(self) -> int:
+        """IMU samples published so far."""
+        return self._samples
+
+    @property
+    def anomalies(self) -> int:
+        """Gaps, duplicates and out-of-order stamps seen so far."""
+        return self._anomalies
+
+    @property
+    def truth(self) -> TruthGenerator | None:
+        """The truth generator (None until the sample period is known)."""
+        return self._truth
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            stamp_ns, alpha, beta = gimbal_angles_from_joint_state(msg)
+        except ValueError as exc:
+            self._anomaly(ns_from_time(msg.header.stamp), f'ignored joint state: {exc}')
+            return
+        previous = self._previous
+        if previous is None:
+            self._previous = (stamp_ns, alpha, beta)
+            return
+        step_ns = stamp_ns - previous[0]
+        if step_ns <= 0:
+            kind = 'duplicate' if step_ns == 0 else 'out-of-order'
+            self._anomaly(stamp_ns, f'{kind} joint state stamp {stamp_ns} ns after '
+                          f'{previous[0]} ns; ignored')
+            return
+        if self._period_ns is None:
+            if not self._start(previous[0], step_ns):
+                self._previous = (stamp_ns, alpha, beta)
+                return
+        period_ns = self._period_ns
+        assert period_ns is not None
+        if step_ns != period_ns or stamp_ns % period_ns != 0:
+            # Not one period later (missing joint states or a stamp off the sample grid):
+            # no sample is invented; the stream resumes from this joint state.
+            self._anomaly(stamp_ns, f'gap in joint states: {previous[0]} ns -> {stamp_ns} ns '
+                          f'({step_ns} ns, period {period_ns} ns); no sample for it')
+            self._previous = (stamp_ns, alpha, beta)
+            return
+        self._previous = (stamp_ns, alpha, beta)
+        self._publish_sample(stamp_ns // period_ns, previous[1:], (alpha, beta))
+
+    def _start(self, first_ns: int, period_ns: int) -> bool:
+        """Build the core objects for the sample period of the first interval."""
+        if NANOSECONDS_PER_SECOND % period_ns != 0 or first_ns % period_ns != 0:
+            self._anomaly(first_ns + period_ns, f'first joint-state interval {period_ns} ns '
+                          f'from {first_ns} ns: the stamps must be multiples of a period '
+                          'that divides 1 s; waiting for another')
+            return False
+        rate_hz = NANOSECONDS_PER_SECOND / period_ns
+        self._period_ns = period_ns
+        self._truth = TruthGenerator(self._scenario, None, self._C_m_p, rate_hz)
+        self._injector = ImuErrorInjector(self._model, rate_hz)
+        gyro_cov, accel_cov = imu_message_covariances(self._model, rate_hz)
+        self._gyro_var = [float(v) for v in np.diag(gyro_cov)]
+        self._accel_var = [float(v) for v in np.diag(accel_cov)]
+        self.get_logger().info(
+            f'sample period {period_ns} ns ({rate_hz:g} Hz) from the joint states; '
+            f'{self._truth.nodes} quadrature nodes, bound {self._truth.error_bound:.1e}')
+        return True
+
+    def _publish_sample(self, k: int, start: tuple[float, float],
+                        end: tuple[float, float]) -> None:
+        truth, injector, period_ns = self._truth, self._injector, self._period_ns
+        assert truth is not None and injector is not None and period_ns is not None
+        stamp_ns = k * period_ns
+        dt = period_ns / NANOSECONDS_PER_SECOND
+        if abs(end[0] - start[0]) + abs(end[1] - start[1]) > truth.max_gimbal_rate * dt:
+            # The quadrature's node count assumed slower gimbals: still integrated, flagged.
+            self._rate_bound_exceeded += 1
+        chunk = truth.increments_at_ticks(k - 1, [start[0], end[0]], [start[1], end[1]])
+        dtheta, dv = injector.apply(chunk.dtheta_m, chunk.dv_m)
+        self._imu_pub.publish(imu_message(stamp_ns, dtheta[0] / dt, dv[0] / dt,
+                                          self._gyro_var, self._accel_var))
+        if self._publish_increments:
+            self._dtheta_pub.publish(vector3_stamped(stamp_ns, dtheta[0]))
+            self._dv_pub.publish(vector3_stamped(stamp_ns, dv[0]))
+        self._publish_truth(stamp_ns)
+        self._samples += 1
+        if stamp_ns >= self._next_diag_ns:
+            self._next_diag_ns = stamp_ns + DIAGNOSTICS_PERIOD_NS
+            self._publish_diagnostics(stamp_ns)
+
+    def _publish_truth(self, stamp_ns: int) -> None:
+        """/truth/odometry and /truth/fix, as the batch bags write them."""
+        sc = self._scenario
+        t = seconds_from_ns(stamp_ns)
+        C_b_n = sc.C_b_n(t).reshape(3, 3)
+        lat, lon, h = (float(x) for x in sc.position(t))
+        v_n = sc.velocity_n(t).reshape(3)
+        w_nb_b = sc.w_nb_b(t).reshape(3)
+        origin_lat, origin_lon, origin_h = self._origin
+        p = local_enu(lat, lon, h, origin_latitude=origin_lat, origin_longitude=origin_lon,
+                      origin_height=origin_h)
+        q = ros_orientation_enu_flu(C_b_n)
+        v = vector_b_to_base_link(C_b_n.T @ v_n)
+        w = vector_b_to_base_link(w_nb_b)
+        self._odom_pub.publish(odometry_message(stamp_ns, p, q, v, w, TRUTH_COVARIANCE_36,
+                                                TRUTH_COVARIANCE_36))
+        self._fix_pub.publish(navsatfix_message(stamp_ns, lat / DEG, lon / DEG, h,
+                                                (0.0, 0.0, 0.0)))
+
+    def _status(self) -> dict[str, object]:
+        return {
+            'samples': self._samples, 'last_stamp_ns': self._previous[0] if self._previous
+            else -1, 'errors': self._selection, 'mount': self._mount,
+            'seed': self._model.seed, 'period_ns': self._period_ns or 0,
+            'anomalies': self._anomalies, 'last_anomaly': self._last_anomaly,
+            'gimbal_rate_bound_exceeded': self._rate_bound_exceeded,
+        }
+
+    def _publish_diagnostics(self, stamp_ns: int) -> None:
+        warn = bool(self._anomalies or self._rate_bound_exceeded)
+        self._diag_pub.publish(diagnostic_array(
+            stamp_ns, 'imu_sim', self._status(), level=WARN if warn else OK,
+            message='input anomalies (see last_anomaly)' if warn else 'ok'))
+
+    def _anomaly(self, stamp_ns: int, text: str) -> None:
+        """Log an input anomaly and report it on /diagnostics at once."""
+        self._anomalies += 1
+        self._last_anomaly = text
+        self.get_logger().warning(text)
+        self._publish_diagnostics(max(stamp_ns, 0))
+
+
+def vector3_stamped(stamp_ns: int, vector: np.ndarray) -> Vector3Stamped:
+    """An increment as ``geometry_msgs/Vector3Stamped`` in ``imu_link``."""
+    msg = Vector3Stamped()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = IMU_FRAME
+    msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in vector)
+    return msg
+
+
+def main() -> None:
+    """Entry point of ``ros2 run rins_imu_sim imu_sim_node``."""
+    raise SystemExit(run_node(ImuSimNode))

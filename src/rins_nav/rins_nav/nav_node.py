@@ -1,0 +1,154 @@
+"""
+The nav node: strapdown navigation of the IMU with turntable rotation compensation.
+
+A thin ROS shell around :class:`rins_nav.navigator.Navigator` (which ``rins nav`` runs on
+bags too): messages become numbers here, the navigator pairs and integrates them, and its
+solutions and stream issues are published.
+"""
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu, JointState, NavSatFix
+
+from rins_core.compensation import C_b_n_from_ros_orientation, vector_base_link_to_b
+from rins_core.config import (
+    NAV_PARAMS,
+    calibration_from_params,
+    mounting_from_params,
+)
+from rins_core.trajectory import scenario_from_params
+from rins_core.units import DEG
+from rins_nav.messages import (
+    DIAGNOSTIC_NAME,
+    issue_diagnostic,
+    solution_messages,
+    status_diagnostic,
+)
+from rins_nav.navigator import IMU_TOPIC, JOINT_TOPIC, Navigator, TruthComparer, degrees
+from rins_ros.node_main import run_node
+from rins_ros.parameters import declare_and_validate
+from rins_ros.progress import ProgressReporter
+from rins_ros.ros_conversions import (
+    diagnostic_array,
+    imu_vectors,
+    joint_state_values,
+    ns_from_time,
+)
+
+# Every sample matters (a lost one ends the navigation), so the inputs are reliable and
+# keep everything until delivered, as the turntable and IMU nodes publish them.
+LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_ALL)
+
+
+class NavNode(Node):
+    """
+    Strapdown navigator with rotation compensation (rins_nav).
+
+    Subscribes /imu/data_raw (sensor_msgs/Imu) and /turntable/joint_states
+    (sensor_msgs/JointState), paired by exact stamp; publishes /nav/odometry
+    (nav_msgs/Odometry, odom -> base_link, REP-103), /nav/fix (sensor_msgs/NavSatFix) at
+    output_rate_hz and /diagnostics (status, samples, every stream issue, and with use_truth
+    the errors against /truth/fix and /truth/odometry). Parameters: the mounting, the
+    scenario (its true state at the first joint state starts the navigation), the known IMU
+    errors (calibrated_*), output_rate_hz and use_truth.
+    """
+
+    def __init__(self, **kwargs: object) -> None:
+        super().__init__('nav_node', **kwargs)  # type: ignore[arg-type]
+        params = declare_and_validate(self, NAV_PARAMS)
+        self._mount, C_m_p = mounting_from_params(params)
+        scenario = scenario_from_params(params, section='nav_node')
+        self._navigator = Navigator(scenario=scenario, C_m_p=C_m_p,
+                                    calibration=calibration_from_params(params),
+                                    output_rate_hz=float(params['output_rate_hz']))
+        self._published = 0
+        self._odometry_pub = self.create_publisher(Odometry, '/nav/odometry', LOSSLESS)
+        self._fix_pub = self.create_publisher(NavSatFix, '/nav/fix', LOSSLESS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', LOSSLESS)
+        self.create_subscription(Imu, IMU_TOPIC, self._on_imu, LOSSLESS)
+        self.create_subscription(JointState, JOINT_TOPIC, self._on_joint_state, LOSSLESS)
+        # Back-pressure of the live system: tell the time source how far the navigation is.
+        self._progress = ProgressReporter(self, self.get_name())
+        self._reported_ns = -1
+        self._truth: TruthComparer | None = None
+        if params['use_truth']:
+            self._truth = TruthComparer()
+            self.create_subscription(Odometry, '/truth/odometry', self._on_truth_odometry,
+                                     LOSSLESS)
+            self.create_subscription(NavSatFix, '/truth/fix', self._on_truth_fix, LOSSLESS)
+        self.get_logger().info(f'mount {self._mount}; waiting for {JOINT_TOPIC} and '
+                               f'{IMU_TOPIC}')
+
+    @property
+    def navigator(self) -> Navigator:
+        """The navigator (for tests and composition)."""
+        return self._navigator
+
+    def _on_imu(self, msg: Imu) -> None:
+        stamp_ns, w, a = imu_vectors(msg)
+        self._navigator.add_imu(stamp_ns, w, a)
+        self._advance(stamp_ns)
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            values = joint_state_values(msg)
+        except ValueError as exc:
+            self.get_logger().error(str(exc))
+            return
+        self._navigator.add_joint_state(*values)
+        self._advance(values[0])
+
+    def _on_truth_odometry(self, msg: Odometry) -> None:
+        assert self._truth is not None
+        q, v = msg.pose.pose.orientation, msg.twist.twist.linear
+        C_b_n = C_b_n_from_ros_orientation([q.x, q.y, q.z, q.w])
+        self._truth.add_pose(ns_from_time(msg.header.stamp), C_b_n,
+                             C_b_n @ vector_base_link_to_b([v.x, v.y, v.z]))
+        self._publish_errors()
+
+    def _on_truth_fix(self, msg: NavSatFix) -> None:
+        assert self._truth is not None
+        self._truth.add_fix(ns_from_time(msg.header.stamp), msg.latitude * DEG,
+                            msg.longitude * DEG)
+        self._publish_errors()
+
+    def _publish_errors(self) -> None:
+        if self._truth is None:
+            return
+        for stamp, figures in self._truth.take():
+            self._diag_pub.publish(diagnostic_array(stamp, DIAGNOSTIC_NAME + '/errors',
+                                                    figures))
+
+    def _advance(self, stamp_ns: int) -> None:
+        nav = self._navigator
+        solution = nav.step()
+        for issue in nav.take_issues():
+            log = self.get_logger().error if issue.halts else self.get_logger().warning
+            log(issue.text)
+            self._diag_pub.publish(issue_diagnostic(stamp_ns, issue, nav.samples))
+        for _, odometry, fix in solution_messages(nav, solution):
+            self._odometry_pub.publish(odometry)
+            self._fix_pub.publish(fix)
+            self._published += 1
+        # After a halt the inputs are only dropped; report them done so the pipeline ends.
+        done = stamp_ns if nav.halted else nav.done_ns
+        if done is not None and done > self._reported_ns:
+            self._reported_ns = done
+            self._progress.report(done)
+        if self._truth is not None and len(solution):
+            self._truth.add_solution(solution)
+            self._publish_errors()
+        if len(solution):
+            self._diag_pub.publish(status_diagnostic(int(solution.stamp_ns[-1]), nav, {
+                'outputs': self._published,
+                'latitude_deg': float(degrees(solution.latitude[-1:])[0]),
+                'longitude_deg': float(degrees(solution.longitude[-1:])[0]),
+            }))
+
+
+def main() -> None:
+    """Entry point of ``ros2 run rins_nav nav_node``."""
+    raise SystemExit(run_node(NavNode))

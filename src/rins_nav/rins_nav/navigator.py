@@ -1,0 +1,424 @@
+"""
+The navigation step shared by the nav node and ``rins nav``: pairing, checks, strapdown.
+
+No rclpy here: messages are reduced to numbers at the edges (``rins_ros.ros_conversions``)
+and fed in with :meth:`Navigator.add_imu` and :meth:`Navigator.add_joint_state`; the live
+node and the offline tool then call :meth:`Navigator.step` and publish or write what comes
+out, so both run exactly this code.
+
+Pairing is by exact stamp (integer ns). The first joint state, at ``t_0``, fixes the start
+(the true state there, :func:`rins_core.compensation.initial_state_from_truth`) and the
+second the sample period. IMU sample ``k`` (stamp ``t_0 + k * period``, the interval
+``(t_{k-1}, t_k]``) is integrated once it and the joint state at ``t_k`` are in:
+
+- increments ``dtheta_m = w * dt``, ``dv_m = a * dt`` with ``dt`` the exact period (the
+  IMU messages carry the interval means);
+- the rate-step flag from :class:`~rins_core.compensation.RateStepDetector` fed with the
+  joint-state velocity at ``t_{k-1}``, the interval start;
+- at the output samples (``k % output_every == 0``, as the batch runner) the vehicle
+  attitude from the encoder angles at ``t_k`` and the vehicle rate from the IMU rate and
+  the gimbal rates at ``t_k``, exactly as :meth:`rins_core.batch.BatchRun.advance`.
+
+A gap, a duplicate or an out-of-order stamp on either stream, or an IMU sample without its
+joint state, is reported as a :class:`StreamIssue` naming the stamps, never repaired: a
+duplicate or out-of-order message is dropped (the sample it repeats is in already), and a
+gap or an unpaired sample halts the navigation, since the increments of the missing
+interval are lost and every later state would be wrong.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rins_core.compensation import (
+    RateStepDetector,
+    initial_state_from_truth,
+    odometry_arrays,
+    vehicle_attitude,
+    vehicle_rate_b,
+)
+from rins_core.earth import earth_rate_n, transport_rate_n
+from rins_core.nav_errors import navigation_errors
+from rins_core.strapdown import Calibration, Strapdown
+from rins_core.trajectory import Scenario
+from rins_core.turntable import C_p_b
+from rins_core.units import ARCSEC, DEG
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+NS_PER_S = 1_000_000_000
+IMU_TOPIC = '/imu/data_raw'
+JOINT_TOPIC = '/turntable/joint_states'
+
+# Issue kinds; the halting ones end the navigation.
+GAP = 'gap'
+DUPLICATE = 'duplicate'
+OUT_OF_ORDER = 'out_of_order'
+UNPAIRED = 'unpaired'
+BEFORE_START = 'before_start'
+BAD_RATE = 'bad_rate'
+HALTING = frozenset({GAP, UNPAIRED, BAD_RATE})
+
+
+@dataclass(frozen=True)
+class StreamIssue:
+    """
+    One problem of the input streams.
+
+    Attributes
+    ----------
+    kind : one of gap, duplicate, out_of_order, unpaired, before_start, bad_rate
+    topic : the stream it was found on
+    stamps_ns : the stamps involved (ns)
+    text : human description naming the stamps
+    """
+
+    kind: str
+    topic: str
+    stamps_ns: tuple[int, ...]
+    text: str
+
+    @property
+    def halts(self) -> bool:
+        """True when the navigation stops because of it."""
+        return self.kind in HALTING
+
+
+@dataclass(frozen=True)
+class NavSolution:
+    """
+    The vehicle solution at ``M`` output samples (all arrays length ``M``).
+
+    Attributes
+    ----------
+    sample : sample index ``k``
+    stamp_ns : int ns, ``t_0 + k * period``
+    latitude, longitude : rad
+    height : m
+    C_b_n : (M, 3, 3), vehicle attitude from the encoder angles at ``t_k``
+    v_n : (M, 3) m/s, E N U
+    w_nb_b : (M, 3) rad/s, vehicle rate (mean over the interval ending at ``t_k``)
+    """
+
+    sample: IntArray
+    stamp_ns: IntArray
+    latitude: Array
+    longitude: Array
+    height: Array
+    C_b_n: Array
+    v_n: Array
+    w_nb_b: Array
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+
+def output_every_of(rate_hz: float, output_rate_hz: float) -> int | None:
+    """The decimation ``rate_hz / output_rate_hz`` if it is a whole number, else None."""
+    every = round(rate_hz / output_rate_hz)
+    if every < 1 or abs(every * output_rate_hz - rate_hz) > 1e-9 * rate_hz:
+        return None
+    return int(every)
+
+
+class Navigator:
+    """
+    Pair IMU samples with joint states by stamp and navigate them.
+
+    Parameters
+    ----------
+    scenario : Scenario, the vehicle truth; its state at the first joint state starts the
+        navigation
+    C_m_p : (3, 3) array, IMU mounting
+    calibration : Calibration or None, the known IMU errors to remove
+    output_rate_hz : float, rate of the solutions (a whole fraction of the IMU rate)
+    """
+
+    def __init__(self, *, scenario: Scenario, C_m_p: ArrayLike,
+                 calibration: Calibration | None, output_rate_hz: float) -> None:
+        self._scenario = scenario
+        self._C_m_p = np.array(C_m_p, dtype=np.float64)
+        self._calibration = calibration
+        self._output_rate_hz = float(output_rate_hz)
+        self._imu: dict[int, tuple[list[float], list[float]]] = {}
+        self._joints: dict[int, tuple[float, float, float, float]] = {}
+        self._last_stamp: dict[str, int | None] = {IMU_TOPIC: None, JOINT_TOPIC: None}
+        self._t0: int | None = None
+        self._period_ns: int | None = None
+        self._every = 1
+        self._nav: Strapdown | None = None
+        self._rate_steps = RateStepDetector()
+        self._origin: tuple[float, float, float] | None = None
+        self._next_k = 1
+        self._issues: list[StreamIssue] = []
+        self.halted = False
+        self.messages = 0
+        """Messages fed (either stream), dropped ones included."""
+        self.dropped = 0
+        """Messages dropped: duplicates, out of order, or after a halt."""
+
+    @property
+    def samples(self) -> int:
+        """IMU samples integrated so far."""
+        return self._next_k - 1
+
+    @property
+    def period_ns(self) -> int | None:
+        """The sample period (ns), once two joint states are in."""
+        return self._period_ns
+
+    @property
+    def done_ns(self) -> int | None:
+        """Stamp of the last sample integrated (``t_0`` before the first; None before it)."""
+        return self._stamp(self.samples)
+
+    @property
+    def origin(self) -> tuple[float, float, float] | None:
+        """(latitude rad, longitude rad, height m) of the start: the ``odom`` origin."""
+        return self._origin
+
+    def take_issues(self) -> list[StreamIssue]:
+        """The issues found since the last call."""
+        issues, self._issues = self._issues, []
+        return issues
+
+    def _report(self, kind: str, topic: str, stamps: tuple[int, ...], text: str) -> None:
+        self._issues.append(StreamIssue(kind, topic, stamps, text))
+        if kind in HALTING and not self.halted:
+            self.halted = True
+            self._issues.append(StreamIssue(
+                kind, topic, stamps,
+                f'navigation halted after sample {self.samples} '
+                f'(stamp {self._stamp(self.samples)} ns): the lost interval cannot be '
+                'recovered'))
+            self._imu.clear()
+            self._joints.clear()
+
+    def _stamp(self, k: int) -> int | None:
+        if self._t0 is None or self._period_ns is None:
+            return self._t0 if k == 0 else None
+        return self._t0 + k * self._period_ns
+
+    def _accept(self, topic: str, stamp_ns: int) -> bool:
+        """Per-stream order checks; False for a message to drop."""
+        self.messages += 1
+        if self.halted:
+            self.dropped += 1
+            return False
+        last = self._last_stamp[topic]
+        if last is not None and stamp_ns <= last:
+            kind = DUPLICATE if stamp_ns == last else OUT_OF_ORDER
+            what = 'duplicate stamp' if kind == DUPLICATE else 'out-of-order stamp'
+            self._report(kind, topic, (last, stamp_ns),
+                         f'{topic}: {what} {stamp_ns} ns after {last} ns; message dropped')
+            self.dropped += 1
+            return False
+        self._last_stamp[topic] = stamp_ns
+        return True
+
+    def add_joint_state(self, stamp_ns: int, alpha: float, beta: float, alpha_rate: float,
+                        beta_rate: float) -> None:
+        """One joint state: encoder angles (rad) and gimbal rates (rad/s) at ``stamp_ns``."""
+        stamp_ns = int(stamp_ns)
+        if not self._accept(JOINT_TOPIC, stamp_ns):
+            return
+        if self._t0 is None:
+            self._start(stamp_ns, float(alpha), float(beta))
+        elif self._period_ns is None:
+            self._set_period(stamp_ns - self._t0)
+        self._joints[stamp_ns] = (float(alpha), float(beta), float(alpha_rate),
+                                  float(beta_rate))
+
+    def add_imu(self, stamp_ns: int, angular_velocity_m: ArrayLike,
+                linear_acceleration_m: ArrayLike) -> None:
+        """One IMU sample: interval-mean rate (rad/s) and specific force (m/s^2) in ``m``."""
+        stamp_ns = int(stamp_ns)
+        if not self._accept(IMU_TOPIC, stamp_ns):
+            return
+        if self._t0 is not None and stamp_ns <= self._t0:
+            self._report(BEFORE_START, IMU_TOPIC, (stamp_ns, self._t0),
+                         f'{IMU_TOPIC}: sample {stamp_ns} ns ends at or before the first '
+                         f'joint state ({self._t0} ns); ignored')
+            return
+        w = [float(x) for x in np.asarray(angular_velocity_m, dtype=np.float64).reshape(3)]
+        a = [float(x) for x in np.asarray(linear_acceleration_m, dtype=np.float64).reshape(3)]
+        self._imu[stamp_ns] = (w, a)
+
+    def _start(self, t0: int, alpha: float, beta: float) -> None:
+        """The true state at the first joint state, with its encoder angles (ideal axes)."""
+        self._t0 = t0
+        t = t0 / NS_PER_S
+        self._initial = initial_state_from_truth(self._scenario, C_p_b=C_p_b(alpha, beta),
+                                                 C_m_p=self._C_m_p, t=t)
+        latitude, longitude, height = self._scenario.position(t)
+        self._origin = (float(latitude), float(longitude), float(height))
+        for stamp in [s for s in self._imu if s <= t0]:
+            del self._imu[stamp]
+            self._report(BEFORE_START, IMU_TOPIC, (stamp, t0),
+                         f'{IMU_TOPIC}: sample {stamp} ns ends at or before the first joint '
+                         f'state ({t0} ns); ignored')
+
+    def _set_period(self, period_ns: int) -> None:
+        rate_hz = NS_PER_S / period_ns
+        every = output_every_of(rate_hz, self._output_rate_hz)
+        self._period_ns = period_ns
+        if every is None:
+            t0 = self._t0 or 0
+            self._report(BAD_RATE, JOINT_TOPIC, (t0, t0 + period_ns),
+                         f'output_rate_hz = {self._output_rate_hz:g}: the sample rate '
+                         f'{rate_hz:g} Hz (joint states {t0} and {t0 + period_ns} ns) is not '
+                         'a whole multiple of it')
+            return
+        self._every = every
+        self._nav = Strapdown(initial=self._initial, rate_hz=rate_hz,
+                              calibration=self._calibration)
+
+    def _ready(self) -> int:
+        """How many samples from ``next_k`` on are paired; reports gaps and strays."""
+        if self.halted or self._period_ns is None or self._t0 is None:
+            return 0
+        period = self._period_ns
+        n = 0
+        while True:
+            stamp = self._t0 + (self._next_k + n) * period
+            have_imu, have_joint = stamp in self._imu, stamp in self._joints
+            if have_imu and have_joint:
+                n += 1
+                continue
+            previous = stamp - period
+            for topic, pending, have in ((IMU_TOPIC, self._imu, have_imu),
+                                         (JOINT_TOPIC, self._joints, have_joint)):
+                stray = [s for s in pending if (s - self._t0) % period]
+                if stray:
+                    what = ('IMU sample without its joint state' if topic == IMU_TOPIC
+                            else 'joint state off the IMU sample grid')
+                    grid = self._t0 + (stray[0] - self._t0) // period * period
+                    self._report(UNPAIRED, topic, (stray[0], grid, grid + period),
+                                 f'{topic}: {what}: stamp {stray[0]} ns between samples '
+                                 f'{grid} and {grid + period} ns')
+                    return 0
+                last = self._last_stamp[topic]
+                if not have and last is not None and last > stamp:
+                    self._report(GAP, topic, (previous, stamp, last),
+                                 f'{topic}: gap: no message at {stamp} ns (after {previous} '
+                                 f'ns, next received {last} ns)')
+                    return 0
+            return n
+
+    def step(self) -> NavSolution:
+        """Integrate every paired sample not yet integrated; the solutions at output samples."""
+        n = self._ready()
+        if n == 0 or self._nav is None or self._t0 is None or self._period_ns is None:
+            return _empty_solution()
+        period, k0 = self._period_ns, self._next_k
+        stamps = [self._t0 + k * period for k in range(k0, k0 + n)]
+        dt = period / NS_PER_S
+        imu = [self._imu.pop(s) for s in stamps]
+        dtheta_m = np.array([w for w, _ in imu]) * dt
+        dv_m = np.array([a for _, a in imu]) * dt
+        # Joint states at t_{k-1} .. t_{k+n-1}: the interval starts give the rate-step flags.
+        joints = np.array([self._joints[s - period] for s in stamps] + [self._joints[stamps[-1]]])
+        flags = self._rate_steps.flags(joints[:-1, 2:4])
+        nav = self._nav.run(dtheta_m, dv_m, output_every=self._every, rate_step=flags)
+        for s in stamps:  # keep the last one: the next sample's interval start
+            del self._joints[s - period]
+        self._next_k = k0 + n
+        index = nav.sample - k0
+        at_end = joints[1:][index]  # joint states at t_k of the output samples
+        alpha, beta, alpha_rate, beta_rate = (at_end[:, i] for i in range(4))
+        C_m_n = nav.C_m_n
+        w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
+                                                                 nav.v_n)
+        w_nb_b = vehicle_rate_b(dtheta_m[index] * self._nav.rate_hz, C_m_n, w_in_n, alpha,
+                                beta, alpha_rate, beta_rate, self._C_m_p)
+        return NavSolution(
+            sample=nav.sample, stamp_ns=self._t0 + nav.sample * period,
+            latitude=nav.latitude, longitude=nav.longitude, height=nav.height,
+            C_b_n=vehicle_attitude(C_m_n, alpha, beta, self._C_m_p), v_n=nav.v_n,
+            w_nb_b=w_nb_b,
+        )
+
+    def odometry(self, solution: NavSolution) -> tuple[Array, Array, Array, Array]:
+        """Position (ENU, m), orientation, linear and angular velocity of ``/nav/odometry``."""
+        if self._origin is None:
+            raise RuntimeError('no origin before the first joint state')
+        return odometry_arrays(solution.latitude, solution.longitude, solution.height,
+                               solution.C_b_n, solution.v_n, solution.w_nb_b,
+                               origin=self._origin)
+
+
+def _empty_solution() -> NavSolution:
+    zeros = np.zeros(0)
+    return NavSolution(sample=np.zeros(0, dtype=np.int64), stamp_ns=np.zeros(0, dtype=np.int64),
+                       latitude=zeros, longitude=zeros, height=zeros,
+                       C_b_n=np.zeros((0, 3, 3)), v_n=np.zeros((0, 3)),
+                       w_nb_b=np.zeros((0, 3)))
+
+
+def degrees(angle: Array) -> Array:
+    """Radians to degrees for ``/nav/fix``: division by ``DEG``, as the batch bag writer."""
+    result: Array = angle / DEG
+    return result
+
+
+class TruthComparer:
+    """
+    Error figures of the solutions against the truth, paired by exact stamp.
+
+    The truth comes as ``/truth/fix`` (position) and ``/truth/odometry`` (attitude and
+    velocity) at the output samples; the figures of a stamp are produced once its solution
+    and both truth parts are in. Unpaired entries older than ``keep`` stamps are dropped.
+    """
+
+    def __init__(self, *, keep: int = 1000) -> None:
+        self._keep = keep
+        self._parts: dict[int, dict[str, object]] = {}
+        self._ready: list[tuple[int, dict[str, float]]] = []
+
+    def _add(self, stamp_ns: int, key: str, value: object) -> None:
+        parts = self._parts.setdefault(int(stamp_ns), {})
+        parts[key] = value
+        if len(parts) == 3:
+            del self._parts[int(stamp_ns)]
+            self._ready.append((int(stamp_ns), self._figures(parts)))
+        while len(self._parts) > self._keep:
+            del self._parts[min(self._parts)]
+
+    def add_fix(self, stamp_ns: int, latitude: float, longitude: float) -> None:
+        """True latitude and longitude (rad) at ``stamp_ns``."""
+        self._add(stamp_ns, 'fix', (float(latitude), float(longitude)))
+
+    def add_pose(self, stamp_ns: int, C_b_n: ArrayLike, v_n: ArrayLike) -> None:
+        """True vehicle attitude and velocity (m/s, E N U) at ``stamp_ns``."""
+        self._add(stamp_ns, 'pose', (np.asarray(C_b_n, dtype=np.float64),
+                                     np.asarray(v_n, dtype=np.float64)))
+
+    def add_solution(self, solution: NavSolution) -> None:
+        """The navigator's solutions."""
+        for i, stamp in enumerate(solution.stamp_ns.tolist()):
+            self._add(stamp, 'nav', (float(solution.latitude[i]),
+                                     float(solution.longitude[i]), solution.C_b_n[i],
+                                     solution.v_n[i]))
+
+    def take(self) -> list[tuple[int, dict[str, float]]]:
+        """The figures completed since the last call: (stamp ns, figures)."""
+        ready, self._ready = self._ready, []
+        return ready
+
+    @staticmethod
+    def _figures(parts: dict[str, object]) -> dict[str, float]:
+        lat_nav, lon_nav, C_nav, v_nav = parts['nav']  # type: ignore[misc]
+        lat_true, lon_true = parts['fix']  # type: ignore[misc]
+        C_true, v_true = parts['pose']  # type: ignore[misc]
+        e = navigation_errors(
+            C_b_n_nav=C_nav[None], v_n_nav=v_nav[None], latitude_nav=[lat_nav],
+            longitude_nav=[lon_nav], C_b_n_true=C_true[None], v_n_true=v_true[None],
+            latitude_true=[lat_true], longitude_true=[lon_true])
+        return {
+            'lat_error_nmi': float(e.lat_nmi[0]), 'lon_error_nmi': float(e.lon_nmi[0]),
+            'attitude_error_arcsec': float(np.linalg.norm(e.attitude[0]) / ARCSEC),
+            'heading_error_arcsec': float(e.heading[0] / ARCSEC),
+            'velocity_error_mps': float(np.linalg.norm(e.velocity[0])),
+        }

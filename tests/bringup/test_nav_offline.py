@@ -1,0 +1,71 @@
+"""
+``rins nav`` on a bag of ``rins simulate --record-imu``: the node's code path, same result.
+"""
+
+from pathlib import Path
+import subprocess
+
+import numpy as np
+import pytest
+
+from rins_bringup.bag import BagWriter, bag_topics, read_bag
+
+RINS = str(Path(__file__).resolve().parents[2] / '.venv' / 'bin' / 'rins')
+
+
+def odometry_rows(bag: Path) -> np.ndarray:
+    rows = []
+    for _, _, stamp, m in read_bag(bag, ['/nav/odometry']):
+        p, q = m.pose.pose.position, m.pose.pose.orientation
+        v, w = m.twist.twist.linear, m.twist.twist.angular
+        assert (m.header.frame_id, m.child_frame_id) == ('odom', 'base_link')
+        assert stamp == m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+        rows.append([stamp, p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z, w.x, w.y, w.z])
+    return np.array(rows)
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('simulate') / 'run'
+    subprocess.run([RINS, 'simulate', '--record-imu', '--hours', '0.02', '--mount',
+                    'body_diagonal', '--out', str(out)], check=True, capture_output=True)
+    return out / 'bag'
+
+
+def test_nav_of_a_recorded_bag_equals_the_recorded_solution(recorded: Path,
+                                                             tmp_path: Path) -> None:
+    config = tmp_path / 'nav.yaml'
+    config.write_text('nav_node:\n  ros__parameters:\n    mount: body_diagonal\n')
+    out = tmp_path / 'nav'
+    done = subprocess.run([RINS, 'nav', '--bag', str(recorded), '--out', str(out),
+                           '--config', str(config)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert '7200 samples, 72 solutions, 0 issues (ok)' in done.stderr
+    topics = bag_topics(out)
+    assert topics['/nav/odometry'] == ('nav_msgs/msg/Odometry', 72)
+    assert topics['/nav/fix'] == ('sensor_msgs/msg/NavSatFix', 72)
+    ours, theirs = odometry_rows(out), odometry_rows(recorded)
+    np.testing.assert_array_equal(ours[:, 0], theirs[:, 0])
+    # Same code and inputs; only the increments differ, rate * dt recovered from the
+    # recorded dtheta / dt (~1 ulp). Round-off: ~1e-15 rad of attitude, which tilts g into
+    # ~1e-15 * 9.8 m/s^2 * 72 s ~ 1e-12 m/s of velocity; position identical to the print.
+    # Tolerances: 1 um, 1e-12 (quaternion), 1e-10 m/s, 1e-13 rad/s: far below any real
+    # difference (a wrong rate-step flag is ~4e-8 rad).
+    tolerance = np.array([1e-6] * 3 + [1e-12] * 4 + [1e-10] * 3 + [1e-13] * 3)
+    worst = np.max(np.abs(ours[:, 1:] - theirs[:, 1:]), axis=0)
+    assert np.all(worst < tolerance), worst
+
+
+def test_bad_input_exits_2_before_work(recorded: Path, tmp_path: Path) -> None:
+    def nav(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([RINS, 'nav', *args], capture_output=True, text=True)
+
+    missing = nav('--bag', str(tmp_path / 'nothing'), '--out', str(tmp_path / 'a'))
+    assert missing.returncode == 2 and 'not found' in missing.stderr
+    exists = nav('--bag', str(recorded), '--out', str(recorded))
+    assert exists.returncode == 2 and 'exists already' in exists.stderr
+    with BagWriter(tmp_path / 'joints_only') as bag:
+        bag.add_topic('/turntable/joint_states', 'sensor_msgs/msg/JointState')
+    lacking = nav('--bag', str(tmp_path / 'joints_only'), '--out', str(tmp_path / 'b'))
+    assert lacking.returncode == 2 and 'no /imu/data_raw messages' in lacking.stderr
+    assert not (tmp_path / 'a').exists() and not (tmp_path / 'b').exists()

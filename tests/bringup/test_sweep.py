@@ -1,0 +1,190 @@
+"""Tests of ``rins sweep`` (rins_bringup.sweep) on a 2-worker LocalCluster over short runs."""
+
+import csv
+import json
+from pathlib import Path
+import shutil
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+
+from rins_bringup import cli, sweep
+from rins_bringup.run_config import RunOptions
+
+HOURS = '0.02'  # 72 s: 72 output samples at 1 Hz, well under a second per run
+SEEDS = (1, 2, 3)
+MOUNTS = ('traditional', 'body_diagonal')
+# Figures that measure the machine, not the simulation.
+TIMING = {'wall_s', 'microseconds_per_sample'}
+
+
+def _sweep(out: Path, *extra: str, seeds: str = '1-3',
+           mounts: str = 'traditional,body_diagonal') -> int:
+    return cli.main(['sweep', '--schemes', 'zha16', '--mounts', mounts, '--seeds', seeds,
+                     '--hours', HOURS, '--workers', '2', '--out', str(out), *extra])
+
+
+def _rows(out: Path) -> list[dict]:  # type: ignore[type-arg]
+    return sweep.read_rows(out)
+
+
+@pytest.fixture(scope='module')
+def swept(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp('sweep') / 'store'
+    assert _sweep(out) == 0
+    return out
+
+
+def test_store_has_one_ok_row_per_run(swept: Path) -> None:
+    rows = _rows(swept)
+    assert sorted((r['mount'], r['seed']) for r in rows) == sorted(
+        (m, s) for m in MOUNTS for s in SEEDS)
+    for r in rows:
+        assert (r['status'], r['error'], r['attempts']) == ('ok', None, 1)
+        assert (r['scheme'], r['errors'], r['hours'], r['rate_hz']) == ('zha16', 'all', 0.02,
+                                                                        100.0)
+        assert r['samples'] == 7200  # 72 s at 100 Hz
+        assert r['wall_s'] > 0
+        # One attitude RMS column per axis, finite.
+        assert all(np.isfinite(r[f'attitude_error_rms_{a}_arcsec']) for a in 'enu')
+        # The decimated series ends at the last output sample (72 s) and holds |errors|.
+        assert r['series_t_h'][-1] == pytest.approx(0.02, abs=1e-12)  # round-off of 72/3600
+        assert r['series_lat_abs_nmi'][-1] == abs(r['lat_error_final_nmi'])
+        assert min(r['series_lon_abs_nmi']) >= 0
+    consolidated = pq.read_table(swept / 'results.parquet')
+    assert consolidated.num_rows == len(rows)
+    for name in ('final_errors.png', 'envelopes.png'):
+        assert (swept / name).stat().st_size > 10_000
+
+
+def test_aggregate_table_matches_the_rows(swept: Path) -> None:
+    with (swept / 'aggregate.csv').open() as stream:
+        table = list(csv.DictReader(stream))
+    assert len(table) == len(MOUNTS) * len(sweep.AGGREGATE_FIGURES)
+    rows = [r for r in _rows(swept) if r['mount'] == 'body_diagonal']
+    lon_max = np.abs([r['lon_error_max_nmi'] for r in rows])
+    entry = next(t for t in table if t['mount'] == 'body_diagonal'
+                 and t['figure'] == 'lon_error_max_abs_nmi')
+    # CSV carries repr floats, so the statistics round-trip exactly.
+    assert int(entry['n']) == len(SEEDS)
+    assert float(entry['mean']) == float(np.mean(lon_max))
+    assert float(entry['std']) == float(np.std(lon_max, ddof=1))
+    assert float(entry['p95']) == float(np.percentile(lon_max, 95.0))
+
+
+def test_same_seed_is_bit_identical_alone_and_in_the_sweep(swept: Path, tmp_path: Path
+                                                           ) -> None:
+    row = next(r for r in _rows(swept) if r['mount'] == 'body_diagonal' and r['seed'] == 2)
+    alone = sweep.simulate_summary(None, RunOptions(scheme='zha16', mount='body_diagonal',
+                                                    seed=2, hours=float(HOURS)))
+    # `rins simulate` itself (its own worker process); JSON floats are repr, hence exact.
+    summary_json = tmp_path / 'summary.json'
+    assert cli.main(['simulate', '--scheme', 'zha16', '--mount', 'body_diagonal', '--seed',
+                     '2', '--hours', HOURS, '--no-bag', '--out', str(tmp_path / 'sim'),
+                     '--summary-json', str(summary_json)]) == 0
+    simulated = json.loads(summary_json.read_text())
+    for summary in (alone, simulated):
+        flat = sweep._flatten(summary)
+        compared = 0
+        for key, value in flat.items():
+            if key in TIMING or key in {'scheme', 'mount'}:
+                continue
+            assert row[key] == value, key  # bit-identical, no tolerance
+            compared += 1
+        assert compared == len(flat) - 4 > 30  # every figure of the summary
+
+
+def test_resume_runs_only_the_missing_run(swept: Path, tmp_path: Path,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'store'
+    shutil.copytree(swept, out)
+    before = {r['run_id']: r for r in _rows(out)}
+    missing = next(r for r in before.values() if r['mount'] == 'traditional'
+                   and r['seed'] == 3)
+    (out / 'runs' / f'{missing["run_id"]}.parquet').unlink()
+    capsys.readouterr()
+    assert _sweep(out) == 0
+    err = capsys.readouterr().err
+    assert '6 runs, 5 already done' in err
+    assert '1/1 done' in err and 'zha16/traditional/3 ok' in err
+    after = {r['run_id']: r for r in _rows(out)}
+    assert set(after) == set(before)
+    for run_id, r in after.items():
+        if run_id == missing['run_id']:
+            assert r['finished_at'] >= missing['finished_at']
+            assert r['lat_error_final_nmi'] == missing['lat_error_final_nmi']
+        else:
+            assert r == before[run_id]  # untouched, timing included
+
+
+def test_failing_run_is_retried_recorded_and_the_sweep_goes_on(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setenv(sweep.FAULT_ENV, 'zha16/traditional/2')
+    out = tmp_path / 'store'
+    assert _sweep(out, seeds='1-3', mounts='traditional') == 1
+    captured = capsys.readouterr()
+    assert 'zha16/traditional/2 failed' in captured.err and 'retrying' in captured.err
+    rows = {r['seed']: r for r in _rows(out)}
+    assert rows[2]['status'] == 'failed' and rows[2]['attempts'] == sweep.MAX_ATTEMPTS
+    assert 'InjectedFaultError' in rows[2]['error']
+    assert rows[2]['lat_error_final_nmi'] is None
+    assert [rows[s]['status'] for s in (1, 3)] == ['ok', 'ok']
+    assert '1 failed runs' in captured.out
+    with (out / 'aggregate.csv').open() as stream:
+        assert {int(t['n']) for t in csv.DictReader(stream)} == {2}
+    # Once the fault is gone, the rerun executes only the failed run.
+    monkeypatch.delenv(sweep.FAULT_ENV)
+    assert _sweep(out, seeds='1-3', mounts='traditional') == 0
+    assert '3 runs, 2 already done' in capsys.readouterr().err
+    assert all(r['status'] == 'ok' for r in _rows(out))
+
+
+def test_aggregate_only_recomputes_without_running(swept: Path, tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'store'
+    shutil.copytree(swept, out)
+    (out / 'aggregate.csv').unlink()
+    (out / 'envelopes.png').unlink()
+    assert cli.main(['sweep', '--aggregate-only', '--out', str(out)]) == 0
+    captured = capsys.readouterr()
+    assert 'lat max_abs' in captured.out and 'cluster' not in captured.err
+    assert (out / 'aggregate.csv').read_text() == (swept / 'aggregate.csv').read_text()
+    assert (out / 'envelopes.png').exists()
+
+
+@pytest.mark.parametrize(('options', 'message'), [
+    (['--seeds', '5-1'], '--seeds'),
+    (['--seeds', '1,x'], '--seeds'),
+    (['--schemes', 'no_such_scheme'], '--schemes no_such_scheme'),
+    (['--mounts', 'sideways'], '--mounts sideways'),
+    (['--mounts', 'traditional,traditional'], '--mounts'),
+    (['--hours', '-1'], '--hours'),
+    (['--hours', '0.0001'], 'at least one output period'),
+    (['--rate-hz', '0'], 'rate_hz'),
+    (['--errors', 'bogus'], 'errors'),
+    (['--workers', '0'], '--workers'),
+    (['--config', '/nonexistent.yaml'], '--config'),
+])
+def test_bad_options_fail_before_anything_runs(tmp_path: Path, options: list[str],
+                                               message: str,
+                                               capsys: pytest.CaptureFixture[str]) -> None:
+    base = {'--schemes': 'zha16', '--mounts': 'traditional', '--seeds': '1-2',
+            '--hours': HOURS}
+    for flag, value in zip(options[::2], options[1::2], strict=True):
+        base[flag] = value
+    argv = ['sweep', *(x for item in base.items() for x in item), '--out',
+            str(tmp_path / 'store')]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith('rins sweep: error: ') and message in err, err
+    assert not (tmp_path / 'store').exists()
+
+
+def test_parse_seeds() -> None:
+    assert sweep.parse_seeds('1-3') == [1, 2, 3]
+    assert sweep.parse_seeds('7') == [7]
+    assert sweep.parse_seeds('1,3,10-12') == [1, 3, 10, 11, 12]
+    with pytest.raises(sweep.SweepError, match='given twice'):
+        sweep.parse_seeds('1-3,2')
