@@ -71,6 +71,17 @@ def parse_rate(text: str) -> float:
     return value
 
 
+PR_SET_PDEATHSIG = 1
+
+
+def _interrupt_when_parent_dies() -> None:
+    """In the child, before exec: ask Linux for SIGINT when the launcher exits."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(PR_SET_PDEATHSIG, signal.SIGINT)
+
+
 @dataclass
 class Child:
     """A started process and what it is."""
@@ -148,8 +159,10 @@ class Launcher:
     def _spawn(self, name: str, argv: list[str]) -> None:
         print(f'rins launch: starting {name}: {" ".join(argv)}', file=sys.stderr)
         # Own process group: a Ctrl-C in the terminal reaches the launcher only, which then
-        # stops the children in order (the recorder last).
-        process = subprocess.Popen(argv, env=self.env, start_new_session=True)
+        # stops the children in order (the recorder last). If the launcher itself dies, the
+        # kernel sends each child SIGINT (PR_SET_PDEATHSIG), so no node outlives it.
+        process = subprocess.Popen(argv, env=self.env, start_new_session=True,
+                                   preexec_fn=_interrupt_when_parent_dies)
         self.children.append(Child(name, process))
 
     def request_stop(self, signum: int, _frame: object) -> None:

@@ -23,7 +23,7 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -101,7 +101,10 @@ class Recorder(Node):
         self._subs: list[object] = []
         self._counts: dict[str, int] = {}
         self._progress_topic = progress_topic
-        self._progress = ProgressReporter(self, 'recorder') if progress_topic else None
+        # Ready only once it also listens to the time source's topic, subscribed last.
+        self._progress = ProgressReporter(
+            self, 'recorder', ready_check=lambda: TIME_SOURCE_TOPIC in self._subscribed
+        ) if progress_topic else None
         self._closed = False
         self._timer = self.create_timer(0.02, self._subscribe_pending)
         self._subscribe_pending()
@@ -186,9 +189,10 @@ def record_run(args: argparse.Namespace) -> int:
     rclpy.init()
     recorder = Recorder(args.topics, out, storage=args.storage,
                         progress_topic=args.progress_topic or None)
-    from rclpy.experimental import EventsExecutor
-
-    executor = EventsExecutor()
+    # The SingleThreadedExecutor returns from spin() on SIGINT / SIGTERM (rclpy's handlers
+    # shut the context down); rclpy.experimental's EventsExecutor does not, which would
+    # leave the bag unclosed.
+    executor = SingleThreadedExecutor()
     executor.add_node(recorder)
     started = time.monotonic()
     try:

@@ -34,7 +34,7 @@ class Replayer(Node):
         self.bag = bag
         available = bag_topics(bag)
         self.topics = [t for t in (topics or list(available)) if t in available]
-        self._publishers = {t: self.create_publisher(_message_class(available[t][0]), t,
+        self._topic_publishers = {t: self.create_publisher(_message_class(available[t][0]), t,
                                                      LOSSLESS) for t in self.topics}
         self._own_clock = '/clock' not in self.topics
         self._clock_pub = self.create_publisher(Clock, '/clock', LOSSLESS) \
@@ -45,7 +45,7 @@ class Replayer(Node):
         """Wait until every replayed topic has ``count`` subscribers (or the timeout)."""
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            if all(p.get_subscription_count() >= count for p in self._publishers.values()):
+            if all(p.get_subscription_count() >= count for p in self._topic_publishers.values()):
                 return True
             executor.spin_once(timeout_sec=0.05)
         return False
@@ -54,7 +54,7 @@ class Replayer(Node):
         """Block until every subscriber acknowledged every message (or the timeout)."""
         from rclpy.duration import Duration
 
-        for publisher in self._publishers.values():
+        for publisher in self._topic_publishers.values():
             publisher.wait_for_all_acked(Duration(seconds=timeout_s))
 
     def _publish(self, executor: SingleThreadedExecutor, publisher: object, data: object
@@ -81,7 +81,7 @@ class Replayer(Node):
                     executor.spin_once(timeout_sec=min(wait, 0.01))
             if self._clock_pub is not None:
                 self._publish(executor, self._clock_pub, clock_message(stamp))
-            self._publish(executor, self._publishers[topic], data)
+            self._publish(executor, self._topic_publishers[topic], data)
             count += 1
         return count
 

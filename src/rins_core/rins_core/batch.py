@@ -29,7 +29,7 @@ from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
 from rins_core.params import ConfigError
 from rins_core.strapdown import Calibration, NavState, Strapdown
 from rins_core.trajectory import Scenario
-from rins_core.turntable import Turntable
+from rins_core.turntable import C_p_b, Turntable
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -157,9 +157,16 @@ class RunResult:
         self.summary = self.errors.summary()
 
 
-def initial_state(config: RunConfig) -> NavState:
-    """The true state at ``t = 0``: the navigator starts from it (DESIGN section 4)."""
-    return initial_state_from_truth(config.scenario, C_p_b=config.turntable.C_p_b(0.0),
+def initial_state(config: RunConfig, encoder_alpha0: float, encoder_beta0: float
+                  ) -> NavState:
+    """
+    The state the navigator starts from (DESIGN section 4).
+
+    The true vehicle state at ``t = 0`` through the gimbals as the encoders read them (ideal
+    axes), exactly as the live navigator derives it from the first joint state.
+    """
+    return initial_state_from_truth(config.scenario,
+                                    C_p_b=C_p_b(encoder_alpha0, encoder_beta0),
                                     C_m_p=config.C_m_p)
 
 
@@ -180,9 +187,13 @@ class BatchRun:
         self._truth = TruthGenerator(config.scenario, config.turntable, config.C_m_p,
                                      config.rate_hz)
         self._injector = ImuErrorInjector(config.errors, config.rate_hz, seed=config.seed)
-        self._nav = Strapdown(initial=initial_state(config), rate_hz=config.rate_hz,
-                              calibration=config.calibration)
+        # The encoder noise stream starts with sample 0, as the turntable node publishes it.
         self._encoder_rng = np.random.default_rng(config.encoder_seed)
+        gimbal0 = config.turntable.state(0.0)
+        alpha0, beta0 = config.turntable.encoder_readings(gimbal0.alpha, gimbal0.beta,
+                                                          self._encoder_rng)
+        self._nav = Strapdown(initial=initial_state(config, float(alpha0), float(beta0)),
+                              rate_hz=config.rate_hz, calibration=config.calibration)
         self._rate_steps = RateStepDetector()
         self._k = 0
 

@@ -39,6 +39,7 @@ from rins_core.trajectory import scenario_from_params
 from rins_core.units import DEG
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
+from rins_ros.progress import ProgressReporter
 from rins_ros.ros_conversions import (
     IMU_FRAME,
     diagnostic_array,
@@ -74,8 +75,10 @@ class ImuSimNode(Node):
     Subscribes /turntable/joint_states; per joint state after the first publishes the
     sample of the interval ending at its stamp on /imu/data_raw (sensor_msgs/Imu in
     imu_link: interval-mean rates dtheta/dt, dv/dt), the truth on /truth/odometry and
-    /truth/fix, optionally /imu/dtheta and /imu/dv (publish_increments), and /diagnostics.
-    A gap, duplicate or out-of-order stamp is logged and reported, never filled in.
+    /truth/fix, optionally /imu/dtheta and /imu/dv (publish_increments), and /diagnostics;
+    reports the last joint state it has processed on /rins/progress (the time source's
+    back-pressure). A gap, duplicate or out-of-order stamp is logged and reported, never
+    filled in.
     Parameters: mounting, scenario, IMU errors, errors (selection), seed.
     """
 
@@ -116,6 +119,8 @@ class ImuSimNode(Node):
         if self._publish_increments:
             self._dtheta_pub = self.create_publisher(Vector3Stamped, '/imu/dtheta', LOSSLESS)
             self._dv_pub = self.create_publisher(Vector3Stamped, '/imu/dv', LOSSLESS)
+        self._progress = ProgressReporter(self, self.get_name())
+        self._reported_ns = -1
         self.create_subscription(JointState, '/turntable/joint_states', self._on_joint_state,
                                  LOSSLESS)
         self.get_logger().info(
@@ -138,6 +143,13 @@ class ImuSimNode(Node):
         return self._truth
 
     def _on_joint_state(self, msg: JointState) -> None:
+        self._consume(msg)
+        # Tell the time source (max-rate back-pressure) how far this node has got.
+        if self._previous is not None and self._previous[0] > self._reported_ns:
+            self._reported_ns = self._previous[0]
+            self._progress.report(self._reported_ns)
+
+    def _consume(self, msg: JointState) -> None:
         try:
             stamp_ns, alpha, beta = gimbal_angles_from_joint_state(msg)
         except ValueError as exc:

@@ -8,30 +8,61 @@ sample only while it is at most a window of samples ahead of the slowest consume
 ``max`` mode the pipeline runs as fast as its slowest member and nothing is ever dropped.
 """
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 
+from builtin_interfaces.msg import Time
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 
-from rins_ros.ros_conversions import ns_from_time, time_from_ns
+from rins_ros.ros_conversions import time_from_ns
 
 PROGRESS_TOPIC = '/rins/progress'
 
-# Only the latest report of each consumer matters; keep-last never blocks a consumer.
-PROGRESS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE,
-                          history=HistoryPolicy.KEEP_LAST)
+# Only the latest report of each consumer matters: keep-last never blocks a consumer, and
+# transient-local hands a time source that matches late the last report it missed.
+PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+READY_NS = -1_000_000_000
+"""Reported stamp meaning "listening, nothing processed yet" (sec = -1)."""
 
 
 class ProgressReporter:
-    """Publishes ``name``'s progress (the stamp of the last sample it finished)."""
+    """
+    Publishes ``name``'s progress (the stamp of the last sample it finished).
 
-    def __init__(self, node: Node, name: str) -> None:
+    It first announces readiness (:data:`READY_NS`) once every subscription of the node has
+    a matched publisher and ``ready_check`` (if given) holds, so the time source can wait
+    for its consumers by name rather than by subscriber count (which any bystander, such as
+    a visualiser, would inflate). The check runs on a steady wall-clock timer: with
+    ``use_sim_time`` a ROS timer would wait for a /clock that has not started yet.
+    """
+
+    def __init__(self, node: Node, name: str,
+                 ready_check: Callable[[], bool] | None = None) -> None:
+        self._node = node
         self._name = name
+        self._ready_check = ready_check
         self._pub = node.create_publisher(Header, PROGRESS_TOPIC, PROGRESS_QOS)
+        self._reported = False
+        self._timer = node.create_timer(0.05, self._announce_when_ready,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _announce_when_ready(self) -> None:
+        if self._ready_check is not None and not self._ready_check():
+            return
+        subscriptions = [s for s in self._node.subscriptions if s.topic_name != PROGRESS_TOPIC]
+        if all(s.get_publisher_count() > 0 for s in subscriptions):
+            self._timer.cancel()
+            if not self._reported:
+                self._pub.publish(Header(stamp=Time(sec=-1, nanosec=0), frame_id=self._name))
 
     def report(self, stamp_ns: int) -> None:
         """Tell the time source that every sample up to ``stamp_ns`` is done."""
+        self._reported = True
         self._pub.publish(Header(stamp=time_from_ns(stamp_ns), frame_id=self._name))
 
 
@@ -53,8 +84,12 @@ class ProgressMonitor:
 
     def _on_report(self, msg: Header) -> None:
         if msg.frame_id in self.consumers:
-            stamp = ns_from_time(msg.stamp)
+            stamp = int(msg.stamp.sec) * 1_000_000_000 + int(msg.stamp.nanosec)
             self._done[msg.frame_id] = max(stamp, self._done.get(msg.frame_id, -1))
+
+    def all_ready(self) -> bool:
+        """Whether every consumer has announced itself (or reported progress)."""
+        return all(c in self._done for c in self.consumers)
 
     def slowest_ns(self) -> int | None:
         """Stamp every consumer has finished (-1 before all reported; None: no consumers)."""

@@ -109,9 +109,10 @@ class TurntableNode(Node):
         return due
 
     def _started(self) -> bool:
-        """Start the clock once the expected subscribers listen."""
+        """Start the clock once the expected subscribers listen and every consumer is ready."""
         if self._wall_start is None:
-            if self._joint_pub.get_subscription_count() < self._wait_for:
+            if self._joint_pub.get_subscription_count() < self._wait_for \
+                    or not self._progress.all_ready():
                 return False
             self._wall_start = time.monotonic()
         return True
