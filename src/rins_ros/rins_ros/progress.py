@@ -21,10 +21,16 @@ from rins_ros.ros_conversions import time_from_ns
 PROGRESS_TOPIC = '/rins/progress'
 
 # Only the latest report of each consumer matters: keep-last never blocks a consumer, and
-# transient-local hands a time source that matches late the last report it missed.
+# transient-local hands a time source that matches late the last report it missed. The
+# topic has no key, so all consumers share one reader queue: it must hold more than the
+# reports that arrive between two takes, or one consumer's reports could always be
+# overwritten by the others' and it would look stuck.
 PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 READY_NS = -1_000_000_000
 """Reported stamp meaning "listening, nothing processed yet" (sec = -1)."""
@@ -80,7 +86,7 @@ class ProgressMonitor:
         self.consumers = tuple(c for c in consumers if c)
         self._done: dict[str, int] = {}
         if self.consumers:
-            node.create_subscription(Header, PROGRESS_TOPIC, self._on_report, PROGRESS_QOS)
+            node.create_subscription(Header, PROGRESS_TOPIC, self._on_report, MONITOR_QOS)
 
     def _on_report(self, msg: Header) -> None:
         if msg.frame_id in self.consumers:
