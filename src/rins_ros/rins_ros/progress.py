@@ -9,6 +9,7 @@ sample only while it is at most a window of samples ahead of the slowest consume
 """
 
 from collections.abc import Callable, Iterable
+import time
 
 from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
@@ -32,6 +33,9 @@ MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                          history=HistoryPolicy.KEEP_LAST,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
+REPORT_INTERVAL_S = 0.02
+"""Most one consumer reports per wall second is 1 / this."""
+
 READY_NS = -1_000_000_000
 """Reported stamp meaning "listening, nothing processed yet" (sec = -1)."""
 
@@ -54,8 +58,12 @@ class ProgressReporter:
         self._ready_check = ready_check
         self._pub = node.create_publisher(Header, PROGRESS_TOPIC, PROGRESS_QOS)
         self._reported = False
-        self._timer = node.create_timer(0.05, self._announce_when_ready,
-                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._pending: int | None = None
+        self._last_sent = 0.0
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = node.create_timer(0.05, self._announce_when_ready, clock=steady)
+        # Reports are throttled (see report); this flushes the last one.
+        self._flush_timer = node.create_timer(REPORT_INTERVAL_S, self._flush, clock=steady)
 
     def _announce_when_ready(self) -> None:
         if self._ready_check is not None and not self._ready_check():
@@ -67,9 +75,24 @@ class ProgressReporter:
                 self._pub.publish(Header(stamp=Time(sec=-1, nanosec=0), frame_id=self._name))
 
     def report(self, stamp_ns: int) -> None:
-        """Tell the time source that every sample up to ``stamp_ns`` is done."""
+        """
+        Tell the time source that every sample up to ``stamp_ns`` is done.
+
+        At most one report per :data:`REPORT_INTERVAL_S` of wall time goes out; a newer
+        stamp waits for the flush timer. The time source only needs to know roughly how far
+        each consumer is (its window is hundreds of samples), and a report per sample from
+        every consumer would cost it more than the samples themselves.
+        """
         self._reported = True
-        self._pub.publish(Header(stamp=time_from_ns(stamp_ns), frame_id=self._name))
+        self._pending = stamp_ns
+        if time.monotonic() - self._last_sent >= REPORT_INTERVAL_S:
+            self._flush()
+
+    def _flush(self) -> None:
+        if self._pending is not None:
+            self._pub.publish(Header(stamp=time_from_ns(self._pending), frame_id=self._name))
+            self._pending = None
+            self._last_sent = time.monotonic()
 
 
 class ProgressMonitor:
