@@ -17,9 +17,6 @@ import numpy as np
 from rins_core.batch import RunResult
 from rins_core.units import ARCSEC, HOUR
 
-KEY_FIGURES = ('lat_error_final_nmi', 'lat_error_max_nmi', 'lon_error_final_nmi',
-               'lon_error_max_nmi')
-
 
 def summary_dict(result: RunResult) -> dict[str, Any]:
     """Flat summary of one run: configuration, error figures (with units), size, timing."""

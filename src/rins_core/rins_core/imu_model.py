@@ -43,7 +43,7 @@ from rins_core.params import (
     ParamSpec,
     ParamValue,
     per_axis,
-    validate_params,
+    validate_subset,
 )
 from rins_core.units import ARCSEC, DEG_PER_H, DEG_PER_SQRT_H, MICRO_G, MICRO_G_PER_SQRT_HZ, PPM
 
@@ -103,6 +103,21 @@ def _vector(value: ArrayLike, *, size: int, name: str, nonnegative: bool = False
         raise ImuErrorModelError(f'{name} = {value!r}: allowed: > 0')
     array.setflags(write=False)
     return array
+
+
+def scale_installation_matrix(scale_factor: ArrayLike, installation: ArrayLike) -> Array:
+    """
+    ``K + A`` of one triad: ``diag(scale_factor)`` plus the six installation angles.
+
+    ``A[0,1] = k12``, ``A[0,2] = k13``, ``A[1,0] = k21``, ``A[1,2] = k23``, ``A[2,0] = k31``,
+    ``A[2,1] = k32`` (:data:`INSTALLATION_ORDER`). The one construction of this matrix: the
+    error injector applies ``I + K + A``, the navigator inverts it for calibrated errors.
+    """
+    E = np.diag(np.asarray(scale_factor, dtype=np.float64))
+    for (i, j), k in zip(_INSTALLATION_INDEX, np.asarray(installation, dtype=np.float64),
+                         strict=True):
+        E[i, j] = k
+    return E
 
 
 class TriadErrors:
@@ -185,10 +200,7 @@ class TriadErrors:
 
     def error_matrix(self) -> Array:
         """``K + A`` (3, 3): scale factors on the diagonal, installation angles off it."""
-        E = np.diag(self.scale_factor)
-        for (i, j), k in zip(_INSTALLATION_INDEX, self.installation, strict=True):
-            E[i, j] = k
-        return E
+        return scale_installation_matrix(self.scale_factor, self.installation)
 
     def matrix(self) -> Array:
         """``I + K + A`` (3, 3), the map from true to measured (before bias and noise)."""
@@ -649,9 +661,8 @@ def error_model_from_params(
     ParamError
         Naming the key, its value and what is allowed.
     """
-    known = {s.name for s in IMU_ERROR_PARAMS}
-    mine = {k: v for k, v in values.items() if k in known} if allow_unknown else values
-    p: dict[str, ParamValue] = validate_params(IMU_ERROR_PARAMS, mine, section=section)
+    p: dict[str, ParamValue] = validate_subset(IMU_ERROR_PARAMS, values, section=section,
+                                               allow_unknown=allow_unknown)
     prefix = f'{section}.' if section else ''
     kwargs: dict[Triad, dict[str, ArrayLike]] = {'gyro': {}, 'accel': {}}
     for term in _PARAM_TERMS:

@@ -175,6 +175,22 @@ def validate_params(
     }
 
 
+def validate_subset(
+    specs: Iterable[ParamSpec], values: Mapping[str, Any], *, section: str = '',
+    allow_unknown: bool = True,
+) -> dict[str, ParamValue]:
+    """
+    Validate the part of a node's parameters that ``specs`` describe.
+
+    The mapping is usually a whole node's parameters, checked against all its specs by the
+    caller, so names outside ``specs`` are ignored unless ``allow_unknown`` is False.
+    """
+    specs = tuple(specs)
+    known = {s.name for s in specs}
+    mine = {k: v for k, v in values.items() if k in known} if allow_unknown else values
+    return validate_params(specs, mine, section=section)
+
+
 def _copy(value: ParamValue) -> ParamValue:
     return value[:] if isinstance(value, list) else value
 

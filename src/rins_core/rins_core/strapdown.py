@@ -67,6 +67,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core._jit import jit
 from rins_core.earth import OMEGA_IE, radii_kernel
+from rins_core.imu_model import scale_installation_matrix
 from rins_core.params import ConfigError
 from rins_core.rotation import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
 
@@ -216,9 +217,8 @@ def error_matrix(scale_factor: ArrayLike, installation: ArrayLike) -> Array:
         raise StrapdownError(
             f'scale factor {K.shape} / installation {k.shape}: expected 3 and 6 values'
         )
-    M = np.eye(3) + np.diag(K)
-    M[0, 1], M[0, 2], M[1, 0], M[1, 2], M[2, 0], M[2, 1] = k
-    return M
+    result: Array = np.eye(3) + scale_installation_matrix(K, k)
+    return result
 
 
 def _triple(value: ArrayLike, name: str, length: int = 3) -> Array:

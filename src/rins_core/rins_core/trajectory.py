@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core._jit import jit
 from rins_core.earth import E2, A, F
-from rins_core.params import ParamError, ParamSpec, ParamValue, validate_params
+from rins_core.params import ParamError, ParamSpec, ParamValue, validate_subset
 from rins_core.rotation import dcm_from_euler
 from rins_core.units import DEG
 
@@ -546,9 +546,8 @@ def scenario_from_params(
     ParamError
         Naming the key, its value and what is allowed.
     """
-    known = {s.name for s in SCENARIO_PARAMS}
-    mine = {k: v for k, v in values.items() if k in known} if allow_unknown else values
-    p = validate_params(SCENARIO_PARAMS, mine, section=section)
+    p = validate_subset(SCENARIO_PARAMS, values, section=section,
+                        allow_unknown=allow_unknown)
     prefix = f'{section}.' if section else ''
 
     def sway(name: str) -> Sway:
