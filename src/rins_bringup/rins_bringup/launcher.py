@@ -9,7 +9,8 @@ source; ``--rate 1`` is wall-paced, ``N`` is N times faster, ``max`` as fast as 
 allows, the turntable keeping a bounded window ahead of the slowest consumer.
 
 Shutdown: when the turntable has published ``--duration`` and every consumer has finished
-it, the others get SIGINT (the recorder last) and the bag is closed. On SIGINT or SIGTERM
+it, the others get SIGINT one after the other, upstream first and the recorder last, each
+stopping once its last messages are acknowledged, and the bag is closed. On SIGINT or SIGTERM
 to the launcher every process gets SIGINT. A node that dies is reported by name; the
 launcher then stops the others, lets the recorder close the bag, and exits non-zero.
 """
@@ -170,9 +171,11 @@ class Launcher:
         self._stop_requested = signum
 
     def _stop(self, children: list[Child]) -> None:
-        # Nodes first, recorder last, so it records what they published until the end.
-        ordered = [c for c in children if c.name != 'recorder'] + [
-            c for c in children if c.name == 'recorder']
+        # Upstream first (the time source, then its consumers), the recorder last: each node
+        # waits, stopping, until its subscribers have acknowledged its last messages, so
+        # those must still be running; the recorder then takes what is queued and closes.
+        upstream_order = [node.name for node in NODES] + ['recorder']
+        ordered = sorted(children, key=lambda c: upstream_order.index(c.name))
         for child in ordered:
             if child.process.poll() is None:
                 child.process.send_signal(signal.SIGINT)

@@ -12,7 +12,10 @@ Start-up order matters for losslessness: the subscription to ``/turntable/joint_
 matched. A time source that waits for its subscribers (``wait_for_subscribers``) therefore
 starts only when the recorder already listens to everything downstream.
 
-On SIGINT or SIGTERM the bag is closed and every message received before is in it.
+On SIGINT or SIGTERM the recorder first takes what is already queued for it (until no
+message has come for :data:`DRAIN_QUIET_S`), then closes the bag: every message that reached
+it before is in it. ``rins launch`` stops the recorder last, after every node has had its
+last messages acknowledged, so the bag ends with everything the nodes published.
 """
 
 import argparse
@@ -29,6 +32,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rins_bringup.bag import STORAGES, TYPESTORE, BagWriter
 from rins_bringup.system import RECORDED_TOPICS
+from rins_ros.node_main import init_without_signal_handlers, spin_until_stopped
 from rins_ros.progress import ProgressReporter
 
 TIME_SOURCE_TOPIC = '/turntable/joint_states'
@@ -49,6 +53,12 @@ CONTRACT_TYPES = {
 
 LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_ALL)
+
+DRAIN_QUIET_S = 0.3
+"""After a stop signal, the recorder closes once no message has come for this long."""
+
+DRAIN_LIMIT_S = 10.0
+"""... or after this long in all, if publishers go on publishing."""
 
 _STAMP = struct.Struct('<iI')  # sec, nanosec right after the 4-byte CDR encapsulation
 
@@ -158,6 +168,19 @@ class Recorder(Node):
         if all(t in self._subscribed for t in self._topics):
             self._timer.cancel()
 
+    def drain(self, executor: SingleThreadedExecutor) -> None:
+        """Take and write what is queued, until the topics have been quiet a while."""
+        start = last_change = time.monotonic()
+        total = sum(self._counts.values())
+        while executor.context.ok():
+            now = time.monotonic()
+            if now - last_change >= DRAIN_QUIET_S or now - start >= DRAIN_LIMIT_S:
+                return
+            executor.spin_once(timeout_sec=0.02)
+            if sum(self._counts.values()) != total:
+                total = sum(self._counts.values())
+                last_change = time.monotonic()
+
     def close(self) -> None:
         """Close the bag (index, metadata): safe to call twice."""
         if not self._closed:
@@ -186,18 +209,16 @@ def record_run(args: argparse.Namespace) -> int:
         print(f'rins record: error: --out {str(out)!r}: folder {str(out.parent)!r} does not '
               'exist', file=sys.stderr)
         return 2
-    rclpy.init()
+    stop = init_without_signal_handlers()
     recorder = Recorder(args.topics, out, storage=args.storage,
                         progress_topic=args.progress_topic or None)
-    # The SingleThreadedExecutor returns from spin() on SIGINT / SIGTERM (rclpy's handlers
-    # shut the context down); rclpy.experimental's EventsExecutor does not, which would
-    # leave the bag unclosed.
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
     started = time.monotonic()
     try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
+        spin_until_stopped(executor, stop)
+        recorder.drain(executor)
+    except ExternalShutdownException:
         pass
     finally:
         recorder.close()

@@ -23,6 +23,7 @@ from rosgraph_msgs.msg import Clock
 
 from rins_bringup.bag import bag_topics, read_raw
 from rins_bringup.recorder import LOSSLESS, _message_class
+from rins_ros.node_main import wait_for_acknowledgements
 from rins_ros.ros_conversions import clock_message
 
 
@@ -49,13 +50,6 @@ class Replayer(Node):
                 return True
             executor.spin_once(timeout_sec=0.05)
         return False
-
-    def wait_for_delivery(self, *, timeout_s: float) -> None:
-        """Block until every subscriber acknowledged every message (or the timeout)."""
-        from rclpy.duration import Duration
-
-        for publisher in self._topic_publishers.values():
-            publisher.wait_for_all_acked(Duration(seconds=timeout_s))
 
     def _publish(self, executor: SingleThreadedExecutor, publisher: object, data: object
                  ) -> None:
@@ -129,7 +123,7 @@ def replay_run(args: argparse.Namespace) -> int:
             if not args.loop:
                 break
         # Let the reliable writers deliver what is still queued before the process ends.
-        node.wait_for_delivery(timeout_s=30.0)
+        wait_for_acknowledgements(node, timeout_s=30.0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
