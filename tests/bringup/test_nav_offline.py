@@ -50,7 +50,7 @@ def test_nav_of_a_recorded_bag_equals_the_recorded_solution(recorded: Path,
     # recorded dtheta / dt (~1 ulp). Round-off: ~1e-15 rad of attitude, which tilts g into
     # ~1e-15 * 9.8 m/s^2 * 72 s ~ 1e-12 m/s of velocity; position identical to the print.
     # Tolerances: 1 um, 1e-12 (quaternion), 1e-10 m/s, 1e-13 rad/s: far below any real
-    # difference (a wrong rate-step flag is ~4e-8 rad).
+    # difference (a gimbal rate step missed is ~4e-8 rad).
     tolerance = np.array([1e-6] * 3 + [1e-12] * 4 + [1e-10] * 3 + [1e-13] * 3)
     worst = np.max(np.abs(ours[:, 1:] - theirs[:, 1:]), axis=0)
     assert np.all(worst < tolerance), worst

@@ -160,31 +160,68 @@ def _zha16(acceleration_deg_per_s2=None):
     return turntable.Turntable(schedule.scheme_from_mapping(doc))
 
 
-def _interval_rates(tt: turntable.Turntable, k0: int, k1: int, rate_hz: float) -> np.ndarray:
-    # Joint-state rates at the interval starts t_{k-1}, k = k0+1 .. k1.
-    state = tt.state(np.arange(k0, k1) / rate_hz)
-    return np.stack([state.alpha_rate, state.beta_rate], axis=1)
+def _ticks(tt: turntable.Turntable, k0: int, k1: int, rate_hz: float):
+    """Joint states at the ticks t_k0 .. t_k1: the inputs for samples k0+1 .. k1."""
+    state = tt.state(np.arange(k0, k1 + 1) / rate_hz)
+    return state.beta[:-1], np.stack([state.alpha_rate, state.beta_rate], axis=1)
 
 
-def test_rate_steps_of_zha16_at_ticks():
+N_SAMPLES = 200_000
+
+
+@pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
+def test_rate_steps_of_zha16_at_ticks(mount):
     tt = _zha16()
-    flags = compensation.RateStepDetector().flags(_interval_rates(tt, 0, 200_000, 100.0))
+    C_m_p = turntable.mounting_matrix(mount)
+    changes = compensation.GimbalRateSteps(C_m_p, 100.0).changes(*_ticks(tt, 0, N_SAMPLES,
+                                                                         100.0))
     # Every 30 s a gimbal starts or stops (turn 30 s, rest 30 s): the sample whose interval
     # starts at t = 30, 60, ... s, i.e. k = 3000 j + 1 (the very first sample has no
     # previous interval; the navigator integrates it without corrections anyway).
-    assert_array_equal(np.nonzero(flags)[0] + 1, np.arange(3000, 200_000, 3000) + 1)
-    # Chunked calls give the same flags.
-    detector = compensation.RateStepDetector()
-    parts = [detector.flags(_interval_rates(tt, k0, min(k0 + 7777, 200_000), 100.0))
-             for k0 in range(0, 200_000, 7777)]
-    assert_array_equal(np.concatenate(parts), flags)
+    steps = np.nonzero(np.any(changes != 0.0, axis=1))[0]
+    assert_array_equal(steps + 1, np.arange(3000, N_SAMPLES, 3000) + 1)
+    # Each is the step of the gimbal's increment in m, 6 deg/s for 10 ms, about the axis
+    # that starts or stops: at t = 60 s the inner gimbal (p's x axis) starts at +6 deg/s
+    # (zha16 step 2), at 90 s it stops; at 180 s the outer (b's z, seen through the inner
+    # gimbal, back at 0 deg after step 3) starts at -6 deg/s (step 4).
+    step = 6.0 * DEG * 0.01
+    inner_axis_m = C_m_p.T @ [1.0, 0.0, 0.0]
+    assert_allclose(changes[6000], step * inner_axis_m, rtol=0, atol=1e-17)
+    assert_allclose(changes[9000], -step * inner_axis_m, rtol=0, atol=1e-17)
+    beta = float(tt.state(180.0).beta)
+    assert abs(math.remainder(beta, 2.0 * np.pi)) < 1e-12
+    outer_axis_m = C_m_p.T @ rotation.rx(beta).T @ [0.0, 0.0, 1.0]
+    assert_allclose(changes[18000], -step * outer_axis_m, rtol=0, atol=1e-16)
+    assert_allclose(np.linalg.norm(changes[steps], axis=1), step, rtol=1e-14)
+    # Chunked calls, of any size, give the same changes.
+    detector = compensation.GimbalRateSteps(C_m_p, 100.0)
+    parts = [detector.changes(*_ticks(tt, k0, min(k0 + size, N_SAMPLES), 100.0))
+             for k0, size in _chunks([1, 2, 7777, 1, 3000, 50_000])]
+    assert_array_equal(np.concatenate(parts), changes)
 
 
-def test_rate_steps_none_with_finite_acceleration():
-    # 6 deg/s^2 changes a rate by 0.06 deg/s per 10 ms sample: below the 0.1 deg/s threshold.
-    rates = _interval_rates(_zha16(6.0), 0, 200_000, 100.0)
-    assert not np.any(compensation.RateStepDetector().flags(rates))
-    assert compensation.RateStepDetector().flags(np.zeros((0, 2))).shape == (0,)
+def _chunks(sizes):
+    k0, i = 0, 0
+    while k0 < N_SAMPLES:
+        yield k0, sizes[i % len(sizes)]
+        k0 += sizes[i % len(sizes)]
+        i += 1
+
+
+@pytest.mark.parametrize('acceleration', [6.0, 60.0, 300.0])
+def test_finite_accelerations_are_not_steps(acceleration):
+    # 6 deg/s^2 changes a rate by 0.06 deg/s per 10 ms sample, below the 0.1 deg/s
+    # threshold; 60 and 300 deg/s^2 exceed it, but at two or more consecutive ticks, which
+    # a step (the rate holding on either side) does not.
+    tt = _zha16(acceleration)
+    changes = compensation.GimbalRateSteps(np.eye(3), 100.0).changes(*_ticks(tt, 0, N_SAMPLES,
+                                                                               100.0))
+    assert not np.any(changes)
+    empty = compensation.GimbalRateSteps(np.eye(3), 100.0).changes(np.zeros(0),
+                                                                   np.zeros((1, 2)))
+    assert empty.shape == (0, 3)
+    with pytest.raises(ValueError, match='tick_rates has 3 rows for 3 samples'):
+        compensation.GimbalRateSteps(np.eye(3), 100.0).changes(np.zeros(3), np.zeros((3, 2)))
 
 
 def test_vehicle_rate_b_inverts_the_rate_chain():

@@ -1,7 +1,7 @@
 """
 Error-free end to end (DESIGN section 5, step 2): the Table 4 ship on a zha16 turntable,
 every sensor error off, through the batch pipeline the product runs (truth generator,
-error injector set to none, strapdown with rate-step flags, rotation compensation).
+error injector set to none, strapdown with the gimbal rate steps, rotation compensation).
 
 With no sensor error, the remaining error is the numerical error of truth generation plus
 navigation. The truth is analytic kinematics with Gauss-Legendre quadrature; the navigator
@@ -42,16 +42,22 @@ def worst(result: RunResult) -> tuple[float, float]:
 @pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
 def test_error_free_two_hours_ideal_profile(mount: str) -> None:
     position_nmi, heading_arcsec = worst(error_free(mount, hours=2.0))
-    # Measured 1.7e-5 nmi and 4.9e-4 arcsec: what remains is the coning inside the samples
-    # flagged as rate steps (<= 5e-10 rad each, 64 per cycle); 3e-5 nmi and 2e-3 arcsec
-    # leave a factor 2 to 4 for that, while one unflagged step (4e-8 rad) would exceed both.
-    assert position_nmi < 3e-5
-    assert heading_arcsec < 2e-3
+    # Measured 4.7e-7 nmi and 1.1e-5 arcsec on both mountings. The known ways to get this
+    # wrong cost far more: the gimbal rate steps not restated, 4.2e-3 nmi; two-sample
+    # instead of three-sample coning (its dt^4 term rectified by the sway, see
+    # rins_core.strapdown), 2.8e-5 nmi and 5e-4 arcsec. 2e-6 nmi (tighter than the 1e-5
+    # of the verification target) and 1e-4 arcsec sit a factor 4 and 9 above the
+    # measurement and a factor 14 and 5 below the nearer of those.
+    assert position_nmi < 2e-6
+    assert heading_arcsec < 1e-4
 
 
 def test_error_free_two_hours_finite_acceleration() -> None:
-    # 6 deg/s^2: rates are continuous, nothing is flagged; measured 1.8e-6 nmi, 1.8e-4 arcsec.
+    # 6 deg/s^2: rates are continuous, no step is restated; measured 3.2e-6 nmi and
+    # 1.5e-4 arcsec, more than the ideal profile: the rate's slope steps where the ramps
+    # begin and end, which the corrections' quadratic fit straddles (left as it is: a
+    # slope step could be restated like a rate step).
     position_nmi, heading_arcsec = worst(error_free('body_diagonal', hours=2.0,
                                                     acceleration_deg_per_s2=6.0))
-    assert position_nmi < 5e-6
+    assert position_nmi < 1e-5
     assert heading_arcsec < 1e-3

@@ -302,6 +302,63 @@ def test_spinning_imu_1h():
     assert np.max(np.abs(east_nmi)) < 1e-6
 
 
+# ------------------------------------------------------------------ the coning forms
+
+
+def _quadratic_rate_run(coning):
+    """
+    One second of a body rate quadratic in time, w(t) = a + b t + c t^2 (rad/s), nothing
+    else (no specific force, so the navigator stays at rest and n turns at the Earth
+    rate). Returns the attitude error at the end, rad, and the two-sample form's
+    predicted error (see the test).
+    """
+    from scipy.integrate import solve_ivp
+
+    a = np.array([0.3, -0.2, 0.5])
+    b = np.array([0.02, 0.03, -0.01])
+    c = np.array([-0.8, 0.6, 0.4])
+    t = np.arange(RATE_HZ + 1) * DT
+
+    def rate(time):
+        return a + np.multiply.outer(time, b) + np.multiply.outer(time * time, c)
+
+    def q_dot(time, q):  # q = [x, y, z, w] of C_b(t), dC_b/dt = C_b [w x]
+        x, y, z, w = q
+        wx, wy, wz = rate(time)
+        return 0.5 * np.array([w * wx + y * wz - z * wy, w * wy + z * wx - x * wz,
+                               w * wz + x * wy - y * wx, -x * wx - y * wy - z * wz])
+
+    body = solve_ivp(q_dot, (0.0, t[-1]), [0.0, 0.0, 0.0, 1.0], method='DOP853',
+                     rtol=1e-13, atol=1e-15, dense_output=True)
+    C_true = (rotation.dcm_from_rotvec(-np.multiply.outer(t[1:], earth.earth_rate_n(LAT0)))
+              @ C_M_N @ rotation.dcm_from_quat(body.sol(t[1:]).T))
+    # The exact increments of the polynomial.
+    dtheta = (a * DT + np.multiply.outer((t[1:] ** 2 - t[:-1] ** 2) / 2, b)
+              + np.multiply.outer((t[1:] ** 3 - t[:-1] ** 3) / 3, c))
+    nav = Strapdown(initial=NavState(C_m_n=C_M_N, v_n=np.zeros(3), latitude=LAT0,
+                                     longitude=LON0), rate_hz=RATE_HZ, coning=coning)
+    out = nav.run(dtheta, np.zeros_like(dtheta))
+    # What the two-sample form misses, 1/12 w(t_{k-1}) x c dt^4 per sample, in m(k),
+    # summed in n.
+    missed = np.cross(rate(t[:-1]), c) * DT ** 4 / 12.0
+    predicted = np.einsum('kij,kj->i', C_true, missed)
+    return attitude_error(out.C_m_n[-1], C_true[-1]), predicted
+
+
+def test_two_sample_coning_misses_the_rate_curvature_three_sample_does_not():
+    # For w = a + b t + c t^2 the coning part of one update is 1/12 a x b dt^3 +
+    # 1/12 a x c dt^4 + O(dt^5) (a, b, c: the rate, its slope and half its curvature at
+    # the interval start). The two-sample form has only the first term: its error after
+    # one second is the sum of the second, 5.2e-8 rad here, to the O(dt^5) and third-order
+    # Bortz terms (measured 4 percent). The three-sample form has both: measured 4 percent
+    # of the two-sample error, what those other terms leave.
+    two, predicted = _quadratic_rate_run('two_sample')
+    three, _ = _quadratic_rate_run('three_sample')
+    assert np.linalg.norm(predicted) > 4e-8
+    assert np.linalg.norm(two - predicted) < 0.1 * np.linalg.norm(predicted)
+    assert np.linalg.norm(three) < 0.1 * np.linalg.norm(two)
+
+
 # --------------------------------------------------------------- chunking and the oracle
 
 
@@ -323,25 +380,26 @@ def _motion_increments(n, rng):
     return w * DT + 1e-6 * noise[0], f * DT + 1e-4 * noise[1]
 
 
-def _oracle(initial, dtheta_m, dv_m, calibration, rate_step=None):
+def _oracle(initial, dtheta_m, dv_m, calibration, gimbal_rate_change=None, coning=3):
     """
     The strapdown algorithm written plainly: DCMs, numpy 3-vectors and the vectorised
     Earth model, full 3-D velocity update with gravity (then v_U := 0).
     """
-    if rate_step is None:
-        rate_step = np.zeros(dtheta_m.shape[0], dtype=bool)
+    if gimbal_rate_change is None:
+        gimbal_rate_change = np.zeros_like(dtheta_m)
     gyro_inv, accel_inv = calibration.inverse_matrices()
     C = initial.C_m_n.copy()
     v = np.array([initial.v_n[0], initial.v_n[1], 0.0])
     lat, lon, h = initial.latitude, initial.longitude, initial.height
-    dtheta_prev, dv_prev = np.zeros(3), np.zeros(3)
+    dtheta_prev, dtheta_prev2, dv_prev = np.zeros(3), np.zeros(3), np.zeros(3)
     delta_v_prev, delta_lat_prev = np.zeros(3), 0.0
     rows = []
     for k in range(dtheta_m.shape[0]):
         dtheta = gyro_inv @ (dtheta_m[k] - calibration.gyro_bias * DT)
         dv = accel_inv @ (dv_m[k] - calibration.accel_bias * DT)
-        if rate_step[k]:
-            dtheta_prev, dv_prev = np.zeros(3), np.zeros(3)
+        # The previous increments restated at the gimbal rate that starts at t_{k-1}.
+        dtheta_prev = dtheta_prev + gimbal_rate_change[k]
+        dtheta_prev2 = dtheta_prev2 + gimbal_rate_change[k]
         lat_mid = lat + 0.5 * delta_lat_prev
         v_mid = v + 0.5 * delta_v_prev
         w_ie_n = earth.earth_rate_n(lat_mid)
@@ -356,12 +414,15 @@ def _oracle(initial, dtheta_m, dv_m, calibration, rate_step=None):
         R_M_mid, R_N_mid = earth.radii_of_curvature(lat_mid)
         lat_new = lat + 0.5 * (v[1] + v_new[1]) * DT / (R_M_mid + h)
         lon = lon + 0.5 * (v[0] + v_new[0]) * DT / ((R_N_mid + h) * np.cos(lat_mid))
-        phi = dtheta + np.cross(dtheta_prev, dtheta) / 12.0
+        if coning == 3 and k >= 2:  # the third sample (k counts from 0 here)
+            phi = dtheta + np.cross(dtheta_prev / 6.0 - dtheta_prev2 / 24.0, dtheta)
+        else:
+            phi = dtheta + np.cross(dtheta_prev, dtheta) / 12.0
         C = rotation.dcm_from_rotvec(-zeta) @ C @ rotation.dcm_from_rotvec(phi)
         C = rotation.orthonormalize(C)
         delta_v_prev, delta_lat_prev = v_new - v, lat_new - lat
         v, lat = v_new, lat_new
-        dtheta_prev, dv_prev = dtheta, dv
+        dtheta_prev2, dtheta_prev, dv_prev = dtheta_prev, dtheta, dv
         rows.append((C, v.copy(), lat, lon))
     return rows
 
@@ -384,18 +445,23 @@ def motion():
 
 
 def _some_rate_steps(n):
-    steps = np.zeros(n, dtype=bool)
-    steps[[0, 5, 6, 500, 999, 1000, 1500]] = True
-    return steps
+    """Gimbal rate changes (6 deg/s, in varied directions) at a few samples."""
+    changes = np.zeros((n, 3))
+    rows = [0, 5, 6, 500, 999, 1000, 1500]
+    directions = np.random.default_rng(8).standard_normal((len(rows), 3))
+    changes[rows] = 6.0 * DEG * DT * directions / np.linalg.norm(directions, axis=1)[:, None]
+    return changes
 
 
+@pytest.mark.parametrize('coning', ['two_sample', 'three_sample'])
 @pytest.mark.parametrize('with_steps', [False, True])
-def test_kernel_matches_pure_python_oracle(motion, with_steps):
+def test_kernel_matches_pure_python_oracle(motion, with_steps, coning):
     initial, dtheta_m, dv_m, calibration = motion
     steps = _some_rate_steps(dtheta_m.shape[0]) if with_steps else None
-    nav = Strapdown(initial=initial, rate_hz=RATE_HZ, calibration=calibration)
-    out = nav.run(dtheta_m, dv_m, rate_step=steps)
-    rows = _oracle(initial, dtheta_m, dv_m, calibration, rate_step=steps)
+    nav = Strapdown(initial=initial, rate_hz=RATE_HZ, calibration=calibration, coning=coning)
+    out = nav.run(dtheta_m, dv_m, gimbal_rate_change=steps)
+    rows = _oracle(initial, dtheta_m, dv_m, calibration, gimbal_rate_change=steps,
+                   coning=strapdown.CONING_SAMPLES[coning])
     C_oracle = np.array([r[0] for r in rows])
     v_oracle = np.array([r[1] for r in rows])
     lat_oracle = np.array([r[2] for r in rows])
@@ -421,13 +487,13 @@ def test_chunked_runs_equal_one_run_bit_for_bit(motion, chunks):
     # Rate steps on chunk boundaries (sample index 999, 1000) and inside chunks.
     steps = _some_rate_steps(dtheta_m.shape[0])
     single = Strapdown(initial=initial, rate_hz=RATE_HZ, calibration=calibration)
-    reference = single.run(dtheta_m, dv_m, output_every=3, rate_step=steps)
+    reference = single.run(dtheta_m, dv_m, output_every=3, gimbal_rate_change=steps)
     chunked = Strapdown(initial=initial, rate_hz=RATE_HZ, calibration=calibration)
     outputs, start = [], 0
     for size in chunks:
         part = slice(start, start + size)
         outputs.append(chunked.run(dtheta_m[part], dv_m[part], output_every=3,
-                                   rate_step=steps[part]))
+                                   gimbal_rate_change=steps[part]))
         start += size
     assert start == dtheta_m.shape[0]
     for name in ('sample', 'time', 'q_m_n', 'v_n', 'latitude', 'longitude'):
@@ -488,9 +554,11 @@ def test_validation():
         nav.run(np.full((1, 3), np.nan), np.zeros((1, 3)))
     with pytest.raises(StrapdownError, match='output_every'):
         nav.run(np.zeros((1, 3)), np.zeros((1, 3)), output_every=0)
-    with pytest.raises(StrapdownError, match='rate_step'):
-        nav.run(np.zeros((2, 3)), np.zeros((2, 3)), rate_step=np.zeros(2))
-    with pytest.raises(StrapdownError, match='rate_step'):
-        nav.run(np.zeros((2, 3)), np.zeros((2, 3)), rate_step=np.zeros(3, dtype=bool))
+    with pytest.raises(StrapdownError, match='gimbal_rate_change'):
+        nav.run(np.zeros((2, 3)), np.zeros((2, 3)), gimbal_rate_change=np.zeros(2))
+    with pytest.raises(StrapdownError, match='gimbal_rate_change'):
+        nav.run(np.zeros((2, 3)), np.zeros((2, 3)), gimbal_rate_change=np.zeros((3, 3)))
+    with pytest.raises(StrapdownError, match="coning = 'four_sample'"):
+        Strapdown(initial=nav.state, rate_hz=RATE_HZ, coning='four_sample')
     # Scalars broadcast to all axes.
     assert_array_equal(Calibration(accel_scale_factor=1e-5).accel_scale_factor, [1e-5] * 3)

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rins_core.compensation import (
-    RateStepDetector,
+    GimbalRateSteps,
     initial_state_from_truth,
     vehicle_attitude,
     vehicle_rate_b,
@@ -194,7 +194,8 @@ class BatchRun:
                                                           self._encoder_rng)
         self._nav = Strapdown(initial=initial_state(config, float(alpha0), float(beta0)),
                               rate_hz=config.rate_hz, calibration=config.calibration)
-        self._rate_steps = RateStepDetector()
+        self._rate_steps = GimbalRateSteps(config.C_m_p, config.rate_hz)
+        self._beta_enc_last = float(beta0)
         self._k = 0
 
     @property
@@ -214,16 +215,19 @@ class BatchRun:
         k1 = min(k0 + n, cfg.n_samples)
         truth = self._truth.increments(k0, k1)
         dtheta_m, dv_m = self._injector.apply(truth.dtheta_m, truth.dv_m)
-        # Joint-state rates at the ticks t_k0 .. t_k1 (what the turntable node publishes):
-        # the first N are the rates of the sample intervals, for the rate-step flags.
-        ticks = cfg.turntable.state(np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz)
-        interval_rates = np.stack([ticks.alpha_rate[:-1], ticks.beta_rate[:-1]], axis=1)
-        nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
-                            rate_step=self._rate_steps.flags(interval_rates))
         # Encoder readings of every sample are drawn (as the turntable node does), so the
         # noise stream is the same whatever the output rate; only the recorded ones are used.
         alpha_enc, beta_enc = cfg.turntable.encoder_readings(truth.alpha, truth.beta,
                                                              self._encoder_rng)
+        # Joint states at the ticks t_k0 .. t_k1 (what the turntable node publishes): those
+        # at the interval starts give the gimbal rate steps.
+        ticks = cfg.turntable.state(np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz)
+        tick_rates = np.stack([ticks.alpha_rate, ticks.beta_rate], axis=1)
+        beta_start = np.concatenate([[self._beta_enc_last], beta_enc[:-1]])
+        self._beta_enc_last = float(beta_enc[-1])
+        nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
+                            gimbal_rate_change=self._rate_steps.changes(beta_start,
+                                                                        tick_rates))
         index = nav.sample - (k0 + 1)
         t = nav.time
         nav_C_b_n = vehicle_attitude(nav.C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)

@@ -38,7 +38,6 @@ from rins_core.trajectory import Scenario
 from rins_core.turntable import C_p_b, w_bp_p
 
 Array = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 C_BASELINK_B = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 """``C_baselink_b``: columns are the ``base_link`` axes (forward, left, up) in ``b``."""
@@ -112,48 +111,76 @@ is a rate step. 0.1 deg/s in one 10 ms sample would be an acceleration of 10 deg
 than turntables of this class do; the ideal profile's steps are 6 deg/s."""
 
 
-class RateStepDetector:
+class GimbalRateSteps:
     """
-    The ``rate_step`` input of :meth:`rins_core.strapdown.Strapdown.run`, from gimbal rates.
+    The ``gimbal_rate_change`` input of :meth:`rins_core.strapdown.Strapdown.run`.
 
-    The previous-sample coning and sculling corrections take the previous interval as
-    evidence about the current one; across a jump of a gimbal rate (the ideal profile jumps
-    between rest and cruise on sample ticks) that evidence is wrong and would add about
-    4e-8 rad of attitude error per jump. Sample ``k`` is flagged when the rate of its
-    interval ``(t_{k-1}, t_k]`` differs from the previous interval's by more than
-    ``threshold``. The live navigator and the batch runner both feed it the joint-state
-    rates at the interval starts, so both flag the same samples.
+    The coning and sculling corrections take the previous intervals as evidence about the
+    current one; across a jump of a gimbal rate (the ideal profile jumps between rest and
+    cruise on sample ticks) that evidence is wrong by the jump, about 4e-8 rad of attitude
+    error each time. The joint states give the jump: their velocities are the gimbal rates,
+    the one at ``t_{k-1}`` that of interval ``k``. Sample ``k`` is a step when the rate
+    jumps at ``t_{k-1}`` by more than ``threshold`` and holds on either side (at
+    ``t_{k-3}``, ``t_{k-2}`` and at ``t_{k-1}``, ``t_k``); it then gets the change of the
+    IMU's rate in ``m``, ``C_m_p^T w_bp_p(beta_{k-1}, d alpha_rate, d beta_rate)``, times
+    ``dt``. A finite acceleration, however large, changes the rate at consecutive ticks and
+    is left to the corrections, which follow smooth rates.
+
+    The live navigator and the batch runner both feed it the joint states at the ticks
+    (encoder angle, commanded rates; ideal axes, as the navigation knows them), so both
+    pass the same input to the strapdown.
 
     Parameters
     ----------
+    C_m_p : (3, 3) array, IMU mounting
+    rate_hz : float, sample rate
     threshold : float, rad/s
     """
 
-    def __init__(self, threshold: float = RATE_STEP_THRESHOLD) -> None:
+    def __init__(self, C_m_p: ArrayLike, rate_hz: float,
+                 threshold: float = RATE_STEP_THRESHOLD) -> None:
+        self.C_m_p = np.array(C_m_p, dtype=np.float64)
+        self.dt = 1.0 / float(rate_hz)
         self.threshold = threshold
-        self._previous: Array | None = None
+        self._earlier: Array | None = None
 
-    def flags(self, interval_rates: ArrayLike) -> BoolArray:
+    def changes(self, beta_start: ArrayLike, tick_rates: ArrayLike) -> Array:
         """
-        Flags of the next ``N`` samples.
+        The ``gimbal_rate_change`` rows of the next ``N`` samples.
 
         Parameters
         ----------
-        interval_rates : (N, 2) array, rad/s, outer and inner gimbal rates of each sample's
-            interval: the joint-state velocities at the interval starts ``t_{k-1}``.
+        beta_start : (N,) array, rad, inner encoder angle at each interval start
+        tick_rates : (N + 1, 2) array, rad/s, outer and inner joint-state velocities at the
+            ticks from the first interval's start to the last interval's end
 
         Returns
         -------
-        (N,) bool array
+        (N, 3) array, rad: zero rows except at rate steps
         """
-        rates = np.asarray(interval_rates, dtype=np.float64).reshape(-1, 2)
-        if rates.shape[0] == 0:
-            return np.zeros(0, dtype=np.bool_)
-        previous = rates[:1] if self._previous is None else self._previous
-        before = np.concatenate([previous, rates[:-1]])
-        self._previous = rates[-1:].copy()
-        flags: BoolArray = np.any(np.abs(rates - before) > self.threshold, axis=1)
-        return flags
+        rates = np.asarray(tick_rates, dtype=np.float64).reshape(-1, 2)
+        beta = np.asarray(beta_start, dtype=np.float64).reshape(-1)
+        n = beta.shape[0]
+        if rates.shape[0] != n + 1:
+            raise ValueError(f'tick_rates has {rates.shape[0]} rows for {n} samples: '
+                             'expected one per interval start plus the last end')
+        changes = np.zeros((n, 3))
+        if n == 0:
+            return changes
+        # The two ticks before the first interval start (at the start of a run: the rate
+        # held, as nothing is known before it).
+        earlier = np.repeat(rates[:1], 2, axis=0) if self._earlier is None else self._earlier
+        seq = np.concatenate([earlier, rates])  # seq[i + 2] is the rate of sample i's interval
+        self._earlier = seq[-3:-1].copy()
+        jump = seq[2:n + 2] - seq[1:n + 1]
+        held_before = np.all(np.abs(seq[1:n + 1] - seq[0:n]) <= self.threshold, axis=1)
+        held_after = np.all(np.abs(seq[3:n + 3] - seq[2:n + 2]) <= self.threshold, axis=1)
+        steps = np.nonzero(np.any(np.abs(jump) > self.threshold, axis=1)
+                           & held_before & held_after)[0]
+        # C_m_p^T w_bp_p dt, row by row: the step of the gimbal's increment in m.
+        changes[steps] = w_bp_p(beta[steps], jump[steps, 0], jump[steps, 1]) @ self.C_m_p \
+            * self.dt
+        return changes
 
 
 def ros_orientation_enu_flu(C_b_n: ArrayLike) -> Array:

@@ -31,27 +31,55 @@ With the increments ``dtheta_k``, ``dv_k`` over ``(t_{k-1}, t_k]`` in ``m`` and
    ``lambda_k = lambda_{k-1} + v_E,avg dt / ((R_N + h) cos L)`` with
    ``v_avg = (v_{k-1} + v_k) / 2`` and the radii and ``cos L`` at ``L_mid``.
 5. Attitude: ``phi_k = dtheta_k + 1/12 dtheta_{k-1} x dtheta_k`` (two-sample coning
-   correction, previous-sample form) is the rotation vector of ``m(k)`` relative to
-   ``m(k-1)``; ``C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1)`` with
+   correction, previous-sample form; DESIGN section 4) or, by default,
+   ``phi_k = dtheta_k + (1/6 dtheta_{k-1} - 1/24 dtheta_{k-2}) x dtheta_k`` (three-sample,
+   see below) is the rotation vector of ``m(k)`` relative to ``m(k-1)``;
+   ``C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1)`` with
    ``C_m(k)_m(k-1) = exp([phi_k x])`` and ``C_n(k-1)_n(k) = exp(-[zeta x])``.
 
 The attitude is propagated as the quaternion ``q_m_n`` ``[x, y, z, w]``, normalised after
 every update (see :func:`strapdown_kernel` for why). The first sample of a run has no
 previous increments and no previous state change: the coning and sculling corrections and
-the midpoint extrapolation are zero there (one sample's second-order terms, once).
+the midpoint extrapolation are zero there (one sample's second-order terms, once); the
+second sample uses the two-sample coning form.
 
-Rate steps
-----------
+Coning: two or three samples
+----------------------------
+For a rate ``w(t) = a + b t + c t^2`` the coning part of the rotation vector over one
+interval is ``1/12 a x b dt^3 + 1/12 a x c dt^4 + O(dt^5)``. The two-sample form is exact
+for the first term and misses the second, ``1/24 w x w'' dt^4`` per sample. On a turntable
+that term does not average out: turning at ``W`` about the vertical, the sway rate seen in
+``m`` turns too, ``w x w''`` holds ``2 W^2 w'_sway``, and when the moves start at the same
+sway phase (zha16's outer moves all start at multiples of 60 s, so at one phase of the
+Table 4 pitch sway, period 12 s) every move leaves the same 8e-11 rad about East, like a gyro drift
+of 1.4e-7 deg/h: 3e-5 nmi of latitude error after 2 h at 100 Hz with no sensor error.
+Fitting the quadratic through the previous two increments,
+``(1/6 dtheta_{k-1} - 1/24 dtheta_{k-2}) x dtheta_k`` is exact for both terms (for
+linear rates it equals the two-sample form); the same 2 h stay within 5e-7 nmi.
+
+Gimbal rate steps
+-----------------
 The previous-sample coning and sculling terms estimate the motion inside an interval from
 the previous one, assuming rates and specific force smooth across ``t_{k-1}``. An ideal
 turntable (DESIGN's default profile) jumps from rest to 6 deg/s exactly at a sample tick;
 there the estimate is wrong by ``1/12 w_sway x w_gimbal dt^2`` (4e-8 rad, 0.009 arcsec, at
 100 Hz for the Table 4 sway) and ``1/12 f x w_gimbal dt^2`` (8e-6 m/s) at every start and
-stop, which do not cancel: about 0.006 nmi after 72 h of zha16 with no sensor errors. A
-caller that knows the steps (the navigation computer commands the turntable;
-:func:`rins_core.compensation.turntable_rate_steps` reads them off the profile) passes
-``rate_step`` to :meth:`Strapdown.run`; those samples are integrated without the two
-corrections, as first samples are, and the same 72 h stay within 3e-5 nmi.
+stop, which do not cancel: about 0.006 nmi after 72 h of zha16 with no sensor errors.
+
+The navigation computer knows the steps: it reads the gimbal rates, which change by
+``dw`` (in ``m``) at ``t_{k-1}``. The caller passes ``c = dw dt`` as ``gimbal_rate_change``
+(:class:`rins_core.compensation.GimbalRateSteps` computes it from the joint states) and
+the previous increments are restated as if the new rate had held over the previous
+intervals too, ``dtheta_{k-1} += c`` and ``dtheta_{k-2} += c``, before the corrections
+extrapolate from them (zero rows of ``c`` change nothing).
+
+That is the first-order part of the restatement. The rest is the turn of ``m`` inside the
+previous intervals at the changed rate, which tilts the vehicle's rate and the specific
+force seen in ``m`` by about ``c x w dt / 2`` and ``c x f dt / 2``; its share of the
+corrections is some 1e-14 rad (and 4e-9 m/s) per step. Measured on the 2 h error-free
+zha16 run: without the restatement 4.2e-3 nmi; with ``c`` 2.8e-5 nmi with two-sample
+coning and 4.7e-7 nmi with three-sample coning. Restating those second-order terms as well
+did not improve either figure (it moved them by +10 and +3 percent), so they are left out.
 
 References
 ----------
@@ -104,11 +132,18 @@ LAT_COMP = 21
 """Low-order part lost from the latitude sum (rad), of compensated (Kahan) summation."""
 LON_COMP = 22
 """Low-order part lost from the longitude sum (rad)."""
-STATE_SIZE = 23
+DTHETA_PREV2_X = 23
+DTHETA_PREV2 = slice(DTHETA_PREV2_X, DTHETA_PREV2_X + 3)
+"""Compensated angle increment of the sample before the previous one (rad, ``m``)."""
+STATE_SIZE = 26
 
 # Below this rotation angle (rad) the quaternion of a rotation vector is evaluated by its
 # Taylor series through x^6; the first term dropped, x^8 / (2^8 8!), is < 4e-18 there.
 _SERIES_LIMIT2 = 0.05**2
+
+
+CONING_SAMPLES = {'two_sample': 2, 'three_sample': 3}
+"""Coning corrections by name, and how many increments each takes."""
 
 
 class StrapdownError(ConfigError):
@@ -379,7 +414,8 @@ def strapdown_kernel(
     out_v: Array,
     out_lat: Array,
     out_lon: Array,
-    rate_step: NDArray[np.bool_],
+    gimbal_rate_change: Array,
+    coning_samples: int,
 ) -> int:
     """
     Integrate ``N`` samples, updating ``state`` in place; record every ``output_every``-th.
@@ -395,8 +431,8 @@ def strapdown_kernel(
         ``k % output_every == 0``
     out_sample, out_q, out_v, out_lat, out_lon : preallocated outputs, at least as many
         rows as recorded samples
-    rate_step : (N,) bool array, True where the rates step at the start of the interval:
-        the coning and sculling corrections of that sample are skipped
+    gimbal_rate_change : (N, 3) array, rad, the step of the gimbal rate in ``m`` at the
+        start of each interval times ``dt`` (zero rows: no step); see the module docstring
 
     Returns
     -------
@@ -448,6 +484,8 @@ def strapdown_kernel(
     v_e, v_north = state[VE], state[VN]
     lat, lon = state[LAT], state[LON]
     thp0, thp1, thp2 = state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2]
+    tpp0, tpp1, tpp2 = (state[DTHETA_PREV2_X], state[DTHETA_PREV2_X + 1],
+                        state[DTHETA_PREV2_X + 2])
     dvp0, dvp1, dvp2 = state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2]
     delta_ve, delta_vn = state[DELTA_V_PREV_E], state[DELTA_V_PREV_E + 1]
     delta_lat = state[DELTA_LAT_PREV]
@@ -457,11 +495,17 @@ def strapdown_kernel(
 
     for i in range(n_samples):
         k += 1
-        if rate_step[i]:
-            # The motion steps at t_{k-1}: the previous interval says nothing about this
-            # one, so neither correction extrapolates from it (as for a first sample).
-            thp0 = thp1 = thp2 = 0.0
-            dvp0 = dvp1 = dvp2 = 0.0
+        c0 = gimbal_rate_change[i, 0]
+        c1 = gimbal_rate_change[i, 1]
+        c2 = gimbal_rate_change[i, 2]
+        # The gimbal rate steps at t_{k-1}: restate the previous increments at the new
+        # rate, so that the corrections extrapolate a motion smooth across t_{k-1}.
+        thp0 += c0
+        thp1 += c1
+        thp2 += c2
+        tpp0 += c0
+        tpp1 += c1
+        tpp2 += c2
         # 1. Compensate the known errors: true = inv(I + K + A) (measured - bias dt).
         x0 = dtheta_m[i, 0] - gyro_bx
         x1 = dtheta_m[i, 1] - gyro_by
@@ -539,9 +583,19 @@ def strapdown_kernel(
 
         # 5. Attitude. phi: rotation vector of m(k) relative to m(k-1), in m(k-1), with the
         #    second-order coning correction (previous-sample form).
-        p0 = th0 + (1.0 / 12.0) * (thp1 * th2 - thp2 * th1)
-        p1 = th1 + (1.0 / 12.0) * (thp2 * th0 - thp0 * th2)
-        p2 = th2 + (1.0 / 12.0) * (thp0 * th1 - thp1 * th0)
+        #    w x dtheta_k is the coning correction; the three-sample form needs two
+        #    previous samples (from the third sample of a run on).
+        if coning_samples == 3 and k >= 3:
+            w0 = (1.0 / 6.0) * thp0 - (1.0 / 24.0) * tpp0
+            w1 = (1.0 / 6.0) * thp1 - (1.0 / 24.0) * tpp1
+            w2 = (1.0 / 6.0) * thp2 - (1.0 / 24.0) * tpp2
+        else:
+            w0 = (1.0 / 12.0) * thp0
+            w1 = (1.0 / 12.0) * thp1
+            w2 = (1.0 / 12.0) * thp2
+        p0 = th0 + (w1 * th2 - w2 * th1)
+        p1 = th1 + (w2 * th0 - w0 * th2)
+        p2 = th2 + (w0 * th1 - w1 * th0)
         mx, my, mz, mw = _quat_from_rotvec(p0, p1, p2)
         # q for C_n(k-1)_n(k) = exp(-[zeta x]): n(k) is turned by +zeta from n(k-1).
         nx, ny, nz, nw = _quat_from_rotvec(-z0, -z1, -z2)
@@ -558,6 +612,7 @@ def strapdown_kernel(
         delta_ve = v_e_new - v_e
         delta_vn = v_n_new - v_north
         v_e, v_north = v_e_new, v_n_new
+        tpp0, tpp1, tpp2 = thp0, thp1, thp2
         thp0, thp1, thp2 = th0, th1, th2
         dvp0, dvp1, dvp2 = dv0, dv1, dv2
 
@@ -578,6 +633,8 @@ def strapdown_kernel(
     state[VE], state[VN], state[VU] = v_e, v_north, 0.0
     state[LAT], state[LON] = lat, lon
     state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2] = thp0, thp1, thp2
+    state[DTHETA_PREV2_X], state[DTHETA_PREV2_X + 1], state[DTHETA_PREV2_X + 2] = (
+        tpp0, tpp1, tpp2)
     state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2] = dvp0, dvp1, dvp2
     state[DELTA_V_PREV_E], state[DELTA_V_PREV_E + 1] = delta_ve, delta_vn
     state[DELTA_LAT_PREV] = delta_lat
@@ -602,7 +659,7 @@ class Strapdown:
     Increments are fed with :meth:`run` in chunks of any length (one sample for a live
     node, 100k for a batch run); the navigator keeps the previous increments and state
     change between calls, so a chunked run equals one long run bit for bit. See the module
-    docstring for the algorithm and for ``rate_step`` (turntable rate steps).
+    docstring for the algorithm and for ``gimbal_rate_change`` (turntable rate steps).
 
     Parameters
     ----------
@@ -612,13 +669,21 @@ class Strapdown:
         Sample rate; sample ``k`` covers ``((k-1)/rate_hz, k/rate_hz]``.
     calibration : Calibration or None
         Known IMU errors removed before integration; None: none.
+    coning : 'three_sample' (default) or 'two_sample'
+        The coning correction (module docstring): DESIGN's two-sample form, or the
+        three-sample form exact to one order more.
     """
 
     def __init__(
-        self, *, initial: NavState, rate_hz: float, calibration: Calibration | None = None
+        self, *, initial: NavState, rate_hz: float, calibration: Calibration | None = None,
+        coning: str = 'three_sample',
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0.0):
             raise StrapdownError(f'rate_hz = {rate_hz!r}: allowed: finite, > 0')
+        if coning not in CONING_SAMPLES:
+            raise StrapdownError(f'coning = {coning!r}: allowed: '
+                                 + ', '.join(map(repr, CONING_SAMPLES)))
+        self._coning_samples = CONING_SAMPLES[coning]
         self._rate_hz = float(rate_hz)
         self._dt = 1.0 / self._rate_hz
         cal = calibration if calibration is not None else Calibration()
@@ -670,7 +735,7 @@ class Strapdown:
 
     def run(
         self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, output_every: int = 1,
-        rate_step: ArrayLike | None = None,
+        gimbal_rate_change: ArrayLike | None = None,
     ) -> NavOutput:
         """
         Integrate the next ``N`` samples of measured increments.
@@ -682,11 +747,10 @@ class Strapdown:
         output_every : int
             Record the state after every sample ``k`` (counted from the start of the
             navigation, across calls) with ``k % output_every == 0``.
-        rate_step : (N,) bool array or None
-            True for a sample whose interval starts at a step of the angular rate or the
-            specific force (an ideal gimbal starting or stopping at ``t_{k-1}``): its
-            coning and sculling corrections, which extrapolate from the previous interval,
-            are skipped. None: the motion is smooth at every tick.
+        gimbal_rate_change : (N, 3) array or None, rad
+            For a sample whose interval starts at a step of the gimbal rate (an ideal
+            gimbal starting or stopping at ``t_{k-1}``), the step in ``m`` times ``dt``;
+            zero rows elsewhere. None: the motion is smooth at every tick.
 
         Returns
         -------
@@ -702,13 +766,13 @@ class Strapdown:
             raise StrapdownError(f'output_every = {output_every!r}: allowed: an integer >= 1')
         every = int(output_every)
         n = dtheta.shape[0]
-        if rate_step is None:
-            steps = np.zeros(n, dtype=np.bool_)
+        if gimbal_rate_change is None:
+            steps = np.zeros((n, 3))
         else:
-            steps = np.ascontiguousarray(rate_step)
-            if steps.dtype != np.bool_ or steps.shape != (n,):
-                raise StrapdownError(f'rate_step: expected a bool array of shape ({n},), got '
-                                     f'{steps.dtype} {steps.shape}')
+            steps = _increments(gimbal_rate_change, 'gimbal_rate_change')
+            if steps.shape != (n, 3):
+                raise StrapdownError(f'gimbal_rate_change: expected shape ({n}, 3), got '
+                                     f'{steps.shape}')
         k0 = self.sample
         m = (k0 + n) // every - k0 // every
         out_sample = np.empty(m, dtype=np.int64)
@@ -719,7 +783,7 @@ class Strapdown:
         written = strapdown_kernel(
             self._state, self._gyro_matrix, self._gyro_bias_increment, self._accel_matrix,
             self._accel_bias_increment, self._dt, dtheta, dv, every,
-            out_sample, out_q, out_v, out_lat, out_lon, steps,
+            out_sample, out_q, out_v, out_lat, out_lon, steps, self._coning_samples,
         )
         assert written == m
         return NavOutput(

@@ -13,8 +13,8 @@ second the sample period. IMU sample ``k`` (stamp ``t_0 + k * period``, the inte
 
 - increments ``dtheta_m = w * dt``, ``dv_m = a * dt`` with ``dt`` the exact period (the
   IMU messages carry the interval means);
-- the rate-step flag from :class:`~rins_core.compensation.RateStepDetector` fed with the
-  joint-state velocity at ``t_{k-1}``, the interval start;
+- the gimbal rate step from :class:`~rins_core.compensation.GimbalRateSteps` fed with
+  the joint state at ``t_{k-1}``, the interval start;
 - at the output samples (``k % output_every == 0``, as the batch runner) the vehicle
   attitude from the encoder angles at ``t_k`` and the vehicle rate from the IMU rate and
   the gimbal rates at ``t_k``, exactly as :meth:`rins_core.batch.BatchRun.advance`.
@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core.compensation import (
-    RateStepDetector,
+    GimbalRateSteps,
     initial_state_from_truth,
     odometry_arrays,
     vehicle_attitude,
@@ -149,7 +149,7 @@ class Navigator:
         self._period_ns: int | None = None
         self._every = 1
         self._nav: Strapdown | None = None
-        self._rate_steps = RateStepDetector()
+        self._rate_steps: GimbalRateSteps | None = None
         self._origin: tuple[float, float, float] | None = None
         self._next_k = 1
         self._issues: list[StreamIssue] = []
@@ -274,6 +274,7 @@ class Navigator:
         self._every = every
         self._nav = Strapdown(initial=self._initial, rate_hz=rate_hz,
                               calibration=self._calibration)
+        self._rate_steps = GimbalRateSteps(self._C_m_p, rate_hz)
 
     def _ready(self) -> int:
         """How many samples from ``next_k`` on are paired; reports gaps and strays."""
@@ -318,10 +319,12 @@ class Navigator:
         imu = [self._imu.pop(s) for s in stamps]
         dtheta_m = np.array([w for w, _ in imu]) * dt
         dv_m = np.array([a for _, a in imu]) * dt
-        # Joint states at t_{k-1} .. t_{k+n-1}: the interval starts give the rate-step flags.
+        # Joint states at t_{k-1} .. t_{k+n-1}: they give the gimbal rate steps.
         joints = np.array([self._joints[s - period] for s in stamps] + [self._joints[stamps[-1]]])
-        flags = self._rate_steps.flags(joints[:-1, 2:4])
-        nav = self._nav.run(dtheta_m, dv_m, output_every=self._every, rate_step=flags)
+        assert self._rate_steps is not None  # made with self._nav
+        changes = self._rate_steps.changes(joints[:-1, 1], joints[:, 2:4])
+        nav = self._nav.run(dtheta_m, dv_m, output_every=self._every,
+                            gimbal_rate_change=changes)
         for s in stamps:  # keep the last one: the next sample's interval start
             del self._joints[s - period]
         self._next_k = k0 + n
