@@ -51,8 +51,8 @@ for the first term and misses the second, ``1/24 w x w'' dt^4`` per sample. On a
 that term does not average out: turning at ``W`` about the vertical, the sway rate seen in
 ``m`` turns too, ``w x w''`` holds ``2 W^2 w'_sway``, and when the moves start at the same
 sway phase (zha16's outer moves all start at multiples of 60 s, so at one phase of the
-Table 4 pitch sway, period 12 s) every move leaves the same 8e-11 rad about East, like a gyro drift
-of 1.4e-7 deg/h: 3e-5 nmi of latitude error after 2 h at 100 Hz with no sensor error.
+Table 4 pitch sway, period 12 s) every move leaves the same 8e-11 rad about East, like a
+gyro drift of 1.4e-7 deg/h: 3e-5 nmi of latitude error after 2 h at 100 Hz with no sensor error.
 Fitting the quadratic through the previous two increments,
 ``(1/6 dtheta_{k-1} - 1/24 dtheta_{k-2}) x dtheta_k`` is exact for both terms (for
 linear rates it equals the two-sample form); the same 2 h stay within 5e-7 nmi.
@@ -64,7 +64,7 @@ the previous one, assuming rates and specific force smooth across ``t_{k-1}``. A
 turntable (DESIGN's default profile) jumps from rest to 6 deg/s exactly at a sample tick;
 there the estimate is wrong by ``1/12 w_sway x w_gimbal dt^2`` (4e-8 rad, 0.009 arcsec, at
 100 Hz for the Table 4 sway) and ``1/12 f x w_gimbal dt^2`` (8e-6 m/s) at every start and
-stop, which do not cancel: about 0.006 nmi after 72 h of zha16 with no sensor errors.
+stop, which do not cancel: 4e-3 nmi after 2 h of zha16 with no sensor errors.
 
 The navigation computer knows the steps: it reads the gimbal rates, which change by
 ``dw`` (in ``m``) at ``t_{k-1}``. The caller passes ``c = dw dt`` as ``gimbal_rate_change``
@@ -582,7 +582,7 @@ def strapdown_kernel(
         lon = t
 
         # 5. Attitude. phi: rotation vector of m(k) relative to m(k-1), in m(k-1), with the
-        #    second-order coning correction (previous-sample form).
+        #    coning correction (previous-sample forms).
         #    w x dtheta_k is the coning correction; the three-sample form needs two
         #    previous samples (from the third sample of a run on).
         if coning_samples == 3 and k >= 3:
