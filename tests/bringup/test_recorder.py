@@ -58,14 +58,18 @@ def test_sigint_right_after_delivery_keeps_every_acknowledged_message(
                 except RCLError:
                     time.sleep(0.001)
         # Every message is now in the recorder's reader queue; much of it is not yet
-        # written (it writes far slower than this loop publishes). Stop it at once.
+        # written (it writes far slower than this loop publishes). As `rins launch` does,
+        # the publisher goes first, then the recorder is stopped at once.
         assert publisher.wait_for_all_acked(Duration(seconds=DEADLINE_S))
+        node.destroy_node()
+        node = None
         recorder.send_signal(signal.SIGINT)
         _, stderr = recorder.communicate(timeout=DEADLINE_S)
     finally:
         if recorder.poll() is None:
             recorder.kill()
-        node.destroy_node()
+        if node is not None:
+            node.destroy_node()
     assert recorder.returncode == 0, stderr[-3000:]
     stamps = [stamp for _, _, stamp, _ in read_bag(bag, [TOPIC])]
     assert stamps == [k * 10_000_000 for k in range(1, COUNT + 1)]

@@ -37,6 +37,9 @@ def live_bag(tmp_path_factory: pytest.TempPathFactory) -> Path:
     result = run(RINS + ['launch', '--rate', 'max', '--duration', str(DURATION_S),
                          '--bag', str(bag)], timeout=600)
     assert result.returncode == 0, result.stderr[-4000:]
+    # The launcher's Fast DDS profile (data/fastdds_profile.xml) parsed: Fast DDS reports a
+    # bad profile on stderr and carries on with its defaults.
+    assert 'XMLPARSER' not in result.stderr, result.stderr[-4000:]
     return bag
 
 

@@ -9,8 +9,8 @@ source; ``--rate 1`` is wall-paced, ``N`` is N times faster, ``max`` as fast as 
 allows, the turntable keeping a bounded window ahead of the slowest consumer.
 
 Shutdown: when the turntable has published ``--duration`` and every consumer has finished
-it, the others get SIGINT one after the other, upstream first and the recorder last, each
-stopping once its last messages are acknowledged, and the bag is closed. On SIGINT or SIGTERM
+it, the nodes get SIGINT, each stopping once its last messages are acknowledged, then the
+recorder, which writes what is still queued for it and closes the bag. On SIGINT or SIGTERM
 to the launcher every process gets SIGINT. A node that dies is reported by name; the
 launcher then stops the others, lets the recorder close the bag, and exits non-zero.
 """
@@ -30,6 +30,8 @@ from rins_core.params import ConfigError
 
 EXIT_USAGE = 2
 STOP_TIMEOUT_S = 20.0
+FASTDDS_PROFILE = Path(__file__).with_name('data') / 'fastdds_profile.xml'
+"""Fast DDS defaults for the launched processes: a 50 ms heartbeat (see the file)."""
 
 
 class LaunchError(Exception):
@@ -171,21 +173,24 @@ class Launcher:
         self._stop_requested = signum
 
     def _stop(self, children: list[Child]) -> None:
-        # Upstream first (the time source, then its consumers), the recorder last: each node
-        # waits, stopping, until its subscribers have acknowledged its last messages, so
-        # those must still be running; the recorder then takes what is queued and closes.
-        upstream_order = [node.name for node in NODES] + ['recorder']
-        ordered = sorted(children, key=lambda c: upstream_order.index(c.name))
-        for child in ordered:
-            if child.process.poll() is None:
-                child.process.send_signal(signal.SIGINT)
-            try:
-                child.process.wait(timeout=STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                print(f'rins launch: {child.name} did not stop within {STOP_TIMEOUT_S:g} s; '
-                      'killing it', file=sys.stderr)
-                child.process.kill()
-                child.process.wait()
+        # The nodes together, the recorder once they have all exited: each node, stopping,
+        # waits until its subscribers (the recorder among them) have acknowledged its last
+        # messages; the recorder then takes what is queued for it and closes the bag.
+        nodes = [c for c in children if c.name != 'recorder']
+        recorder = [c for c in children if c.name == 'recorder']
+        for group in (nodes, recorder):
+            for child in group:
+                if child.process.poll() is None:
+                    child.process.send_signal(signal.SIGINT)
+            deadline = time.monotonic() + STOP_TIMEOUT_S
+            for child in group:
+                try:
+                    child.process.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    print(f'rins launch: {child.name} did not stop within {STOP_TIMEOUT_S:g} s; '
+                          'killing it', file=sys.stderr)
+                    child.process.kill()
+                    child.process.wait()
 
     def watch(self) -> int:
         """Wait for the end of the run, a crash or a signal; stop everything; exit status."""
@@ -249,6 +254,11 @@ def launch_run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',
+                                  'FASTDDS_DEFAULT_PROFILES_FILE')):
+        # Stopping nodes wait for their last messages to be acknowledged; with Fast DDS's
+        # default 3 s heartbeat that wait alone cost a second or more per node.
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
     if args.domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(args.domain_id)
     launcher = Launcher(config=config, rate=rate, duration=args.duration, bag=bag, env=env)

@@ -54,11 +54,12 @@ CONTRACT_TYPES = {
 LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                       history=HistoryPolicy.KEEP_ALL)
 
-DRAIN_QUIET_S = 0.3
+DRAIN_QUIET_S = 0.1
 """After a stop signal, the recorder closes once no message has come for this long."""
 
-DRAIN_LIMIT_S = 10.0
-"""... or after this long in all, if publishers go on publishing."""
+DRAIN_LIMIT_S = 2.0
+"""... or after this long, if some publisher is still there and publishing (with every
+publisher gone, the queues are finite and are drained whatever it takes)."""
 
 _STAMP = struct.Struct('<iI')  # sec, nanosec right after the 4-byte CDR encapsulation
 
@@ -174,7 +175,11 @@ class Recorder(Node):
         total = sum(self._counts.values())
         while executor.context.ok():
             now = time.monotonic()
-            if now - last_change >= DRAIN_QUIET_S or now - start >= DRAIN_LIMIT_S:
+            if now - last_change >= DRAIN_QUIET_S:
+                return
+            if now - start >= DRAIN_LIMIT_S and any(
+                    sub.get_publisher_count() > 0  # type: ignore[attr-defined]
+                    for sub in self._subs):
                 return
             executor.spin_once(timeout_sec=0.02)
             if sum(self._counts.values()) != total:
