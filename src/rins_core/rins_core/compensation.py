@@ -172,11 +172,13 @@ class GimbalRateSteps:
         earlier = np.repeat(rates[:1], 2, axis=0) if self._earlier is None else self._earlier
         seq = np.concatenate([earlier, rates])  # seq[i + 2] is the rate of sample i's interval
         self._earlier = seq[-3:-1].copy()
-        jump = seq[2:n + 2] - seq[1:n + 1]
-        held_before = np.all(np.abs(seq[1:n + 1] - seq[0:n]) <= self.threshold, axis=1)
-        held_after = np.all(np.abs(seq[3:n + 3] - seq[2:n + 2]) <= self.threshold, axis=1)
-        steps = np.nonzero(np.any(np.abs(jump) > self.threshold, axis=1)
-                           & held_before & held_after)[0]
+        # change[i + 1] is the jump at sample i's interval start, change[i] the one before,
+        # change[i + 2] the one after.
+        change = np.diff(seq, axis=0)
+        big = np.abs(change) > self.threshold
+        moved = big[:, 0] | big[:, 1]
+        steps = np.nonzero(moved[1:n + 1] & ~moved[:n] & ~moved[2:n + 2])[0]
+        jump = change[1:n + 1]
         # C_m_p^T w_bp_p dt, row by row: the step of the gimbal's increment in m.
         changes[steps] = w_bp_p(beta[steps], jump[steps, 0], jump[steps, 1]) @ self.C_m_p \
             * self.dt
