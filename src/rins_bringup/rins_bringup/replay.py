@@ -7,7 +7,9 @@ subscribers take them with ``--rate max``). When the bag has no ``/clock`` topic
 publishes ``/clock`` itself, with each message's bag time, so that nodes with
 ``use_sim_time`` follow the bag. A publish refused for back-pressure is retried, never
 dropped. ``--loop`` starts again at the end (the stamps in the messages repeat, and
-``/clock`` jumps back, as with ``ros2 bag play --loop``).
+``/clock`` jumps back, as with ``ros2 bag play --loop``). At the end the replay waits
+until every subscriber has every message (however slow it is: a subscriber that lags holds
+the rest in the replay's queue); Ctrl-C stops the replay at any point.
 """
 
 import argparse
@@ -23,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 
 from rins_bringup.bag import bag_topics, read_raw
 from rins_bringup.recorder import LOSSLESS, _message_class
-from rins_ros.node_main import wait_for_acknowledgements
+from rins_ros.node_main import StopRequest, init_without_signal_handlers, wait_for_acknowledgements
 from rins_ros.ros_conversions import clock_message
 
 
@@ -42,18 +44,18 @@ class Replayer(Node):
             if self._own_clock else None
 
     def wait_for_subscribers(self, executor: SingleThreadedExecutor, count: int,
-                             timeout_s: float) -> bool:
+                             timeout_s: float, stop: StopRequest) -> bool:
         """Wait until every replayed topic has ``count`` subscribers (or the timeout)."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not stop.requested:
             if all(p.get_subscription_count() >= count for p in self._topic_publishers.values()):
                 return True
             executor.spin_once(timeout_sec=0.05)
         return False
 
-    def _publish(self, executor: SingleThreadedExecutor, publisher: object, data: object
-                 ) -> None:
-        while True:
+    def _publish(self, executor: SingleThreadedExecutor, publisher: object, data: object,
+                 stop: StopRequest) -> None:
+        while not stop.requested:
             try:
                 publisher.publish(data)  # type: ignore[attr-defined]
                 return
@@ -61,8 +63,8 @@ class Replayer(Node):
                 # Back-pressure from a keep-all reader: let the executor run, then retry.
                 executor.spin_once(timeout_sec=0.001)
 
-    def play(self, executor: SingleThreadedExecutor, rate: float) -> int:
-        """One pass over the bag; returns the number of messages published."""
+    def play(self, executor: SingleThreadedExecutor, rate: float, stop: StopRequest) -> int:
+        """One pass over the bag (until a stop signal); the number of messages published."""
         start_wall: float | None = None
         start_bag = 0
         count = 0
@@ -71,11 +73,13 @@ class Replayer(Node):
                 start_wall, start_bag = time.monotonic(), stamp
             if rate > 0:
                 due = start_wall + (stamp - start_bag) / 1e9 / rate
-                while (wait := due - time.monotonic()) > 0:
+                while (wait := due - time.monotonic()) > 0 and not stop.requested:
                     executor.spin_once(timeout_sec=min(wait, 0.01))
             if self._clock_pub is not None:
-                self._publish(executor, self._clock_pub, clock_message(stamp))
-            self._publish(executor, self._topic_publishers[topic], data)
+                self._publish(executor, self._clock_pub, clock_message(stamp), stop)
+            self._publish(executor, self._topic_publishers[topic], data, stop)
+            if stop.requested:
+                break
             count += 1
         return count
 
@@ -108,23 +112,29 @@ def replay_run(args: argparse.Namespace) -> int:
         print(f'rins replay: error: --topics: {missing} not in the bag; it has: '
               + ', '.join(bag_topics(bag)), file=sys.stderr)
         return 2
-    rclpy.init()
+    stop = init_without_signal_handlers()
     node = Replayer(bag, args.topics)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     total = 0
     try:
         if args.wait_for_subscribers and not node.wait_for_subscribers(
-                executor, args.wait_for_subscribers, 60.0):
+                executor, args.wait_for_subscribers, 60.0, stop) and not stop.requested:
             print('rins replay: error: subscribers did not appear within 60 s', file=sys.stderr)
             return 1
-        while True:
-            total += node.play(executor, rate)
+        while not stop.requested:
+            total += node.play(executor, rate, stop)
             if not args.loop:
                 break
-        # Let the reliable writers deliver what is still queued before the process ends.
-        wait_for_acknowledgements(node, timeout_s=30.0)
-    except (KeyboardInterrupt, ExternalShutdownException):
+        # The reliable writers hold what the subscribers have not taken yet; leaving now
+        # would lose it. A subscriber that goes away no longer counts.
+        waited = time.monotonic()
+        while not stop.requested and wait_for_acknowledgements(node, timeout_s=1.0):
+            if waited is not None and time.monotonic() - waited > 5.0:
+                print('rins replay: waiting for subscribers to take the last messages '
+                      '(Ctrl-C to stop)', file=sys.stderr)
+                waited = None
+    except ExternalShutdownException:
         pass
     finally:
         executor.shutdown()
