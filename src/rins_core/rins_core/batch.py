@@ -221,8 +221,9 @@ class BatchRun:
                                                              self._encoder_rng)
         # Joint states at the ticks t_k0 .. t_k1 (what the turntable node publishes): those
         # at the interval starts give the gimbal rate steps.
-        ticks = cfg.turntable.state(np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz)
-        tick_rates = np.stack([ticks.alpha_rate, ticks.beta_rate], axis=1)
+        tick_alpha_rate, tick_beta_rate = cfg.turntable.rates(
+            np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz)
+        tick_rates = np.stack([tick_alpha_rate, tick_beta_rate], axis=1)
         beta_start = np.concatenate([[self._beta_enc_last], beta_enc[:-1]])
         self._beta_enc_last = float(beta_enc[-1])
         nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
@@ -235,8 +236,8 @@ class BatchRun:
         true_C_b_n = sc.C_b_n(t)
         true_lat, true_lon, true_h = sc.position(t)
         true_v = sc.velocity_n(t)
-        gimbal_rate_alpha = ticks.alpha_rate[1:][index]
-        gimbal_rate_beta = ticks.beta_rate[1:][index]
+        gimbal_rate_alpha = tick_alpha_rate[1:][index]
+        gimbal_rate_beta = tick_beta_rate[1:][index]
         w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
                                                                  nav.v_n)
         nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, nav.C_m_n, w_in_n,
@@ -252,6 +253,7 @@ class BatchRun:
         # leads with sample 0 (lead = 1).
         lead = 1 if k0 == 0 else 0
         keep = self._keep_imu
+        first = cfg.turntable.state(np.zeros(lead))
         return OutputChunk(
             sample=nav.sample, time=t, nav_C_b_n=nav_C_b_n, nav_v_n=nav.v_n,
             nav_latitude=nav.latitude, nav_longitude=nav.longitude, nav_height=nav.height,
@@ -264,10 +266,10 @@ class BatchRun:
             imu_dtheta_m=dtheta_m if self._keep_imu else None,
             imu_dv_m=dv_m if self._keep_imu else None,
             joint_sample=np.arange(k0 + 1 - lead, k1 + 1, dtype=np.int64) if keep else None,
-            joint_alpha=np.concatenate([ticks.alpha[:lead], alpha_enc]) if keep else None,
-            joint_beta=np.concatenate([ticks.beta[:lead], beta_enc]) if keep else None,
-            joint_alpha_rate=ticks.alpha_rate[1 - lead:] if keep else None,
-            joint_beta_rate=ticks.beta_rate[1 - lead:] if keep else None,
+            joint_alpha=np.concatenate([first.alpha, alpha_enc]) if keep else None,
+            joint_beta=np.concatenate([first.beta, beta_enc]) if keep else None,
+            joint_alpha_rate=tick_alpha_rate[1 - lead:] if keep else None,
+            joint_beta_rate=tick_beta_rate[1 - lead:] if keep else None,
         )
 
     def chunks(self, n: int = DEFAULT_CHUNK) -> Iterator[OutputChunk]:

@@ -195,6 +195,15 @@ class GimbalState:
     cycle: IntArray
 
 
+def _segment_at(profile: GimbalProfile, t: ArrayLike) -> tuple[Array, IntArray, Array]:
+    """Cycle number, segment index and time into the segment at times ``t``."""
+    t = np.asarray(t, dtype=np.float64)
+    cycle = np.floor(t / profile.period)
+    tau = t - cycle * profile.period
+    k = np.clip(np.searchsorted(profile.start, tau, side='right') - 1, 0, len(profile.start) - 1)
+    return cycle, k, tau - profile.start[k]
+
+
 def gimbal_state(profile: GimbalProfile, t: ArrayLike) -> GimbalState:
     """
     Evaluate the profile at times ``t`` (s, any shape).
@@ -203,23 +212,32 @@ def gimbal_state(profile: GimbalProfile, t: ArrayLike) -> GimbalState:
     ideal profile whose step durations are multiples of the sample interval changes rate
     exactly on sample ticks.
     """
-    t = np.asarray(t, dtype=np.float64)
-    cycle = np.floor(t / profile.period)
-    tau = t - cycle * profile.period
-    k = np.clip(np.searchsorted(profile.start, tau, side='right') - 1, 0, len(profile.start) - 1)
-    dt = tau - profile.start[k]
+    cycle, k, dt = _segment_at(profile, t)
     alpha = (profile.outer0[k] + dt * (profile.outer_rate0[k] + 0.5 * profile.outer_acc[k] * dt)
              + cycle * profile.net_outer)
     beta = (profile.inner0[k] + dt * (profile.inner_rate0[k] + 0.5 * profile.inner_acc[k] * dt)
             + cycle * profile.net_inner)
+    alpha_rate, beta_rate = _rates(profile, k, dt)
     return GimbalState(
         alpha=alpha,
         beta=beta,
-        alpha_rate=profile.outer_rate0[k] + profile.outer_acc[k] * dt,
-        beta_rate=profile.inner_rate0[k] + profile.inner_acc[k] * dt,
+        alpha_rate=alpha_rate,
+        beta_rate=beta_rate,
         step=profile.step[k],
         cycle=cycle.astype(np.int64),
     )
+
+
+def gimbal_rates(profile: GimbalProfile, t: ArrayLike) -> tuple[Array, Array]:
+    """The outer and inner rates of :func:`gimbal_state` alone (rad/s), for less work."""
+    _, k, dt = _segment_at(profile, t)
+    return _rates(profile, k, dt)
+
+
+def _rates(profile: GimbalProfile, k: IntArray, dt: Array) -> tuple[Array, Array]:
+    alpha_rate: Array = profile.outer_rate0[k] + profile.outer_acc[k] * dt
+    beta_rate: Array = profile.inner_rate0[k] + profile.inner_acc[k] * dt
+    return alpha_rate, beta_rate
 
 
 def C_p_b(alpha: ArrayLike, beta: ArrayLike, *, nonorthogonality: float = 0.0) -> Array:
@@ -313,6 +331,10 @@ class Turntable:
     def state(self, t: ArrayLike) -> GimbalState:
         """True gimbal angles, rates, step and cycle at times ``t`` (s)."""
         return gimbal_state(self.profile, t)
+
+    def rates(self, t: ArrayLike) -> tuple[Array, Array]:
+        """True outer and inner gimbal rates (rad/s) at times ``t``."""
+        return gimbal_rates(self.profile, t)
 
     def C_p_b(self, t: ArrayLike) -> Array:
         """True ``C_p_b`` at times ``t``, shape ``(..., 3, 3)``."""
