@@ -171,20 +171,25 @@ class Recorder(Node):
 
     def drain(self, executor: SingleThreadedExecutor) -> None:
         """Take and write what is queued, until the topics have been quiet a while."""
-        start = last_change = time.monotonic()
-        total = sum(self._counts.values())
+        start = time.monotonic()
+        quiet_since: float | None = None
         while executor.context.ok():
+            total = sum(self._counts.values())
+            executor.spin_once(timeout_sec=0.02)
+            if sum(self._counts.values()) != total:
+                quiet_since = None
+                continue
+            # Quiet is measured between callbacks that wrote nothing, not from the last
+            # message: a process descheduled for a while must still look at its queue.
             now = time.monotonic()
-            if now - last_change >= DRAIN_QUIET_S:
+            if quiet_since is None:
+                quiet_since = now
+            elif now - quiet_since >= DRAIN_QUIET_S:
                 return
             if now - start >= DRAIN_LIMIT_S and any(
                     sub.get_publisher_count() > 0  # type: ignore[attr-defined]
                     for sub in self._subs):
                 return
-            executor.spin_once(timeout_sec=0.02)
-            if sum(self._counts.values()) != total:
-                total = sum(self._counts.values())
-                last_change = time.monotonic()
 
     def close(self) -> None:
         """Close the bag (index, metadata): safe to call twice."""
