@@ -94,7 +94,8 @@ class Listener:
         rclpy.init(context=self.context)
         self.node = Node('e2e_listener', context=self.context)
         self.messages: list[object] = []
-        self.node.create_subscription(msg_type, topic, self.messages.append, LOSSLESS)
+        self.subscription = self.node.create_subscription(msg_type, topic,
+                                                          self.messages.append, LOSSLESS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
@@ -122,6 +123,10 @@ def test_replaying_the_bag_into_a_nav_node_reproduces_its_nav_topics(live_bag: P
     listener = Listener('/nav/fix', NavSatFix)
     nav = subprocess.Popen([str(Path(sys.prefix) / 'lib/rins_nav/nav_node'), '--ros-args',
                             '-p', 'use_sim_time:=true'], env={**os.environ})
+    # /nav/fix is volatile: the listener must be matched with the nav node before the first
+    # fix, or it misses it (the replay starts once the nav node listens, not the listener).
+    listener.spin_until(lambda: listener.subscription.get_publisher_count() > 0
+                        or nav.poll() is not None, timeout_s=60, what='nav_node /nav/fix')
     replay = subprocess.Popen(RINS + ['replay', str(live_bag), '--rate', 'max', '--topics',
                                       '/turntable/joint_states', '/imu/data_raw',
                                       '--wait-for-subscribers', '1'], env={**os.environ})
