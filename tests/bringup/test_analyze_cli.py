@@ -21,7 +21,7 @@ REF = 1e-12
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, '-m', 'rins_bringup.analyze', *args],
+    return subprocess.run([sys.executable, '-m', 'rins_bringup.cli', 'analyze', *args],
                           capture_output=True, text=True, timeout=120, check=False)
 
 
@@ -127,7 +127,8 @@ def test_bad_input_exits_2_naming_option_and_value(args: list[str], fragments: l
     base = {'--scheme': 'zha16', '--mount': 'traditional', '--error': 'installation'}
     argv = {**base, **dict(zip(args[::2], args[1::2], strict=True))}
     result = subprocess.run(
-        [sys.executable, '-m', 'rins_bringup.analyze', *[x for kv in argv.items() for x in kv]],
+        [sys.executable, '-m', 'rins_bringup.cli', 'analyze',
+         *[x for kv in argv.items() for x in kv]],
         capture_output=True, text=True, timeout=120, check=False, cwd=tmp_path)
     assert result.returncode == 2
     assert result.stdout == ''  # nothing computed or printed

@@ -15,7 +15,6 @@ Examples::
 """
 
 import argparse
-from collections.abc import Sequence
 import csv
 import io
 import json
@@ -277,15 +276,3 @@ def run(args: argparse.Namespace) -> int:
         plot_tables(tables, scheme=scheme, path=plot_path)
     return 0
 
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point for ``python -m rins_bringup.analyze``."""
-    parser = argparse.ArgumentParser(
-        prog=PROG, description=(__doc__ or '').strip().splitlines()[0].split(': ', 1)[-1],
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == '__main__':
-    sys.exit(main())

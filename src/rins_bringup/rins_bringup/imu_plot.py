@@ -17,7 +17,6 @@ Examples::
 """
 
 import argparse
-from collections.abc import Sequence
 import math
 from pathlib import Path
 import sys
@@ -185,15 +184,3 @@ def run(args: argparse.Namespace) -> int:
     print(f'{PROG}: wrote {out} ({len(t)} samples, {t[0] - 1 / args.rate:g} to {t[-1]:g} s)')
     return 0
 
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point for ``python -m rins_bringup.imu_plot``."""
-    parser = argparse.ArgumentParser(
-        prog=PROG, description=(__doc__ or '').strip().splitlines()[0].split(': ', 1)[-1],
-        formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_arguments(parser)
-    return run(parser.parse_args(argv))
-
-
-if __name__ == '__main__':
-    sys.exit(main())
