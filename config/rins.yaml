@@ -134,3 +134,57 @@ nav_node:
     output_rate_hz: 1.0
     # subscribe /truth/odometry and /truth/fix and report the navigation errors (latitude, longitude, attitude) on /diagnostics; default false
     use_truth: false
+    # how the navigation starts: from the true state (truth), or by self-alignment at mooring while the turntable turns (align: coarse, then fine alignment with the Kalman filter; navigation outputs begin at its end); one of: truth, align; default 'truth'
+    start: 'truth'
+    # alignment time from power-on (start: align), a whole number of filter intervals [s]; default 1800.0
+    align_duration_s: 1800.0
+    # inertial-frame coarse alignment from power-on, then the fine alignment (start: align); at most align_duration_s [s]; default 120.0
+    coarse_align_duration_s: 120.0
+    # run the error-state Kalman filter from the true start too (start: truth): covariance and aiding; start: align always runs it; default false
+    filter_enabled: false
+    # rate of the filter epochs (time update, measurements, feedback); the IMU rate divided by a whole number [Hz]; default 1.0
+    filter_rate_hz: 1.0
+    # sensor-error states of the filter besides attitude, velocity and position: gyro and accelerometer bias, plus scale factors, plus the six installation angles of each triad; one of: bias, bias,scale_factor, bias,scale_factor,installation; default 'bias'
+    filter_sensor_errors: 'bias'
+    # gyro angle random walk the filter assumes (process noise), one value or x y z [deg/sqrt(h)]; default [0.0003]
+    filter_gyro_arw_deg_per_sqrt_h: [0.0003]
+    # accelerometer white noise the filter assumes (velocity random walk), one value or x y z [micro-g/sqrt(Hz)]; default [1.0]
+    filter_accel_vrw_ug_per_sqrt_hz: [1.0]
+    # prior standard deviation of the (residual) gyro bias, one value or x y z [deg/h]; default [0.001]
+    filter_gyro_bias_sigma_deg_per_h: [0.001]
+    # prior standard deviation of the (residual) accelerometer bias, one value or x y z [micro-g]; default [10.0]
+    filter_accel_bias_sigma_ug: [10.0]
+    # random walk of the gyro bias states (0: random constants) [deg/h/sqrt(h)]; default [0.0]
+    filter_gyro_bias_random_walk_deg_per_h_per_sqrt_h: [0.0]
+    # random walk of the accelerometer bias states (0: random constants) [micro-g/sqrt(h)]; default [0.0]
+    filter_accel_bias_random_walk_ug_per_sqrt_h: [0.0]
+    # prior standard deviation of the gyro scale-factor states [ppm]; default 5.0
+    filter_gyro_scale_factor_sigma_ppm: 5.0
+    # prior standard deviation of the accelerometer scale-factor states [ppm]; default 10.0
+    filter_accel_scale_factor_sigma_ppm: 10.0
+    # prior standard deviation of the gyro installation-angle states [arcsec]; default 5.0
+    filter_gyro_installation_sigma_arcsec: 5.0
+    # prior standard deviation of the accelerometer installation-angle states [arcsec]; default 10.0
+    filter_accel_installation_sigma_arcsec: 10.0
+    # attitude uncertainty about East and North after coarse alignment (the fine alignment's prior) [arcsec]; default 60.0
+    align_coarse_level_sigma_arcsec: 60.0
+    # heading uncertainty after coarse alignment [deg]; default 1.0
+    align_coarse_heading_sigma_deg: 1.0
+    # velocity uncertainty after coarse alignment [m/s]; default 0.1
+    align_velocity_sigma_mps: 0.1
+    # noise of the zero-velocity measurement at mooring (every filter epoch of the fine alignment) [m/s]; default 0.01
+    align_zero_velocity_sigma_mps: 0.01
+    # noise of the known-position measurement at mooring (North and East, every filter epoch of the fine alignment), also the position prior [m]; default 1.0
+    align_position_sigma_m: 1.0
+    # period of position fixes (GNSS or a known mooring) after alignment; 0: none [s]; default 0.0
+    aiding_position_period_s: 0.0
+    # noise of a position fix, North and East [m]; default 5.0
+    aiding_position_sigma_m: 5.0
+    # period of East/North velocity measurements after alignment; 0: none [s]; default 0.0
+    aiding_velocity_n_period_s: 0.0
+    # noise of a velocity measurement in n, each component [m/s]; default 0.05
+    aiding_velocity_n_sigma_mps: 0.05
+    # period of vehicle-frame velocity measurements (log / DVL, 3 components) after alignment; 0: none [s]; default 0.0
+    aiding_velocity_b_period_s: 0.0
+    # noise of a vehicle-frame velocity measurement, each component [m/s]; default 0.05
+    aiding_velocity_b_sigma_mps: 0.05

@@ -55,6 +55,11 @@ def add_run_options(parser: argparse.ArgumentParser, *, with_mount: bool) -> Non
     parser.add_argument('--rate-hz', type=float, help='IMU sample rate (default 100)')
     parser.add_argument('--output-rate-hz', type=float,
                         help='rate of recorded solutions, errors and bag topics (default 1)')
+    parser.add_argument('--start', choices=('truth', 'align'),
+                        help='start from the true state (default) or align first at '
+                        'mooring; with align, --hours counts from the end of the alignment')
+    parser.add_argument('--align-minutes', type=float,
+                        help='alignment time from power-on with --start align (default 30)')
     parser.add_argument('--record-imu', action='store_true',
                         help='also record /imu/data_raw at the full rate (large)')
     parser.add_argument('--no-bag', action='store_true', help='do not write bags')
@@ -64,7 +69,9 @@ def options_from(args: argparse.Namespace, *, mount: str | None = None) -> RunOp
     """The overrides given on the command line."""
     return RunOptions(scheme=args.scheme, mount=mount or getattr(args, 'mount', None),
                       errors=args.errors, seed=args.seed, hours=args.hours,
-                      rate_hz=args.rate_hz, output_rate_hz=args.output_rate_hz)
+                      rate_hz=args.rate_hz, output_rate_hz=args.output_rate_hz,
+                      start=getattr(args, 'start', None),
+                      align_minutes=getattr(args, 'align_minutes', None))
 
 
 def _output_folder(given: str | None, command: str) -> Path:
@@ -197,10 +204,14 @@ def simulate_run(args: argparse.Namespace) -> int:
     write_json(out / 'summary.json', summary)
     if args.summary_json:
         write_json(Path(args.summary_json), summary)
-    for key in (*_KEYS_SHOWN, 'samples', 'wall_s'):
+    shown = [*_KEYS_SHOWN, *(k for k in _ALIGNMENT_KEYS if k in summary), 'samples', 'wall_s']
+    for key in shown:
         print(f'{key:32s} {summary[key]}')
     return 0
 
+
+_ALIGNMENT_KEYS = ('alignment_heading_error_arcsec', 'alignment_level_error_arcsec',
+                   'alignment_heading_sigma_arcsec')
 
 _KEYS_SHOWN = ('lat_error_final_nmi', 'lat_error_max_nmi', 'lon_error_final_nmi',
                'lon_error_max_nmi', 'attitude_error_rms_arcsec', 'velocity_error_rms_mps')

@@ -14,7 +14,7 @@ import sys
 
 from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
 from rins_bringup.run_config import RunOptions, effective_parameters
-from rins_core.config import calibration_from_params, mounting_from_params
+from rins_core.config import calibration_from_params, mounting_from_params, require_no_filter
 from rins_core.params import ConfigError
 from rins_core.trajectory import scenario_from_params
 from rins_nav.messages import issue_diagnostic, solution_messages, status_diagnostic
@@ -71,6 +71,7 @@ def _check_inputs(bag: Path, out: Path) -> None:
 def navigator_from_config(config: str | None) -> Navigator:
     """The navigator of the ``nav_node`` parameters in ``config`` (defaults without one)."""
     params = effective_parameters(config, RunOptions())['nav_node']
+    require_no_filter(params, where='rins nav')
     _, C_m_p = mounting_from_params(params)
     return Navigator(scenario=scenario_from_params(params, section='nav_node'), C_m_p=C_m_p,
                      calibration=calibration_from_params(params),

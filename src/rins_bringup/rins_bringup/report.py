@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from rins_core.batch import RunResult
+from rins_core.ins_filter import PHI_E, PHI_N, PHI_U
 from rins_core.units import ARCSEC, HOUR
 
 
@@ -29,11 +30,36 @@ def summary_dict(result: RunResult) -> dict[str, Any]:
         'seed': cfg.seed,
         'hours': cfg.duration_s / HOUR,
         'rate_hz': cfg.rate_hz,
+        **alignment_figures(result),
         **figures,
         'velocity_error_rms_horizontal_mps': float(np.sqrt(np.mean(np.sum(v * v, axis=1)))),
         'samples': result.samples,
         'wall_s': result.wall_s,
         'microseconds_per_sample': 1e6 * result.wall_s / max(result.samples, 1),
+    }
+
+
+def alignment_figures(result: RunResult) -> dict[str, Any]:
+    """
+    The alignment's figures at its end (runs with ``start: align``; else empty).
+
+    ``alignment_heading_error_arcsec``: vehicle heading, navigation minus truth;
+    ``alignment_level_error_arcsec``: ``phi`` about East and North; ``alignment_heading_sigma_
+    arcsec``: the filter's 1-sigma of ``phi_U`` (for a level vehicle the heading error is
+    ``-phi_U``). Error figures of the summary cover the navigation after it.
+    """
+    track = result.filter_track
+    f = result.config.nav_filter
+    if track is None or f is None or f.start != 'align':
+        return {}
+    at = int(np.nonzero(track.time == f.align_duration_s)[0][-1])
+    return {
+        'start': 'align',
+        'align_minutes': f.align_duration_s / 60.0,
+        'alignment_heading_error_arcsec': float(track.heading_error[at] / ARCSEC),
+        'alignment_level_error_arcsec': [float(track.error[at, PHI_E] / ARCSEC),
+                                         float(track.error[at, PHI_N] / ARCSEC)],
+        'alignment_heading_sigma_arcsec': float(track.sigma[at, PHI_U] / ARCSEC),
     }
 
 

@@ -18,6 +18,7 @@ from rins_core.config import (
     NAV_PARAMS,
     TURNTABLE_NODE_PARAMS,
     calibration_from_params,
+    filter_settings_from_params,
     imu_errors_from_params,
     mounting_from_params,
     sample_period_ns,
@@ -45,6 +46,8 @@ class RunOptions:
     hours: float | None = None
     rate_hz: float | None = None
     output_rate_hz: float | None = None
+    start: str | None = None
+    align_minutes: float | None = None
 
 
 def node_sections(config: str | Path | None) -> dict[str, dict[str, Any]]:
@@ -91,6 +94,9 @@ def effective_parameters(config: str | Path | None, options: RunOptions
     _override(raw['imu_sim_node'], 'errors', options.errors)
     _override(raw['imu_sim_node'], 'seed', options.seed)
     _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
+    _override(raw['nav_node'], 'start', options.start)
+    if options.align_minutes is not None:
+        raw['nav_node']['align_duration_s'] = options.align_minutes * 60.0
     return {node: dict(validate_params(NODE_SPECS[node], raw[node], section=node))
             for node in NODE_SPECS}
 
@@ -114,6 +120,8 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
     sample_period_ns(rate_hz, name='turntable_node.rate_hz')
     if options.hours is not None and not options.hours > 0:
         raise ConfigError(f'--hours = {options.hours!r}: allowed: > 0')
+    if options.align_minutes is not None and not options.align_minutes > 0:
+        raise ConfigError(f'--align-minutes = {options.align_minutes!r}: allowed: > 0')
     hours = options.hours if options.hours is not None else 72.0
     output_rate = float(nav['output_rate_hz'])
     output_every = round(rate_hz / output_rate)
@@ -124,6 +132,12 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         raise ConfigError(f'--hours = {hours!r}: allowed: at least one output period '
                           f'({1.0 / output_rate:g} s at nav_node.output_rate_hz = '
                           f'{output_rate:g} Hz)')
+    try:
+        nav_filter = filter_settings_from_params(nav)
+        if nav_filter is not None:
+            nav_filter.schedule(rate_hz)
+    except ConfigError as exc:
+        raise ConfigError(f'nav_node.{exc}') from exc
     scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
     mount, C_m_p = mounting_from_params(imu)
     return RunConfig(
@@ -138,5 +152,6 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         calibration=calibration_from_params(nav),
         encoder_seed=int(tt['encoder_seed']),
         label=f'{scheme.name}/{mount}',
+        nav_filter=nav_filter,
     )
 

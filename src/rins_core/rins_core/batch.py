@@ -16,6 +16,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
+from rins_core.aiding import SimulatedAiding
 from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
@@ -23,11 +24,13 @@ from rins_core.compensation import (
     vehicle_rate_b,
 )
 from rins_core.earth import earth_rate_n, transport_rate_n
+from rins_core.filter_nav import VELOCITY_B, FilterNavigator, FilterSettings
+from rins_core.filter_track import FilterTrack, concatenate_tracks, track_from_records
 from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
 from rins_core.imu_truth import TruthGenerator
 from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
 from rins_core.params import ConfigError
-from rins_core.strapdown import Calibration, NavState, Strapdown
+from rins_core.strapdown import Calibration, NavOutput, NavState, Strapdown
 from rins_core.trajectory import Scenario
 from rins_core.turntable import C_p_b, Turntable
 
@@ -55,6 +58,8 @@ class RunConfig:
     output_every : int, record every this many samples
     calibration : Calibration or None, the known errors the navigator removes
     encoder_seed : int, seed of the encoder noise (as the turntable node's parameter)
+    nav_filter : FilterSettings or None, the Kalman filter (and, with ``start='align'``,
+        the self-alignment before the navigation); None: the plain strapdown from the truth
     """
 
     scenario: Scenario
@@ -69,17 +74,32 @@ class RunConfig:
     calibration: Calibration | None = None
     encoder_seed: int = 0
     label: str = ''
+    nav_filter: FilterSettings | None = None
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.duration_s) and self.duration_s > 0):
-            raise ConfigError(f'duration = {self.duration_s!r} s: allowed: > 0')
+        # An alignment-only run (rins align) navigates for no time after it.
+        if not (math.isfinite(self.duration_s) and self.duration_s >= 0.0
+                and (self.duration_s > 0.0 or self.align_s > 0.0)):
+            raise ConfigError(f'duration = {self.duration_s!r} s: allowed: > 0 (>= 0 after '
+                              'an alignment)')
         if self.output_every < 1:
             raise ConfigError(f'output_every = {self.output_every!r}: allowed: >= 1')
 
     @property
+    def align_s(self) -> float:
+        """Alignment time before the navigation (s): 0 unless ``nav_filter`` aligns."""
+        f = self.nav_filter
+        return f.align_duration_s if f is not None and f.start == 'align' else 0.0
+
+    @property
     def n_samples(self) -> int:
-        """Number of IMU samples: the whole samples in ``duration_s``."""
-        return int(math.floor(self.duration_s * self.rate_hz + 1e-9))
+        """
+        Number of IMU samples: the whole samples in ``duration_s``, after the alignment.
+
+        With ``start='align'`` the run is the alignment followed by ``duration_s`` of
+        navigation (time from power-on); the error figures cover the navigation.
+        """
+        return int(math.floor((self.align_s + self.duration_s) * self.rate_hz + 1e-9))
 
 
 @dataclass(frozen=True)
@@ -97,6 +117,8 @@ class OutputChunk:
     gimbal_alpha_rate, gimbal_beta_rate : rad/s, true gimbal rates
     nav_w_nb_b : rad/s, vehicle rate from the measured IMU rate of the sample ending there
     errors : ErrorSeries of these samples
+    filter_track : FilterTrack or None, the filter's epochs of the chunk with the truth
+        (runs with ``nav_filter`` only)
     imu_dtheta_m, imu_dv_m : (N, 3) measured increments of every sample of the chunk
         (only when the run was asked to keep them), with ``imu_sample`` their indices
     joint_sample, joint_alpha, joint_beta, joint_alpha_rate, joint_beta_rate : the joint
@@ -125,6 +147,7 @@ class OutputChunk:
     gimbal_beta_rate: Array
     nav_w_nb_b: Array
     errors: ErrorSeries
+    filter_track: FilterTrack | None = None
     imu_sample: IntArray | None = None
     imu_dtheta_m: Array | None = None
     imu_dv_m: Array | None = None
@@ -144,13 +167,19 @@ def concatenate_errors(parts: list[ErrorSeries]) -> ErrorSeries:
 
 @dataclass
 class RunResult:
-    """Outcome of a run: the error series at the output samples and their summary."""
+    """
+    Outcome of a run: the error series at the output samples and their summary.
+
+    ``filter_track`` (runs with a filter) holds the filter's epochs against the truth,
+    alignment included; ``time`` and ``errors`` cover the navigation phase.
+    """
 
     config: RunConfig
     time: Array
     errors: ErrorSeries
     samples: int
     wall_s: float
+    filter_track: FilterTrack | None = None
     summary: ErrorSummary = field(init=False)
 
     def __post_init__(self) -> None:
@@ -192,8 +221,20 @@ class BatchRun:
         gimbal0 = config.turntable.state(0.0)
         alpha0, beta0 = config.turntable.encoder_readings(gimbal0.alpha, gimbal0.beta,
                                                           self._encoder_rng)
-        self._nav = Strapdown(initial=initial_state(config, float(alpha0), float(beta0)),
-                              rate_hz=config.rate_hz, calibration=config.calibration)
+        initial = initial_state(config, float(alpha0), float(beta0))
+        self._filter_nav: FilterNavigator | None = None
+        if config.nav_filter is None:
+            self._nav = Strapdown(initial=initial, rate_hz=config.rate_hz,
+                                  calibration=config.calibration)
+        else:
+            sc = config.scenario
+            lat, lon, h = (float(x) for x in sc.position(0.0))
+            self._filter_nav = FilterNavigator(
+                settings=config.nav_filter, rate_hz=config.rate_hz, latitude=lat,
+                longitude=lon, height=h, calibration=config.calibration,
+                aiding_source=SimulatedAiding(sc, config.nav_filter, config.rate_hz,
+                                              config.seed),
+                initial=initial)
         self._rate_steps = GimbalRateSteps(config.C_m_p, config.rate_hz)
         self._beta_enc_last = float(beta0)
         self._k = 0
@@ -226,9 +267,14 @@ class BatchRun:
         tick_rates = np.stack([tick_alpha_rate, tick_beta_rate], axis=1)
         beta_start = np.concatenate([[self._beta_enc_last], beta_enc[:-1]])
         self._beta_enc_last = float(beta_enc[-1])
-        nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
-                            gimbal_rate_change=self._rate_steps.changes(beta_start,
-                                                                        tick_rates))
+        rate_change = self._rate_steps.changes(beta_start, tick_rates)
+        track = None
+        if self._filter_nav is None:
+            nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
+                                gimbal_rate_change=rate_change)
+        else:
+            nav, track = self._filter_advance(k0, dtheta_m, dv_m, rate_change, alpha_enc,
+                                              beta_enc)
         index = nav.sample - (k0 + 1)
         t = nav.time
         nav_C_b_n = vehicle_attitude(nav.C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
@@ -262,6 +308,7 @@ class BatchRun:
             true_w_nb_b=sc.w_nb_b(t), encoder_alpha=alpha_enc[index],
             encoder_beta=beta_enc[index], gimbal_alpha_rate=gimbal_rate_alpha,
             gimbal_beta_rate=gimbal_rate_beta, nav_w_nb_b=nav_w_nb_b, errors=errors,
+            filter_track=track,
             imu_sample=np.arange(k0 + 1, k1 + 1, dtype=np.int64) if self._keep_imu else None,
             imu_dtheta_m=dtheta_m if self._keep_imu else None,
             imu_dv_m=dv_m if self._keep_imu else None,
@@ -271,6 +318,32 @@ class BatchRun:
             joint_alpha_rate=tick_alpha_rate[1 - lead:] if keep else None,
             joint_beta_rate=tick_beta_rate[1 - lead:] if keep else None,
         )
+
+    def _filter_advance(self, k0: int, dtheta_m: Array, dv_m: Array, rate_change: Array,
+                        alpha_enc: Array, beta_enc: Array) -> tuple[NavOutput, FilterTrack]:
+        """The filter navigator over one chunk, and its epochs against the truth."""
+        cfg = self.config
+        nav_filter = self._filter_nav
+        assert nav_filter is not None and cfg.nav_filter is not None
+        needs_C_m_b = any(a.kind == VELOCITY_B for a in cfg.nav_filter.aiding)
+        C_m_b = C_p_b(alpha_enc, beta_enc) @ cfg.C_m_p if needs_C_m_b else None
+        nav = nav_filter.run(dtheta_m, dv_m, output_every=cfg.output_every,
+                             gimbal_rate_change=rate_change, C_m_b=C_m_b)
+        records = nav_filter.take_records()
+        sample = np.array([r.sample for r in records], dtype=np.int64)
+        t = sample / cfg.rate_hz
+        # An epoch at the chunk's start (the fine-alignment start k_c = k0) has its encoder
+        # reading in the previous chunk: the chunk's first is used (one sample later).
+        index = np.maximum(sample - (k0 + 1), 0)
+        true_C_b_n = cfg.scenario.C_b_n(t)
+        true_lat, true_lon, _ = cfg.scenario.position(t)
+        track = track_from_records(
+            records, nav_filter.layout, rate_hz=cfg.rate_hz,
+            true_C_m_n=true_C_b_n @ cfg.turntable.C_p_b(t) @ cfg.C_m_p,
+            true_C_b_n=true_C_b_n, true_v_n=cfg.scenario.velocity_n(t),
+            true_latitude=true_lat, true_longitude=true_lon,
+            C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors)
+        return nav, track
 
     def chunks(self, n: int = DEFAULT_CHUNK) -> Iterator[OutputChunk]:
         """Advance chunk by chunk until done."""
@@ -299,13 +372,17 @@ def run_batch(
     run = BatchRun(config, keep_imu=keep_imu)
     times: list[Array] = []
     parts: list[ErrorSeries] = []
+    tracks: list[FilterTrack] = []
     for out in run.chunks(chunk):
         times.append(out.time)
         parts.append(out.errors)
+        if out.filter_track is not None:
+            tracks.append(out.filter_track)
         if on_chunk is not None:
             on_chunk(out)
         if on_progress is not None:
             on_progress(run.samples_done, config.n_samples)
     return RunResult(config=config, time=np.concatenate(times),
                      errors=concatenate_errors(parts), samples=run.samples_done,
-                     wall_s=time.perf_counter() - start)
+                     wall_s=time.perf_counter() - start,
+                     filter_track=concatenate_tracks(tracks) if tracks else None)

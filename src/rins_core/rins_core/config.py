@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core.filter_nav import START_MODES, Aiding, FilterSettings
 from rins_core.imu_model import (
     IMU_ERROR_PARAMS,
     ImuErrorModel,
@@ -24,7 +25,16 @@ from rins_core.schedule import Scheme
 from rins_core.strapdown import Calibration
 from rins_core.trajectory import SCENARIO_PARAMS
 from rins_core.turntable import Turntable, TurntableImperfections, mounting_matrix
-from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G, PPM
+from rins_core.units import (
+    ARCSEC,
+    DEG,
+    DEG_PER_H,
+    DEG_PER_SQRT_H,
+    HOUR,
+    MICRO_G,
+    MICRO_G_PER_SQRT_HZ,
+    PPM,
+)
 
 NANOSECONDS_PER_SECOND = 1_000_000_000
 
@@ -200,14 +210,174 @@ IMU_SIM_PARAMS: tuple[ParamSpec, ...] = (
 )
 """imu_sim_node: mounting, vehicle scenario, IMU errors and their selection."""
 
+FILTER_SENSOR_ERRORS = ('bias', 'bias,scale_factor', 'bias,scale_factor,installation')
+"""Choices of ``filter_sensor_errors``: the sensor-error states of the filter."""
+
+NAV_FILTER_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('start', 'truth', 'how the navigation starts: from the true state (truth), or '
+              'by self-alignment at mooring while the turntable turns (align: coarse, then '
+              'fine alignment with the Kalman filter; navigation outputs begin at its end)',
+              choices=START_MODES),
+    ParamSpec('align_duration_s', 1800.0,
+              'alignment time from power-on (start: align), a whole number of filter '
+              'intervals', 's', minimum=1.0, maximum=86400.0),
+    ParamSpec('coarse_align_duration_s', 120.0,
+              'inertial-frame coarse alignment from power-on, then the fine alignment '
+              '(start: align); at most align_duration_s', 's', minimum=1.0, maximum=86400.0),
+    ParamSpec('filter_enabled', False,
+              'run the error-state Kalman filter from the true start too (start: truth): '
+              'covariance and aiding; start: align always runs it'),
+    ParamSpec('filter_rate_hz', 1.0,
+              'rate of the filter epochs (time update, measurements, feedback); the IMU rate '
+              'divided by a whole number', 'Hz', minimum=1e-3, maximum=10000.0),
+    ParamSpec('filter_sensor_errors', 'bias',
+              'sensor-error states of the filter besides attitude, velocity and position: '
+              'gyro and accelerometer bias, plus scale factors, plus the six installation '
+              'angles of each triad', choices=FILTER_SENSOR_ERRORS),
+    ParamSpec('filter_gyro_arw_deg_per_sqrt_h', [0.0003],
+              'gyro angle random walk the filter assumes (process noise), one value or x y z',
+              'deg/sqrt(h)', minimum=0.0, length=(1, 3)),
+    ParamSpec('filter_accel_vrw_ug_per_sqrt_hz', [1.0],
+              'accelerometer white noise the filter assumes (velocity random walk), one '
+              'value or x y z', 'micro-g/sqrt(Hz)', minimum=0.0, length=(1, 3)),
+    ParamSpec('filter_gyro_bias_sigma_deg_per_h', [0.001],
+              'prior standard deviation of the (residual) gyro bias, one value or x y z',
+              'deg/h', minimum=0.0, length=(1, 3)),
+    ParamSpec('filter_accel_bias_sigma_ug', [10.0],
+              'prior standard deviation of the (residual) accelerometer bias, one value or '
+              'x y z', 'micro-g', minimum=0.0, length=(1, 3)),
+    ParamSpec('filter_gyro_bias_random_walk_deg_per_h_per_sqrt_h', [0.0],
+              'random walk of the gyro bias states (0: random constants)', 'deg/h/sqrt(h)',
+              minimum=0.0, length=(1, 3)),
+    ParamSpec('filter_accel_bias_random_walk_ug_per_sqrt_h', [0.0],
+              'random walk of the accelerometer bias states (0: random constants)',
+              'micro-g/sqrt(h)', minimum=0.0, length=(1, 3)),
+    ParamSpec('filter_gyro_scale_factor_sigma_ppm', 5.0,
+              'prior standard deviation of the gyro scale-factor states', 'ppm', minimum=0.0),
+    ParamSpec('filter_accel_scale_factor_sigma_ppm', 10.0,
+              'prior standard deviation of the accelerometer scale-factor states', 'ppm',
+              minimum=0.0),
+    ParamSpec('filter_gyro_installation_sigma_arcsec', 5.0,
+              'prior standard deviation of the gyro installation-angle states', 'arcsec',
+              minimum=0.0),
+    ParamSpec('filter_accel_installation_sigma_arcsec', 10.0,
+              'prior standard deviation of the accelerometer installation-angle states',
+              'arcsec', minimum=0.0),
+    ParamSpec('align_coarse_level_sigma_arcsec', 60.0,
+              'attitude uncertainty about East and North after coarse alignment (the fine '
+              "alignment's prior)", 'arcsec', minimum=0.0),
+    ParamSpec('align_coarse_heading_sigma_deg', 1.0,
+              'heading uncertainty after coarse alignment', 'deg', minimum=0.0),
+    ParamSpec('align_velocity_sigma_mps', 0.1,
+              'velocity uncertainty after coarse alignment', 'm/s', minimum=0.0),
+    ParamSpec('align_zero_velocity_sigma_mps', 0.01,
+              'noise of the zero-velocity measurement at mooring (every filter epoch of the '
+              'fine alignment)', 'm/s', minimum=1e-9),
+    ParamSpec('align_position_sigma_m', 1.0,
+              'noise of the known-position measurement at mooring (North and East, every '
+              'filter epoch of the fine alignment), also the position prior', 'm',
+              minimum=1e-6),
+    ParamSpec('aiding_position_period_s', 0.0,
+              'period of position fixes (GNSS or a known mooring) after alignment; 0: none',
+              's', minimum=0.0),
+    ParamSpec('aiding_position_sigma_m', 5.0, 'noise of a position fix, North and East', 'm',
+              minimum=1e-6),
+    ParamSpec('aiding_velocity_n_period_s', 0.0,
+              'period of East/North velocity measurements after alignment; 0: none', 's',
+              minimum=0.0),
+    ParamSpec('aiding_velocity_n_sigma_mps', 0.05, 'noise of a velocity measurement in n, '
+              'each component', 'm/s', minimum=1e-9),
+    ParamSpec('aiding_velocity_b_period_s', 0.0,
+              'period of vehicle-frame velocity measurements (log / DVL, 3 components) '
+              'after alignment; 0: none', 's', minimum=0.0),
+    ParamSpec('aiding_velocity_b_sigma_mps', 0.05, 'noise of a vehicle-frame velocity '
+              'measurement, each component', 'm/s', minimum=1e-9),
+)
+"""The navigator's start, alignment and Kalman filter (DESIGN section 4; issue 14)."""
+
 NAV_PARAMS: tuple[ParamSpec, ...] = (
     MOUNT_PARAMS + SCENARIO_PARAMS + CALIBRATION_PARAMS + NAV_OUTPUT_PARAMS
     + (ParamSpec('use_truth', False,
                  'subscribe /truth/odometry and /truth/fix and report the navigation errors '
                  '(latitude, longitude, attitude) on /diagnostics'),)
+    + NAV_FILTER_PARAMS
 )
 """nav_node: mounting, the scenario (its true initial state starts the navigation), the
 known IMU errors to compensate, the output rate, and whether to compare with the truth."""
+
+
+def filter_settings_from_params(params: Mapping[str, Any]) -> FilterSettings | None:
+    """
+    The filter and alignment settings (SI) from validated ``NAV_FILTER_PARAMS`` values.
+
+    None for ``start: truth`` without ``filter_enabled`` (the plain strapdown).
+
+    Raises
+    ------
+    ParamError
+        When the coarse alignment is longer than the whole alignment.
+    """
+    start = str(params['start'])
+    if start == 'truth' and not params['filter_enabled']:
+        return None
+    coarse = float(params['coarse_align_duration_s'])
+    align = float(params['align_duration_s'])
+    if start == 'align' and coarse > align:
+        raise ParamError(f'coarse_align_duration_s = {coarse!r}: allowed: at most '
+                         f'align_duration_s ({align:g} s)')
+    sensors = str(params['filter_sensor_errors']).split(',')
+    aiding = tuple(
+        Aiding(kind, float(params[f'aiding_{kind}_period_s']),
+               float(params[f'aiding_{kind}_sigma_{unit}']))
+        for kind, unit in (('position', 'm'), ('velocity_n', 'mps'), ('velocity_b', 'mps'))
+        if float(params[f'aiding_{kind}_period_s']) > 0.0)
+
+    def triple(key: str, scale: float) -> NDArray[np.float64]:
+        return np.array([float(v) * scale for v in params[key]])
+
+    return FilterSettings(
+        start=start, coarse_align_duration_s=coarse, align_duration_s=align,
+        filter_rate_hz=float(params['filter_rate_hz']),
+        gyro_arw=triple('filter_gyro_arw_deg_per_sqrt_h', DEG_PER_SQRT_H),
+        accel_vrw=triple('filter_accel_vrw_ug_per_sqrt_hz', MICRO_G_PER_SQRT_HZ),
+        gyro_bias_sigma=triple('filter_gyro_bias_sigma_deg_per_h', DEG_PER_H),
+        accel_bias_sigma=triple('filter_accel_bias_sigma_ug', MICRO_G),
+        gyro_bias_random_walk=triple('filter_gyro_bias_random_walk_deg_per_h_per_sqrt_h',
+                                     DEG_PER_H / HOUR**0.5),
+        accel_bias_random_walk=triple('filter_accel_bias_random_walk_ug_per_sqrt_h',
+                                      MICRO_G / HOUR**0.5),
+        scale_factor_states='scale_factor' in sensors,
+        gyro_scale_factor_sigma=float(params['filter_gyro_scale_factor_sigma_ppm']) * PPM,
+        accel_scale_factor_sigma=float(params['filter_accel_scale_factor_sigma_ppm']) * PPM,
+        installation_states='installation' in sensors,
+        gyro_installation_sigma=float(params['filter_gyro_installation_sigma_arcsec']) * ARCSEC,
+        accel_installation_sigma=(float(params['filter_accel_installation_sigma_arcsec'])
+                                  * ARCSEC),
+        coarse_level_sigma=float(params['align_coarse_level_sigma_arcsec']) * ARCSEC,
+        coarse_heading_sigma=float(params['align_coarse_heading_sigma_deg']) * DEG,
+        initial_velocity_sigma=float(params['align_velocity_sigma_mps']),
+        zero_velocity_sigma=float(params['align_zero_velocity_sigma_mps']),
+        mooring_position_sigma=float(params['align_position_sigma_m']),
+        aiding=aiding,
+    )
+
+
+def require_no_filter(params: Mapping[str, Any], *, where: str) -> None:
+    """
+    Refuse ``start: align`` and ``filter_enabled`` where the filter is not wired yet.
+
+    The live nav node and ``rins nav`` navigate from the truth only for now (the filter runs
+    in the batch runs); a parameter they cannot honour stops them instead of being ignored.
+
+    Raises
+    ------
+    ParamError
+    """
+    if params['start'] != 'truth' or params['filter_enabled']:
+        raise ParamError(f'nav_node.start = {params["start"]!r}, filter_enabled = '
+                         f'{params["filter_enabled"]!r}: {where} runs no filter yet; allowed: '
+                         'start: truth without filter_enabled (the batch commands rins '
+                         'simulate / rins align run the filter)')
 
 
 def imu_errors_from_params(params: Mapping[str, Any]) -> ImuErrorModel:

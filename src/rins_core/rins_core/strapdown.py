@@ -97,7 +97,13 @@ from rins_core._jit import jit
 from rins_core.earth import OMEGA_IE, radii_kernel
 from rins_core.imu_model import scale_installation_matrix
 from rins_core.params import ConfigError
-from rins_core.rotation import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
+from rins_core.rotation import (
+    dcm_from_quat,
+    dcm_from_rotvec,
+    quat_from_dcm,
+    quat_from_rotvec,
+    quat_multiply,
+)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -686,13 +692,7 @@ class Strapdown:
         self._coning_samples = CONING_SAMPLES[coning]
         self._rate_hz = float(rate_hz)
         self._dt = 1.0 / self._rate_hz
-        cal = calibration if calibration is not None else Calibration()
-        self._calibration = cal
-        gyro_matrix, accel_matrix = cal.inverse_matrices()
-        self._gyro_matrix = np.ascontiguousarray(gyro_matrix)
-        self._accel_matrix = np.ascontiguousarray(accel_matrix)
-        self._gyro_bias_increment = np.array(cal.gyro_bias * self._dt)
-        self._accel_bias_increment = np.array(cal.accel_bias * self._dt)
+        self.set_calibration(calibration if calibration is not None else Calibration())
         orthogonality = float(np.max(np.abs(initial.C_m_n @ initial.C_m_n.T - np.eye(3))))
         if orthogonality > 1e-9:
             raise StrapdownError(f'initial C_m_n: not orthonormal (max |C C^T - I| = '
@@ -732,6 +732,64 @@ class Strapdown:
         s = self._state
         return NavState(C_m_n=dcm_from_quat(s[Q]), v_n=s[V].copy(), latitude=float(s[LAT]),
                         longitude=float(s[LON]), height=float(s[HEIGHT]))
+
+    def correct(
+        self, *, attitude_error_n: ArrayLike = (0.0, 0.0, 0.0),
+        velocity_error_n: ArrayLike = (0.0, 0.0, 0.0), latitude_error: float = 0.0,
+        longitude_error: float = 0.0,
+    ) -> None:
+        """
+        Remove estimated errors from the current state (a Kalman filter's feedback).
+
+        The errors are in the convention of :func:`perturbed_state` (navigation minus
+        truth, ``C_m_n_nav = exp(-[phi x]) C_m_n_true``), so the corrected state is
+        ``C_m_n <- exp([phi x]) C_m_n``, ``v_n <- v_n - dv`` (horizontal; ``v_U`` stays 0),
+        ``L <- L - dL``, ``lambda <- lambda - dlambda``. The previous increments and state
+        changes that the next sample's corrections use are kept: they describe the motion,
+        which the correction does not change.
+
+        Parameters
+        ----------
+        attitude_error_n : (3,) array, rad, ``phi`` E N U
+        velocity_error_n : (3,) array, m/s, E N U (U ignored)
+        latitude_error, longitude_error : float, rad
+        """
+        phi = np.asarray(attitude_error_n, dtype=np.float64)
+        dv = np.asarray(velocity_error_n, dtype=np.float64)
+        if phi.shape != (3,) or dv.shape != (3,) or not (
+                np.all(np.isfinite(phi)) and np.all(np.isfinite(dv))):
+            raise StrapdownError('attitude_error_n and velocity_error_n: expected 3 finite '
+                                 'numbers each')
+        for name, value in (('latitude_error', latitude_error),
+                            ('longitude_error', longitude_error)):
+            if not math.isfinite(float(value)):
+                raise StrapdownError(f'{name} = {value!r}: must be finite')
+        s = self._state
+        q = quat_multiply(quat_from_rotvec(phi), s[Q])
+        s[Q] = q / np.linalg.norm(q)
+        s[VE] -= dv[0]
+        s[VN] -= dv[1]
+        # Through the compensated sums, so that their carried low-order parts stay valid.
+        for index, comp, delta in ((LAT, LAT_COMP, latitude_error),
+                                   (LON, LON_COMP, longitude_error)):
+            y = -float(delta) - s[comp]
+            t = s[index] + y
+            s[comp] = (t - s[index]) - y
+            s[index] = t
+
+    def set_calibration(self, calibration: Calibration) -> None:
+        """
+        Replace the known IMU errors removed from the next samples' increments.
+
+        A Kalman filter feeds its sensor-error estimates back through this (the filter's
+        residual bias added to the known bias, and so on).
+        """
+        gyro_matrix, accel_matrix = calibration.inverse_matrices()
+        self._calibration = calibration
+        self._gyro_matrix = np.ascontiguousarray(gyro_matrix)
+        self._accel_matrix = np.ascontiguousarray(accel_matrix)
+        self._gyro_bias_increment = np.array(calibration.gyro_bias * self._dt)
+        self._accel_bias_increment = np.array(calibration.accel_bias * self._dt)
 
     def run(
         self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, output_every: int = 1,

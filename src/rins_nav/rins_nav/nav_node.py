@@ -17,6 +17,7 @@ from rins_core.config import (
     NAV_PARAMS,
     calibration_from_params,
     mounting_from_params,
+    require_no_filter,
 )
 from rins_core.trajectory import scenario_from_params
 from rins_core.units import DEG
@@ -59,6 +60,7 @@ class NavNode(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__('nav_node', **kwargs)  # type: ignore[arg-type]
         params = declare_and_validate(self, NAV_PARAMS)
+        require_no_filter(params, where='the live nav node')
         self._mount, C_m_p = mounting_from_params(params)
         scenario = scenario_from_params(params, section='nav_node')
         self._navigator = Navigator(scenario=scenario, C_m_p=C_m_p,

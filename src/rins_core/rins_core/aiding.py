@@ -1,0 +1,99 @@
+"""
+Simulated aiding measurements for the filter: the truth plus seeded white noise.
+
+A batch run knows the truth, so it can make every measurement the filter asks for
+(:data:`rins_core.filter_nav.AidingSource`): the zero-velocity and known-position
+measurements at mooring during alignment, and the position fixes and velocity
+measurements of the navigation phase. Each is the true value at the sample plus white
+noise of the standard deviation the filter assumes for it, so that the filter's model of
+the measurement is right and its consistency can be judged:
+
+- ``zero_velocity``: ``[0, 0]`` (the moored ship's residual motion as white noise; the
+  simulated vehicle does not translate);
+- ``mooring_position``, ``position``: true latitude and longitude, North and East noise in
+  metres converted with the radii at the true latitude (the mooring's survey error is
+  white here: a constant offset is not modelled);
+- ``velocity_n``: true ``[v_E, v_N]``; ``velocity_b``: ``C_n_b v_n`` of the true attitude.
+
+Every kind draws from its own :class:`numpy.random.SeedSequence` stream under the run's
+seed (spawn keys :data:`AIDING_STREAMS`, far from the IMU's), so switching one aiding on or
+off never changes another's numbers or the IMU's.
+"""
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rins_core.earth import radii_kernel
+from rins_core.filter_nav import (
+    MOORING_POSITION,
+    POSITION_FIX,
+    VELOCITY_B,
+    VELOCITY_N,
+    ZERO_VELOCITY,
+    FilterSettings,
+)
+from rins_core.ins_filter import FilterError
+from rins_core.trajectory import Scenario
+
+Array = NDArray[np.float64]
+
+AIDING_STREAMS: dict[str, int] = {
+    ZERO_VELOCITY: 100,
+    MOORING_POSITION: 101,
+    POSITION_FIX: 102,
+    VELOCITY_N: 103,
+    VELOCITY_B: 104,
+}
+"""Spawn key of each measurement's noise stream under the run's seed."""
+
+
+class SimulatedAiding:
+    """
+    The :data:`~rins_core.filter_nav.AidingSource` of a batch run.
+
+    Parameters
+    ----------
+    scenario : Scenario, the vehicle truth
+    settings : FilterSettings, the noise of each measurement (what the filter assumes)
+    rate_hz : float, IMU sample rate (sample ``k`` is at ``k / rate_hz``)
+    seed : int, the run's seed
+    """
+
+    def __init__(self, scenario: Scenario, settings: FilterSettings, rate_hz: float,
+                 seed: int) -> None:
+        self._scenario = scenario
+        self._rate_hz = float(rate_hz)
+        self._sigma = {ZERO_VELOCITY: settings.zero_velocity_sigma,
+                       MOORING_POSITION: settings.mooring_position_sigma,
+                       **{a.kind: a.sigma for a in settings.aiding}}
+        self._rng = {kind: np.random.default_rng(np.random.SeedSequence(int(seed),
+                                                                        spawn_key=(key,)))
+                     for kind, key in AIDING_STREAMS.items()}
+
+    def __call__(self, kind: str, k: int) -> Array:
+        """The measured value of ``kind`` at sample ``k``."""
+        if kind not in self._sigma:
+            raise FilterError(f'measurement {kind!r}: no noise configured for it')
+        sigma = self._sigma[kind]
+        rng = self._rng[kind]
+        t = k / self._rate_hz
+        sc = self._scenario
+        if kind == ZERO_VELOCITY:
+            result: Array = rng.standard_normal(2) * sigma
+            return result
+        if kind in (MOORING_POSITION, POSITION_FIX):
+            lat, lon, h = (float(x) for x in sc.position(t))
+            north, east = rng.standard_normal(2) * sigma
+            R_M, R_N = radii_kernel(lat)
+            return np.array([lat + north / (R_M + h),
+                             lon + east / ((R_N + h) * math.cos(lat))])
+        v_n = sc.velocity_n(t).reshape(3)
+        if kind == VELOCITY_N:
+            result = v_n[:2] + rng.standard_normal(2) * sigma
+            return result
+        if kind == VELOCITY_B:
+            result = sc.C_b_n(t).T @ v_n + rng.standard_normal(3) * sigma
+            return result
+        raise FilterError(f'measurement {kind!r}: not simulated')

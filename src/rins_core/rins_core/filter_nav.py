@@ -1,0 +1,676 @@
+"""
+The navigator with its Kalman filter: self-alignment, then navigation that knows its error.
+
+Time line of a run that starts with alignment (``start='align'``), in samples ``k`` of the
+IMU from power-on (``t_k = k / rate_hz``; the turntable turns and the ship sways from
+``t = 0``):
+
+1. Coarse alignment, ``0 < t <= T_c``: the increments go to
+   :class:`~rins_core.coarse_alignment.CoarseAlignment`; no navigation solution yet.
+2. Fine alignment, ``T_c < t <= T_a``: the strapdown starts at ``T_c`` from the coarse
+   attitude, zero velocity and the known mooring position; at every filter epoch (every
+   ``1 / filter_rate_hz``) the filter's time update, then the mooring measurements (zero
+   velocity and the known position), the update and the feedback.
+3. Navigation, ``t > T_a``: the strapdown goes on from the aligned state and the filter's
+   covariance keeps propagating (pure inertial); configured aiding measurements (position
+   fix, velocity in ``n``, velocity in ``b``) are applied at their own periods.
+
+Navigation outputs are produced from ``T_a`` on (the state at ``T_a`` itself, after the last
+alignment update, is the first), so error figures cover the navigation phase; the
+alignment phase is reported through the per-epoch :class:`FilterRecord` (state after the
+epoch's feedback and the filter's covariance). With ``start='truth'`` there is no
+alignment: the strapdown starts from the given state at ``k = 0`` and the filter (if
+used) starts from ``P0`` with zero navigation-error variance.
+
+Feedback (closed loop), after every measurement update: the estimated attitude, velocity
+and position errors are removed from the strapdown's state
+(:meth:`~rins_core.strapdown.Strapdown.correct`: ``C_m_n <- exp([phi x]) C_m_n``,
+``v <- v - dv``, ``L <- L - dL``, ``lambda <- lambda - dlambda``), and the estimated sensor
+errors are added to the strapdown's known-error compensation
+(:meth:`~rins_core.strapdown.Strapdown.set_calibration`: with the compensated increment
+``inv(M) (measured - b dt) = (I + E) true + e``, the new known errors are ``M <- M (I + E)``,
+``b <- b + M e``). The error state is then reset to zero; its covariance stays (the reset
+is the identity to first order). Between updates the error state is zero and only the
+covariance propagates.
+
+The filter's epochs are the ticks ``k = k_c + j N_f`` (``N_f`` samples per filter
+interval). The interval integrals of ``C_m_n`` and of the specific force
+(:class:`~rins_core.ins_filter.IntervalSums`) come from the strapdown's attitude at every
+sample of the interval, so the transition follows the IMU's turn inside the interval
+(6 deg a second on the turntable) instead of the attitudes at its ends.
+
+Increments go in with :meth:`FilterNavigator.run` in chunks of any length (one sample for
+a live node): every state is carried between calls, so chunking does not change the result.
+"""
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rins_core.coarse_alignment import CoarseAlignment
+from rins_core.earth import radii_kernel
+from rins_core.ins_filter import (
+    ACCEL,
+    DLAT,
+    DLON,
+    DV_E,
+    DV_N,
+    GYRO,
+    NAV_SIZE,
+    PHI,
+    ErrorStateFilter,
+    FilterError,
+    IntervalSums,
+    ProcessNoise,
+    StateBlock,
+    StateLayout,
+    bias_block,
+    discretise,
+    error_dynamics,
+    installation_block,
+    interval_sums,
+    position_measurement,
+    position_noise,
+    process_noise,
+    scale_factor_block,
+    velocity_b_measurement,
+    velocity_n_measurement,
+)
+from rins_core.strapdown import Calibration, NavOutput, NavState, Strapdown, error_matrix
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+START_MODES = ('truth', 'align')
+
+PHASE_COARSE = 0
+PHASE_FINE = 1
+PHASE_NAVIGATION = 2
+PHASE_NAMES = {PHASE_COARSE: 'coarse', PHASE_FINE: 'fine', PHASE_NAVIGATION: 'navigation'}
+
+# Measurement kinds: the mooring ones during fine alignment, the aiding ones afterwards.
+ZERO_VELOCITY = 'zero_velocity'
+MOORING_POSITION = 'mooring_position'
+POSITION_FIX = 'position'
+VELOCITY_N = 'velocity_n'
+VELOCITY_B = 'velocity_b'
+AIDING_KINDS = (POSITION_FIX, VELOCITY_N, VELOCITY_B)
+MEASUREMENT_KINDS = (ZERO_VELOCITY, MOORING_POSITION) + AIDING_KINDS
+
+
+@dataclass(frozen=True)
+class Aiding:
+    """
+    One aiding measurement of the navigation phase.
+
+    Attributes
+    ----------
+    kind : 'position' (latitude / longitude fix), 'velocity_n' (E N), 'velocity_b'
+        (3 components in the vehicle frame ``b``: a log or DVL)
+    period_s : float, s, a whole multiple of the filter interval
+    sigma : float, m (position, each of North and East) or m/s (each component)
+    """
+
+    kind: str
+    period_s: float
+    sigma: float
+
+    def __post_init__(self) -> None:
+        if self.kind not in AIDING_KINDS:
+            raise FilterError(f'aiding kind {self.kind!r}: allowed: ' + ', '.join(AIDING_KINDS))
+        if not (math.isfinite(self.period_s) and self.period_s > 0.0):
+            raise FilterError(f'{self.kind} period = {self.period_s!r} s: allowed: > 0')
+        if not (math.isfinite(self.sigma) and self.sigma > 0.0):
+            raise FilterError(f'{self.kind} sigma = {self.sigma!r}: allowed: > 0')
+
+
+def _whole(value: float, per_unit: float, what: str) -> int:
+    """``value * per_unit`` if it is a whole number >= 1 (within round-off), else FilterError."""
+    n = round(value * per_unit)
+    if n < 1 or abs(n - value * per_unit) > 1e-6:
+        raise FilterError(what)
+    return int(n)
+
+
+@dataclass(frozen=True)
+class FilterSchedule:
+    """
+    The settings' times in samples and filter epochs at one IMU rate.
+
+    Attributes
+    ----------
+    interval : int, IMU samples per filter interval
+    coarse_end, align_end : int, samples ``k_c`` and ``k_a`` (0 for ``start='truth'``)
+    aiding_every : dict kind -> int, filter intervals between measurements of each aiding
+    covariance_every : int, filter intervals between kept covariances (navigation phase)
+    """
+
+    interval: int
+    coarse_end: int
+    align_end: int
+    aiding_every: dict[str, int]
+    covariance_every: int
+
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """
+    Everything the filter and the alignment need, SI units.
+
+    Attributes
+    ----------
+    start : 'truth' or 'align'
+    coarse_align_duration_s, align_duration_s : float, s, ends of the coarse and of the whole
+        alignment, from power-on (``start='align'`` only)
+    filter_rate_hz : float, rate of the filter epochs
+    gyro_arw, accel_vrw : (3,) arrays, rad/sqrt(s) and (m/s)/sqrt(s), process noise
+    gyro_bias_sigma, accel_bias_sigma : (3,) arrays, rad/s and m/s^2, prior of the biases
+    gyro_bias_random_walk, accel_bias_random_walk : (3,) arrays, rad/s/sqrt(s) and
+        m/s^2/sqrt(s), 0 for random constants
+    scale_factor_states : bool, add the scale-factor blocks of both triads
+    gyro_scale_factor_sigma, accel_scale_factor_sigma : float, prior (dimensionless)
+    coarse_level_sigma, coarse_heading_sigma : float, rad, attitude prior after coarse
+        alignment (about East and North, and about Up)
+    initial_velocity_sigma : float, m/s, velocity prior after coarse alignment
+    zero_velocity_sigma : float, m/s, noise of the zero-velocity measurement at mooring
+    mooring_position_sigma : float, m, noise of the known-position measurement (also the
+        position prior after coarse alignment)
+    aiding : tuple of Aiding, the navigation-phase measurements
+    covariance_every_s : float, s, period of the full covariance kept in the records of
+        the navigation phase (every epoch during alignment)
+    """
+
+    start: str = 'align'
+    coarse_align_duration_s: float = 120.0
+    align_duration_s: float = 1800.0
+    filter_rate_hz: float = 1.0
+    gyro_arw: Array = field(default_factory=lambda: np.zeros(3))
+    accel_vrw: Array = field(default_factory=lambda: np.zeros(3))
+    gyro_bias_sigma: Array = field(default_factory=lambda: np.zeros(3))
+    accel_bias_sigma: Array = field(default_factory=lambda: np.zeros(3))
+    gyro_bias_random_walk: Array = field(default_factory=lambda: np.zeros(3))
+    accel_bias_random_walk: Array = field(default_factory=lambda: np.zeros(3))
+    scale_factor_states: bool = False
+    gyro_scale_factor_sigma: float = 0.0
+    accel_scale_factor_sigma: float = 0.0
+    installation_states: bool = False
+    gyro_installation_sigma: float = 0.0
+    accel_installation_sigma: float = 0.0
+    coarse_level_sigma: float = 0.0
+    coarse_heading_sigma: float = 0.0
+    initial_velocity_sigma: float = 0.1
+    zero_velocity_sigma: float = 0.01
+    mooring_position_sigma: float = 1.0
+    aiding: tuple[Aiding, ...] = ()
+    covariance_every_s: float = 60.0
+
+    def __post_init__(self) -> None:
+        if self.start not in START_MODES:
+            raise FilterError(f'start = {self.start!r}: allowed: ' + ', '.join(START_MODES))
+        for key in ('gyro_arw', 'accel_vrw', 'gyro_bias_sigma', 'accel_bias_sigma',
+                    'gyro_bias_random_walk', 'accel_bias_random_walk'):
+            value = np.array(getattr(self, key), dtype=np.float64).reshape(-1)
+            if value.size == 1:
+                value = np.full(3, value[0])
+            if value.shape != (3,) or not np.all(np.isfinite(value)) or np.any(value < 0.0):
+                raise FilterError(f'{key} = {getattr(self, key)!r}: allowed: 1 or 3 finite '
+                                  'numbers >= 0')
+            value.setflags(write=False)
+            object.__setattr__(self, key, value)
+        for key in ('filter_rate_hz', 'zero_velocity_sigma', 'mooring_position_sigma',
+                    'covariance_every_s'):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value > 0.0):
+                raise FilterError(f'{key} = {value!r}: allowed: > 0')
+        for key in ('gyro_scale_factor_sigma', 'accel_scale_factor_sigma',
+                    'gyro_installation_sigma', 'accel_installation_sigma', 'coarse_level_sigma',
+                    'coarse_heading_sigma', 'initial_velocity_sigma'):
+            value = getattr(self, key)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise FilterError(f'{key} = {value!r}: allowed: >= 0')
+        if self.start == 'align':
+            coarse = self.coarse_align_duration_s
+            if not (math.isfinite(coarse) and coarse > 0.0):
+                raise FilterError(f'coarse_align_duration_s = {coarse!r}: allowed: > 0')
+            if not self.align_duration_s >= coarse:
+                raise FilterError(f'align_duration_s = {self.align_duration_s!r}: allowed: '
+                                  f'>= coarse_align_duration_s ({coarse:g} s)')
+
+    def schedule(self, rate_hz: float) -> FilterSchedule:
+        """
+        The times in samples at ``rate_hz``.
+
+        Raises
+        ------
+        FilterError
+            Naming the parameter that is not a whole number of filter intervals (or the
+            filter interval not a whole number of IMU samples).
+        """
+        interval = _whole(rate_hz, 1.0 / self.filter_rate_hz,
+                          f'filter_rate_hz = {self.filter_rate_hz!r}: allowed: the IMU rate '
+                          f'({rate_hz:g} Hz) divided by a whole number')
+        interval_s = interval / rate_hz
+
+        def epochs(value: float, name: str) -> int:
+            return _whole(value, 1.0 / interval_s,
+                          f'{name} = {value!r} s: allowed: a whole number of filter intervals '
+                          f'({interval_s:g} s)')
+
+        if self.start == 'align':
+            coarse = epochs(self.coarse_align_duration_s, 'coarse_align_duration_s') * interval
+            align = epochs(self.align_duration_s, 'align_duration_s') * interval
+        else:
+            coarse = align = 0
+        every = {a.kind: epochs(a.period_s, f'aiding_{a.kind}_period_s') for a in self.aiding}
+        return FilterSchedule(interval=interval, coarse_end=coarse, align_end=align,
+                              aiding_every=every,
+                              covariance_every=max(1, round(self.covariance_every_s
+                                                            / interval_s)))
+
+    def layout(self) -> StateLayout:
+        """The state layout these settings ask for."""
+        blocks: list[StateBlock] = [
+            bias_block(GYRO, self.gyro_bias_sigma, self.gyro_bias_random_walk),
+            bias_block(ACCEL, self.accel_bias_sigma, self.accel_bias_random_walk),
+        ]
+        if self.scale_factor_states:
+            blocks += [scale_factor_block(GYRO, self.gyro_scale_factor_sigma),
+                       scale_factor_block(ACCEL, self.accel_scale_factor_sigma)]
+        if self.installation_states:
+            blocks += [installation_block(GYRO, self.gyro_installation_sigma),
+                       installation_block(ACCEL, self.accel_installation_sigma)]
+        return StateLayout(blocks)
+
+
+AidingSource = Callable[[str, int], Array]
+"""``source(kind, k)``: the measured value of ``kind`` at sample ``k`` (after its interval):
+``[latitude, longitude]`` (rad) for the positions, ``[v_E, v_N]`` (m/s) for the n-frame
+velocities (zero velocity included) and ``v_b`` (3,) for ``velocity_b``."""
+
+
+@dataclass(frozen=True)
+class FilterRecord:
+    """
+    The filter at one epoch, after its measurement update and feedback.
+
+    Attributes
+    ----------
+    sample : int, ``k``
+    phase : int, PHASE_FINE or PHASE_NAVIGATION
+    q_m_n : (4,) array, strapdown attitude after the feedback
+    v_n : (2,) array, m/s
+    latitude, longitude : float, rad
+    sigma : (n,) array, ``sqrt(diag P)``
+    P : (n, n) array or None, the covariance at the epochs that keep it
+    calibration : Calibration, the strapdown's known IMU errors, the filter's estimates
+        fed back so far included
+    measured : tuple of str, kinds of the measurements applied at this epoch
+    nis : tuple of float, their normalised innovation squared
+    """
+
+    sample: int
+    phase: int
+    q_m_n: Array
+    v_n: Array
+    latitude: float
+    longitude: float
+    sigma: Array
+    P: Array | None
+    calibration: Calibration
+    measured: tuple[str, ...]
+    nis: tuple[float, ...]
+
+
+class FilterNavigator:
+    """
+    Alignment, strapdown and error-state Kalman filter, fed with increments in chunks.
+
+    Parameters
+    ----------
+    settings : FilterSettings
+    rate_hz : float, IMU sample rate
+    latitude, longitude, height : float, rad and m, the known (mooring) position
+    calibration : Calibration or None, known IMU errors at start
+    aiding_source : AidingSource, the measured values (the batch runner simulates them
+        from the truth; a live node takes them from its topics)
+    initial : NavState or None, the start state for ``start='truth'``
+    """
+
+    def __init__(
+        self, *, settings: FilterSettings, rate_hz: float, latitude: float, longitude: float,
+        height: float, calibration: Calibration | None, aiding_source: AidingSource,
+        initial: NavState | None = None,
+    ) -> None:
+        self.settings = settings
+        self._rate_hz = float(rate_hz)
+        self._dt = 1.0 / self._rate_hz
+        self._position = (float(latitude), float(longitude), float(height))
+        self._calibration = calibration if calibration is not None else Calibration()
+        self._source = aiding_source
+        self.layout = settings.layout()
+        self._noise = ProcessNoise(gyro_arw=np.asarray(settings.gyro_arw),
+                                   accel_vrw=np.asarray(settings.accel_vrw))
+        schedule = settings.schedule(self._rate_hz)
+        self._interval = schedule.interval
+        self._aiding_every = schedule.aiding_every
+        self._aiding_sigma = {a.kind: a.sigma for a in settings.aiding}
+        self._cov_every = schedule.covariance_every
+        self._k_coarse = schedule.coarse_end
+        self._k_align = schedule.align_end
+        self._k = 0
+        self._records: list[FilterRecord] = []
+        self._coarse: CoarseAlignment | None = None
+        self._nav: Strapdown | None = None
+        self._filter: ErrorStateFilter | None = None
+        if settings.start == 'align':
+            self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
+                                           calibration=calibration)
+            self._phase = PHASE_COARSE
+        else:
+            if initial is None:
+                raise FilterError("start = 'truth' needs the initial state")
+            self._start_navigation(initial, np.zeros(NAV_SIZE))
+            self._phase = PHASE_NAVIGATION
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def sample(self) -> int:
+        """Samples processed so far."""
+        return self._k
+
+    @property
+    def phase(self) -> int:
+        """PHASE_COARSE, PHASE_FINE or PHASE_NAVIGATION."""
+        return self._phase
+
+    @property
+    def align_end_sample(self) -> int:
+        """``k_a``: the sample at which navigation outputs begin."""
+        return self._k_align
+
+    @property
+    def coarse_end_sample(self) -> int:
+        """``k_c``: the end of coarse alignment."""
+        return self._k_coarse
+
+    @property
+    def interval_samples(self) -> int:
+        """IMU samples per filter interval."""
+        return self._interval
+
+    @property
+    def strapdown(self) -> Strapdown | None:
+        """The strapdown (None during coarse alignment)."""
+        return self._nav
+
+    @property
+    def kalman(self) -> ErrorStateFilter | None:
+        """The error-state filter (None during coarse alignment)."""
+        return self._filter
+
+    def take_records(self) -> list[FilterRecord]:
+        """The epoch records since the last call (then forgotten here)."""
+        records, self._records = self._records, []
+        return records
+
+    # ------------------------------------------------------------------ set-up
+
+    def _prior(self, nav_sigma: Array) -> Array:
+        sigma = np.zeros(self.layout.size)
+        sigma[:NAV_SIZE] = nav_sigma
+        for block in self.layout.blocks:
+            sigma[self.layout.index(block.name)] = block.sigma
+        result: Array = np.diag(sigma**2)
+        return result
+
+    def _start_navigation(self, initial: NavState, nav_sigma: Array) -> None:
+        self._nav = Strapdown(initial=initial, rate_hz=self._rate_hz,
+                              calibration=self._calibration)
+        # The strapdown counts its samples from its own start, k_c.
+        self._nav_offset = self._k_coarse
+        self._filter = ErrorStateFilter(self.layout, self._prior(nav_sigma))
+        self._C_last = initial.C_m_n.copy()
+        self._reset_sums()
+
+    def _start_fine(self) -> None:
+        assert self._coarse is not None
+        lat, lon, h = self._position
+        C_m_n = self._coarse.solve()
+        s = self.settings
+        R_M, R_N = radii_kernel(lat)
+        pos = s.mooring_position_sigma
+        nav_sigma = np.array([
+            s.coarse_level_sigma, s.coarse_level_sigma, s.coarse_heading_sigma,
+            s.initial_velocity_sigma, s.initial_velocity_sigma,
+            pos / (R_M + h), pos / ((R_N + h) * math.cos(lat))])
+        self._start_navigation(NavState(C_m_n=C_m_n, v_n=np.zeros(3), latitude=lat,
+                                        longitude=lon, height=h), nav_sigma)
+        self._coarse = None
+        self._phase = PHASE_FINE if self._k < self._k_align else PHASE_NAVIGATION
+        self._record((), ())
+
+    def _reset_sums(self) -> None:
+        self._sum_C = np.zeros((3, 3))
+        self._sum_C_dtheta = np.zeros((3, 3, 3))
+        self._sum_C_dv = np.zeros((3, 3, 3))
+        self._sum_n = 0
+
+    # ------------------------------------------------------------------ processing
+
+    def run(
+        self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, output_every: int = 1,
+        gimbal_rate_change: ArrayLike | None = None,
+        C_m_b: ArrayLike | None = None,
+    ) -> NavOutput:
+        """
+        Process the next ``N`` samples; return the navigation outputs among them.
+
+        Parameters
+        ----------
+        dtheta_m, dv_m : (N, 3) arrays, measured increments (rad, m/s) in ``m``
+        output_every : int, output the state after samples ``k`` (from power-on) with
+            ``k % output_every == 0`` and ``k >= k_a``; at a filter epoch, the state after
+            its feedback
+        gimbal_rate_change : (N, 3) array or None, as :meth:`Strapdown.run`
+        C_m_b : (N, 3, 3) array or None, IMU to vehicle at each sample end (encoders);
+            needed only for ``velocity_b`` aiding
+
+        Returns
+        -------
+        NavOutput with the absolute sample indices and times (from power-on)
+        """
+        dtheta = np.ascontiguousarray(dtheta_m, dtype=np.float64)
+        dv = np.ascontiguousarray(dv_m, dtype=np.float64)
+        n = dtheta.shape[0]
+        steps = (np.zeros((n, 3)) if gimbal_rate_change is None
+                 else np.ascontiguousarray(gimbal_rate_change, dtype=np.float64))
+        C_mb = None if C_m_b is None else np.asarray(C_m_b, dtype=np.float64)
+        pieces: list[tuple[IntArray, Array, Array, Array, Array]] = []
+        i = 0
+        while i < n:
+            if self._phase == PHASE_COARSE:
+                assert self._coarse is not None
+                take = min(n - i, self._k_coarse - self._k)
+                self._coarse.add(dtheta[i:i + take], dv[i:i + take])
+                self._k += take
+                i += take
+                if self._k == self._k_coarse:
+                    self._start_fine()
+                    if self._k >= self._k_align and self._k % output_every == 0:
+                        pieces.append(self._current_output())
+                continue
+            epoch_next = (self._k - self._k_coarse) // self._interval * self._interval \
+                + self._k_coarse + self._interval
+            take = min(n - i, epoch_next - self._k)
+            pieces.append(self._integrate(dtheta[i:i + take], dv[i:i + take],
+                                          steps[i:i + take], output_every))
+            i += take
+            if self._k == epoch_next:
+                self._epoch(None if C_mb is None else C_mb[i - 1])
+                if self._k >= self._k_align and self._k % output_every == 0:
+                    # The output at an epoch is the state after its feedback.
+                    sample, q, v, lat, lon = pieces[-1]
+                    if len(sample) and sample[-1] == self._k:
+                        pieces[-1] = (sample[:-1], q[:-1], v[:-1], lat[:-1], lon[:-1])
+                    pieces.append(self._current_output())
+        return self._collect(pieces)
+
+    def _current_output(self) -> tuple[IntArray, Array, Array, Array, Array]:
+        assert self._nav is not None
+        s = self._nav.state
+        return (np.array([self._k], dtype=np.int64), self._nav.q_m_n[None, :],
+                s.v_n[None, :].copy(), np.array([s.latitude]), np.array([s.longitude]))
+
+    def _collect(self, pieces: Sequence[tuple[IntArray, Array, Array, Array, Array]]
+                 ) -> NavOutput:
+        if pieces:
+            sample = np.concatenate([p[0] for p in pieces])
+            q = np.concatenate([p[1] for p in pieces])
+            v = np.concatenate([p[2] for p in pieces])
+            lat = np.concatenate([p[3] for p in pieces])
+            lon = np.concatenate([p[4] for p in pieces])
+        else:
+            sample = np.zeros(0, dtype=np.int64)
+            q, v = np.zeros((0, 4)), np.zeros((0, 3))
+            lat, lon = np.zeros(0), np.zeros(0)
+        return NavOutput(sample=sample, time=sample / self._rate_hz, q_m_n=q, v_n=v,
+                         latitude=lat, longitude=lon,
+                         height=np.full(sample.shape[0], self._position[2]))
+
+    def _integrate(self, dtheta: Array, dv: Array, steps: Array, output_every: int
+                   ) -> tuple[IntArray, Array, Array, Array, Array]:
+        """Strapdown over samples inside one filter interval; accumulate the sums."""
+        assert self._nav is not None
+        out = self._nav.run(dtheta, dv, output_every=1, gimbal_rate_change=steps)
+        C = np.concatenate([self._C_last[None], out.C_m_n])
+        sums = interval_sums(C, dtheta, dv, self._dt)
+        self._sum_C += sums.C_dt
+        self._sum_C_dtheta += sums.C_dtheta
+        self._sum_C_dv += sums.C_dv
+        self._sum_n += dtheta.shape[0]
+        self._C_last = C[-1]
+        k = out.sample + self._nav_offset
+        self._k += dtheta.shape[0]
+        keep = (k % output_every == 0) & (k >= self._k_align)
+        return (k[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
+                out.longitude[keep])
+
+    def _epoch(self, C_m_b: Array | None) -> None:
+        """Time update over the interval just ended, measurements, feedback, record."""
+        assert self._nav is not None and self._filter is not None
+        sums = IntervalSums(duration=self._sum_n * self._dt, C_dt=self._sum_C,
+                            C_dtheta=self._sum_C_dtheta, C_dv=self._sum_C_dv)
+        state = self._nav.state
+        A = error_dynamics(self.layout, sums, latitude=state.latitude, height=state.height,
+                           v_n=state.v_n)
+        Phi, Qd = discretise(A, process_noise(self.layout, sums, self._noise), sums.duration)
+        self._filter.predict(Phi, Qd)
+        self._reset_sums()
+        measured: list[str] = []
+        nis: list[float] = []
+        for kind in self._due():
+            result = self._measure(kind, state, C_m_b)
+            measured.append(kind)
+            nis.append(result)
+        if measured:
+            self._feedback()
+        if self._phase == PHASE_FINE and self._k >= self._k_align:
+            self._phase = PHASE_NAVIGATION
+        self._record(tuple(measured), tuple(nis))
+
+    def _due(self) -> list[str]:
+        epoch = (self._k - self._k_coarse) // self._interval
+        if self._phase == PHASE_FINE:
+            return [ZERO_VELOCITY, MOORING_POSITION]
+        return [kind for kind in AIDING_KINDS
+                if kind in self._aiding_every and epoch % self._aiding_every[kind] == 0]
+
+    def _measure(self, kind: str, state: NavState, C_m_b: Array | None) -> float:
+        assert self._filter is not None and self._nav is not None
+        n = self.layout.size
+        lat, _, h = self._position
+        value = np.asarray(self._source(kind, self._k), dtype=np.float64)
+        state = self._nav.state
+        if kind in (ZERO_VELOCITY, VELOCITY_N):
+            sigma = (self.settings.zero_velocity_sigma if kind == ZERO_VELOCITY
+                     else self._aiding_sigma[kind])
+            residual = state.v_n[:2] - value
+            H = velocity_n_measurement(n)
+            R = np.eye(2) * sigma**2
+        elif kind in (MOORING_POSITION, POSITION_FIX):
+            sigma = (self.settings.mooring_position_sigma if kind == MOORING_POSITION
+                     else self._aiding_sigma[kind])
+            residual = np.array([state.latitude - value[0], state.longitude - value[1]])
+            H = position_measurement(n)
+            R = position_noise(sigma, sigma, latitude=state.latitude, height=state.height)
+        else:
+            if C_m_b is None:
+                raise FilterError('velocity_b aiding needs C_m_b (the encoder attitude)')
+            C_b_n = state.C_m_n @ C_m_b.T
+            residual = C_b_n.T @ state.v_n - value
+            H = velocity_b_measurement(n, C_b_n, state.v_n)
+            R = np.eye(3) * self._aiding_sigma[kind]**2
+        return self._filter.update(residual, H, R).nis
+
+    def _feedback(self) -> None:
+        """Remove the estimated errors from the strapdown, then zero the error state."""
+        assert self._filter is not None and self._nav is not None
+        x = self._filter.x
+        self._nav.correct(attitude_error_n=x[PHI],
+                          velocity_error_n=np.array([x[DV_E], x[DV_N], 0.0]),
+                          latitude_error=float(x[DLAT]), longitude_error=float(x[DLON]))
+        self._calibration = _fed_back(self._calibration, self.layout, x)
+        self._nav.set_calibration(self._calibration)
+        self._C_last = self._nav.state.C_m_n
+        self._filter.reset()
+
+    def _record(self, measured: tuple[str, ...], nis: tuple[float, ...]) -> None:
+        assert self._filter is not None and self._nav is not None
+        epoch = (self._k - self._k_coarse) // self._interval
+        keep_P = self._phase == PHASE_FINE or self._k == self._k_align \
+            or epoch % self._cov_every == 0
+        s = self._nav.state
+        self._records.append(FilterRecord(
+            sample=self._k, phase=self._phase, q_m_n=self._nav.q_m_n, v_n=s.v_n[:2].copy(),
+            latitude=s.latitude, longitude=s.longitude, sigma=self._filter.sigma,
+            P=self._filter.P.copy() if keep_P else None,
+            calibration=self._calibration,
+            measured=measured, nis=nis))
+
+
+def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibration:
+    """The known errors with the filter's sensor-error estimates ``x`` added (see above)."""
+    triads: dict[str, dict[str, Array]] = {}
+    for triad in (GYRO, ACCEL):
+        M = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
+                         getattr(calibration, f'{triad}_installation'))
+        E = np.zeros((3, 3))
+        e = np.zeros(3)
+        for block in layout.blocks:
+            if block.triad != triad:
+                continue
+            for value, (i, j) in zip(x[layout.index(block.name)], block.terms, strict=True):
+                if j is None:
+                    e[i] += value
+                else:
+                    E[i, j] += value
+        bias = np.asarray(getattr(calibration, f'{triad}_bias')) + M @ e
+        entry = {'bias': bias}
+        if np.any(E):
+            M_new = M @ (np.eye(3) + E)
+            entry['scale_factor'] = np.diagonal(M_new) - 1.0
+            entry['installation'] = np.array([M_new[i, j] for i, j in
+                                              ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))])
+        else:
+            entry['scale_factor'] = np.asarray(getattr(calibration, f'{triad}_scale_factor'))
+            entry['installation'] = np.asarray(getattr(calibration, f'{triad}_installation'))
+        triads[triad] = entry
+    return Calibration(
+        gyro_bias=triads[GYRO]['bias'], gyro_scale_factor=triads[GYRO]['scale_factor'],
+        gyro_installation=triads[GYRO]['installation'], accel_bias=triads[ACCEL]['bias'],
+        accel_scale_factor=triads[ACCEL]['scale_factor'],
+        accel_installation=triads[ACCEL]['installation'])

@@ -1,0 +1,171 @@
+"""
+The filter's epochs against the truth: true error state, sigma, NEES.
+
+In a simulation the error the filter estimates is known: the navigation errors (the
+convention of :mod:`rins_core.nav_errors`) and the residual sensor errors, the difference
+between the IMU's true errors and the known errors the strapdown removes (the filter's
+estimates fed back so far). With the strapdown compensating ``inv(M_est) (measured -
+b_est dt)`` and the IMU measuring ``M_true true + b_true dt``, the compensated rate is
+``(I + E) true + e`` with ``E = inv(M_est) M_true - I`` and ``e = inv(M_est) (b_true -
+b_est)``: the true values of the filter's scale-factor, installation and bias states.
+After every feedback the filter's estimate is zero, so these are its estimation errors.
+
+The normalised estimation error squared ``NEES = e^T P^-1 e`` of a consistent filter is
+chi-square with ``n`` degrees of freedom; averaged over ``N`` independent runs, ``N`` times
+the average is chi-square with ``N n`` (Bar-Shalom, Li & Kirubarajan 2001, section 5.4).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import stats  # type: ignore[import-untyped]
+
+from rins_core.filter_nav import FilterRecord
+from rins_core.imu_model import ImuErrorModel
+from rins_core.ins_filter import DLAT, DLON, DV, GYRO, PHI, StateLayout
+from rins_core.nav_errors import attitude_error
+from rins_core.rotation import dcm_from_quat, euler_from_dcm
+from rins_core.strapdown import Calibration, error_matrix
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
+                           errors: ImuErrorModel) -> Array:
+    """
+    True values of the layout's sensor-error states (module docstring), in state order.
+
+    Returns
+    -------
+    (n - 7,) array
+    """
+    values: list[float] = []
+    residual: dict[str, tuple[Array, Array]] = {}
+    for triad in ('gyro', 'accel'):
+        true = getattr(errors, triad)
+        M_est = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
+                             getattr(calibration, f'{triad}_installation'))
+        M_true = error_matrix(true.scale_factor, true.installation)
+        inverse = np.linalg.inv(M_est)
+        E = inverse @ M_true - np.eye(3)
+        e = inverse @ (np.asarray(true.bias) - np.asarray(getattr(calibration, f'{triad}_bias')))
+        residual[triad] = (E, e)
+    for block in layout.blocks:
+        E, e = residual[GYRO if block.triad == GYRO else 'accel']
+        values += [float(e[i]) if j is None else float(E[i, j]) for i, j in block.terms]
+    return np.array(values)
+
+
+def nees(error: ArrayLike, P: ArrayLike) -> float:
+    """``e^T P^-1 e`` (by a solve); NaN for a singular ``P`` (e.g. an exactly known state)."""
+    e = np.asarray(error, dtype=np.float64)
+    try:
+        return float(e @ np.linalg.solve(np.asarray(P, dtype=np.float64), e))
+    except np.linalg.LinAlgError:
+        return float('nan')
+
+
+def chi2_band(dof: int, runs: int, confidence: float = 0.95) -> tuple[float, float]:
+    """
+    Two-sided band of the NEES averaged over ``runs`` runs of ``dof`` states each.
+
+    ``runs * mean`` is chi-square with ``runs * dof`` degrees of freedom.
+    """
+    n = dof * runs
+    lower = float(stats.chi2.ppf(0.5 * (1.0 - confidence), n)) / runs
+    upper = float(stats.chi2.ppf(0.5 * (1.0 + confidence), n)) / runs
+    return lower, upper
+
+
+@dataclass(frozen=True)
+class FilterTrack:
+    """
+    The filter at its epochs with the truth (all arrays over ``E`` epochs).
+
+    Attributes
+    ----------
+    sample : (E,) int, ``k``; time : (E,) s
+    phase : (E,) int, PHASE_FINE or PHASE_NAVIGATION
+    sigma : (E, n) array, the filter's standard deviations (SI, state order)
+    error : (E, n) array, the true error state (what the filter should have estimated)
+    heading_error : (E,) array, rad, vehicle heading (navigation minus truth, DESIGN's
+        Euler heading)
+    nees : (E,) array, full-state NEES where the covariance was kept, else NaN
+    nees_attitude : (E,) array, NEES of the attitude block alone (3 dof), NaN likewise
+    labels : tuple of str, state labels
+    """
+
+    sample: IntArray
+    time: Array
+    phase: IntArray
+    sigma: Array
+    error: Array
+    heading_error: Array
+    nees: Array
+    nees_attitude: Array
+    labels: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+
+def track_from_records(
+    records: list[FilterRecord], layout: StateLayout, *, rate_hz: float,
+    true_C_m_n: ArrayLike, true_C_b_n: ArrayLike, true_v_n: ArrayLike,
+    true_latitude: ArrayLike, true_longitude: ArrayLike, C_m_b: ArrayLike,
+    errors: ImuErrorModel,
+) -> FilterTrack:
+    """
+    Compare epoch records with the truth at the same samples.
+
+    Parameters
+    ----------
+    records : FilterRecord list (E)
+    layout : the filter's StateLayout
+    rate_hz : IMU rate
+    true_C_m_n, true_C_b_n : (E, 3, 3) arrays, true IMU and vehicle attitude
+    true_v_n : (E, 3) array, m/s; true_latitude, true_longitude : (E,) rad
+    C_m_b : (E, 3, 3) array, IMU to vehicle from the encoder readings (as the navigator)
+    errors : ImuErrorModel, the IMU's true errors
+    """
+    E = len(records)
+    n = layout.size
+    sample = np.array([r.sample for r in records], dtype=np.int64)
+    if E == 0:
+        empty = np.zeros((0, n))
+        return FilterTrack(sample=sample, time=np.zeros(0), phase=np.zeros(0, dtype=np.int64),
+                           sigma=empty, error=empty, heading_error=np.zeros(0),
+                           nees=np.zeros(0), nees_attitude=np.zeros(0),
+                           labels=tuple(layout.labels()))
+    C_nav = dcm_from_quat(np.array([r.q_m_n for r in records]))
+    error = np.zeros((E, n))
+    error[:, PHI] = attitude_error(C_nav, true_C_m_n)
+    error[:, DV] = np.array([r.v_n for r in records]) - np.asarray(true_v_n)[:, :2]
+    error[:, DLAT] = np.array([r.latitude for r in records]) - np.asarray(true_latitude)
+    error[:, DLON] = np.array([r.longitude for r in records]) - np.asarray(true_longitude)
+    for e, r in enumerate(records):
+        error[e, 7:] = residual_sensor_errors(layout, r.calibration, errors)
+    heading_nav, _, _ = euler_from_dcm(C_nav @ np.swapaxes(np.asarray(C_m_b), -1, -2))
+    heading_true, _, _ = euler_from_dcm(np.asarray(true_C_b_n))
+    d_heading = heading_nav - heading_true
+    d_heading = d_heading - 2.0 * np.pi * np.round(d_heading / (2.0 * np.pi))
+    full = np.full(E, np.nan)
+    att = np.full(E, np.nan)
+    for e, r in enumerate(records):
+        if r.P is not None:
+            full[e] = nees(error[e], r.P)
+            att[e] = nees(error[e, PHI], r.P[PHI, PHI])
+    return FilterTrack(
+        sample=sample, time=sample / rate_hz, phase=np.array([r.phase for r in records]),
+        sigma=np.array([r.sigma for r in records]), error=error, heading_error=d_heading,
+        nees=full, nees_attitude=att, labels=tuple(layout.labels()))
+
+
+def concatenate_tracks(parts: list[FilterTrack]) -> FilterTrack:
+    """One track from consecutive pieces (at least one)."""
+    names = ('sample', 'time', 'phase', 'sigma', 'error', 'heading_error', 'nees',
+             'nees_attitude')
+    return FilterTrack(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in names},
+                       labels=parts[0].labels)

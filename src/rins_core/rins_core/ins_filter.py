@@ -1,0 +1,489 @@
+"""
+Error-state Kalman filter of the strapdown navigator: state layout, error dynamics, updates.
+
+Error convention (that of :mod:`rins_core.nav_errors` and
+:func:`rins_core.strapdown.perturbed_state`): every error is navigation minus truth, and the
+attitude error ``phi`` (E N U, rad) is the small rotation with
+``C_m_n_nav = exp(-[phi x]) C_m_n_true ~ (I - [phi x]) C_m_n_true``. The IMU errors are the
+residuals left in the strapdown's compensated increments, in ``m``:
+``compensated = true + bias + (K + A) true + noise``.
+
+State
+-----
+Blocks of the state vector are data (:class:`StateBlock`), so that IMU calibration can add
+error terms of either triad without a rewrite. The navigation blocks come first and their
+indices are fixed (the constants below); sensor-error blocks follow, each a set of terms
+of one triad, ``delta_w_m[i] += x * (1 if j is None else w_m[j])``:
+
+=============  ====  =========  ==================================================
+block          size  unit       meaning
+=============  ====  =========  ==================================================
+attitude       3     rad        ``phi`` E N U
+velocity       2     m/s        ``v_nav - v_true``, E N (the vertical channel is held)
+position       2     rad        latitude and longitude error
+gyro_bias      3     rad/s      residual gyro bias, ``m`` axes
+accel_bias     3     m/s^2      residual accelerometer bias, ``m`` axes
+(options)
+gyro_scale     3                residual gyro scale-factor error, ``K[i, i]``
+accel_scale    3                residual accelerometer scale-factor error
+=============  ====  =========  ==================================================
+
+Error dynamics (continuous, ``v_U = 0`` and ``h`` held, as the strapdown; Titterton &
+Weston 2004 section 12.3, Groves 2013 section 14.2.4 in the phi form of Yan's PSINS):
+
+    phi'  = -w_in_n x phi + delta_w_in_n - C_m_n delta_w_im_m
+    dv'   = f_n x phi + C_m_n delta_f_m - (2 w_ie_n + w_en_n) x dv - (2 dw_ie + dw_en) x v_n
+    dL'   = dv_N / (R_M + h)
+    dlon' = dv_E / ((R_N + h) cos L) + v_E tan L / ((R_N + h) cos L) dL
+
+with ``delta_w_in_n = [-dv_N / (R_M + h), -Omega sin L dL + dv_E / (R_N + h),
+Omega cos L dL + dv_E tan L / (R_N + h) + v_E sec^2 L dL / (R_N + h)]``, horizontal
+velocity rows only. Sensor errors are random constants, optionally random walks.
+
+Time update over an interval ``T`` (1 s by default) while the strapdown runs at the full
+rate: ``Phi = I + A + A^2 / 2`` with ``A = integral F dt``. The terms that turn with the IMU
+(``C_m_n``, 6 deg in a second on the turntable) and the specific force are integrated at
+the full rate into :class:`IntervalSums` (``integral C_m_n dt``, ``integral C_m_n[:, i]
+w_m[j] dt``, ``integral C_m_n[:, i] f_m[j] dt``) rather than taken at the interval ends;
+the slow terms (Earth and transport rate, radii) come from the navigation state. Process
+noise: the gyro angle random walk ``N_g`` and accelerometer velocity random walk ``N_a``
+(``C_m_n diag(N^2) C_m_n^T``, with the interval mean of ``C_m_n``) and the random walks of
+the sensor-error blocks, ``Q_d = (Phi Q Phi^T + Q) T / 2``.
+
+Measurement update: Joseph form, symmetrised. Feedback (closed loop) is done by the caller
+(:mod:`rins_core.filter_nav`), after which the error state is reset to zero.
+
+References
+----------
+Titterton & Weston 2004, Strapdown Inertial Navigation Technology, 2nd ed., ch. 12-13.
+Groves 2013, section 14.2 (state-space error models) and 3.2 (Kalman filter, Joseph form).
+Yan Gongmin, PSINS toolbox (``kfft15``, ``alignvn``): the phi-angle error model in ENU.
+"""
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rins_core.earth import OMEGA_IE, radii_kernel
+from rins_core.params import ConfigError
+from rins_core.rotation import skew
+
+Array = NDArray[np.float64]
+
+# Navigation blocks: fixed positions at the front of every layout.
+PHI = slice(0, 3)
+"""Attitude error ``phi`` E N U (rad)."""
+PHI_E, PHI_N, PHI_U = 0, 1, 2
+DV = slice(3, 5)
+"""Horizontal velocity error E N (m/s)."""
+DV_E, DV_N = 3, 4
+DLAT = 5
+"""Latitude error (rad)."""
+DLON = 6
+"""Longitude error (rad)."""
+NAV_SIZE = 7
+"""Size of the navigation blocks."""
+
+GYRO = 'gyro'
+ACCEL = 'accel'
+
+
+class FilterError(ConfigError):
+    """Bad filter configuration or input; the message names it."""
+
+
+@dataclass(frozen=True)
+class StateBlock:
+    """
+    A block of sensor-error states of one triad.
+
+    Each state ``x`` adds ``x`` (``j`` None) or ``x * w_m[j]`` (``j`` an axis) to the
+    residual error of axis ``i`` of the triad, where ``w_m`` is the true rate (gyro) or
+    specific force (accelerometer) in ``m``: ``delta_w_m[i] = x`` is a bias,
+    ``delta_w_m[i] = x w_m[i]`` a scale-factor error, ``x w_m[j]`` (``j != i``) the
+    installation angle ``k_ij`` of :func:`rins_core.strapdown.error_matrix`.
+
+    Attributes
+    ----------
+    name : str, unique in a layout
+    triad : 'gyro' or 'accel'
+    terms : tuple of (i, j or None), one per state
+    sigma : (size,) array, prior standard deviation (SI: rad/s, m/s^2, dimensionless)
+    random_walk : (size,) array, random-walk density of each state (unit per sqrt(s)),
+        0 for a random constant
+    """
+
+    name: str
+    triad: str
+    terms: tuple[tuple[int, int | None], ...]
+    sigma: Array
+    random_walk: Array
+
+    def __post_init__(self) -> None:
+        if self.triad not in (GYRO, ACCEL):
+            raise FilterError(f'block {self.name}: triad = {self.triad!r}: allowed: gyro, accel')
+        n = len(self.terms)
+        for key in ('sigma', 'random_walk'):
+            value = np.array(getattr(self, key), dtype=np.float64).reshape(-1)
+            if value.size == 1:
+                value = np.full(n, value[0])
+            if value.shape != (n,) or not np.all(np.isfinite(value)) or np.any(value < 0.0):
+                raise FilterError(f'block {self.name}: {key} = {getattr(self, key)!r}: '
+                                  f'allowed: 1 or {n} finite numbers >= 0')
+            value.setflags(write=False)
+            object.__setattr__(self, key, value)
+        for i, j in self.terms:
+            if i not in (0, 1, 2) or j not in (None, 0, 1, 2):
+                raise FilterError(f'block {self.name}: term ({i}, {j}): allowed: axes 0-2')
+
+    @property
+    def size(self) -> int:
+        """Number of states."""
+        return len(self.terms)
+
+
+BIAS_TERMS = ((0, None), (1, None), (2, None))
+SCALE_FACTOR_TERMS = ((0, 0), (1, 1), (2, 2))
+INSTALLATION_TERMS = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+"""``k12 k13 k21 k23 k31 k32``, the order of :func:`rins_core.strapdown.error_matrix`."""
+
+
+def bias_block(triad: str, sigma: ArrayLike, random_walk: ArrayLike = 0.0) -> StateBlock:
+    """The bias block of a triad (``gyro_bias`` or ``accel_bias``)."""
+    return StateBlock(f'{triad}_bias', triad, BIAS_TERMS, np.asarray(sigma, dtype=np.float64),
+                      np.asarray(random_walk, dtype=np.float64))
+
+
+def scale_factor_block(triad: str, sigma: ArrayLike) -> StateBlock:
+    """The scale-factor block of a triad (``gyro_scale`` or ``accel_scale``)."""
+    return StateBlock(f'{triad}_scale', triad, SCALE_FACTOR_TERMS,
+                      np.asarray(sigma, dtype=np.float64), np.zeros(1))
+
+
+def installation_block(triad: str, sigma: ArrayLike) -> StateBlock:
+    """The installation block of a triad (``gyro_installation``, six angles ``k_ij``)."""
+    return StateBlock(f'{triad}_installation', triad, INSTALLATION_TERMS,
+                      np.asarray(sigma, dtype=np.float64), np.zeros(1))
+
+
+class StateLayout:
+    """
+    The navigation blocks followed by sensor-error blocks; indices by block name.
+
+    Parameters
+    ----------
+    blocks : sequence of StateBlock, the sensor-error blocks in state order
+    """
+
+    def __init__(self, blocks: Sequence[StateBlock]) -> None:
+        names = [b.name for b in blocks]
+        if len(set(names)) != len(names) or {'attitude', 'velocity', 'position'} & set(names):
+            raise FilterError(f'state blocks {names}: names must be unique and not attitude, '
+                              'velocity or position')
+        self.blocks = tuple(blocks)
+        self._slices: dict[str, slice] = {
+            'attitude': PHI, 'velocity': DV, 'position': slice(DLAT, DLON + 1)}
+        start = NAV_SIZE
+        for b in self.blocks:
+            self._slices[b.name] = slice(start, start + b.size)
+            start += b.size
+        self.size = start
+
+    def index(self, name: str) -> slice:
+        """The slice of block ``name`` in the state vector."""
+        if name not in self._slices:
+            raise FilterError(f'state block {name!r}: not in this layout; allowed: '
+                              + ', '.join(self._slices))
+        return self._slices[name]
+
+    def has(self, name: str) -> bool:
+        """True when the layout has block ``name``."""
+        return name in self._slices
+
+    def labels(self) -> list[str]:
+        """One label per state, e.g. ``phi_E``, ``gyro_bias[0]``."""
+        out = ['phi_E', 'phi_N', 'phi_U', 'dv_E', 'dv_N', 'dlat', 'dlon']
+        for b in self.blocks:
+            out += [f'{b.name}[{k}]' for k in range(b.size)]
+        return out
+
+
+@dataclass(frozen=True)
+class IntervalSums:
+    """
+    Integrals over one filter interval of the quantities that turn with the IMU.
+
+    Attributes
+    ----------
+    duration : float, s
+    C_dt : (3, 3) array, s: ``integral C_m_n dt``
+    C_dtheta : (3, 3, 3) array, rad: ``[a, i, j] = integral C_m_n[a, i] w_m[j] dt``
+    C_dv : (3, 3, 3) array, m/s: ``[a, i, j] = integral C_m_n[a, i] f_m[j] dt``;
+        its trace over ``i = j`` is the specific-force increment in ``n``
+    """
+
+    duration: float
+    C_dt: Array
+    C_dtheta: Array
+    C_dv: Array
+
+    @property
+    def dv_n(self) -> Array:
+        """``integral f_n dt`` (m/s, E N U)."""
+        result: Array = np.einsum('aii->a', self.C_dv)
+        return result
+
+
+def interval_sums(C_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike,
+                  dt: float) -> IntervalSums:
+    """
+    :class:`IntervalSums` from the attitudes at the ``N + 1`` ticks of ``N`` samples.
+
+    Each sample's increments are referred to the mean of the attitudes at its two ends
+    (midpoint rule: second order, as the strapdown).
+
+    Parameters
+    ----------
+    C_m_n : (N + 1, 3, 3) array, IMU attitude at the interval start and after each sample
+    dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s) in ``m``
+    dt : float, s, sample interval
+    """
+    C = np.asarray(C_m_n, dtype=np.float64)
+    mid = 0.5 * (C[:-1] + C[1:])
+    theta = np.asarray(dtheta_m, dtype=np.float64)
+    vel = np.asarray(dv_m, dtype=np.float64)
+    return IntervalSums(
+        duration=dt * theta.shape[0],
+        C_dt=mid.sum(axis=0) * dt,
+        C_dtheta=np.einsum('kai,kj->aij', mid, theta),
+        C_dv=np.einsum('kai,kj->aij', mid, vel),
+    )
+
+
+@dataclass(frozen=True)
+class ProcessNoise:
+    """
+    White-noise densities of the IMU (SI).
+
+    Attributes
+    ----------
+    gyro_arw : (3,) rad/sqrt(s), angle random walk per ``m`` axis
+    accel_vrw : (3,) (m/s)/sqrt(s), velocity random walk per ``m`` axis
+    """
+
+    gyro_arw: Array
+    accel_vrw: Array
+
+
+def error_dynamics(layout: StateLayout, sums: IntervalSums, *, latitude: float,
+                   height: float, v_n: ArrayLike) -> Array:
+    """
+    ``A = integral F dt`` over one interval (module docstring).
+
+    Parameters
+    ----------
+    layout : StateLayout
+    sums : IntervalSums of the interval
+    latitude, height : float, rad and m, navigation position (slow terms)
+    v_n : (2,) or (3,) array, m/s, navigation velocity E N (U ignored)
+
+    Returns
+    -------
+    (n, n) array
+    """
+    T = sums.duration
+    v = np.asarray(v_n, dtype=np.float64)
+    v_e, v_north = float(v[0]), float(v[1])
+    R_M, R_N = radii_kernel(latitude)
+    rm = R_M + height
+    rn = R_N + height
+    s, c = math.sin(latitude), math.cos(latitude)
+    t = s / c
+    w_in = np.array([-v_north / rm, OMEGA_IE * c + v_e / rn, OMEGA_IE * s + v_e * t / rn])
+    n = layout.size
+    A = np.zeros((n, n))
+    A[PHI, PHI] = -skew(w_in) * T
+    A[PHI_E, DV_N] = -T / rm
+    A[PHI_N, DV_E] = T / rn
+    A[PHI_U, DV_E] = t * T / rn
+    A[PHI_N, DLAT] = -OMEGA_IE * s * T
+    A[PHI_U, DLAT] = (OMEGA_IE * c + v_e / (c * c * rn)) * T
+    # f_n x phi, horizontal rows, with integral f_n dt.
+    f = sums.dv_n
+    A[DV_E, PHI_N] = -f[2]
+    A[DV_E, PHI_U] = f[1]
+    A[DV_N, PHI_E] = f[2]
+    A[DV_N, PHI_U] = -f[0]
+    # Coriolis: -(2 w_ie + w_en) x dv - (2 dw_ie + dw_en) x v, horizontal (as the strapdown).
+    a_up = 2.0 * OMEGA_IE * s + v_e * t / rn
+    d_aup_dlat = 2.0 * OMEGA_IE * c + v_e / (c * c * rn)
+    A[DV_E, DV_E] = v_north * t / rn * T
+    A[DV_E, DV_N] = a_up * T
+    A[DV_E, DLAT] = v_north * d_aup_dlat * T
+    A[DV_N, DV_E] = (-a_up - v_e * t / rn) * T
+    A[DV_N, DLAT] = -v_e * d_aup_dlat * T
+    A[DLAT, DV_N] = T / rm
+    A[DLON, DV_E] = T / (rn * c)
+    A[DLON, DLAT] = v_e * t / (rn * c) * T
+    for block in layout.blocks:
+        cols = layout.index(block.name)
+        for col, (i, j) in zip(range(cols.start, cols.stop), block.terms, strict=True):
+            if block.triad == GYRO:
+                effect = sums.C_dt[:, i] if j is None else sums.C_dtheta[:, i, j]
+                A[PHI, col] = -effect
+            else:
+                effect = sums.C_dt[:, i] if j is None else sums.C_dv[:, i, j]
+                A[DV, col] = effect[:2]
+    return A
+
+
+def process_noise(layout: StateLayout, sums: IntervalSums, noise: ProcessNoise) -> Array:
+    """
+    Continuous-time noise covariance ``G Q G^T`` (per second), interval-mean ``C_m_n``.
+
+    Returns
+    -------
+    (n, n) array
+    """
+    C = sums.C_dt / sums.duration
+    Q = np.zeros((layout.size, layout.size))
+    Q[PHI, PHI] = C @ np.diag(noise.gyro_arw**2) @ C.T
+    Q[DV, DV] = (C @ np.diag(noise.accel_vrw**2) @ C.T)[:2, :2]
+    for block in layout.blocks:
+        cols = layout.index(block.name)
+        Q[cols, cols] = np.diag(block.random_walk**2)
+    return Q
+
+
+def discretise(A: Array, Q: Array, duration: float) -> tuple[Array, Array]:
+    """``Phi = I + A + A^2 / 2`` and ``Q_d = (Phi Q Phi^T + Q) T / 2``."""
+    Phi = np.eye(A.shape[0]) + A + 0.5 * (A @ A)
+    Qd = 0.5 * (Phi @ Q @ Phi.T + Q) * duration
+    return Phi, Qd
+
+
+@dataclass(frozen=True)
+class UpdateResult:
+    """
+    What one measurement update did.
+
+    Attributes
+    ----------
+    innovation : (m,) array, measurement residual before the update
+    innovation_covariance : (m, m) array
+    nis : float, normalised innovation squared (chi-square with m degrees of freedom for a
+        consistent filter)
+    """
+
+    innovation: Array
+    innovation_covariance: Array
+    nis: float
+
+
+class ErrorStateFilter:
+    """
+    The filter's error state ``x`` and covariance ``P`` (layout given).
+
+    Parameters
+    ----------
+    layout : StateLayout
+    P0 : (n, n) array, initial covariance (symmetric, positive semi-definite)
+    """
+
+    def __init__(self, layout: StateLayout, P0: ArrayLike) -> None:
+        P = np.array(P0, dtype=np.float64)
+        if P.shape != (layout.size, layout.size) or not np.all(np.isfinite(P)):
+            raise FilterError(f'P0: expected a finite {layout.size}x{layout.size} matrix, '
+                              f'got shape {P.shape}')
+        if not np.allclose(P, P.T, rtol=0.0, atol=1e-12 * float(np.max(np.abs(P)) or 1.0)):
+            raise FilterError('P0: not symmetric')
+        self.layout = layout
+        self.x = np.zeros(layout.size)
+        self.P = 0.5 * (P + P.T)
+
+    def predict(self, Phi: Array, Qd: Array) -> None:
+        """Time update ``x = Phi x``, ``P = Phi P Phi^T + Q_d``."""
+        self.x = Phi @ self.x
+        P = Phi @ self.P @ Phi.T + Qd
+        self.P = 0.5 * (P + P.T)
+
+    def update(self, residual: ArrayLike, H: ArrayLike, R: ArrayLike) -> UpdateResult:
+        """
+        Measurement update with ``residual = H x_true + noise`` (navigation minus measured).
+
+        Parameters
+        ----------
+        residual : (m,) array
+        H : (m, n) array
+        R : (m, m) array, measurement noise covariance
+        """
+        r = np.asarray(residual, dtype=np.float64).reshape(-1)
+        Hm = np.asarray(H, dtype=np.float64)
+        Rm = np.asarray(R, dtype=np.float64)
+        innovation = r - Hm @ self.x
+        PHt = self.P @ Hm.T
+        S = Hm @ PHt + Rm
+        K = np.linalg.solve(S, PHt.T).T
+        self.x = self.x + K @ innovation
+        IKH = np.eye(self.layout.size) - K @ Hm
+        P = IKH @ self.P @ IKH.T + K @ Rm @ K.T
+        self.P = 0.5 * (P + P.T)
+        nis = float(innovation @ np.linalg.solve(S, innovation))
+        return UpdateResult(innovation=innovation, innovation_covariance=S, nis=nis)
+
+    def reset(self) -> None:
+        """Zero the error state after its feedback into the navigator (``P`` unchanged)."""
+        self.x[:] = 0.0
+
+    @property
+    def sigma(self) -> Array:
+        """Standard deviations, ``sqrt(diag P)``."""
+        result: Array = np.sqrt(np.maximum(np.diagonal(self.P), 0.0))
+        return result
+
+
+# --------------------------------------------------------------------------- measurements
+
+def velocity_n_measurement(n_states: int) -> Array:
+    """``H`` of a horizontal velocity in ``n`` (zero velocity at mooring, or a velocity fix)."""
+    H = np.zeros((2, n_states))
+    H[0, DV_E] = 1.0
+    H[1, DV_N] = 1.0
+    return H
+
+
+def position_measurement(n_states: int) -> Array:
+    """``H`` of a latitude / longitude fix (residual in rad)."""
+    H = np.zeros((2, n_states))
+    H[0, DLAT] = 1.0
+    H[1, DLON] = 1.0
+    return H
+
+
+def position_noise(sigma_north: float, sigma_east: float, *, latitude: float,
+                   height: float) -> Array:
+    """Covariance (rad^2) of a fix whose North and East errors have these sigmas (m)."""
+    R_M, R_N = radii_kernel(latitude)
+    return np.diag([(sigma_north / (R_M + height))**2,
+                    (sigma_east / ((R_N + height) * math.cos(latitude)))**2])
+
+
+def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike) -> Array:
+    """
+    ``H`` of a velocity measured in the vehicle frame ``b`` (log, DVL), 3 components.
+
+    ``v_b_nav = C_n_b_true (I + [phi x]) (v_n + dv) ~ v_b + C_n_b dv - C_n_b [v_n x] phi``.
+
+    Parameters
+    ----------
+    C_b_n : (3, 3) array, navigation vehicle attitude
+    v_n : (3,) array, m/s, navigation velocity
+    """
+    C_n_b = np.asarray(C_b_n, dtype=np.float64).T
+    H = np.zeros((3, n_states))
+    H[:, PHI] = -C_n_b @ skew(np.asarray(v_n, dtype=np.float64))
+    H[:, DV] = C_n_b[:, :2]
+    return H
