@@ -330,7 +330,7 @@ class BatchRun:
         nav = nav_filter.run(dtheta_m, dv_m, output_every=cfg.output_every,
                              gimbal_rate_change=rate_change, C_m_b=C_m_b)
         records = nav_filter.take_records()
-        sample = np.array([r.sample for r in records], dtype=np.int64)
+        sample = records.sample
         t = sample / cfg.rate_hz
         # An epoch at the chunk's start (the fine-alignment start k_c = k0) has its encoder
         # reading in the previous chunk: the chunk's first is used (one sample later).

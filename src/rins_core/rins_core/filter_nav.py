@@ -46,10 +46,12 @@ a live node): every state is carried between calls, so chunking does not change 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core._filter_kernels import SUMS_SIZE, interval_sums_kernel
 from rins_core.coarse_alignment import CoarseAlignment
 from rins_core.earth import radii_kernel
 from rins_core.ins_filter import (
@@ -63,18 +65,13 @@ from rins_core.ins_filter import (
     PHI,
     ErrorStateFilter,
     FilterError,
-    IntervalSums,
     ProcessNoise,
     StateBlock,
     StateLayout,
     bias_block,
-    discretise,
-    error_dynamics,
     installation_block,
-    interval_sums,
     position_measurement,
     position_noise,
-    process_noise,
     scale_factor_block,
     velocity_b_measurement,
     velocity_n_measurement,
@@ -292,36 +289,87 @@ velocities (zero velocity included) and ``v_b`` (3,) for ``velocity_b``."""
 
 
 @dataclass(frozen=True)
-class FilterRecord:
+class EpochRecords:
     """
-    The filter at one epoch, after its measurement update and feedback.
+    The filter at its epochs (after each epoch's measurement update and feedback).
+
+    All arrays have one row per epoch (``E``); ``P`` is kept at some epochs only.
 
     Attributes
     ----------
-    sample : int, ``k``
-    phase : int, PHASE_FINE or PHASE_NAVIGATION
-    q_m_n : (4,) array, strapdown attitude after the feedback
-    v_n : (2,) array, m/s
-    latitude, longitude : float, rad
-    sigma : (n,) array, ``sqrt(diag P)``
-    P : (n, n) array or None, the covariance at the epochs that keep it
-    calibration : Calibration, the strapdown's known IMU errors, the filter's estimates
-        fed back so far included
-    measured : tuple of str, kinds of the measurements applied at this epoch
-    nis : tuple of float, their normalised innovation squared
+    sample : (E,) int, ``k``
+    phase : (E,) int, PHASE_FINE or PHASE_NAVIGATION
+    q_m_n : (E, 4) array, strapdown attitude
+    v_n : (E, 2) array, m/s, E N
+    latitude, longitude : (E,) arrays, rad
+    sigma : (E, n) array, ``sqrt(diag P)``
+    P_index : (E,) int, row of ``P`` kept at the epoch, -1 for none
+    P : (K, n, n) array, the kept covariances: every epoch of the fine alignment, every
+        measurement epoch and every ``covariance_every_s`` of the navigation
+    calibration_index : (E,) int, index into ``calibrations``
+    calibrations : tuple of Calibration, the strapdown's known IMU errors (the filter's
+        estimates fed back so far included)
+    measurements : tuple of (sample, kind, nis), every measurement applied, with its
+        normalised innovation squared
     """
 
-    sample: int
-    phase: int
+    sample: IntArray
+    phase: IntArray
     q_m_n: Array
     v_n: Array
-    latitude: float
-    longitude: float
+    latitude: Array
+    longitude: Array
     sigma: Array
-    P: Array | None
-    calibration: Calibration
-    measured: tuple[str, ...]
-    nis: tuple[float, ...]
+    P_index: IntArray
+    P: Array
+    calibration_index: IntArray
+    calibrations: tuple[Calibration, ...]
+    measurements: tuple[tuple[int, str, float], ...]
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+
+class _RecordBuffer:
+    """Epoch rows collected between :meth:`FilterNavigator.take_records` calls."""
+
+    def __init__(self, n_states: int) -> None:
+        self.n = n_states
+        self.parts: list[dict[str, NDArray[Any]]] = []
+        self.P: list[Array] = []
+        self.calibrations: list[Calibration] = []
+        self.measurements: list[tuple[int, str, float]] = []
+
+    def calibration_index(self, calibration: Calibration) -> int:
+        if not self.calibrations or self.calibrations[-1] is not calibration:
+            self.calibrations.append(calibration)
+        return len(self.calibrations) - 1
+
+    def add(self, **rows: NDArray[Any]) -> None:
+        if len(rows['sample']):
+            self.parts.append(rows)
+
+    def last(self) -> dict[str, NDArray[Any]]:
+        return self.parts[-1]
+
+    def take(self) -> EpochRecords:
+        keys = ('sample', 'phase', 'q_m_n', 'v_n', 'latitude', 'longitude', 'sigma',
+                'P_index', 'calibration_index')
+        if self.parts:
+            cat = {k: np.concatenate([p[k] for p in self.parts]) for k in keys}
+        else:
+            cat = {'sample': np.zeros(0, dtype=np.int64), 'phase': np.zeros(0, dtype=np.int64),
+                   'q_m_n': np.zeros((0, 4)), 'v_n': np.zeros((0, 2)),
+                   'latitude': np.zeros(0), 'longitude': np.zeros(0),
+                   'sigma': np.zeros((0, self.n)), 'P_index': np.zeros(0, dtype=np.int64),
+                   'calibration_index': np.zeros(0, dtype=np.int64)}
+        records = EpochRecords(
+            **cat, P=np.array(self.P).reshape(len(self.P), self.n, self.n),
+            calibrations=tuple(self.calibrations), measurements=tuple(self.measurements))
+        current = self.calibrations[-1] if self.calibrations else None
+        self.parts, self.P, self.measurements = [], [], []
+        self.calibrations = [current] if current is not None else []
+        return records
 
 
 class FilterNavigator:
@@ -361,10 +409,15 @@ class FilterNavigator:
         self._k_coarse = schedule.coarse_end
         self._k_align = schedule.align_end
         self._k = 0
-        self._records: list[FilterRecord] = []
+        self._records = _RecordBuffer(self.layout.size)
         self._coarse: CoarseAlignment | None = None
         self._nav: Strapdown | None = None
         self._filter: ErrorStateFilter | None = None
+        # The running interval sums and the attitude before the next sample.
+        self._acc = np.zeros(SUMS_SIZE)
+        self._position_in_interval = 0
+        self._q_last = np.array([0.0, 0.0, 0.0, 1.0])
+        self._full_sums = self.layout.needs_full_sums
         if settings.start == 'align':
             self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
                                            calibration=calibration)
@@ -403,6 +456,11 @@ class FilterNavigator:
         return self._interval
 
     @property
+    def calibration(self) -> Calibration:
+        """The known IMU errors the strapdown removes (the filter's estimates included)."""
+        return self._calibration
+
+    @property
     def strapdown(self) -> Strapdown | None:
         """The strapdown (None during coarse alignment)."""
         return self._nav
@@ -412,34 +470,25 @@ class FilterNavigator:
         """The error-state filter (None during coarse alignment)."""
         return self._filter
 
-    def take_records(self) -> list[FilterRecord]:
+    def take_records(self) -> EpochRecords:
         """The epoch records since the last call (then forgotten here)."""
-        records, self._records = self._records, []
-        return records
+        return self._records.take()
 
     # ------------------------------------------------------------------ set-up
-
-    def _prior(self, nav_sigma: Array) -> Array:
-        sigma = np.zeros(self.layout.size)
-        sigma[:NAV_SIZE] = nav_sigma
-        for block in self.layout.blocks:
-            sigma[self.layout.index(block.name)] = block.sigma
-        result: Array = np.diag(sigma**2)
-        return result
 
     def _start_navigation(self, initial: NavState, nav_sigma: Array) -> None:
         self._nav = Strapdown(initial=initial, rate_hz=self._rate_hz,
                               calibration=self._calibration)
-        # The strapdown counts its samples from its own start, k_c.
-        self._nav_offset = self._k_coarse
-        self._filter = ErrorStateFilter(self.layout, self._prior(nav_sigma))
-        self._C_last = initial.C_m_n.copy()
-        self._reset_sums()
+        sigma = np.zeros(self.layout.size)
+        sigma[:NAV_SIZE] = nav_sigma
+        for block in self.layout.blocks:
+            sigma[self.layout.index(block.name)] = block.sigma
+        self._filter = ErrorStateFilter(self.layout, np.diag(sigma**2))
+        self._q_last = self._nav.q_m_n
 
     def _start_fine(self) -> None:
         assert self._coarse is not None
         lat, lon, h = self._position
-        C_m_n = self._coarse.solve()
         s = self.settings
         R_M, R_N = radii_kernel(lat)
         pos = s.mooring_position_sigma
@@ -447,17 +496,11 @@ class FilterNavigator:
             s.coarse_level_sigma, s.coarse_level_sigma, s.coarse_heading_sigma,
             s.initial_velocity_sigma, s.initial_velocity_sigma,
             pos / (R_M + h), pos / ((R_N + h) * math.cos(lat))])
-        self._start_navigation(NavState(C_m_n=C_m_n, v_n=np.zeros(3), latitude=lat,
-                                        longitude=lon, height=h), nav_sigma)
+        self._start_navigation(NavState(C_m_n=self._coarse.solve(), v_n=np.zeros(3),
+                                        latitude=lat, longitude=lon, height=h), nav_sigma)
         self._coarse = None
         self._phase = PHASE_FINE if self._k < self._k_align else PHASE_NAVIGATION
-        self._record((), ())
-
-    def _reset_sums(self) -> None:
-        self._sum_C = np.zeros((3, 3))
-        self._sum_C_dtheta = np.zeros((3, 3, 3))
-        self._sum_C_dv = np.zeros((3, 3, 3))
-        self._sum_n = 0
+        self._record_now(keep_P=True)
 
     # ------------------------------------------------------------------ processing
 
@@ -473,8 +516,8 @@ class FilterNavigator:
         ----------
         dtheta_m, dv_m : (N, 3) arrays, measured increments (rad, m/s) in ``m``
         output_every : int, output the state after samples ``k`` (from power-on) with
-            ``k % output_every == 0`` and ``k >= k_a``; at a filter epoch, the state after
-            its feedback
+            ``k % output_every == 0`` and ``k >= k_a``; at a measurement epoch, the state
+            after its feedback
         gimbal_rate_change : (N, 3) array or None, as :meth:`Strapdown.run`
         C_m_b : (N, 3, 3) array or None, IMU to vehicle at each sample end (encoders);
             needed only for ``velocity_b`` aiding
@@ -486,10 +529,13 @@ class FilterNavigator:
         dtheta = np.ascontiguousarray(dtheta_m, dtype=np.float64)
         dv = np.ascontiguousarray(dv_m, dtype=np.float64)
         n = dtheta.shape[0]
+        if dtheta.shape != (n, 3) or dv.shape != (n, 3):
+            raise FilterError(f'dtheta_m {dtheta.shape} and dv_m {dv.shape}: expected (N, 3) '
+                              'each')
         steps = (np.zeros((n, 3)) if gimbal_rate_change is None
                  else np.ascontiguousarray(gimbal_rate_change, dtype=np.float64))
         C_mb = None if C_m_b is None else np.asarray(C_m_b, dtype=np.float64)
-        pieces: list[tuple[IntArray, Array, Array, Array, Array]] = []
+        pieces: list[_Output] = []
         i = 0
         while i < n:
             if self._phase == PHASE_COARSE:
@@ -503,84 +549,145 @@ class FilterNavigator:
                     if self._k >= self._k_align and self._k % output_every == 0:
                         pieces.append(self._current_output())
                 continue
-            epoch_next = (self._k - self._k_coarse) // self._interval * self._interval \
-                + self._k_coarse + self._interval
-            take = min(n - i, epoch_next - self._k)
-            pieces.append(self._integrate(dtheta[i:i + take], dv[i:i + take],
-                                          steps[i:i + take], output_every))
+            stop = self._next_measurement_epoch()
+            take = n - i if stop is None else min(n - i, stop - self._k)
+            pieces.append(self._segment(dtheta[i:i + take], dv[i:i + take],
+                                        steps[i:i + take], output_every))
             i += take
-            if self._k == epoch_next:
-                self._epoch(None if C_mb is None else C_mb[i - 1])
+            if self._k == stop:
+                self._measurement_epoch(None if C_mb is None else C_mb[i - 1])
                 if self._k >= self._k_align and self._k % output_every == 0:
-                    # The output at an epoch is the state after its feedback.
-                    sample, q, v, lat, lon = pieces[-1]
-                    if len(sample) and sample[-1] == self._k:
-                        pieces[-1] = (sample[:-1], q[:-1], v[:-1], lat[:-1], lon[:-1])
+                    # The output at a measurement epoch is the state after its feedback.
+                    last = pieces[-1]
+                    if len(last.sample) and last.sample[-1] == self._k:
+                        pieces[-1] = last.without_last()
                     pieces.append(self._current_output())
-        return self._collect(pieces)
+        return _collect(pieces, self._rate_hz, self._position[2])
 
-    def _current_output(self) -> tuple[IntArray, Array, Array, Array, Array]:
+    def _next_measurement_epoch(self) -> int | None:
+        """The next sample with measurements due (None: none before the end of time)."""
+        epoch = (self._k - self._k_coarse) // self._interval + 1
+        if self._phase == PHASE_FINE:
+            return self._k_coarse + epoch * self._interval
+        if not self._aiding_every:
+            return None
+        nxt = min(-(-epoch // every) * every for every in self._aiding_every.values())
+        return self._k_coarse + nxt * self._interval
+
+    def _current_output(self) -> '_Output':
         assert self._nav is not None
         s = self._nav.state
-        return (np.array([self._k], dtype=np.int64), self._nav.q_m_n[None, :],
-                s.v_n[None, :].copy(), np.array([s.latitude]), np.array([s.longitude]))
+        return _Output(np.array([self._k], dtype=np.int64), self._nav.q_m_n[None, :],
+                       s.v_n[None, :].copy(), np.array([s.latitude]), np.array([s.longitude]))
 
-    def _collect(self, pieces: Sequence[tuple[IntArray, Array, Array, Array, Array]]
-                 ) -> NavOutput:
-        if pieces:
-            sample = np.concatenate([p[0] for p in pieces])
-            q = np.concatenate([p[1] for p in pieces])
-            v = np.concatenate([p[2] for p in pieces])
-            lat = np.concatenate([p[3] for p in pieces])
-            lon = np.concatenate([p[4] for p in pieces])
-        else:
-            sample = np.zeros(0, dtype=np.int64)
-            q, v = np.zeros((0, 4)), np.zeros((0, 3))
-            lat, lon = np.zeros(0), np.zeros(0)
-        return NavOutput(sample=sample, time=sample / self._rate_hz, q_m_n=q, v_n=v,
-                         latitude=lat, longitude=lon,
-                         height=np.full(sample.shape[0], self._position[2]))
+    def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int
+                 ) -> '_Output':
+        """
+        Strapdown over the samples, the interval sums, the covariance time updates.
 
-    def _integrate(self, dtheta: Array, dv: Array, steps: Array, output_every: int
-                   ) -> tuple[IntArray, Array, Array, Array, Array]:
-        """Strapdown over samples inside one filter interval; accumulate the sums."""
-        assert self._nav is not None
-        out = self._nav.run(dtheta, dv, output_every=1, gimbal_rate_change=steps)
-        C = np.concatenate([self._C_last[None], out.C_m_n])
-        sums = interval_sums(C, dtheta, dv, self._dt)
-        self._sum_C += sums.C_dt
-        self._sum_C_dtheta += sums.C_dtheta
-        self._sum_C_dv += sums.C_dv
-        self._sum_n += dtheta.shape[0]
-        self._C_last = C[-1]
-        k = out.sample + self._nav_offset
-        self._k += dtheta.shape[0]
-        keep = (k % output_every == 0) & (k >= self._k_align)
-        return (k[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
-                out.longitude[keep])
-
-    def _epoch(self, C_m_b: Array | None) -> None:
-        """Time update over the interval just ended, measurements, feedback, record."""
+        The strapdown runs over all of them in one call; the attitude after every sample
+        gives the interval sums, and the covariance is propagated over every interval that
+        ends here (in one compiled call between kept covariances).
+        """
         assert self._nav is not None and self._filter is not None
-        sums = IntervalSums(duration=self._sum_n * self._dt, C_dt=self._sum_C,
-                            C_dtheta=self._sum_C_dtheta, C_dv=self._sum_C_dv)
-        state = self._nav.state
-        A = error_dynamics(self.layout, sums, latitude=state.latitude, height=state.height,
-                           v_n=state.v_n)
-        Phi, Qd = discretise(A, process_noise(self.layout, sums, self._noise), sums.duration)
-        self._filter.predict(Phi, Qd)
-        self._reset_sums()
-        measured: list[str] = []
-        nis: list[float] = []
-        for kind in self._due():
-            result = self._measure(kind, state, C_m_b)
-            measured.append(kind)
-            nis.append(result)
-        if measured:
+        n = dtheta.shape[0]
+        out = self._nav.run(dtheta, dv, output_every=1, gimbal_rate_change=steps)
+        first = self._position_in_interval
+        E = (first + n) // self._interval
+        rows = np.empty((E, SUMS_SIZE))
+        written = interval_sums_kernel(self._q_last, out.q_m_n, dtheta, dv, self._dt, first,
+                                       self._interval, self._acc, rows, self._full_sums)
+        assert written == E
+        self._position_in_interval = (first + n) % self._interval
+        self._q_last = out.q_m_n[-1].copy()
+        k_rel = out.sample + self._k_coarse
+        ends = np.arange(E) * self._interval + (self._interval - first - 1)
+        if E:
+            self._time_updates(rows, ends, out, k_rel)
+        # Outputs: samples k (from power-on) that are multiples of output_every, from k_a.
+        first_k = max(self._k + 1, self._k_align)
+        first_k += (-first_k) % output_every
+        keep = np.arange(first_k - (self._k + 1), n, output_every)
+        self._k += n
+        return _Output(k_rel[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
+                       out.longitude[keep])
+
+    def _time_updates(self, rows: Array, ends: IntArray, out: NavOutput, k_abs: IntArray
+                      ) -> None:
+        """Propagate ``P`` over the intervals ending at ``ends`` (indices into ``out``)."""
+        assert self._filter is not None
+        T = self._interval * self._dt
+        epoch = (k_abs[ends] - self._k_coarse) // self._interval
+        fine = k_abs[ends] <= self._k_align
+        keep = fine | (epoch % self._cov_every == 0)
+        # Split after each epoch that keeps its covariance.
+        cuts = np.nonzero(keep)[0] + 1
+        start = 0
+        sigma_parts = []
+        P_index = np.full(len(ends), -1, dtype=np.int64)
+        for stop in [*cuts.tolist(), len(ends)]:
+            if stop <= start:
+                continue
+            idx = ends[start:stop]
+            sigma_parts.append(self._filter.time_update(
+                rows[start:stop], duration=T, latitude=out.latitude[idx],
+                v_e=out.v_n[idx, 0], v_north=out.v_n[idx, 1], height=self._position[2],
+                noise=self._noise))
+            if keep[stop - 1]:
+                P_index[stop - 1] = len(self._records.P)
+                self._records.P.append(self._filter.P.copy())
+            start = stop
+        k = k_abs[ends]
+        phase = np.where(k <= self._k_align, PHASE_FINE, PHASE_NAVIGATION)
+        cal = self._records.calibration_index(self._calibration)
+        self._records.add(
+            sample=k.astype(np.int64), phase=phase.astype(np.int64), q_m_n=out.q_m_n[ends],
+            v_n=out.v_n[ends, :2], latitude=out.latitude[ends], longitude=out.longitude[ends],
+            sigma=np.concatenate(sigma_parts), P_index=P_index,
+            calibration_index=np.full(len(ends), cal, dtype=np.int64))
+
+    def _measurement_epoch(self, C_m_b: Array | None) -> None:
+        """Measurements due now, the update, the feedback; the epoch's record restated."""
+        assert self._nav is not None and self._filter is not None
+        kinds = self._due()
+        for kind in kinds:
+            self._records.measurements.append((self._k, kind, self._measure(kind, C_m_b)))
+        if kinds:
             self._feedback()
+        # The epoch's row (written by its time update) now holds the state after feedback.
+        last = self._records.last()
+        assert last['sample'][-1] == self._k
+        s = self._nav.state
+        last['q_m_n'][-1] = self._nav.q_m_n
+        last['v_n'][-1] = s.v_n[:2]
+        last['latitude'][-1] = s.latitude
+        last['longitude'][-1] = s.longitude
+        last['sigma'][-1] = self._filter.sigma
+        last['calibration_index'][-1] = self._records.calibration_index(self._calibration)
+        if last['P_index'][-1] < 0:
+            last['P_index'][-1] = len(self._records.P)
+            self._records.P.append(self._filter.P.copy())
+        else:
+            self._records.P[int(last['P_index'][-1])] = self._filter.P.copy()
         if self._phase == PHASE_FINE and self._k >= self._k_align:
             self._phase = PHASE_NAVIGATION
-        self._record(tuple(measured), tuple(nis))
+
+    def _record_now(self, *, keep_P: bool) -> None:
+        """A record of the current state (the start of the fine alignment)."""
+        assert self._nav is not None and self._filter is not None
+        s = self._nav.state
+        P_index = -1
+        if keep_P:
+            P_index = len(self._records.P)
+            self._records.P.append(self._filter.P.copy())
+        self._records.add(
+            sample=np.array([self._k], dtype=np.int64),
+            phase=np.array([self._phase], dtype=np.int64), q_m_n=self._nav.q_m_n[None, :],
+            v_n=s.v_n[None, :2].copy(), latitude=np.array([s.latitude]),
+            longitude=np.array([s.longitude]), sigma=self._filter.sigma[None, :],
+            P_index=np.array([P_index], dtype=np.int64),
+            calibration_index=np.array([self._records.calibration_index(self._calibration)],
+                                       dtype=np.int64))
 
     def _due(self) -> list[str]:
         epoch = (self._k - self._k_coarse) // self._interval
@@ -589,10 +696,9 @@ class FilterNavigator:
         return [kind for kind in AIDING_KINDS
                 if kind in self._aiding_every and epoch % self._aiding_every[kind] == 0]
 
-    def _measure(self, kind: str, state: NavState, C_m_b: Array | None) -> float:
+    def _measure(self, kind: str, C_m_b: Array | None) -> float:
         assert self._filter is not None and self._nav is not None
         n = self.layout.size
-        lat, _, h = self._position
         value = np.asarray(self._source(kind, self._k), dtype=np.float64)
         state = self._nav.state
         if kind in (ZERO_VELOCITY, VELOCITY_N):
@@ -623,23 +729,39 @@ class FilterNavigator:
         self._nav.correct(attitude_error_n=x[PHI],
                           velocity_error_n=np.array([x[DV_E], x[DV_N], 0.0]),
                           latitude_error=float(x[DLAT]), longitude_error=float(x[DLON]))
-        self._calibration = _fed_back(self._calibration, self.layout, x)
-        self._nav.set_calibration(self._calibration)
-        self._C_last = self._nav.state.C_m_n
+        if np.any(x[NAV_SIZE:]):
+            self._calibration = _fed_back(self._calibration, self.layout, x)
+            self._nav.set_calibration(self._calibration)
+        self._q_last = self._nav.q_m_n
         self._filter.reset()
 
-    def _record(self, measured: tuple[str, ...], nis: tuple[float, ...]) -> None:
-        assert self._filter is not None and self._nav is not None
-        epoch = (self._k - self._k_coarse) // self._interval
-        keep_P = self._phase == PHASE_FINE or self._k == self._k_align \
-            or epoch % self._cov_every == 0
-        s = self._nav.state
-        self._records.append(FilterRecord(
-            sample=self._k, phase=self._phase, q_m_n=self._nav.q_m_n, v_n=s.v_n[:2].copy(),
-            latitude=s.latitude, longitude=s.longitude, sigma=self._filter.sigma,
-            P=self._filter.P.copy() if keep_P else None,
-            calibration=self._calibration,
-            measured=measured, nis=nis))
+
+@dataclass(frozen=True)
+class _Output:
+    sample: IntArray
+    q_m_n: Array
+    v_n: Array
+    latitude: Array
+    longitude: Array
+
+    def without_last(self) -> '_Output':
+        return _Output(self.sample[:-1], self.q_m_n[:-1], self.v_n[:-1], self.latitude[:-1],
+                       self.longitude[:-1])
+
+
+def _collect(pieces: Sequence[_Output], rate_hz: float, height: float) -> NavOutput:
+    if pieces:
+        sample = np.concatenate([p.sample for p in pieces])
+        q = np.concatenate([p.q_m_n for p in pieces])
+        v = np.concatenate([p.v_n for p in pieces])
+        lat = np.concatenate([p.latitude for p in pieces])
+        lon = np.concatenate([p.longitude for p in pieces])
+    else:
+        sample = np.zeros(0, dtype=np.int64)
+        q, v = np.zeros((0, 4)), np.zeros((0, 3))
+        lat, lon = np.zeros(0), np.zeros(0)
+    return NavOutput(sample=sample, time=sample / rate_hz, q_m_n=q, v_n=v, latitude=lat,
+                     longitude=lon, height=np.full(sample.shape[0], height))
 
 
 def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibration:

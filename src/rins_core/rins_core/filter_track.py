@@ -21,9 +21,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import stats  # type: ignore[import-untyped]
 
-from rins_core.filter_nav import FilterRecord
+from rins_core.filter_nav import EpochRecords
 from rins_core.imu_model import ImuErrorModel
-from rins_core.ins_filter import DLAT, DLON, DV, GYRO, PHI, StateLayout
+from rins_core.ins_filter import DLAT, DLON, DV, GYRO, NAV_SIZE, PHI, StateLayout
 from rins_core.nav_errors import attitude_error
 from rins_core.rotation import dcm_from_quat, euler_from_dcm
 from rins_core.strapdown import Calibration, error_matrix
@@ -112,7 +112,7 @@ class FilterTrack:
 
 
 def track_from_records(
-    records: list[FilterRecord], layout: StateLayout, *, rate_hz: float,
+    records: EpochRecords, layout: StateLayout, *, rate_hz: float,
     true_C_m_n: ArrayLike, true_C_b_n: ArrayLike, true_v_n: ArrayLike,
     true_latitude: ArrayLike, true_longitude: ArrayLike, C_m_b: ArrayLike,
     errors: ImuErrorModel,
@@ -122,7 +122,7 @@ def track_from_records(
 
     Parameters
     ----------
-    records : FilterRecord list (E)
+    records : EpochRecords (E epochs)
     layout : the filter's StateLayout
     rate_hz : IMU rate
     true_C_m_n, true_C_b_n : (E, 3, 3) arrays, true IMU and vehicle attitude
@@ -132,35 +132,30 @@ def track_from_records(
     """
     E = len(records)
     n = layout.size
-    sample = np.array([r.sample for r in records], dtype=np.int64)
-    if E == 0:
-        empty = np.zeros((0, n))
-        return FilterTrack(sample=sample, time=np.zeros(0), phase=np.zeros(0, dtype=np.int64),
-                           sigma=empty, error=empty, heading_error=np.zeros(0),
-                           nees=np.zeros(0), nees_attitude=np.zeros(0),
-                           labels=tuple(layout.labels()))
-    C_nav = dcm_from_quat(np.array([r.q_m_n for r in records]))
+    C_nav = dcm_from_quat(records.q_m_n) if E else np.zeros((0, 3, 3))
     error = np.zeros((E, n))
-    error[:, PHI] = attitude_error(C_nav, true_C_m_n)
-    error[:, DV] = np.array([r.v_n for r in records]) - np.asarray(true_v_n)[:, :2]
-    error[:, DLAT] = np.array([r.latitude for r in records]) - np.asarray(true_latitude)
-    error[:, DLON] = np.array([r.longitude for r in records]) - np.asarray(true_longitude)
-    for e, r in enumerate(records):
-        error[e, 7:] = residual_sensor_errors(layout, r.calibration, errors)
-    heading_nav, _, _ = euler_from_dcm(C_nav @ np.swapaxes(np.asarray(C_m_b), -1, -2))
-    heading_true, _, _ = euler_from_dcm(np.asarray(true_C_b_n))
+    error[:, PHI] = attitude_error(C_nav, true_C_m_n) if E else np.zeros((0, 3))
+    error[:, DV] = records.v_n - np.asarray(true_v_n).reshape(E, 3)[:, :2]
+    error[:, DLAT] = records.latitude - np.asarray(true_latitude)
+    error[:, DLON] = records.longitude - np.asarray(true_longitude)
+    for index, calibration in enumerate(records.calibrations):
+        rows = records.calibration_index == index
+        if np.any(rows):
+            error[rows, NAV_SIZE:] = residual_sensor_errors(layout, calibration, errors)
+    heading_nav = euler_from_dcm(C_nav @ np.swapaxes(np.asarray(C_m_b), -1, -2))[0]
+    heading_true = euler_from_dcm(np.asarray(true_C_b_n).reshape(E, 3, 3))[0]
     d_heading = heading_nav - heading_true
     d_heading = d_heading - 2.0 * np.pi * np.round(d_heading / (2.0 * np.pi))
     full = np.full(E, np.nan)
     att = np.full(E, np.nan)
-    for e, r in enumerate(records):
-        if r.P is not None:
-            full[e] = nees(error[e], r.P)
-            att[e] = nees(error[e, PHI], r.P[PHI, PHI])
+    for e in np.nonzero(records.P_index >= 0)[0]:
+        P = records.P[records.P_index[e]]
+        full[e] = nees(error[e], P)
+        att[e] = nees(error[e, PHI], P[PHI, PHI])
     return FilterTrack(
-        sample=sample, time=sample / rate_hz, phase=np.array([r.phase for r in records]),
-        sigma=np.array([r.sigma for r in records]), error=error, heading_error=d_heading,
-        nees=full, nees_attitude=att, labels=tuple(layout.labels()))
+        sample=records.sample, time=records.sample / rate_hz, phase=records.phase,
+        sigma=records.sigma, error=error, heading_error=d_heading, nees=full,
+        nees_attitude=att, labels=tuple(layout.labels()))
 
 
 def concatenate_tracks(parts: list[FilterTrack]) -> FilterTrack:

@@ -67,11 +67,22 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core.earth import OMEGA_IE, radii_kernel
+from rins_core._filter_kernels import (
+    SUM_C,
+    SUM_C_DTHETA,
+    SUM_C_DV,
+    SUMS_SIZE,
+    error_dynamics_kernel,
+    interval_sums_kernel,
+    process_noise_kernel,
+    propagate_epochs_kernel,
+)
+from rins_core.earth import radii_kernel
 from rins_core.params import ConfigError
 from rins_core.rotation import skew
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 # Navigation blocks: fixed positions at the front of every layout.
 PHI = slice(0, 3)
@@ -203,6 +214,11 @@ class StateLayout:
         """True when the layout has block ``name``."""
         return name in self._slices
 
+    @property
+    def needs_full_sums(self) -> bool:
+        """True when a state scales with the rate or specific force (not only biases)."""
+        return any(j is not None for b in self.blocks for _, j in b.terms)
+
     def labels(self) -> list[str]:
         """One label per state, e.g. ``phi_E``, ``gyro_bias[0]``."""
         out = ['phi_E', 'phi_N', 'phi_U', 'dv_E', 'dv_N', 'dlat', 'dlon']
@@ -236,31 +252,42 @@ class IntervalSums:
         result: Array = np.einsum('aii->a', self.C_dv)
         return result
 
+    def flat(self) -> Array:
+        """The row of :mod:`rins_core._filter_kernels` (``SUMS_SIZE`` numbers)."""
+        return np.concatenate([self.C_dt.reshape(-1), self.C_dtheta.reshape(-1),
+                               self.C_dv.reshape(-1)])
 
-def interval_sums(C_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike,
+    @classmethod
+    def from_flat(cls, row: ArrayLike, duration: float) -> 'IntervalSums':
+        """The inverse of :meth:`flat`."""
+        r = np.asarray(row, dtype=np.float64)
+        return cls(duration=duration, C_dt=r[SUM_C:SUM_C_DTHETA].reshape(3, 3),
+                   C_dtheta=r[SUM_C_DTHETA:SUM_C_DV].reshape(3, 3, 3),
+                   C_dv=r[SUM_C_DV:SUMS_SIZE].reshape(3, 3, 3))
+
+
+def interval_sums(q_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike,
                   dt: float) -> IntervalSums:
     """
-    :class:`IntervalSums` from the attitudes at the ``N + 1`` ticks of ``N`` samples.
+    :class:`IntervalSums` of ``N`` samples from the attitudes at their ``N + 1`` ticks.
 
     Each sample's increments are referred to the mean of the attitudes at its two ends
     (midpoint rule: second order, as the strapdown).
 
     Parameters
     ----------
-    C_m_n : (N + 1, 3, 3) array, IMU attitude at the interval start and after each sample
+    q_m_n : (N + 1, 4) array, ``q_m_n`` at the interval start and after each sample
     dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s) in ``m``
     dt : float, s, sample interval
     """
-    C = np.asarray(C_m_n, dtype=np.float64)
-    mid = 0.5 * (C[:-1] + C[1:])
-    theta = np.asarray(dtheta_m, dtype=np.float64)
-    vel = np.asarray(dv_m, dtype=np.float64)
-    return IntervalSums(
-        duration=dt * theta.shape[0],
-        C_dt=mid.sum(axis=0) * dt,
-        C_dtheta=np.einsum('kai,kj->aij', mid, theta),
-        C_dv=np.einsum('kai,kj->aij', mid, vel),
-    )
+    q = np.ascontiguousarray(q_m_n, dtype=np.float64)
+    theta = np.ascontiguousarray(dtheta_m, dtype=np.float64)
+    vel = np.ascontiguousarray(dv_m, dtype=np.float64)
+    n = theta.shape[0]
+    acc = np.zeros(SUMS_SIZE)
+    out = np.zeros((1, SUMS_SIZE))
+    interval_sums_kernel(q[0], q[1:], theta, vel, dt, 0, n + 1, acc, out, True)
+    return IntervalSums.from_flat(acc, dt * n)
 
 
 @dataclass(frozen=True)
@@ -276,6 +303,26 @@ class ProcessNoise:
 
     gyro_arw: Array
     accel_vrw: Array
+
+
+@dataclass(frozen=True)
+class _KernelLayout:
+    triad: IntArray
+    term_i: IntArray
+    term_j: IntArray
+    random_walk: Array
+
+
+def _kernel_layout(layout: 'StateLayout') -> _KernelLayout:
+    triad, term_i, term_j, walk = [], [], [], []
+    for block in layout.blocks:
+        for (i, j), rw in zip(block.terms, block.random_walk, strict=True):
+            triad.append(0 if block.triad == GYRO else 1)
+            term_i.append(i)
+            term_j.append(-1 if j is None else j)
+            walk.append(float(rw))
+    return _KernelLayout(np.array(triad, dtype=np.int64), np.array(term_i, dtype=np.int64),
+                         np.array(term_j, dtype=np.int64), np.array(walk))
 
 
 def error_dynamics(layout: StateLayout, sums: IntervalSums, *, latitude: float,
@@ -294,49 +341,11 @@ def error_dynamics(layout: StateLayout, sums: IntervalSums, *, latitude: float,
     -------
     (n, n) array
     """
-    T = sums.duration
     v = np.asarray(v_n, dtype=np.float64)
-    v_e, v_north = float(v[0]), float(v[1])
-    R_M, R_N = radii_kernel(latitude)
-    rm = R_M + height
-    rn = R_N + height
-    s, c = math.sin(latitude), math.cos(latitude)
-    t = s / c
-    w_in = np.array([-v_north / rm, OMEGA_IE * c + v_e / rn, OMEGA_IE * s + v_e * t / rn])
-    n = layout.size
-    A = np.zeros((n, n))
-    A[PHI, PHI] = -skew(w_in) * T
-    A[PHI_E, DV_N] = -T / rm
-    A[PHI_N, DV_E] = T / rn
-    A[PHI_U, DV_E] = t * T / rn
-    A[PHI_N, DLAT] = -OMEGA_IE * s * T
-    A[PHI_U, DLAT] = (OMEGA_IE * c + v_e / (c * c * rn)) * T
-    # f_n x phi, horizontal rows, with integral f_n dt.
-    f = sums.dv_n
-    A[DV_E, PHI_N] = -f[2]
-    A[DV_E, PHI_U] = f[1]
-    A[DV_N, PHI_E] = f[2]
-    A[DV_N, PHI_U] = -f[0]
-    # Coriolis: -(2 w_ie + w_en) x dv - (2 dw_ie + dw_en) x v, horizontal (as the strapdown).
-    a_up = 2.0 * OMEGA_IE * s + v_e * t / rn
-    d_aup_dlat = 2.0 * OMEGA_IE * c + v_e / (c * c * rn)
-    A[DV_E, DV_E] = v_north * t / rn * T
-    A[DV_E, DV_N] = a_up * T
-    A[DV_E, DLAT] = v_north * d_aup_dlat * T
-    A[DV_N, DV_E] = (-a_up - v_e * t / rn) * T
-    A[DV_N, DLAT] = -v_e * d_aup_dlat * T
-    A[DLAT, DV_N] = T / rm
-    A[DLON, DV_E] = T / (rn * c)
-    A[DLON, DLAT] = v_e * t / (rn * c) * T
-    for block in layout.blocks:
-        cols = layout.index(block.name)
-        for col, (i, j) in zip(range(cols.start, cols.stop), block.terms, strict=True):
-            if block.triad == GYRO:
-                effect = sums.C_dt[:, i] if j is None else sums.C_dtheta[:, i, j]
-                A[PHI, col] = -effect
-            else:
-                effect = sums.C_dt[:, i] if j is None else sums.C_dv[:, i, j]
-                A[DV, col] = effect[:2]
+    k = _kernel_layout(layout)
+    A = np.zeros((layout.size, layout.size))
+    error_dynamics_kernel(A, sums.flat(), sums.duration, float(latitude), float(height),
+                          float(v[0]), float(v[1]), k.triad, k.term_i, k.term_j)
     return A
 
 
@@ -348,18 +357,20 @@ def process_noise(layout: StateLayout, sums: IntervalSums, noise: ProcessNoise) 
     -------
     (n, n) array
     """
-    C = sums.C_dt / sums.duration
+    k = _kernel_layout(layout)
     Q = np.zeros((layout.size, layout.size))
-    Q[PHI, PHI] = C @ np.diag(noise.gyro_arw**2) @ C.T
-    Q[DV, DV] = (C @ np.diag(noise.accel_vrw**2) @ C.T)[:2, :2]
-    for block in layout.blocks:
-        cols = layout.index(block.name)
-        Q[cols, cols] = np.diag(block.random_walk**2)
+    process_noise_kernel(Q, sums.flat(), sums.duration, np.asarray(noise.gyro_arw),
+                         np.asarray(noise.accel_vrw), k.random_walk)
     return Q
 
 
 def discretise(A: Array, Q: Array, duration: float) -> tuple[Array, Array]:
-    """``Phi = I + A + A^2 / 2`` and ``Q_d = (Phi Q Phi^T + Q) T / 2``."""
+    """
+    ``Phi = I + A + A^2 / 2`` and ``Q_d = (Phi Q Phi^T + Q) T / 2``.
+
+    What :func:`rins_core._filter_kernels.propagate_kernel` applies to ``P``, spelled out
+    for a single step (tests, diagnostics).
+    """
     Phi = np.eye(A.shape[0]) + A + 0.5 * (A @ A)
     Qd = 0.5 * (Phi @ Q @ Phi.T + Q) * duration
     return Phi, Qd
@@ -402,13 +413,51 @@ class ErrorStateFilter:
             raise FilterError('P0: not symmetric')
         self.layout = layout
         self.x = np.zeros(layout.size)
-        self.P = 0.5 * (P + P.T)
+        self.P = np.ascontiguousarray(0.5 * (P + P.T))
+        self._kernel = _kernel_layout(layout)
 
     def predict(self, Phi: Array, Qd: Array) -> None:
-        """Time update ``x = Phi x``, ``P = Phi P Phi^T + Q_d``."""
+        """Time update ``x = Phi x``, ``P = Phi P Phi^T + Q_d`` with a given transition."""
         self.x = Phi @ self.x
         P = Phi @ self.P @ Phi.T + Qd
         self.P = 0.5 * (P + P.T)
+
+    def time_update(self, sums: ArrayLike, *, duration: float, latitude: ArrayLike,
+                    v_e: ArrayLike, v_north: ArrayLike, height: float,
+                    noise: ProcessNoise) -> Array:
+        """
+        Covariance time updates over ``E`` consecutive intervals (compiled, one call).
+
+        The error state must be zero (closed loop: it is, between updates).
+
+        Parameters
+        ----------
+        sums : (E, SUMS_SIZE) array, the intervals' sums (:meth:`IntervalSums.flat`)
+        duration : float, s, each interval's length
+        latitude, v_e, v_north : (E,) arrays, navigation state at each interval's end
+        height : float, m
+        noise : ProcessNoise
+
+        Returns
+        -------
+        (E, n) array, ``sqrt(diag P)`` after each interval
+        """
+        if np.any(self.x):
+            raise FilterError('time_update: the error state is not zero (feed it back first)')
+        rows = np.ascontiguousarray(sums, dtype=np.float64).reshape(-1, SUMS_SIZE)
+        E = rows.shape[0]
+        sigma = np.empty((E, self.layout.size))
+        if E == 0:
+            return sigma
+        k = self._kernel
+        propagate_epochs_kernel(
+            self.P, rows, np.ascontiguousarray(latitude, dtype=np.float64).reshape(E),
+            np.ascontiguousarray(v_e, dtype=np.float64).reshape(E),
+            np.ascontiguousarray(v_north, dtype=np.float64).reshape(E), float(height),
+            float(duration), k.triad, k.term_i, k.term_j,
+            np.ascontiguousarray(noise.gyro_arw, dtype=np.float64),
+            np.ascontiguousarray(noise.accel_vrw, dtype=np.float64), k.random_walk, sigma)
+        return sigma
 
     def update(self, residual: ArrayLike, H: ArrayLike, R: ArrayLike) -> UpdateResult:
         """
@@ -430,7 +479,7 @@ class ErrorStateFilter:
         self.x = self.x + K @ innovation
         IKH = np.eye(self.layout.size) - K @ Hm
         P = IKH @ self.P @ IKH.T + K @ Rm @ K.T
-        self.P = 0.5 * (P + P.T)
+        self.P = np.ascontiguousarray(0.5 * (P + P.T))
         nis = float(innovation @ np.linalg.solve(S, innovation))
         return UpdateResult(innovation=innovation, innovation_covariance=S, nis=nis)
 

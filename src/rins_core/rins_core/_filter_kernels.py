@@ -1,0 +1,290 @@
+"""
+Compiled kernels of the error-state filter: interval sums, error dynamics, time update.
+
+The one implementation of these steps (:mod:`rins_core.ins_filter` wraps them for single
+calls): a 72 h run has 259200 filter epochs, so the per-epoch work has to run compiled and
+many epochs per call. See :mod:`rins_core.ins_filter` for the equations.
+
+Flat layouts
+------------
+Interval sums, one row of ``SUMS_SIZE`` numbers: ``integral C_m_n dt`` (9, row-major),
+``integral C_m_n[a, i] w_m[j] dt`` (27, index ``9 + 9 a + 3 i + j``) and
+``integral C_m_n[a, i] f_m[j] dt`` (27, index ``36 + 9 a + 3 i + j``).
+
+Sensor-error states (after the ``NAV_SIZE`` navigation states), one entry per state:
+``triad`` (0 gyro, 1 accelerometer), ``term_i``, ``term_j`` (-1 for a bias) and the
+state's random-walk density.
+"""
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rins_core._jit import jit
+from rins_core.earth import OMEGA_IE, radii_kernel
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+SUMS_SIZE = 63
+SUM_C = 0
+SUM_C_DTHETA = 9
+SUM_C_DV = 36
+NAV_STATES = 7
+
+
+@jit
+def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array, dt: float,
+                         position: int, interval: int, acc: Array, out: Array,
+                         full: bool) -> int:
+    """
+    Accumulate the interval sums over ``N`` samples; write a row per completed interval.
+
+    Parameters
+    ----------
+    q_start : (4,) array, ``q_m_n`` before the first sample
+    q : (N, 4) array, ``q_m_n`` after each sample (the strapdown's)
+    dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s)
+    dt : float, s
+    position : int, samples of the current interval already in ``acc`` (0 .. interval-1)
+    interval : int, samples per interval
+    acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
+    out : (E, SUMS_SIZE) array, the sums of each interval completed here
+    full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
+        the specific-force sums (all that bias-only states need), the rest left zero
+
+    Returns
+    -------
+    int, rows written. Each sample's increments are referred to the mean of the attitudes
+    at its two ends (midpoint rule).
+    """
+    written = 0
+    p0, p1, p2, p3 = q_start[0], q_start[1], q_start[2], q_start[3]
+    C0 = np.empty(9)
+    C1 = np.empty(9)
+    _dcm(p0, p1, p2, p3, C0)
+    for k in range(q.shape[0]):
+        _dcm(q[k, 0], q[k, 1], q[k, 2], q[k, 3], C1)
+        for a in range(3):
+            for i in range(3):
+                c = 0.5 * (C0[3 * a + i] + C1[3 * a + i])
+                acc[SUM_C + 3 * a + i] += c * dt
+                if full:
+                    for j in range(3):
+                        acc[SUM_C_DTHETA + 9 * a + 3 * i + j] += c * dtheta_m[k, j]
+                        acc[SUM_C_DV + 9 * a + 3 * i + j] += c * dv_m[k, j]
+                else:
+                    acc[SUM_C_DV + 9 * a + 4 * i] += c * dv_m[k, i]
+        for m in range(9):
+            C0[m] = C1[m]
+        position += 1
+        if position == interval:
+            for m in range(SUMS_SIZE):
+                out[written, m] = acc[m]
+                acc[m] = 0.0
+            written += 1
+            position = 0
+    return written
+
+
+@jit
+def _dcm(x: float, y: float, z: float, w: float, C: Array) -> None:
+    """Row-major ``C_m_n`` of the unit quaternion ``[x, y, z, w]``."""
+    C[0] = 1.0 - 2.0 * (y * y + z * z)
+    C[1] = 2.0 * (x * y - z * w)
+    C[2] = 2.0 * (x * z + y * w)
+    C[3] = 2.0 * (x * y + z * w)
+    C[4] = 1.0 - 2.0 * (x * x + z * z)
+    C[5] = 2.0 * (y * z - x * w)
+    C[6] = 2.0 * (x * z - y * w)
+    C[7] = 2.0 * (y * z + x * w)
+    C[8] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@jit
+def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, height: float,
+                          v_e: float, v_north: float, triad: IntArray, term_i: IntArray,
+                          term_j: IntArray) -> None:
+    """
+    Fill ``A = integral F dt`` (``A`` zeroed by the caller); see :mod:`rins_core.ins_filter`.
+
+    Parameters
+    ----------
+    A : (n, n) array
+    sums : (SUMS_SIZE,) array, the interval sums
+    T : float, s, interval duration
+    latitude, height : rad, m; v_e, v_north : m/s, the navigation state (slow terms)
+    triad, term_i, term_j : (n - 7,) int arrays, the sensor-error states
+    """
+    R_M, R_N = radii_kernel(latitude)
+    rm = R_M + height
+    rn = R_N + height
+    s = math.sin(latitude)
+    c = math.cos(latitude)
+    t = s / c
+    w0 = -v_north / rm
+    w1 = OMEGA_IE * c + v_e / rn
+    w2 = OMEGA_IE * s + v_e * t / rn
+    # -[w_in x] T
+    A[0, 1] = w2 * T
+    A[0, 2] = -w1 * T
+    A[1, 0] = -w2 * T
+    A[1, 2] = w0 * T
+    A[2, 0] = w1 * T
+    A[2, 1] = -w0 * T
+    # delta w_in_n from the velocity and latitude errors.
+    A[0, 4] = -T / rm
+    A[1, 3] = T / rn
+    A[2, 3] = t * T / rn
+    A[1, 5] = -OMEGA_IE * s * T
+    A[2, 5] = (OMEGA_IE * c + v_e / (c * c * rn)) * T
+    # f_n x phi with integral f_n dt, horizontal rows.
+    f0 = sums[SUM_C_DV + 0] + sums[SUM_C_DV + 4] + sums[SUM_C_DV + 8]
+    f1 = sums[SUM_C_DV + 9] + sums[SUM_C_DV + 13] + sums[SUM_C_DV + 17]
+    f2 = sums[SUM_C_DV + 18] + sums[SUM_C_DV + 22] + sums[SUM_C_DV + 26]
+    A[3, 1] = -f2
+    A[3, 2] = f1
+    A[4, 0] = f2
+    A[4, 2] = -f0
+    # Coriolis: -(2 w_ie + w_en) x dv - (2 dw_ie + dw_en) x v, horizontal (as the strapdown).
+    a_up = 2.0 * OMEGA_IE * s + v_e * t / rn
+    d_aup_dlat = 2.0 * OMEGA_IE * c + v_e / (c * c * rn)
+    A[3, 3] = v_north * t / rn * T
+    A[3, 4] = a_up * T
+    A[3, 5] = v_north * d_aup_dlat * T
+    A[4, 3] = (-a_up - v_e * t / rn) * T
+    A[4, 5] = -v_e * d_aup_dlat * T
+    A[5, 4] = T / rm
+    A[6, 3] = T / (rn * c)
+    A[6, 5] = v_e * t / (rn * c) * T
+    for m in range(triad.shape[0]):
+        col = NAV_STATES + m
+        i = term_i[m]
+        j = term_j[m]
+        for a in range(3):
+            if j < 0:
+                effect = sums[SUM_C + 3 * a + i]
+            elif triad[m] == 0:
+                effect = sums[SUM_C_DTHETA + 9 * a + 3 * i + j]
+            else:
+                effect = sums[SUM_C_DV + 9 * a + 3 * i + j]
+            if triad[m] == 0:
+                A[a, col] = -effect
+            elif a < 2:
+                A[3 + a, col] = effect
+
+
+@jit
+def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel_vrw: Array,
+                         random_walk: Array) -> None:
+    """
+    Fill the continuous noise covariance ``G Q G^T`` (``Q`` zeroed by the caller).
+
+    ``C diag(N^2) C^T`` with the interval mean ``C = integral C_m_n dt / T``.
+    """
+    for a in range(3):
+        for b in range(3):
+            g = 0.0
+            v = 0.0
+            for i in range(3):
+                cc = sums[SUM_C + 3 * a + i] * sums[SUM_C + 3 * b + i] / (T * T)
+                g += cc * gyro_arw[i] * gyro_arw[i]
+                v += cc * accel_vrw[i] * accel_vrw[i]
+            Q[a, b] = g
+            if a < 2 and b < 2:
+                Q[3 + a, 3 + b] = v
+    for m in range(random_walk.shape[0]):
+        Q[NAV_STATES + m, NAV_STATES + m] = random_walk[m] * random_walk[m]
+
+
+@jit
+def _matmul(X: Array, Y: Array, out: Array) -> None:
+    n = X.shape[0]
+    for r in range(n):
+        for c in range(n):
+            out[r, c] = 0.0
+        for k in range(n):
+            x = X[r, k]
+            if x != 0.0:
+                for c in range(n):
+                    out[r, c] += x * Y[k, c]
+
+
+@jit
+def _matmul_t(X: Array, Y: Array, out: Array) -> None:
+    """``out = X @ Y.T``."""
+    n = X.shape[0]
+    for r in range(n):
+        for c in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += X[r, k] * Y[c, k]
+            out[r, c] = acc
+
+
+@jit
+def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> None:
+    """
+    ``Phi = I + A + A^2 / 2``; ``P <- Phi P Phi^T + (Phi Q Phi^T + Q) T / 2``, symmetrised.
+
+    Parameters
+    ----------
+    P : (n, n) array, updated in place
+    A, Q : (n, n) arrays; A is overwritten with Phi
+    T : float, s
+    work : (3, n, n) scratch array
+    """
+    n = P.shape[0]
+    AA = work[0]
+    _matmul(A, A, AA)
+    for r in range(n):
+        for c in range(n):
+            A[r, c] += 0.5 * AA[r, c]
+        A[r, r] += 1.0
+    # P + Q T / 2 first, so that one congruence gives Phi (P + Q T/2) Phi^T.
+    for r in range(n):
+        for c in range(n):
+            work[1, r, c] = P[r, c] + 0.5 * T * Q[r, c]
+    _matmul(A, work[1], work[2])
+    _matmul_t(work[2], A, work[1])
+    for r in range(n):
+        for c in range(r, n):
+            value = 0.5 * (work[1, r, c] + work[1, c, r]) + 0.5 * T * Q[r, c]
+            P[r, c] = value
+            P[c, r] = value
+
+
+@jit
+def propagate_epochs_kernel(
+    P: Array, sums: Array, latitude: Array, v_e: Array, v_north: Array, height: float,
+    T: float, triad: IntArray, term_i: IntArray, term_j: IntArray, gyro_arw: Array,
+    accel_vrw: Array, random_walk: Array, out_sigma: Array,
+) -> None:
+    """
+    Time updates of ``P`` over ``E`` consecutive intervals; the sigma after each.
+
+    Parameters
+    ----------
+    P : (n, n) array, updated in place
+    sums : (E, SUMS_SIZE) array, each interval's sums
+    latitude, v_e, v_north : (E,) arrays, navigation state at each interval's end
+    height : float, m
+    T : float, s, interval duration
+    triad, term_i, term_j, random_walk : the sensor-error states
+    gyro_arw, accel_vrw : (3,) arrays, process noise
+    out_sigma : (E, n) array, ``sqrt(diag P)`` after each update
+    """
+    n = P.shape[0]
+    A = np.empty((n, n))
+    Q = np.empty((n, n))
+    work = np.empty((3, n, n))
+    for e in range(sums.shape[0]):
+        A[:, :] = 0.0
+        Q[:, :] = 0.0
+        error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
+                              term_i, term_j)
+        process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, random_walk)
+        propagate_kernel(P, A, Q, T, work)
+        for r in range(n):
+            out_sigma[e, r] = math.sqrt(max(P[r, r], 0.0))
