@@ -144,8 +144,8 @@ nav_node:
     filter_enabled: false
     # rate of the filter epochs (time update, measurements, feedback); the IMU rate divided by a whole number [Hz]; default 1.0
     filter_rate_hz: 1.0
-    # sensor-error states of the filter besides attitude, velocity and position: gyro and accelerometer bias, plus scale factors, plus the six installation angles of each triad; one of: bias, bias,scale_factor, bias,scale_factor,installation; default 'bias'
-    filter_sensor_errors: 'bias'
+    # sensor-error states of the filter besides attitude, velocity and position: gyro and accelerometer bias (3 + 3), plus scale factors (3 + 3), plus the installation angles (6 of the gyro, the 3 symmetric ones of the accelerometer, which define the IMU frame); one of: bias, bias,scale_factor, bias,scale_factor,installation; default 'bias,scale_factor,installation'
+    filter_sensor_errors: 'bias,scale_factor,installation'
     # gyro angle random walk the filter assumes (process noise), one value or x y z [deg/sqrt(h)]; default [0.0003]
     filter_gyro_arw_deg_per_sqrt_h: [0.0003]
     # accelerometer white noise the filter assumes (velocity random walk), one value or x y z [micro-g/sqrt(Hz)]; default [1.0]

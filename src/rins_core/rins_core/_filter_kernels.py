@@ -11,9 +11,10 @@ Interval sums, one row of ``SUMS_SIZE`` numbers: ``integral C_m_n dt`` (9, row-m
 ``integral C_m_n[a, i] w_m[j] dt`` (27, index ``9 + 9 a + 3 i + j``) and
 ``integral C_m_n[a, i] f_m[j] dt`` (27, index ``36 + 9 a + 3 i + j``).
 
-Sensor-error states (after the ``NAV_SIZE`` navigation states), one entry per state:
-``triad`` (0 gyro, 1 accelerometer), ``term_i``, ``term_j`` (-1 for a bias) and the
-state's random-walk density.
+Sensor-error states (after the ``NAV_SIZE`` navigation states), one row per state:
+``triad`` (0 gyro, 1 accelerometer), ``term_i`` and ``term_j`` (one column per pair the
+state acts through; ``i = -1`` marks an unused column, ``j = -1`` a bias) and the state's
+random-walk density.
 """
 
 import math
@@ -115,7 +116,8 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
     sums : (SUMS_SIZE,) array, the interval sums
     T : float, s, interval duration
     latitude, height : rad, m; v_e, v_north : m/s, the navigation state (slow terms)
-    triad, term_i, term_j : (n - 7,) int arrays, the sensor-error states
+    triad : (n - 7,) int array; term_i, term_j : (n - 7, pairs) int arrays, the
+        sensor-error states
     """
     R_M, R_N = radii_kernel(latitude)
     rm = R_M + height
@@ -160,19 +162,22 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
     A[6, 5] = v_e * t / (rn * c) * T
     for m in range(triad.shape[0]):
         col = NAV_STATES + m
-        i = term_i[m]
-        j = term_j[m]
-        for a in range(3):
-            if j < 0:
-                effect = sums[SUM_C + 3 * a + i]
-            elif triad[m] == 0:
-                effect = sums[SUM_C_DTHETA + 9 * a + 3 * i + j]
-            else:
-                effect = sums[SUM_C_DV + 9 * a + 3 * i + j]
-            if triad[m] == 0:
-                A[a, col] = -effect
-            elif a < 2:
-                A[3 + a, col] = effect
+        for p in range(term_i.shape[1]):
+            i = term_i[m, p]
+            j = term_j[m, p]
+            if i < 0:
+                continue
+            for a in range(3):
+                if j < 0:
+                    effect = sums[SUM_C + 3 * a + i]
+                elif triad[m] == 0:
+                    effect = sums[SUM_C_DTHETA + 9 * a + 3 * i + j]
+                else:
+                    effect = sums[SUM_C_DV + 9 * a + 3 * i + j]
+                if triad[m] == 0:
+                    A[a, col] -= effect
+                elif a < 2:
+                    A[3 + a, col] += effect
 
 
 @jit
@@ -199,60 +204,71 @@ def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel
 
 
 @jit
-def _matmul(X: Array, Y: Array, out: Array) -> None:
-    n = X.shape[0]
-    for r in range(n):
-        for c in range(n):
-            out[r, c] = 0.0
-        for k in range(n):
-            x = X[r, k]
-            if x != 0.0:
-                for c in range(n):
-                    out[r, c] += x * Y[k, c]
-
-
-@jit
-def _matmul_t(X: Array, Y: Array, out: Array) -> None:
-    """``out = X @ Y.T``."""
-    n = X.shape[0]
-    for r in range(n):
-        for c in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += X[r, k] * Y[c, k]
-            out[r, c] = acc
-
-
-@jit
 def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> None:
     """
     ``Phi = I + A + A^2 / 2``; ``P <- Phi P Phi^T + (Phi Q Phi^T + Q) T / 2``, symmetrised.
 
+    Written for the filter's structure: the sensor-error states are random constants or
+    random walks, so the rows of ``A`` below the ``NAV_STATES`` navigation states are zero
+    and ``Phi = [[Phi_nn, Phi_ns], [0, I]]`` with ``Phi_nn = I + A_nn + A_nn^2 / 2``,
+    ``Phi_ns = A_ns + A_nn A_ns / 2``. With ``M = P + Q T / 2``:
+    ``P_nn <- (Phi_nn M_nn + Phi_ns M_sn) Phi_nn^T + P_ns Phi_ns^T + Q_nn T / 2``,
+    ``P_ns <- Phi_nn M_ns + Phi_ns M_ss``, ``P_ss <- M_ss + Q_ss T / 2``: a few thousand
+    multiplications instead of the dense ``n^3`` ones.
+
     Parameters
     ----------
     P : (n, n) array, updated in place
-    A, Q : (n, n) arrays; A is overwritten with Phi
+    A, Q : (n, n) arrays (``Q`` block diagonal: navigation and sensor blocks)
     T : float, s
-    work : (3, n, n) scratch array
+    work : (NAV_STATES, n) scratch array
     """
     n = P.shape[0]
-    AA = work[0]
-    _matmul(A, A, AA)
-    for r in range(n):
-        for c in range(n):
-            A[r, c] += 0.5 * AA[r, c]
-        A[r, r] += 1.0
-    # P + Q T / 2 first, so that one congruence gives Phi (P + Q T/2) Phi^T.
-    for r in range(n):
-        for c in range(n):
-            work[1, r, c] = P[r, c] + 0.5 * T * Q[r, c]
-    _matmul(A, work[1], work[2])
-    _matmul_t(work[2], A, work[1])
-    for r in range(n):
-        for c in range(r, n):
-            value = 0.5 * (work[1, r, c] + work[1, c, r]) + 0.5 * T * Q[r, c]
-            P[r, c] = value
-            P[c, r] = value
+    r = NAV_STATES
+    h = 0.5 * T
+    Phi = work  # rows 0..r-1: [Phi_nn | Phi_ns]
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(r):
+                acc += A[i, k] * A[k, j]
+            Phi[i, j] = A[i, j] + 0.5 * acc
+        Phi[i, i] += 1.0
+    # M = P + Q T / 2 in place (Q is block diagonal: only the nn and ss blocks).
+    for i in range(n):
+        for j in range(n):
+            P[i, j] += h * Q[i, j]
+    # Rows of Phi M (the first r rows of Phi M over all n columns).
+    PM = np.empty((r, n))
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += Phi[i, k] * P[k, j]
+            PM[i, j] = acc
+    # P_nn = (Phi M)[:, :] Phi^T restricted to the first r columns of Phi^T.
+    Pnn = np.empty((r, r))
+    for i in range(r):
+        for j in range(r):
+            acc = 0.0
+            for k in range(n):
+                acc += PM[i, k] * Phi[j, k]
+            Pnn[i, j] = acc
+    # P_ns = (Phi M)[:, r:] (the sensor rows of Phi are [0 I]).
+    for i in range(r):
+        for j in range(r, n):
+            P[i, j] = PM[i, j]
+            P[j, i] = PM[i, j]
+    for i in range(r):
+        for j in range(i, r):
+            value = 0.5 * (Pnn[i, j] + Pnn[j, i]) + h * Q[i, j]
+            P[i, j] = value
+            P[j, i] = value
+    for i in range(r, n):
+        for j in range(i, n):
+            value = 0.5 * (P[i, j] + P[j, i]) + h * Q[i, j]
+            P[i, j] = value
+            P[j, i] = value
 
 
 @jit
@@ -278,7 +294,7 @@ def propagate_epochs_kernel(
     n = P.shape[0]
     A = np.empty((n, n))
     Q = np.empty((n, n))
-    work = np.empty((3, n, n))
+    work = np.empty((NAV_STATES, n))
     for e in range(sums.shape[0]):
         A[:, :] = 0.0
         Q[:, :] = 0.0

@@ -230,10 +230,11 @@ NAV_FILTER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('filter_rate_hz', 1.0,
               'rate of the filter epochs (time update, measurements, feedback); the IMU rate '
               'divided by a whole number', 'Hz', minimum=1e-3, maximum=10000.0),
-    ParamSpec('filter_sensor_errors', 'bias',
+    ParamSpec('filter_sensor_errors', 'bias,scale_factor,installation',
               'sensor-error states of the filter besides attitude, velocity and position: '
-              'gyro and accelerometer bias, plus scale factors, plus the six installation '
-              'angles of each triad', choices=FILTER_SENSOR_ERRORS),
+              'gyro and accelerometer bias (3 + 3), plus scale factors (3 + 3), plus the '
+              'installation angles (6 of the gyro, the 3 symmetric ones of the accelerometer, '
+              'which define the IMU frame)', choices=FILTER_SENSOR_ERRORS),
     ParamSpec('filter_gyro_arw_deg_per_sqrt_h', [0.0003],
               'gyro angle random walk the filter assumes (process noise), one value or x y z',
               'deg/sqrt(h)', minimum=0.0, length=(1, 3)),

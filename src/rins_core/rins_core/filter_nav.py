@@ -70,6 +70,7 @@ from rins_core.ins_filter import (
     StateLayout,
     bias_block,
     installation_block,
+    nonorthogonality_block,
     position_measurement,
     position_noise,
     scale_factor_block,
@@ -277,8 +278,10 @@ class FilterSettings:
             blocks += [scale_factor_block(GYRO, self.gyro_scale_factor_sigma),
                        scale_factor_block(ACCEL, self.accel_scale_factor_sigma)]
         if self.installation_states:
+            # The accelerometers define m up to their non-orthogonality: a rotation of both
+            # triads together is not observable from velocity and position measurements.
             blocks += [installation_block(GYRO, self.gyro_installation_sigma),
-                       installation_block(ACCEL, self.accel_installation_sigma)]
+                       nonorthogonality_block(ACCEL, self.accel_installation_sigma)]
         return StateLayout(blocks)
 
 
@@ -775,11 +778,12 @@ def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibr
         for block in layout.blocks:
             if block.triad != triad:
                 continue
-            for value, (i, j) in zip(x[layout.index(block.name)], block.terms, strict=True):
-                if j is None:
-                    e[i] += value
-                else:
-                    E[i, j] += value
+            for value, term in zip(x[layout.index(block.name)], block.terms, strict=True):
+                for i, j in term:
+                    if j is None:
+                        e[i] += value
+                    else:
+                        E[i, j] += value
         bias = np.asarray(getattr(calibration, f'{triad}_bias')) + M @ e
         entry = {'bias': bias}
         if np.any(E):

@@ -54,7 +54,9 @@ def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
         residual[triad] = (E, e)
     for block in layout.blocks:
         E, e = residual[GYRO if block.triad == GYRO else 'accel']
-        values += [float(e[i]) if j is None else float(E[i, j]) for i, j in block.terms]
+        # A state acting through several pairs (k_ij = k_ji) has their mean as true value.
+        for term in block.terms:
+            values.append(float(np.mean([e[i] if j is None else E[i, j] for i, j in term])))
     return np.array(values)
 
 

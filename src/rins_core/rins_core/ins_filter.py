@@ -111,17 +111,19 @@ class StateBlock:
     """
     A block of sensor-error states of one triad.
 
-    Each state ``x`` adds ``x`` (``j`` None) or ``x * w_m[j]`` (``j`` an axis) to the
-    residual error of axis ``i`` of the triad, where ``w_m`` is the true rate (gyro) or
-    specific force (accelerometer) in ``m``: ``delta_w_m[i] = x`` is a bias,
-    ``delta_w_m[i] = x w_m[i]`` a scale-factor error, ``x w_m[j]`` (``j != i``) the
-    installation angle ``k_ij`` of :func:`rins_core.strapdown.error_matrix`.
+    Each state ``x`` has one or more pairs ``(i, j)``; for each it adds ``x`` (``j`` None)
+    or ``x * w_m[j]`` (``j`` an axis) to the residual error of axis ``i`` of the triad,
+    where ``w_m`` is the true rate (gyro) or specific force (accelerometer) in ``m``:
+    ``delta_w_m[i] = x`` is a bias, ``delta_w_m[i] = x w_m[i]`` a scale-factor error,
+    ``x w_m[j]`` (``j != i``) the installation angle ``k_ij`` of
+    :func:`rins_core.strapdown.error_matrix`, and a state with the pairs ``(i, j)`` and
+    ``(j, i)`` a symmetric (non-orthogonality) pair ``k_ij = k_ji``.
 
     Attributes
     ----------
     name : str, unique in a layout
     triad : 'gyro' or 'accel'
-    terms : tuple of (i, j or None), one per state
+    terms : tuple, per state a tuple of its pairs ``(i, j or None)``
     sigma : (size,) array, prior standard deviation (SI: rad/s, m/s^2, dimensionless)
     random_walk : (size,) array, random-walk density of each state (unit per sqrt(s)),
         0 for a random constant
@@ -129,7 +131,7 @@ class StateBlock:
 
     name: str
     triad: str
-    terms: tuple[tuple[int, int | None], ...]
+    terms: tuple[tuple[tuple[int, int | None], ...], ...]
     sigma: Array
     random_walk: Array
 
@@ -146,9 +148,11 @@ class StateBlock:
                                   f'allowed: 1 or {n} finite numbers >= 0')
             value.setflags(write=False)
             object.__setattr__(self, key, value)
-        for i, j in self.terms:
-            if i not in (0, 1, 2) or j not in (None, 0, 1, 2):
-                raise FilterError(f'block {self.name}: term ({i}, {j}): allowed: axes 0-2')
+        for term in self.terms:
+            if not 1 <= len(term) <= MAX_PAIRS or any(
+                    i not in (0, 1, 2) or j not in (None, 0, 1, 2) for i, j in term):
+                raise FilterError(f'block {self.name}: term {term}: allowed: 1 to {MAX_PAIRS} '
+                                  'pairs (i, j) of axes 0-2 (j None for a bias)')
 
     @property
     def size(self) -> int:
@@ -156,10 +160,16 @@ class StateBlock:
         return len(self.terms)
 
 
-BIAS_TERMS = ((0, None), (1, None), (2, None))
-SCALE_FACTOR_TERMS = ((0, 0), (1, 1), (2, 2))
-INSTALLATION_TERMS = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+MAX_PAIRS = 2
+"""Most ``(i, j)`` pairs one state acts through (the compiled layout's width)."""
+
+BIAS_TERMS = (((0, None),), ((1, None),), ((2, None),))
+SCALE_FACTOR_TERMS = (((0, 0),), ((1, 1),), ((2, 2),))
+INSTALLATION_TERMS = (((0, 1),), ((0, 2),), ((1, 0),), ((1, 2),), ((2, 0),), ((2, 1),))
 """``k12 k13 k21 k23 k31 k32``, the order of :func:`rins_core.strapdown.error_matrix`."""
+NONORTHOGONALITY_TERMS = (((0, 1), (1, 0)), ((0, 2), (2, 0)), ((1, 2), (2, 1)))
+"""The symmetric part of the installation matrix: ``k12 = k21``, ``k13 = k31``,
+``k23 = k32``."""
 
 
 def bias_block(triad: str, sigma: ArrayLike, random_walk: ArrayLike = 0.0) -> StateBlock:
@@ -178,6 +188,17 @@ def installation_block(triad: str, sigma: ArrayLike) -> StateBlock:
     """The installation block of a triad (``gyro_installation``, six angles ``k_ij``)."""
     return StateBlock(f'{triad}_installation', triad, INSTALLATION_TERMS,
                       np.asarray(sigma, dtype=np.float64), np.zeros(1))
+
+
+def nonorthogonality_block(triad: str, sigma: ArrayLike) -> StateBlock:
+    """
+    The symmetric installation block of a triad (``accel_nonorthogonality``, 3 states).
+
+    ``sigma`` is that of each of the angles ``k_ij``, ``k_ji``; the state's prior is
+    the sigma of their mean, ``sigma / sqrt(2)``.
+    """
+    return StateBlock(f'{triad}_nonorthogonality', triad, NONORTHOGONALITY_TERMS,
+                      np.asarray(sigma, dtype=np.float64) / math.sqrt(2.0), np.zeros(1))
 
 
 class StateLayout:
@@ -217,7 +238,7 @@ class StateLayout:
     @property
     def needs_full_sums(self) -> bool:
         """True when a state scales with the rate or specific force (not only biases)."""
-        return any(j is not None for b in self.blocks for _, j in b.terms)
+        return any(j is not None for b in self.blocks for term in b.terms for _, j in term)
 
     def labels(self) -> list[str]:
         """One label per state, e.g. ``phi_E``, ``gyro_bias[0]``."""
@@ -314,15 +335,21 @@ class _KernelLayout:
 
 
 def _kernel_layout(layout: 'StateLayout') -> _KernelLayout:
-    triad, term_i, term_j, walk = [], [], [], []
+    triad, walk = [], []
+    term_i: list[list[int]] = []
+    term_j: list[list[int]] = []
     for block in layout.blocks:
-        for (i, j), rw in zip(block.terms, block.random_walk, strict=True):
+        for term, rw in zip(block.terms, block.random_walk, strict=True):
             triad.append(0 if block.triad == GYRO else 1)
-            term_i.append(i)
-            term_j.append(-1 if j is None else j)
+            # Unused pair slots have i = -1; a bias has j = -1.
+            pad = MAX_PAIRS - len(term)
+            term_i.append([i for i, _ in term] + [-1] * pad)
+            term_j.append([-1 if j is None else j for _, j in term] + [-1] * pad)
             walk.append(float(rw))
-    return _KernelLayout(np.array(triad, dtype=np.int64), np.array(term_i, dtype=np.int64),
-                         np.array(term_j, dtype=np.int64), np.array(walk))
+    return _KernelLayout(np.array(triad, dtype=np.int64),
+                         np.array(term_i, dtype=np.int64).reshape(-1, MAX_PAIRS),
+                         np.array(term_j, dtype=np.int64).reshape(-1, MAX_PAIRS),
+                         np.array(walk))
 
 
 def error_dynamics(layout: StateLayout, sums: IntervalSums, *, latitude: float,
