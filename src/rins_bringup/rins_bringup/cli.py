@@ -56,6 +56,8 @@ def _config_run(args: argparse.Namespace) -> int:
 def _commands() -> list[Command]:
     # One import per line: several commands are added independently.
     from rins_bringup import (
+        align_cli,
+        align_study,
         analyze,
         batch_cli,
         bench,
@@ -72,6 +74,11 @@ def _commands() -> list[Command]:
          batch_cli.compare_arguments, batch_cli.compare_run),
         ('simulate: one batch run: truth, IMU errors, navigation, error figures and a bag',
          batch_cli.simulate_arguments, batch_cli.simulate_run),
+        ('align: self-alignment alone at mooring: attitude error and filter sigma against '
+         'time, table and PNG', align_cli.align_arguments, align_cli.align_run),
+        ('align-study: Monte Carlo studies of the alignment and the filter: accuracy, NEES, '
+         'bias observability, 72 h from own alignment, aided consistency, cost',
+         align_study.study_arguments, align_study.study_run),
         ('analyze: error-modulation tables of a scheme (DESIGN 5.3), per step, with a plot',
          analyze.add_arguments, analyze.run),
         ('launch: the live system: turntable, IMU simulator, navigator and recorder processes',

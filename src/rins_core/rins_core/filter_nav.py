@@ -144,6 +144,7 @@ class FilterSchedule:
     coarse_end, align_end : int, samples ``k_c`` and ``k_a`` (0 for ``start='truth'``)
     aiding_every : dict kind -> int, filter intervals between measurements of each aiding
     covariance_every : int, filter intervals between kept covariances (navigation phase)
+    record_every : int, filter intervals between records (navigation phase)
     """
 
     interval: int
@@ -151,6 +152,7 @@ class FilterSchedule:
     align_end: int
     aiding_every: dict[str, int]
     covariance_every: int
+    record_every: int
 
 
 @dataclass(frozen=True)
@@ -179,6 +181,9 @@ class FilterSettings:
     aiding : tuple of Aiding, the navigation-phase measurements
     covariance_every_s : float, s, period of the full covariance kept in the records of
         the navigation phase (every epoch during alignment)
+    record_every_s : float, s, period of the epoch records of the navigation phase (every
+        epoch during alignment, and every measurement epoch); a multiple of the filter
+        interval
     """
 
     start: str = 'align'
@@ -204,6 +209,7 @@ class FilterSettings:
     mooring_position_sigma: float = 1.0
     aiding: tuple[Aiding, ...] = ()
     covariance_every_s: float = 60.0
+    record_every_s: float = 10.0
 
     def __post_init__(self) -> None:
         if self.start not in START_MODES:
@@ -219,7 +225,7 @@ class FilterSettings:
             value.setflags(write=False)
             object.__setattr__(self, key, value)
         for key in ('filter_rate_hz', 'zero_velocity_sigma', 'mooring_position_sigma',
-                    'covariance_every_s'):
+                    'covariance_every_s', 'record_every_s'):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0.0):
                 raise FilterError(f'{key} = {value!r}: allowed: > 0')
@@ -263,10 +269,14 @@ class FilterSettings:
         else:
             coarse = align = 0
         every = {a.kind: epochs(a.period_s, f'aiding_{a.kind}_period_s') for a in self.aiding}
+        covariance = epochs(self.covariance_every_s, 'covariance_every_s')
+        record = epochs(self.record_every_s, 'record_every_s')
+        if covariance % record:
+            raise FilterError(f'covariance_every_s = {self.covariance_every_s!r}: allowed: a '
+                              f'multiple of record_every_s ({self.record_every_s:g} s)')
         return FilterSchedule(interval=interval, coarse_end=coarse, align_end=align,
-                              aiding_every=every,
-                              covariance_every=max(1, round(self.covariance_every_s
-                                                            / interval_s)))
+                              aiding_every=every, covariance_every=covariance,
+                              record_every=record)
 
     def layout(self) -> StateLayout:
         """The state layout these settings ask for."""
@@ -409,6 +419,7 @@ class FilterNavigator:
         self._aiding_every = schedule.aiding_every
         self._aiding_sigma = {a.kind: a.sigma for a in settings.aiding}
         self._cov_every = schedule.covariance_every
+        self._record_every = schedule.record_every
         self._k_coarse = schedule.coarse_end
         self._k_align = schedule.align_end
         self._k = 0
@@ -555,7 +566,8 @@ class FilterNavigator:
             stop = self._next_measurement_epoch()
             take = n - i if stop is None else min(n - i, stop - self._k)
             pieces.append(self._segment(dtheta[i:i + take], dv[i:i + take],
-                                        steps[i:i + take], output_every))
+                                        steps[i:i + take], output_every,
+                                        ends_at_measurement=self._k + take == stop))
             i += take
             if self._k == stop:
                 self._measurement_epoch(None if C_mb is None else C_mb[i - 1])
@@ -583,8 +595,8 @@ class FilterNavigator:
         return _Output(np.array([self._k], dtype=np.int64), self._nav.q_m_n[None, :],
                        s.v_n[None, :].copy(), np.array([s.latitude]), np.array([s.longitude]))
 
-    def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int
-                 ) -> '_Output':
+    def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int, *,
+                 ends_at_measurement: bool) -> '_Output':
         """
         Strapdown over the samples, the interval sums, the covariance time updates.
 
@@ -606,7 +618,7 @@ class FilterNavigator:
         k_rel = out.sample + self._k_coarse
         ends = np.arange(E) * self._interval + (self._interval - first - 1)
         if E:
-            self._time_updates(rows, ends, out, k_rel)
+            self._time_updates(rows, ends, out, k_rel, ends_at_measurement)
         # Outputs: samples k (from power-on) that are multiples of output_every, from k_a.
         first_k = max(self._k + 1, self._k_align)
         first_k += (-first_k) % output_every
@@ -615,8 +627,8 @@ class FilterNavigator:
         return _Output(k_rel[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
                        out.longitude[keep])
 
-    def _time_updates(self, rows: Array, ends: IntArray, out: NavOutput, k_abs: IntArray
-                      ) -> None:
+    def _time_updates(self, rows: Array, ends: IntArray, out: NavOutput, k_abs: IntArray,
+                      ends_at_measurement: bool) -> None:
         """Propagate ``P`` over the intervals ending at ``ends`` (indices into ``out``)."""
         assert self._filter is not None
         T = self._interval * self._dt
@@ -642,12 +654,17 @@ class FilterNavigator:
             start = stop
         k = k_abs[ends]
         phase = np.where(k <= self._k_align, PHASE_FINE, PHASE_NAVIGATION)
+        # Records: every epoch of the alignment, the navigation's every record_every-th, and
+        # a measurement epoch (restated after its feedback).
+        rec = fine | (epoch % self._record_every == 0)
+        rec[-1] |= ends_at_measurement
         cal = self._records.calibration_index(self._calibration)
+        sel = ends[rec]
         self._records.add(
-            sample=k.astype(np.int64), phase=phase.astype(np.int64), q_m_n=out.q_m_n[ends],
-            v_n=out.v_n[ends, :2], latitude=out.latitude[ends], longitude=out.longitude[ends],
-            sigma=np.concatenate(sigma_parts), P_index=P_index,
-            calibration_index=np.full(len(ends), cal, dtype=np.int64))
+            sample=k[rec].astype(np.int64), phase=phase[rec].astype(np.int64),
+            q_m_n=out.q_m_n[sel], v_n=out.v_n[sel, :2], latitude=out.latitude[sel],
+            longitude=out.longitude[sel], sigma=np.concatenate(sigma_parts)[rec],
+            P_index=P_index[rec], calibration_index=np.full(len(sel), cal, dtype=np.int64))
 
     def _measurement_epoch(self, C_m_b: Array | None) -> None:
         """Measurements due now, the update, the feedback; the epoch's record restated."""
