@@ -96,6 +96,8 @@ def effective_parameters(config: str | Path | None, options: RunOptions
     _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
     _override(raw['nav_node'], 'start', options.start)
     if options.align_minutes is not None:
+        if not options.align_minutes > 0:
+            raise ConfigError(f'--align-minutes = {options.align_minutes!r}: allowed: > 0')
         raw['nav_node']['align_duration_s'] = options.align_minutes * 60.0
     return {node: dict(validate_params(NODE_SPECS[node], raw[node], section=node))
             for node in NODE_SPECS}
@@ -120,8 +122,6 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
     sample_period_ns(rate_hz, name='turntable_node.rate_hz')
     if options.hours is not None and not options.hours > 0:
         raise ConfigError(f'--hours = {options.hours!r}: allowed: > 0')
-    if options.align_minutes is not None and not options.align_minutes > 0:
-        raise ConfigError(f'--align-minutes = {options.align_minutes!r}: allowed: > 0')
     hours = options.hours if options.hours is not None else 72.0
     output_rate = float(nav['output_rate_hz'])
     output_every = round(rate_hz / output_rate)

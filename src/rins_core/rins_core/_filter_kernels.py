@@ -186,16 +186,21 @@ def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel
     """
     Fill the continuous noise covariance ``G Q G^T`` (``Q`` zeroed by the caller).
 
-    ``C diag(N^2) C^T`` with the interval mean ``C = integral C_m_n dt / T``.
+    The interval mean of ``C_m_n diag(N^2) C_m_n^T``. Its isotropic part, the mean ``N^2``
+    of the three axes, is that times ``I`` exactly; the rest (axes with different noise)
+    uses the interval mean ``C = integral C_m_n dt / T``, which a turning IMU shrinks by
+    about ``1 - a^2 / 6`` for a turn ``a`` per interval (0.1 rad at 6 deg/s and 1 s).
     """
+    g_mean = (gyro_arw[0]**2 + gyro_arw[1]**2 + gyro_arw[2]**2) / 3.0
+    v_mean = (accel_vrw[0]**2 + accel_vrw[1]**2 + accel_vrw[2]**2) / 3.0
     for a in range(3):
         for b in range(3):
-            g = 0.0
-            v = 0.0
+            g = g_mean if a == b else 0.0
+            v = v_mean if a == b else 0.0
             for i in range(3):
                 cc = sums[SUM_C + 3 * a + i] * sums[SUM_C + 3 * b + i] / (T * T)
-                g += cc * gyro_arw[i] * gyro_arw[i]
-                v += cc * accel_vrw[i] * accel_vrw[i]
+                g += cc * (gyro_arw[i] * gyro_arw[i] - g_mean)
+                v += cc * (accel_vrw[i] * accel_vrw[i] - v_mean)
             Q[a, b] = g
             if a < 2 and b < 2:
                 Q[3 + a, 3 + b] = v

@@ -193,7 +193,9 @@ def gravity_integral_n0(latitude: float, height: float, t: ArrayLike) -> Array:
     # t - sin(wt)/w loses digits for small wt; its series is w^2 t^3 / 6 (1 - (wt)^2 / 20).
     t_minus_sin = np.where(wt < 1e-3, w * w * t**3 / 6.0 * (1.0 - wt * wt / 20.0),
                            t - np.sin(wt) / w)
-    result: Array = g * (e_up * (np.sin(wt) / w) + np.cross(u, e_up) * ((1.0 - np.cos(wt)) / w)
+    # 1 - cos(wt) as 2 sin^2(wt / 2): no cancellation for small wt.
+    one_minus_cos = 2.0 * np.sin(0.5 * wt) ** 2
+    result: Array = g * (e_up * (np.sin(wt) / w) + np.cross(u, e_up) * (one_minus_cos / w)
                          + u * float(u @ e_up) * t_minus_sin)
     return result
 

@@ -765,13 +765,17 @@ class Strapdown:
             if not math.isfinite(float(value)):
                 raise StrapdownError(f'{name} = {value!r}: must be finite')
         s = self._state
-        q = quat_multiply(quat_from_rotvec(phi), s[Q])
-        s[Q] = q / np.linalg.norm(q)
+        # Zero errors leave every bit as it is (no renormalisation, no summation step).
+        if np.any(phi):
+            q = quat_multiply(quat_from_rotvec(phi), s[Q])
+            s[Q] = q / np.linalg.norm(q)
         s[VE] -= dv[0]
         s[VN] -= dv[1]
         # Through the compensated sums, so that their carried low-order parts stay valid.
         for index, comp, delta in ((LAT, LAT_COMP, latitude_error),
                                    (LON, LON_COMP, longitude_error)):
+            if float(delta) == 0.0:
+                continue
             y = -float(delta) - s[comp]
             t = s[index] + y
             s[comp] = (t - s[index]) - y

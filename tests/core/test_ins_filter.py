@@ -1,0 +1,292 @@
+"""
+Tests for rins_core.ins_filter and its kernels: the linear error model against the strapdown
+itself (with the turntable turning and the ship swaying), the structured time update against
+the dense formula, the Kalman update against closed forms, the measurement Jacobians
+against finite differences, and the state layout.
+"""
+
+import math
+
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+
+from rins_core import rotation
+from rins_core._filter_kernels import NAV_STATES, propagate_kernel
+from rins_core.compensation import initial_state_from_truth
+from rins_core.imu_truth import TruthGenerator
+from rins_core.ins_filter import (
+    ACCEL,
+    DLAT,
+    DLON,
+    DV,
+    DV_E,
+    DV_N,
+    GYRO,
+    INSTALLATION_TERMS,
+    PHI,
+    ErrorStateFilter,
+    FilterError,
+    ProcessNoise,
+    StateBlock,
+    StateLayout,
+    bias_block,
+    discretise,
+    error_dynamics,
+    installation_block,
+    interval_sums,
+    nonorthogonality_block,
+    process_noise,
+    scale_factor_block,
+    velocity_b_measurement,
+)
+from rins_core.nav_errors import attitude_error
+from rins_core.schedule import builtin_scheme
+from rins_core.strapdown import Strapdown, error_matrix, perturbed_state
+from rins_core.trajectory import Scenario
+from rins_core.turntable import BODY_DIAGONAL_C_M_P, Turntable
+from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G, PPM
+
+RATE_HZ = 100.0
+DT = 1.0 / RATE_HZ
+INTERVAL = 100  # samples per filter interval (1 s)
+
+
+def _full_layout():
+    return StateLayout([
+        bias_block(GYRO, 0.001 * DEG_PER_H), bias_block(ACCEL, 10 * MICRO_G),
+        scale_factor_block(GYRO, 5 * PPM), scale_factor_block(ACCEL, 10 * PPM),
+        installation_block(GYRO, 5 * ARCSEC), nonorthogonality_block(ACCEL, 10 * ARCSEC)])
+
+
+def _propagate_linear_and_nonlinear(seconds, x0, *, layout, gyro_E=None, accel_E=None):
+    """
+    Run the strapdown from a perturbed state with sensor errors in the increments, and the
+    linear model x_{j+1} = Phi_j x_j over 1 s intervals from the same errors; return both
+    navigation errors (against an error-free strapdown from the truth) every 10 s.
+    """
+    scenario = Scenario()
+    turntable = Turntable(builtin_scheme('zha16'))
+    truth = TruthGenerator(scenario, turntable, BODY_DIAGONAL_C_M_P, RATE_HZ)
+    n = int(seconds * RATE_HZ)
+    inc = truth.increments(0, n)
+    true0 = initial_state_from_truth(scenario, C_p_b=turntable.C_p_b(0.0),
+                                     C_m_p=BODY_DIAGONAL_C_M_P)
+    start = perturbed_state(true0, attitude_error_n=x0[PHI],
+                            velocity_error_n=[x0[DV_E], x0[DV_N], 0.0],
+                            latitude_error=x0[DLAT], longitude_error=x0[DLON])
+    # Sensor errors of the layout's states, applied to the true increments.
+    M_g = np.eye(3) + (np.zeros((3, 3)) if gyro_E is None else gyro_E)
+    M_a = np.eye(3) + (np.zeros((3, 3)) if accel_E is None else accel_E)
+    gyro_bias = x0[layout.index('gyro_bias')]
+    accel_bias = x0[layout.index('accel_bias')]
+    dtheta = inc.dtheta_m @ M_g.T + gyro_bias * DT
+    dv = inc.dv_m @ M_a.T + accel_bias * DT
+    nav = Strapdown(initial=start, rate_hz=RATE_HZ)
+    ref = Strapdown(initial=true0, rate_hz=RATE_HZ)
+    x = np.array(x0)
+    q_last = nav.q_m_n
+    linear, actual = [], []
+    for j in range(n // INTERVAL):
+        s = slice(j * INTERVAL, (j + 1) * INTERVAL)
+        before = nav.state
+        out = nav.run(dtheta[s], dv[s], output_every=1)
+        ref.run(inc.dtheta_m[s], inc.dv_m[s], output_every=INTERVAL)
+        sums = interval_sums(np.concatenate([q_last[None], out.q_m_n]), dtheta[s], dv[s], DT)
+        q_last = out.q_m_n[-1]
+        A = error_dynamics(layout, sums, latitude=before.latitude, height=0.0,
+                           v_n=before.v_n)
+        Phi, _ = discretise(A, np.zeros_like(A), 1.0)
+        x = Phi @ x
+        if (j + 1) % 10 == 0:
+            a, r = nav.state, ref.state
+            actual.append(np.concatenate([attitude_error(a.C_m_n, r.C_m_n),
+                                          a.v_n[:2] - r.v_n[:2],
+                                          [a.latitude - r.latitude, a.longitude - r.longitude]]))
+            linear.append(x[:NAV_STATES].copy())
+    return np.array(linear), np.array(actual)
+
+
+def test_linear_model_follows_the_strapdown_on_the_turning_swaying_imu():
+    # Navigation errors and biases, body-diagonal mounting on zha16 with the Table 4 sway:
+    # the IMU turns at 6 deg/s, so the transition must follow C_m_n inside each interval.
+    layout = StateLayout([bias_block(GYRO, 1.0), bias_block(ACCEL, 1.0)])
+    x0 = np.zeros(layout.size)
+    x0[PHI] = np.array([20.0, -30.0, 200.0]) * ARCSEC
+    x0[DV] = [0.01, -0.02]
+    x0[DLAT], x0[DLON] = 3e-7, -2e-7
+    x0[layout.index('gyro_bias')] = np.array([0.01, -0.02, 0.03]) * DEG_PER_H
+    x0[layout.index('accel_bias')] = np.array([30.0, -20.0, 40.0]) * MICRO_G
+    linear, actual = _propagate_linear_and_nonlinear(200.0, x0, layout=layout)
+    # The dropped terms are second order in the errors: |phi| ~ 1e-3 rad (200 arcsec)
+    # times the first-order change, plus the midpoint sums' O(dt^2) error: 1 % of each
+    # component's largest value bounds them; a wrong sign or frame gives O(1) differences.
+    scale = np.max(np.abs(actual), axis=0)
+    assert np.all(np.abs(linear - actual) <= 0.01 * scale), np.max(
+        np.abs(linear - actual) / scale, axis=0)
+
+
+def test_linear_model_of_scale_factor_and_installation_states():
+    layout = _full_layout()
+    x0 = np.zeros(layout.size)
+    E_g = (error_matrix([20 * PPM, -10 * PPM, 15 * PPM], np.array([5, -3, 4, 2, -6, 1])
+                        * 10 * ARCSEC) - np.eye(3))
+    # The accelerometer non-orthogonality is symmetric (the states k_ij = k_ji).
+    k = np.array([8.0, -5.0, 6.0]) * 10 * ARCSEC
+    E_a = np.diag([30 * PPM, -20 * PPM, 25 * PPM])
+    for value, (i, j) in zip(k, ((0, 1), (0, 2), (1, 2)), strict=True):
+        E_a[i, j] = E_a[j, i] = value
+    x0[layout.index('gyro_scale')] = np.diagonal(E_g)
+    x0[layout.index('gyro_installation')] = [E_g[i, j] for ((i, j),) in INSTALLATION_TERMS]
+    x0[layout.index('accel_scale')] = np.diagonal(E_a)
+    x0[layout.index('accel_nonorthogonality')] = k
+    linear, actual = _propagate_linear_and_nonlinear(120.0, x0, layout=layout,
+                                                     gyro_E=E_g, accel_E=E_a)
+    # Errors grow from zero through the sensor terms only; the second-order part is the
+    # product of those ~1e-4 errors with the first-order change: 1 % as above.
+    scale = np.max(np.abs(actual), axis=0)
+    assert np.all(scale > 0)
+    assert np.all(np.abs(linear - actual) <= 0.01 * scale), np.max(
+        np.abs(linear - actual) / scale, axis=0)
+
+
+@pytest.mark.parametrize('layout', [StateLayout([bias_block(GYRO, 1.0), bias_block(ACCEL, 1.0)]),
+                                    _full_layout()], ids=['13 states', '28 states'])
+def test_structured_time_update_equals_the_dense_formula(layout):
+    rng = np.random.default_rng(7)
+    n = layout.size
+    A = np.zeros((n, n))
+    A[:NAV_STATES] = rng.standard_normal((NAV_STATES, n)) * 0.1
+    Q = np.zeros((n, n))
+    B = rng.standard_normal((NAV_STATES, NAV_STATES))
+    Q[:NAV_STATES, :NAV_STATES] = B @ B.T
+    Q[NAV_STATES:, NAV_STATES:] = np.diag(rng.random(n - NAV_STATES))
+    L = rng.standard_normal((n, n))
+    P = L @ L.T
+    Phi, Qd = discretise(A, Q, 1.0)
+    expected = Phi @ P @ Phi.T + Qd
+    got = P.copy()
+    propagate_kernel(got, A.copy(), Q, 1.0, np.empty((NAV_STATES, n)))
+    # Same sums in another order: round-off of O(n) operations on O(1) numbers.
+    assert_allclose(got, expected, rtol=0.0, atol=1e-13 * np.max(np.abs(expected)))
+    assert np.array_equal(got, got.T)
+
+
+def test_time_update_matches_single_steps():
+    layout = _full_layout()
+    rng = np.random.default_rng(3)
+    q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((101, 3)) * 1e-3, axis=0)
+                                  + [0.3, -0.2, 1.0])
+    dtheta = rng.standard_normal((100, 3)) * 1e-3
+    dv = rng.standard_normal((100, 3)) * 1e-3 + [0.0, 0.0, 0.098]
+    sums = interval_sums(q, dtheta, dv, DT)
+    noise = ProcessNoise(gyro_arw=np.full(3, 1e-7), accel_vrw=np.full(3, 1e-5))
+    P0 = np.diag(np.linspace(1.0, 2.0, layout.size) * 1e-8)
+    f = ErrorStateFilter(layout, P0)
+    sigma = f.time_update(sums.flat()[None], duration=1.0, latitude=[0.5], v_e=[1.0],
+                          v_north=[-2.0], height=10.0, noise=noise)
+    A = error_dynamics(layout, sums, latitude=0.5, height=10.0, v_n=[1.0, -2.0])
+    Phi, Qd = discretise(A, process_noise(layout, sums, noise), 1.0)
+    expected = Phi @ P0 @ Phi.T + Qd
+    assert_allclose(f.P, expected, rtol=0.0, atol=1e-13 * np.max(np.abs(expected)))
+    assert_allclose(sigma[0], np.sqrt(np.diagonal(f.P)), rtol=1e-15)
+
+
+def test_process_noise_of_isotropic_imu_is_rotation_free():
+    # With the same noise on every axis C diag(N^2) C^T = N^2 I for any attitude.
+    layout = StateLayout([bias_block(GYRO, 1.0, 2e-9)])
+    q = rotation.quat_from_rotvec(np.array([[0.0, 0.0, 0.001 * k] for k in range(101)])
+                                  + [0.4, 0.1, 0.0])
+    sums = interval_sums(q, np.zeros((100, 3)), np.zeros((100, 3)), DT)
+    Q = process_noise(layout, sums, ProcessNoise(gyro_arw=np.full(3, 1e-7),
+                                                 accel_vrw=np.full(3, 1e-5)))
+    # Exact: the isotropic part does not go through the interval mean (which the 0.1 rad
+    # turn shrinks by 0.2 %): round-off only.
+    assert_allclose(Q[PHI, PHI], 1e-14 * np.eye(3), rtol=1e-14, atol=1e-29)
+    assert_allclose(Q[DV, DV], 1e-10 * np.eye(2), rtol=1e-14, atol=1e-25)
+    assert_allclose(np.diagonal(Q)[NAV_STATES:], 4e-18, rtol=1e-15)
+
+
+def test_kalman_update_scalar_closed_form_and_joseph_form():
+    layout = StateLayout([])
+    P0 = np.diag([4.0, 1.0, 9.0, 2.0, 3.0, 5.0, 6.0])
+    f = ErrorStateFilter(layout, P0)
+    H = np.zeros((1, layout.size))
+    H[0, DV_E] = 1.0
+    result = f.update([1.5], H, [[2.0]])
+    # Scalar measurement of a scalar state: K = P / (P + R), P+ = P R / (P + R).
+    assert result.innovation_covariance[0, 0] == pytest.approx(4.0)
+    assert f.x[DV_E] == pytest.approx(1.5 * 2.0 / 4.0, rel=1e-15)
+    assert f.P[DV_E, DV_E] == pytest.approx(2.0 * 2.0 / 4.0, rel=1e-15)
+    assert result.nis == pytest.approx(1.5**2 / 4.0, rel=1e-15)
+    others = [i for i in range(layout.size) if i != DV_E]
+    assert np.array_equal(f.P[np.ix_(others, others)], P0[np.ix_(others, others)])
+    f.reset()
+    assert not np.any(f.x)
+
+
+def test_velocity_b_jacobian_matches_finite_differences():
+    layout = StateLayout([])
+    C_b_n = rotation.dcm_from_euler(0.7, 0.05, -0.03)
+    v_n = np.array([3.0, -4.0, 0.0])
+    H = velocity_b_measurement(layout.size, C_b_n, v_n)
+
+    def v_b(x):
+        # The navigation solution with errors x: C_nav = exp(-[phi x]) C_true.
+        C_nav = rotation.dcm_from_rotvec(-x[PHI]) @ C_b_n
+        return C_nav.T @ (v_n + np.array([x[DV_E], x[DV_N], 0.0]))
+
+    step = 1e-6
+    for k in range(5):
+        e = np.zeros(layout.size)
+        e[k] = step
+        numeric = (v_b(e) - v_b(-e)) / (2 * step)
+        # Central differences: O(step^2 |v|) = 5e-12 m/s truncation, round-off 1e-10.
+        assert_allclose(H[:, k], numeric, atol=1e-9)
+
+
+def test_layout_indices_labels_and_validation():
+    layout = _full_layout()
+    assert layout.size == 28
+    assert layout.index('gyro_bias') == slice(7, 10)
+    assert layout.index('accel_nonorthogonality') == slice(25, 28)
+    assert layout.labels()[:7] == ['phi_E', 'phi_N', 'phi_U', 'dv_E', 'dv_N', 'dlat', 'dlon']
+    assert layout.needs_full_sums
+    assert not StateLayout([bias_block(GYRO, 1.0)]).needs_full_sums
+    with pytest.raises(FilterError, match='not in this layout'):
+        layout.index('gyro_misalignment')
+    with pytest.raises(FilterError, match='unique'):
+        StateLayout([bias_block(GYRO, 1.0), bias_block(GYRO, 1.0)])
+    with pytest.raises(FilterError, match='triad'):
+        StateBlock('x', 'magnetometer', (((0, None),),), np.ones(1), np.zeros(1))
+    with pytest.raises(FilterError, match='sigma'):
+        bias_block(GYRO, [1.0, 2.0])
+    with pytest.raises(FilterError, match='pairs'):
+        StateBlock('x', GYRO, (((3, None),),), np.ones(1), np.zeros(1))
+    with pytest.raises(FilterError, match='P0'):
+        ErrorStateFilter(layout, np.eye(3))
+    assert math.isclose(nonorthogonality_block(ACCEL, 10.0).sigma[0], 10.0 / math.sqrt(2.0))
+
+
+def test_time_update_refuses_an_error_state_not_fed_back():
+    layout = StateLayout([])
+    f = ErrorStateFilter(layout, np.eye(layout.size))
+    f.x[0] = 1.0
+    with pytest.raises(FilterError, match='not zero'):
+        f.time_update(np.zeros((1, 63)), duration=1.0, latitude=[0.5], v_e=[0.0],
+                      v_north=[0.0], height=0.0,
+                      noise=ProcessNoise(gyro_arw=np.zeros(3), accel_vrw=np.zeros(3)))
+
+
+def test_interval_sums_of_a_fixed_attitude():
+    C = rotation.dcm_from_euler(0.3, 0.1, -0.2)
+    q = np.repeat(rotation.quat_from_dcm(C)[None], 51, axis=0)
+    dtheta = np.tile([1e-4, 2e-4, -3e-4], (50, 1))
+    dv = np.tile([0.01, -0.02, 0.098], (50, 1))
+    sums = interval_sums(q, dtheta, dv, DT)
+    # Exact sums of constant terms: 50 equal additions, round-off only.
+    assert_allclose(sums.C_dt, C * 0.5, rtol=1e-14)
+    assert_allclose(sums.dv_n, C @ dv.sum(axis=0), rtol=1e-13)
+    assert_allclose(sums.C_dtheta, np.einsum('ai,j->aij', C, dtheta.sum(axis=0)),
+                    rtol=1e-13, atol=1e-18)
+    assert sums.duration == pytest.approx(0.5)
