@@ -16,8 +16,8 @@ from rclpy.duration import Duration
 from sensor_msgs.msg import Imu
 
 from rins_bringup.bag import read_bag
-from rins_bringup.recorder import LOSSLESS
 from rins_ros.ros_conversions import time_from_ns
+from rins_ros.topics import LOSSLESS
 
 TOPIC = '/imu/data_raw'
 COUNT = 20_000

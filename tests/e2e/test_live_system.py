@@ -88,7 +88,7 @@ class Listener:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from rins_bringup.recorder import LOSSLESS
+        from rins_ros.topics import LOSSLESS
 
         self.context = Context()
         rclpy.init(context=self.context)

@@ -25,8 +25,9 @@ from rins_core.params import defaults
 from rins_core.schedule import builtin_scheme
 from rins_core.trajectory import default_scenario
 from rins_core.turntable import Turntable
-from rins_imu_sim.imu_sim_node import LOSSLESS, ImuSimNode
+from rins_imu_sim.imu_sim_node import ImuSimNode
 from rins_ros.ros_conversions import joint_state_message, ns_from_time
+from rins_ros.topics import LOSSLESS
 
 PERIOD_NS = 10_000_000  # 100 Hz
 EPS = np.finfo(float).eps

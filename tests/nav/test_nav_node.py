@@ -29,7 +29,7 @@ from rins_core.config import NAV_PARAMS, calibration_from_params
 from rins_core.params import ParamError, validate_params
 from rins_core.rotation import rotvec_from_dcm
 from rins_core.units import ARCSEC
-from rins_nav.nav_node import LOSSLESS, NavNode
+from rins_nav.nav_node import NavNode
 from rins_ros.ros_conversions import (
     imu_message,
     joint_state_message,
@@ -37,6 +37,7 @@ from rins_ros.ros_conversions import (
     ns_from_time,
     odometry_message,
 )
+from rins_ros.topics import LOSSLESS
 
 PERIOD_NS = 10_000_000
 SECONDS = 20.0

@@ -18,7 +18,8 @@ from sensor_msgs.msg import JointState
 from rins_core.config import seconds_from_ns
 from rins_core.schedule import builtin_scheme
 from rins_core.turntable import Turntable
-from rins_turntable.turntable_node import LOSSLESS, TurntableNode
+from rins_ros.topics import LOSSLESS
+from rins_turntable.turntable_node import TurntableNode
 
 
 @pytest.fixture()

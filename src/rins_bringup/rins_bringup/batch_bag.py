@@ -21,15 +21,16 @@ from rins_ros.ros_conversions import (
     navsatfix_message,
     odometry_message,
 )
+from rins_ros.topics import IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY, TRUTH_FIX, TRUTH_ODOMETRY
 
-TOPICS = {
-    '/nav/odometry': 'nav_msgs/msg/Odometry',
-    '/nav/fix': 'sensor_msgs/msg/NavSatFix',
-    '/truth/odometry': 'nav_msgs/msg/Odometry',
-    '/truth/fix': 'sensor_msgs/msg/NavSatFix',
-    '/turntable/joint_states': 'sensor_msgs/msg/JointState',
-}
-IMU_TOPIC = ('/imu/data_raw', 'sensor_msgs/msg/Imu')
+NAV_ODOMETRY_TOPIC = NAV_ODOMETRY.resolve()
+NAV_FIX_TOPIC = NAV_FIX.resolve()
+TRUTH_ODOMETRY_TOPIC = TRUTH_ODOMETRY.resolve()
+TRUTH_FIX_TOPIC = TRUTH_FIX.resolve()
+JOINT_STATES_TOPIC = JOINT_STATES.resolve()
+IMU_TOPIC = IMU_RAW.resolve()
+TOPICS = {t.resolve(): t.msgtype
+          for t in (NAV_ODOMETRY, NAV_FIX, TRUTH_ODOMETRY, TRUTH_FIX, JOINT_STATES)}
 
 _STAMP = {'sec': ('header.stamp.sec', 'i4'), 'nanosec': ('header.stamp.nanosec', 'u4')}
 _VEC = ('x', 'y', 'z')
@@ -94,7 +95,7 @@ class BatchBagSink:
         self._joints = CdrBatch(lambda: joint_state_message(0, 0.0, 0.0, 0.0, 0.0),
                                 _JOINT_FIELDS)
         if record_imu:
-            self._bag.add_topic(*IMU_TOPIC)
+            self._bag.add_topic(IMU_TOPIC, IMU_RAW.msgtype)
             gyro_var, accel_var = imu_variances
             self._imu = CdrBatch(lambda: imu_message(0, zeros, zeros, gyro_var, accel_var),
                                  _IMU_FIELDS)
@@ -120,7 +121,7 @@ class BatchBagSink:
             rows = self._imu.serialize(len(stamp_ns), sec=sec, nanosec=nanosec,
                                        wx=w[:, 0], wy=w[:, 1], wz=w[:, 2],
                                        ax=a[:, 0], ay=a[:, 1], az=a[:, 2])
-            self._bag.write_rows(IMU_TOPIC[0], stamp_ns, rows)
+            self._bag.write_rows(IMU_TOPIC, stamp_ns, rows)
         if self._record_imu and out.joint_sample is not None:
             self._write_joints(out.joint_sample, out.joint_alpha, out.joint_beta,
                                out.joint_alpha_rate, out.joint_beta_rate)
@@ -128,16 +129,16 @@ class BatchBagSink:
             return
         stamp_ns, sec, nanosec = _stamps(out.sample, self._period_ns)
         n = len(stamp_ns)
-        self._bag.write_rows('/nav/odometry', stamp_ns, self._odometry(
+        self._bag.write_rows(NAV_ODOMETRY_TOPIC, stamp_ns, self._odometry(
             self._nav_odometry, out, out.nav_latitude, out.nav_longitude, out.nav_height,
             out.nav_C_b_n, out.nav_v_n, out.nav_w_nb_b, sec, nanosec))
-        self._bag.write_rows('/nav/fix', stamp_ns, self._nav_fix.serialize(
+        self._bag.write_rows(NAV_FIX_TOPIC, stamp_ns, self._nav_fix.serialize(
             n, sec=sec, nanosec=nanosec, lat=out.nav_latitude / DEG,
             lon=out.nav_longitude / DEG, alt=out.nav_height))
-        self._bag.write_rows('/truth/odometry', stamp_ns, self._odometry(
+        self._bag.write_rows(TRUTH_ODOMETRY_TOPIC, stamp_ns, self._odometry(
             self._truth_odometry, out, out.true_latitude, out.true_longitude, out.true_height,
             out.true_C_b_n, out.true_v_n, out.true_w_nb_b, sec, nanosec))
-        self._bag.write_rows('/truth/fix', stamp_ns, self._truth_fix.serialize(
+        self._bag.write_rows(TRUTH_FIX_TOPIC, stamp_ns, self._truth_fix.serialize(
             n, sec=sec, nanosec=nanosec, lat=out.true_latitude / DEG,
             lon=out.true_longitude / DEG, alt=out.true_height))
         if out.joint_sample is None:
@@ -147,7 +148,7 @@ class BatchBagSink:
     def _write_joints(self, sample: NDArray[np.int64], alpha: object, beta: object,
                       alpha_rate: object, beta_rate: object) -> None:
         stamp_ns, sec, nanosec = _stamps(sample, self._period_ns)
-        self._bag.write_rows('/turntable/joint_states', stamp_ns, self._joints.serialize(
+        self._bag.write_rows(JOINT_STATES_TOPIC, stamp_ns, self._joints.serialize(
             len(stamp_ns), sec=sec, nanosec=nanosec, alpha=alpha, beta=beta,
             alpha_rate=alpha_rate, beta_rate=beta_rate))
 

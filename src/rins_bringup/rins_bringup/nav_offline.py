@@ -18,13 +18,13 @@ from rins_core.config import calibration_from_params, mounting_from_params
 from rins_core.params import ConfigError
 from rins_core.trajectory import scenario_from_params
 from rins_nav.messages import issue_diagnostic, solution_messages, status_diagnostic
-from rins_nav.navigator import IMU_TOPIC, JOINT_TOPIC, Navigator
+from rins_nav.navigator import Navigator
 from rins_ros.ros_conversions import imu_vectors, joint_state_values
+from rins_ros.topics import DIAGNOSTICS, IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY
 
 EXIT_USAGE = 2
-INPUT_TYPES = {IMU_TOPIC: 'sensor_msgs/msg/Imu', JOINT_TOPIC: 'sensor_msgs/msg/JointState'}
-OUTPUT_TYPES = {'/nav/odometry': 'nav_msgs/msg/Odometry', '/nav/fix': 'sensor_msgs/msg/NavSatFix',
-                '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
+INPUT_TYPES = {t.resolve(): t.msgtype for t in (IMU_RAW, JOINT_STATES)}
+OUTPUT_TYPES = {t.resolve(): t.msgtype for t in (NAV_ODOMETRY, NAV_FIX, DIAGNOSTICS)}
 STEP_EVERY = 1000
 """Messages read between navigation steps (the result does not depend on it)."""
 
@@ -99,15 +99,15 @@ def run(args: argparse.Namespace) -> int:
             for issue in navigator.take_issues():
                 issues += 1
                 print(f'rins nav: {issue.text}', file=sys.stderr)
-                writer.write('/diagnostics', last_stamp, serialize(
+                writer.write(DIAGNOSTICS.resolve(), last_stamp, serialize(
                     issue_diagnostic(last_stamp, issue, navigator.samples)))
             for stamp, odometry, fix in solution_messages(navigator, solution):
-                writer.write('/nav/odometry', stamp, serialize(odometry))
-                writer.write('/nav/fix', stamp, serialize(fix))
+                writer.write(NAV_ODOMETRY.resolve(), stamp, serialize(odometry))
+                writer.write(NAV_FIX.resolve(), stamp, serialize(fix))
                 outputs += 1
 
         for count, (topic, _, _, msg) in enumerate(read_bag(bag, list(INPUT_TYPES)), 1):
-            if topic == IMU_TOPIC:
+            if topic == IMU_RAW.resolve():
                 last_stamp, w, a = imu_vectors(msg)
                 navigator.add_imu(last_stamp, w, a)
             else:
@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
                 flush()
         flush()
         status = 'halted' if navigator.halted else 'ok'
-        writer.write('/diagnostics', last_stamp, serialize(status_diagnostic(
+        writer.write(DIAGNOSTICS.resolve(), last_stamp, serialize(status_diagnostic(
             last_stamp, navigator, {'outputs': outputs, 'issues': issues})))
     print(f'rins nav: {navigator.samples} samples, {outputs} solutions, {issues} issues '
           f'({status}); written: {out}', file=sys.stderr)

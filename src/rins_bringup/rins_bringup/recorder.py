@@ -28,31 +28,20 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from rins_bringup.bag import STORAGES, TYPESTORE, BagWriter
-from rins_bringup.system import RECORDED_TOPICS
 from rins_ros.node_main import init_without_signal_handlers, spin_until_stopped
 from rins_ros.progress import ProgressReporter
+from rins_ros.topics import (
+    IMU_RAW,
+    JOINT_STATES,
+    LOSSLESS,
+    contract_type,
+    message_class,
+    recorded_topics,
+)
 
-TIME_SOURCE_TOPIC = '/turntable/joint_states'
-
-CONTRACT_TYPES = {
-    '/clock': 'rosgraph_msgs/msg/Clock',
-    '/turntable/joint_states': 'sensor_msgs/msg/JointState',
-    '/imu/data_raw': 'sensor_msgs/msg/Imu',
-    '/imu/dtheta': 'geometry_msgs/msg/Vector3Stamped',
-    '/imu/dv': 'geometry_msgs/msg/Vector3Stamped',
-    '/truth/odometry': 'nav_msgs/msg/Odometry',
-    '/truth/fix': 'sensor_msgs/msg/NavSatFix',
-    '/nav/odometry': 'nav_msgs/msg/Odometry',
-    '/nav/fix': 'sensor_msgs/msg/NavSatFix',
-    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
-}
-"""Types of the topics of DESIGN section 6; other topics are typed from the ROS graph."""
-
-LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_ALL)
+TIME_SOURCE_TOPIC = JOINT_STATES.resolve()
 
 DRAIN_QUIET_S = 0.1
 """After a stop signal, the recorder closes once no message has come for this long."""
@@ -81,13 +70,6 @@ def stamp_of(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
-def _message_class(msgtype: str) -> type:
-    package, _, name = msgtype.split('/')
-    module = __import__(f'{package}.msg', fromlist=[name])
-    cls: type = getattr(module, name)
-    return cls
-
-
 class Recorder(Node):
     """
     Records ``topics`` into a new bag at ``out``.
@@ -102,7 +84,7 @@ class Recorder(Node):
     """
 
     def __init__(self, topics: Sequence[str], out: str | Path, *, storage: str = 'mcap',
-                 progress_topic: str | None = '/imu/data_raw', name: str = 'rins_recorder',
+                 progress_topic: str | None = IMU_RAW.resolve(), name: str = 'rins_recorder',
                  **kwargs: object) -> None:
         super().__init__(name, **kwargs)  # type: ignore[arg-type]
         self._bag = BagWriter(out, storage=storage)  # type: ignore[arg-type]
@@ -126,8 +108,9 @@ class Recorder(Node):
         return dict(self._counts)
 
     def _type_of(self, topic: str) -> str | None:
-        if topic in CONTRACT_TYPES:
-            return CONTRACT_TYPES[topic]
+        known = contract_type(topic)
+        if known is not None:
+            return known
         for name, types in self.get_topic_names_and_types():
             if name == topic and types:
                 return str(types[0])
@@ -148,7 +131,7 @@ class Recorder(Node):
                     self._progress.report(stamp)
 
         self._subs.append(self.create_subscription(
-            _message_class(msgtype), topic, on_message, LOSSLESS, raw=True))
+            message_class(msgtype), topic, on_message, LOSSLESS, raw=True))
         self._subscribed.add(topic)
 
     def _subscribe_pending(self) -> None:
@@ -165,7 +148,7 @@ class Recorder(Node):
             for sub in self._subs)
         if TIME_SOURCE_TOPIC in self._topics and TIME_SOURCE_TOPIC not in self._subscribed \
                 and ready:
-            self._subscribe(TIME_SOURCE_TOPIC, CONTRACT_TYPES[TIME_SOURCE_TOPIC])
+            self._subscribe(TIME_SOURCE_TOPIC, JOINT_STATES.msgtype)
         if all(t in self._subscribed for t in self._topics):
             self._timer.cancel()
 
@@ -199,12 +182,12 @@ class Recorder(Node):
 
 
 def record_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument('--topics', nargs='+', default=list(RECORDED_TOPICS),
+    parser.add_argument('--topics', nargs='+', default=list(recorded_topics()),
                         help='topics to record (default: the whole rins topic contract)')
     parser.add_argument('--out', required=True, metavar='DIR', help='bag directory to create')
     parser.add_argument('--storage', choices=STORAGES, default='mcap',
                         help='storage plugin (default mcap)')
-    parser.add_argument('--progress-topic', default='/imu/data_raw',
+    parser.add_argument('--progress-topic', default=IMU_RAW.resolve(),
                         help='report progress of this topic on /rins/progress for the time '
                         "source's back-pressure ('' for none)")
 

@@ -24,9 +24,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from rins_bringup.bag import bag_topics, read_raw
-from rins_bringup.recorder import LOSSLESS, _message_class
 from rins_ros.node_main import StopRequest, init_without_signal_handlers, wait_for_acknowledgements
 from rins_ros.ros_conversions import clock_message
+from rins_ros.topics import CLOCK, LOSSLESS, message_class
 
 
 class Replayer(Node):
@@ -37,10 +37,10 @@ class Replayer(Node):
         self.bag = bag
         available = bag_topics(bag)
         self.topics = [t for t in (topics or list(available)) if t in available]
-        self._topic_publishers = {t: self.create_publisher(_message_class(available[t][0]), t,
-                                                     LOSSLESS) for t in self.topics}
-        self._own_clock = '/clock' not in self.topics
-        self._clock_pub = self.create_publisher(Clock, '/clock', LOSSLESS) \
+        self._topic_publishers = {t: self.create_publisher(message_class(available[t][0]), t,
+                                                           LOSSLESS) for t in self.topics}
+        self._own_clock = CLOCK.name not in self.topics
+        self._clock_pub = self.create_publisher(Clock, CLOCK.name, LOSSLESS) \
             if self._own_clock else None
 
     def wait_for_subscribers(self, executor: SingleThreadedExecutor, count: int,

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from rins_core.config import IMU_SIM_PARAMS, NAV_PARAMS, TURNTABLE_NODE_PARAMS
 from rins_core.params import ParamSpec
+from rins_ros.topics import recorded_topics
 
 
 @dataclass(frozen=True)
@@ -31,14 +32,5 @@ NODES: tuple[NodeDescription, ...] = (
     NodeDescription('rins_nav', 'nav_node', 'nav_node', NAV_PARAMS, sim_time=True),
 )
 
-RECORDED_TOPICS: tuple[str, ...] = (
-    '/clock', '/turntable/joint_states', '/imu/data_raw', '/truth/odometry', '/truth/fix',
-    '/nav/odometry', '/nav/fix', '/diagnostics',
-)
+RECORDED_TOPICS: tuple[str, ...] = recorded_topics()
 """What ``rins launch --bag`` records: everything on the topic contract (DESIGN 6)."""
-
-PROGRESS_TOPIC = '/rins/progress'
-"""Each consumer (imu_sim_node, nav_node, the recorder) publishes here the stamp of the last
-sample it has completely processed, as a std_msgs/Header whose frame_id is its name. In
-``max`` mode the time source keeps at most a bounded window of samples ahead of the slowest
-consumer (see :mod:`rins_ros.progress`)."""

@@ -20,7 +20,6 @@ from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
 from rins_core.compensation import ros_orientation_enu_flu, vector_b_to_base_link
@@ -50,11 +49,15 @@ from rins_ros.ros_conversions import (
     odometry_message,
     time_from_ns,
 )
-
-# Every joint state makes one IMU sample: reliable, keep everything until delivered (as the
-# turntable's LOSSLESS publisher).
-LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_ALL)
+from rins_ros.topics import (
+    DIAGNOSTICS,
+    IMU_DTHETA,
+    IMU_DV,
+    IMU_RAW,
+    JOINT_STATES,
+    TRUTH_FIX,
+    TRUTH_ODOMETRY,
+)
 
 TRUTH_COVARIANCE_36 = [0.0] * 36
 """The truth is exact: zero covariance (as the batch bags write it)."""
@@ -112,17 +115,20 @@ class ImuSimNode(Node):
         self._last_anomaly = ''
         self._rate_bound_exceeded = 0
         self._next_diag_ns = 0
-        self._imu_pub = self.create_publisher(Imu, '/imu/data_raw', LOSSLESS)
-        self._odom_pub = self.create_publisher(Odometry, '/truth/odometry', LOSSLESS)
-        self._fix_pub = self.create_publisher(NavSatFix, '/truth/fix', LOSSLESS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._imu_pub = self.create_publisher(Imu, IMU_RAW.name, IMU_RAW.qos)
+        self._odom_pub = self.create_publisher(Odometry, TRUTH_ODOMETRY.name,
+                                               TRUTH_ODOMETRY.qos)
+        self._fix_pub = self.create_publisher(NavSatFix, TRUTH_FIX.name, TRUTH_FIX.qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
+                                               DIAGNOSTICS.qos)
         if self._publish_increments:
-            self._dtheta_pub = self.create_publisher(Vector3Stamped, '/imu/dtheta', LOSSLESS)
-            self._dv_pub = self.create_publisher(Vector3Stamped, '/imu/dv', LOSSLESS)
+            self._dtheta_pub = self.create_publisher(Vector3Stamped, IMU_DTHETA.name,
+                                                     IMU_DTHETA.qos)
+            self._dv_pub = self.create_publisher(Vector3Stamped, IMU_DV.name, IMU_DV.qos)
         self._progress = ProgressReporter(self, self.get_name())
         self._reported_ns = -1
-        self.create_subscription(JointState, '/turntable/joint_states', self._on_joint_state,
-                                 LOSSLESS)
+        self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
+                                 JOINT_STATES.qos)
         self.get_logger().info(
             f'mount {self._mount}, errors {self._selection}, seed {self._model.seed}; '
             'waiting for /turntable/joint_states')

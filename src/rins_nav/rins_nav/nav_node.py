@@ -9,7 +9,6 @@ solutions and stream issues are published.
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
 from rins_core.compensation import C_b_n_from_ros_orientation, vector_base_link_to_b
@@ -26,7 +25,7 @@ from rins_nav.messages import (
     solution_messages,
     status_diagnostic,
 )
-from rins_nav.navigator import IMU_TOPIC, JOINT_TOPIC, Navigator, TruthComparer, degrees
+from rins_nav.navigator import Navigator, TruthComparer, degrees
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressReporter
@@ -36,11 +35,15 @@ from rins_ros.ros_conversions import (
     joint_state_values,
     ns_from_time,
 )
-
-# Every sample matters (a lost one ends the navigation), so the inputs are reliable and
-# keep everything until delivered, as the turntable and IMU nodes publish them.
-LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_ALL)
+from rins_ros.topics import (
+    DIAGNOSTICS,
+    IMU_RAW,
+    JOINT_STATES,
+    NAV_FIX,
+    NAV_ODOMETRY,
+    TRUTH_FIX,
+    TRUTH_ODOMETRY,
+)
 
 
 class NavNode(Node):
@@ -65,22 +68,27 @@ class NavNode(Node):
                                     calibration=calibration_from_params(params),
                                     output_rate_hz=float(params['output_rate_hz']))
         self._published = 0
-        self._odometry_pub = self.create_publisher(Odometry, '/nav/odometry', LOSSLESS)
-        self._fix_pub = self.create_publisher(NavSatFix, '/nav/fix', LOSSLESS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', LOSSLESS)
-        self.create_subscription(Imu, IMU_TOPIC, self._on_imu, LOSSLESS)
-        self.create_subscription(JointState, JOINT_TOPIC, self._on_joint_state, LOSSLESS)
+        self._odometry_pub = self.create_publisher(Odometry, NAV_ODOMETRY.name,
+                                                   NAV_ODOMETRY.qos)
+        self._fix_pub = self.create_publisher(NavSatFix, NAV_FIX.name, NAV_FIX.qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
+                                               DIAGNOSTICS.qos)
+        # Every sample matters (a lost one ends the navigation): lossless inputs.
+        self.create_subscription(Imu, IMU_RAW.name, self._on_imu, IMU_RAW.qos)
+        self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
+                                 JOINT_STATES.qos)
         # Back-pressure of the live system: tell the time source how far the navigation is.
         self._progress = ProgressReporter(self, self.get_name())
         self._reported_ns = -1
         self._truth: TruthComparer | None = None
         if params['use_truth']:
             self._truth = TruthComparer()
-            self.create_subscription(Odometry, '/truth/odometry', self._on_truth_odometry,
-                                     LOSSLESS)
-            self.create_subscription(NavSatFix, '/truth/fix', self._on_truth_fix, LOSSLESS)
-        self.get_logger().info(f'mount {self._mount}; waiting for {JOINT_TOPIC} and '
-                               f'{IMU_TOPIC}')
+            self.create_subscription(Odometry, TRUTH_ODOMETRY.name, self._on_truth_odometry,
+                                     TRUTH_ODOMETRY.qos)
+            self.create_subscription(NavSatFix, TRUTH_FIX.name, self._on_truth_fix,
+                                     TRUTH_FIX.qos)
+        self.get_logger().info(f'mount {self._mount}; waiting for {JOINT_STATES.name} and '
+                               f'{IMU_RAW.name}')
 
     @property
     def navigator(self) -> Navigator:
@@ -126,8 +134,12 @@ class NavNode(Node):
         nav = self._navigator
         solution = nav.step()
         for issue in nav.take_issues():
-            log = self.get_logger().error if issue.halts else self.get_logger().warning
-            log(issue.text)
+            # One call site per severity: rclpy's logger fixes a call site's severity at its
+            # first use and raises if the same line logs at another.
+            if issue.halts:
+                self.get_logger().error(issue.text)
+            else:
+                self.get_logger().warning(issue.text)
             self._diag_pub.publish(issue_diagnostic(stamp_ns, issue, nav.samples))
         for _, odometry, fix in solution_messages(nav, solution):
             self._odometry_pub.publish(odometry)

@@ -1,7 +1,7 @@
 """
 The navigation step shared by the nav node and ``rins nav``: pairing, checks, strapdown.
 
-No rclpy here: messages are reduced to numbers at the edges (``rins_ros.ros_conversions``)
+No rclpy node here: messages are reduced to numbers at the edges (``rins_ros.ros_conversions``)
 and fed in with :meth:`Navigator.add_imu` and :meth:`Navigator.add_joint_state`; the live
 node and the offline tool then call :meth:`Navigator.step` and publish or write what comes
 out, so both run exactly this code.
@@ -44,13 +44,16 @@ from rins_core.strapdown import Calibration, Strapdown
 from rins_core.trajectory import Scenario
 from rins_core.turntable import C_p_b
 from rins_core.units import ARCSEC, DEG
+from rins_ros.topics import IMU_RAW, JOINT_STATES
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 NS_PER_S = 1_000_000_000
-IMU_TOPIC = '/imu/data_raw'
-JOINT_TOPIC = '/turntable/joint_states'
+IMU_TOPIC = IMU_RAW.resolve()
+"""The IMU stream, as named in stream issues."""
+JOINT_TOPIC = JOINT_STATES.resolve()
+"""The joint-state stream, as named in stream issues."""
 
 # Issue kinds; the halting ones end the navigation.
 GAP = 'gap'

@@ -2,8 +2,8 @@
 Back-pressure for simulated time: consumers report how far they are, the time source waits.
 
 Each consumer (the IMU simulator, the navigator, the recorder) publishes on
-:data:`PROGRESS_TOPIC` a ``std_msgs/Header`` with its name in ``frame_id`` and the stamp of
-the last sample it has completely processed. The time source (the turntable) publishes a
+:data:`rins_ros.topics.PROGRESS` a ``std_msgs/Header`` with its name in ``frame_id`` and the
+stamp of the last sample it has completely processed. The time source (the turntable) publishes a
 sample only while it is at most a window of samples ahead of the slowest consumer, so in
 ``max`` mode the pipeline runs as fast as its slowest member and nothing is ever dropped.
 """
@@ -14,24 +14,10 @@ import time
 from builtin_interfaces.msg import Time
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 
 from rins_ros.ros_conversions import time_from_ns
-
-PROGRESS_TOPIC = '/rins/progress'
-
-# Only the latest report of each consumer matters: keep-last never blocks a consumer, and
-# transient-local hands a time source that matches late the last report it missed. The
-# topic has no key, so all consumers share one reader queue: it must hold more than the
-# reports that arrive between two takes, or one consumer's reports could always be
-# overwritten by the others' and it would look stuck.
-PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                          history=HistoryPolicy.KEEP_LAST,
-                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                         history=HistoryPolicy.KEEP_LAST,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+from rins_ros.topics import PROGRESS, PROGRESS_MONITOR_QOS, PROGRESS_QOS
 
 REPORT_INTERVAL_S = 0.02
 """Most one consumer reports per wall second is 1 / this."""
@@ -56,7 +42,7 @@ class ProgressReporter:
         self._node = node
         self._name = name
         self._ready_check = ready_check
-        self._pub = node.create_publisher(Header, PROGRESS_TOPIC, PROGRESS_QOS)
+        self._pub = node.create_publisher(Header, PROGRESS.name, PROGRESS_QOS)
         self._reported = False
         self._pending: int | None = None
         self._last_sent = 0.0
@@ -68,7 +54,7 @@ class ProgressReporter:
     def _announce_when_ready(self) -> None:
         if self._ready_check is not None and not self._ready_check():
             return
-        subscriptions = [s for s in self._node.subscriptions if s.topic_name != PROGRESS_TOPIC]
+        subscriptions = [s for s in self._node.subscriptions if s.topic_name != PROGRESS.name]
         if all(s.get_publisher_count() > 0 for s in subscriptions):
             self._timer.cancel()
             if not self._reported:
@@ -109,7 +95,8 @@ class ProgressMonitor:
         self.consumers = tuple(c for c in consumers if c)
         self._done: dict[str, int] = {}
         if self.consumers:
-            node.create_subscription(Header, PROGRESS_TOPIC, self._on_report, MONITOR_QOS)
+            node.create_subscription(Header, PROGRESS.name, self._on_report,
+                                     PROGRESS_MONITOR_QOS)
 
     def _on_report(self, msg: Header) -> None:
         if msg.frame_id in self.consumers:

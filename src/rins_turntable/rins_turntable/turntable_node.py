@@ -11,7 +11,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
@@ -26,15 +25,7 @@ from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressMonitor
 from rins_ros.ros_conversions import clock_message, diagnostic_array, joint_state_message
 from rins_ros.scheme_files import load_scheme
-
-# Every sample matters downstream (each joint state makes one IMU sample), so the data
-# topics are reliable and keep everything until delivered.
-LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_ALL)
-
-# /clock only needs its latest value; keep-last never blocks the time source.
-CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                       history=HistoryPolicy.KEEP_LAST)
+from rins_ros.topics import CLOCK, DIAGNOSTICS, JOINT_STATES
 
 TICK_S = 0.01
 
@@ -69,9 +60,11 @@ class TurntableNode(Node):
         self._finished_at: float | None = None
         self._next_k = 0
         self._pending: list[tuple[int, JointState, int, int]] = []
-        self._joint_pub = self.create_publisher(JointState, '/turntable/joint_states', LOSSLESS)
-        self._clock_pub = self.create_publisher(Clock, '/clock', CLOCK_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._joint_pub = self.create_publisher(JointState, JOINT_STATES.name,
+                                                JOINT_STATES.qos)
+        self._clock_pub = self.create_publisher(Clock, CLOCK.name, CLOCK.qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
+                                               DIAGNOSTICS.qos)
         self._progress = ProgressMonitor(
             self, str(params['backpressure_consumers']).replace(' ', '').split(','))
         self._wall_start: float | None = None

@@ -1,0 +1,148 @@
+"""
+The topic contract of rins (docs/design.md section 6): every topic's name, type and QoS.
+
+The nodes, the recorder, the batch bag writer and offline navigation all take their topics
+from here, so a name, a type or a QoS is written once.
+
+Names
+    Data topics have relative names (``imu/data_raw``): they follow the node's namespace, so
+    ``--ros-args -r __ns:=/ins_a`` moves a node and its topics together. ``/clock`` (one
+    simulated time for every instance), ``/diagnostics`` (the ROS convention: one
+    aggregated topic, statuses told apart by name) and the back-pressure topic are
+    absolute.
+QoS
+    Data topics are reliable and keep everything until every reliable subscriber has it
+    (:data:`LOSSLESS`): a lost sample ends the navigation. A reliable writer also serves
+    best-effort readers (``SensorDataQoS``), which then simply get what the network
+    delivers and never slow the writer down.
+"""
+
+from dataclasses import dataclass
+import importlib
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                      history=HistoryPolicy.KEEP_ALL)
+"""Reliable, keep all: a writer whose reliable readers lag is held back, never drops."""
+
+CLOCK_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                       history=HistoryPolicy.KEEP_LAST)
+"""/clock only needs its latest value; keep-last never blocks the time source."""
+
+DIAGNOSTICS_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                             history=HistoryPolicy.KEEP_LAST)
+"""Reliable and deep enough that a recorder held within the back-pressure window misses
+nothing, but keep-last: a status report must never block a node."""
+
+# Only the latest report of each consumer matters: keep-last never blocks a consumer, and
+# transient-local hands a time source that matches late the last report it missed. The
+# topic has no key, so all consumers share one reader queue: it must hold more than the
+# reports that arrive between two takes, or one consumer's reports could always be
+# overwritten by the others' and it would look stuck.
+PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                          history=HistoryPolicy.KEEP_LAST,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+PROGRESS_MONITOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                                  history=HistoryPolicy.KEEP_LAST,
+                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+@dataclass(frozen=True)
+class Topic:
+    """
+    One topic of the contract.
+
+    Attributes
+    ----------
+    name : str, as the nodes create it (relative names follow the node's namespace)
+    msgtype : str, e.g. ``'sensor_msgs/msg/Imu'``
+    qos : the publishers' (and the lossless subscribers') QoS
+    description : what it carries, for documentation and ``--help``
+    """
+
+    name: str
+    msgtype: str
+    qos: QoSProfile
+    description: str
+
+    def resolve(self, namespace: str = '/') -> str:
+        """The absolute name under ``namespace`` (absolute names stay as they are)."""
+        if self.name.startswith('/'):
+            return self.name
+        return join_namespace(namespace, self.name)
+
+    @property
+    def message_class(self) -> type:
+        """The rclpy message class."""
+        return message_class(self.msgtype)
+
+
+def join_namespace(namespace: str, name: str) -> str:
+    """``'/ins_a'`` and ``'imu/data_raw'`` -> ``'/ins_a/imu/data_raw'``; ``'/'`` -> root."""
+    prefix = '/' + namespace.strip('/')
+    return (prefix.rstrip('/') + '/' + name.lstrip('/')) if prefix != '/' else '/' + name
+
+
+def message_class(msgtype: str) -> type:
+    """The rclpy message class of ``'package/msg/Name'``."""
+    package, _, name = msgtype.split('/')
+    cls: type = getattr(importlib.import_module(f'{package}.msg'), name)
+    return cls
+
+
+CLOCK = Topic('/clock', 'rosgraph_msgs/msg/Clock', CLOCK_QOS,
+              'simulated time, published by the time source (the turntable)')
+JOINT_STATES = Topic('turntable/joint_states', 'sensor_msgs/msg/JointState', LOSSLESS,
+                     'gimbal angles (rad, encoder readings) and rates (rad/s), joints outer '
+                     'and inner, one per IMU sample tick')
+IMU_RAW = Topic('imu/data_raw', 'sensor_msgs/msg/Imu', LOSSLESS,
+                'erroneous IMU output in imu_link (m): interval-mean rates dtheta/dt, dv/dt')
+IMU_DTHETA = Topic('imu/dtheta', 'geometry_msgs/msg/Vector3Stamped', LOSSLESS,
+                   'angle increments (rad) in imu_link, with publish_increments')
+IMU_DV = Topic('imu/dv', 'geometry_msgs/msg/Vector3Stamped', LOSSLESS,
+               'velocity increments (m/s) in imu_link, with publish_increments')
+TRUTH_ODOMETRY = Topic('truth/odometry', 'nav_msgs/msg/Odometry', LOSSLESS,
+                       'true vehicle pose in odom (ENU) and twist in base_link')
+TRUTH_FIX = Topic('truth/fix', 'sensor_msgs/msg/NavSatFix', LOSSLESS,
+                  'true geodetic position')
+NAV_ODOMETRY = Topic('nav/odometry', 'nav_msgs/msg/Odometry', LOSSLESS,
+                     'navigated vehicle pose in odom (ENU) and twist in base_link')
+NAV_FIX = Topic('nav/fix', 'sensor_msgs/msg/NavSatFix', LOSSLESS,
+                'navigated geodetic position')
+DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS,
+                    'status of every node: step, samples, stream issues, error figures')
+PROGRESS = Topic('/rins/progress', 'std_msgs/msg/Header', PROGRESS_QOS,
+                 "each consumer's last completed stamp (the time source's back-pressure)")
+
+CONTRACT: tuple[Topic, ...] = (
+    CLOCK, JOINT_STATES, IMU_RAW, IMU_DTHETA, IMU_DV, TRUTH_ODOMETRY, TRUTH_FIX,
+    NAV_ODOMETRY, NAV_FIX, DIAGNOSTICS,
+)
+"""Every topic of the contract (the back-pressure topic is the live system's own)."""
+
+RECORDED: tuple[Topic, ...] = (
+    CLOCK, JOINT_STATES, IMU_RAW, TRUTH_ODOMETRY, TRUTH_FIX, NAV_ODOMETRY, NAV_FIX,
+    DIAGNOSTICS,
+)
+"""What ``rins launch --bag`` records: the whole contract but the optional increments."""
+
+
+def recorded_topics(namespace: str = '/') -> tuple[str, ...]:
+    """The absolute names of :data:`RECORDED` under ``namespace``."""
+    return tuple(t.resolve(namespace) for t in RECORDED)
+
+
+def contract_type(name: str) -> str | None:
+    """
+    The type of an absolute topic name on the contract, in any namespace, or None.
+
+    ``/ins_a/imu/data_raw`` is ``sensor_msgs/msg/Imu`` like ``/imu/data_raw``.
+    """
+    for topic in CONTRACT:
+        if topic.name.startswith('/'):
+            if name == topic.name:
+                return topic.msgtype
+        elif name == '/' + topic.name or name.endswith('/' + topic.name):
+            return topic.msgtype
+    return None
