@@ -16,6 +16,7 @@ from rins_core.batch import OutputChunk
 from rins_core.compensation import odometry_arrays
 from rins_core.units import DEG
 from rins_ros.ros_conversions import (
+    TRUTH_COVARIANCE_36,
     imu_message,
     joint_state_message,
     navsatfix_message,
@@ -47,10 +48,6 @@ _JOINT_FIELDS = {**_STAMP, 'alpha': ('position[0]', 'f8'), 'beta': ('position[1]
                  'alpha_rate': ('velocity[0]', 'f8'), 'beta_rate': ('velocity[1]', 'f8')}
 _IMU_FIELDS = {**_STAMP, **{f'w{a}': (f'angular_velocity.{a}', 'f8') for a in _VEC},
                **{f'a{a}': (f'linear_acceleration.{a}', 'f8') for a in _VEC}}
-
-TRUTH_COVARIANCE_36 = [0.0] * 36
-"""The truth is exact: zero covariance."""
-
 
 def _stamps(sample: NDArray[np.int64], period_ns: int) -> tuple[NDArray[np.int64], ...]:
     stamp_ns = sample.astype(np.int64) * period_ns

@@ -14,11 +14,9 @@ import sys
 
 from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
 from rins_bringup.run_config import RunOptions, effective_parameters
-from rins_core.config import calibration_from_params, mounting_from_params
 from rins_core.params import ConfigError
-from rins_core.trajectory import scenario_from_params
 from rins_nav.messages import issue_diagnostic, solution_messages, status_diagnostic
-from rins_nav.navigator import Navigator
+from rins_nav.navigator import Navigator, navigator_from_params
 from rins_ros.ros_conversions import imu_vectors, joint_state_values
 from rins_ros.topics import DIAGNOSTICS, IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY
 
@@ -70,11 +68,7 @@ def _check_inputs(bag: Path, out: Path) -> None:
 
 def navigator_from_config(config: str | None) -> Navigator:
     """The navigator of the ``nav_node`` parameters in ``config`` (defaults without one)."""
-    params = effective_parameters(config, RunOptions())['nav_node']
-    _, C_m_p = mounting_from_params(params)
-    return Navigator(scenario=scenario_from_params(params, section='nav_node'), C_m_p=C_m_p,
-                     calibration=calibration_from_params(params),
-                     output_rate_hz=float(params['output_rate_hz']))
+    return navigator_from_params(effective_parameters(config, RunOptions())['nav_node'])
 
 
 def run(args: argparse.Namespace) -> int:

@@ -22,7 +22,7 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
-from rins_core.compensation import ros_orientation_enu_flu, vector_b_to_base_link
+from rins_core.compensation import odometry_arrays
 from rins_core.config import (
     IMU_SIM_PARAMS,
     NANOSECONDS_PER_SECOND,
@@ -30,7 +30,6 @@ from rins_core.config import (
     mounting_from_params,
     seconds_from_ns,
 )
-from rins_core.earth import local_enu
 from rins_core.imu_model import ImuErrorInjector, imu_message_covariances
 from rins_core.imu_truth import TruthGenerator
 from rins_core.params import ParamError
@@ -41,6 +40,7 @@ from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressReporter
 from rins_ros.ros_conversions import (
     IMU_FRAME,
+    TRUTH_COVARIANCE_36,
     diagnostic_array,
     gimbal_angles_from_joint_state,
     imu_message,
@@ -58,9 +58,6 @@ from rins_ros.topics import (
     TRUTH_FIX,
     TRUTH_ODOMETRY,
 )
-
-TRUTH_COVARIANCE_36 = [0.0] * 36
-"""The truth is exact: zero covariance (as the batch bags write it)."""
 
 NODE_NAME = 'imu_sim_node'
 
@@ -231,20 +228,14 @@ class ImuSimNode(Node):
     def _publish_truth(self, stamp_ns: int) -> None:
         """/truth/odometry and /truth/fix, as the batch bags write them."""
         sc = self._scenario
-        t = seconds_from_ns(stamp_ns)
-        C_b_n = sc.C_b_n(t).reshape(3, 3)
-        lat, lon, h = (float(x) for x in sc.position(t))
-        v_n = sc.velocity_n(t).reshape(3)
-        w_nb_b = sc.w_nb_b(t).reshape(3)
-        origin_lat, origin_lon, origin_h = self._origin
-        p = local_enu(lat, lon, h, origin_latitude=origin_lat, origin_longitude=origin_lon,
-                      origin_height=origin_h)
-        q = ros_orientation_enu_flu(C_b_n)
-        v = vector_b_to_base_link(C_b_n.T @ v_n)
-        w = vector_b_to_base_link(w_nb_b)
-        self._odom_pub.publish(odometry_message(stamp_ns, p, q, v, w, TRUTH_COVARIANCE_36,
-                                                TRUTH_COVARIANCE_36))
-        self._fix_pub.publish(navsatfix_message(stamp_ns, lat / DEG, lon / DEG, h,
+        t = seconds_from_ns(np.array([stamp_ns]))
+        lat, lon, h = (np.asarray(x, dtype=np.float64).reshape(1) for x in sc.position(t))
+        p, q, v, w = odometry_arrays(lat, lon, h, sc.C_b_n(t), sc.velocity_n(t), sc.w_nb_b(t),
+                                     origin=self._origin)
+        self._odom_pub.publish(odometry_message(stamp_ns, p[0], q[0], v[0], w[0],
+                                                TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36))
+        self._fix_pub.publish(navsatfix_message(stamp_ns, float(lat[0] / DEG),
+                                                float(lon[0] / DEG), float(h[0]),
                                                 (0.0, 0.0, 0.0)))
 
     def _status(self) -> dict[str, object]:

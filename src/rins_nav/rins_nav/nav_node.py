@@ -12,12 +12,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
 from rins_core.compensation import C_b_n_from_ros_orientation, vector_base_link_to_b
-from rins_core.config import (
-    NAV_PARAMS,
-    calibration_from_params,
-    mounting_from_params,
-)
-from rins_core.trajectory import scenario_from_params
+from rins_core.config import NAV_PARAMS, mounting_from_params
 from rins_core.units import DEG
 from rins_nav.messages import (
     DIAGNOSTIC_NAME,
@@ -25,7 +20,7 @@ from rins_nav.messages import (
     solution_messages,
     status_diagnostic,
 )
-from rins_nav.navigator import Navigator, TruthComparer, degrees
+from rins_nav.navigator import Navigator, TruthComparer, degrees, navigator_from_params
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressReporter
@@ -62,11 +57,8 @@ class NavNode(Node):
     def __init__(self, **kwargs: object) -> None:
         super().__init__('nav_node', **kwargs)  # type: ignore[arg-type]
         params = declare_and_validate(self, NAV_PARAMS)
-        self._mount, C_m_p = mounting_from_params(params)
-        scenario = scenario_from_params(params, section='nav_node')
-        self._navigator = Navigator(scenario=scenario, C_m_p=C_m_p,
-                                    calibration=calibration_from_params(params),
-                                    output_rate_hz=float(params['output_rate_hz']))
+        self._mount = mounting_from_params(params)[0]
+        self._navigator = navigator_from_params(params, section=self.get_name())
         self._published = 0
         self._odometry_pub = self.create_publisher(Odometry, NAV_ODOMETRY.name,
                                                    NAV_ODOMETRY.qos)

@@ -26,7 +26,9 @@ gap or an unpaired sample halts the navigation, since the increments of the miss
 interval are lost and every later state would be wrong.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,10 +40,11 @@ from rins_core.compensation import (
     vehicle_attitude,
     vehicle_rate_b,
 )
+from rins_core.config import calibration_from_params, mounting_from_params
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.nav_errors import navigation_errors
 from rins_core.strapdown import Calibration, Strapdown
-from rins_core.trajectory import Scenario
+from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
 from rins_core.units import ARCSEC, DEG
 from rins_ros.topics import IMU_RAW, JOINT_STATES
@@ -353,6 +356,15 @@ class Navigator:
         return odometry_arrays(solution.latitude, solution.longitude, solution.height,
                                solution.C_b_n, solution.v_n, solution.w_nb_b,
                                origin=self._origin)
+
+
+def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node'
+                          ) -> Navigator:
+    """The navigator of validated ``NAV_PARAMS``: one construction for nav_node and rins nav."""
+    _, C_m_p = mounting_from_params(params)
+    return Navigator(scenario=scenario_from_params(params, section=section), C_m_p=C_m_p,
+                     calibration=calibration_from_params(params),
+                     output_rate_hz=float(params['output_rate_hz']))
 
 
 def _empty_solution() -> NavSolution:

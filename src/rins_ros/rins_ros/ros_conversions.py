@@ -32,6 +32,10 @@ UNKNOWN_COVARIANCE_36 = [-1.0 if i % 7 == 0 else 0.0 for i in range(36)]
 "not estimated" (a free-running INS has no covariance of its own)."""
 
 
+TRUTH_COVARIANCE_36 = [0.0] * 36
+"""The truth is exact: zero covariance (/truth/odometry, live and batch)."""
+
+
 def time_from_ns(stamp_ns: int) -> Time:
     """``builtin_interfaces/Time`` of an integer-nanosecond stamp (>= 0)."""
     sec, nanosec = divmod(int(stamp_ns), NS)
