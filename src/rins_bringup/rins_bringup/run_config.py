@@ -16,7 +16,6 @@ from rins_core.batch import RunConfig
 from rins_core.config import (
     IMU_SIM_PARAMS,
     NAV_PARAMS,
-    TURNTABLE_NODE_PARAMS,
     calibration_from_params,
     imu_errors_from_params,
     mounting_from_params,
@@ -25,6 +24,7 @@ from rins_core.config import (
 )
 from rins_core.params import ConfigError, ParamSpec, validate_params
 from rins_core.trajectory import scenario_from_params
+from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.scheme_files import load_scheme
 
 NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {

@@ -7,8 +7,9 @@ generated from it, and a test checks that the committed launch file is the gener
 
 from dataclasses import dataclass
 
-from rins_core.config import IMU_SIM_PARAMS, NAV_PARAMS, TURNTABLE_NODE_PARAMS
+from rins_core.config import IMU_SIM_PARAMS, NAV_PARAMS
 from rins_core.params import ParamSpec
+from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.topics import recorded_topics
 
 

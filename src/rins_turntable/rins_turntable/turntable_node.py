@@ -15,11 +15,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from rins_core.config import (
-    TURNTABLE_NODE_PARAMS,
     sample_period_ns,
     seconds_from_ns,
     turntable_from_params,
 )
+from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressMonitor

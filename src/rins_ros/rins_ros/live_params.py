@@ -1,0 +1,38 @@
+"""
+Parameters of the live system only: simulated-time pacing, back-pressure, start-up.
+
+They belong to the ROS side: a batch run has no clock to pace and no consumers to wait for.
+The turntable's physical parameters stay in :mod:`rins_core.config` (``TURNTABLE_PARAMS``),
+shared by both.
+"""
+
+from rins_core.config import TURNTABLE_PARAMS
+from rins_core.params import ParamSpec
+
+TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('real_time_factor', 1.0,
+              'simulated seconds per wall second; 0 runs as fast as the pipeline allows',
+              minimum=0.0, maximum=1e6),
+    ParamSpec('duration_s', 0.0, 'simulated time to run, then stop; 0 runs until stopped', 's',
+              minimum=0.0),
+    ParamSpec('publish_clock', True, 'publish /clock (be the simulated time source)'),
+    ParamSpec('diagnostics_period_s', 1.0, 'simulated time between /diagnostics messages', 's',
+              minimum=0.01),
+    ParamSpec('max_samples_per_tick', 200,
+              'most joint states published per 10 ms wall tick (bounds latency)', minimum=1),
+    ParamSpec('wait_for_subscribers', 0,
+              'publish nothing until this many subscribers of /turntable/joint_states are '
+              'matched (so no sample is sent before its consumers listen)', minimum=0),
+    ParamSpec('backpressure_consumers', '',
+              'comma list of consumer names whose progress (/rins/progress) bounds how far '
+              'ahead the time source may run; empty: no back-pressure'),
+    ParamSpec('max_in_flight', 200,
+              'most samples published ahead of the slowest back-pressure consumer',
+              minimum=1),
+    ParamSpec('finish_timeout_s', 60.0,
+              'wall seconds to wait, after the last sample, for the consumers to finish', 's',
+              minimum=0.0),
+)
+
+TURNTABLE_NODE_PARAMS = TURNTABLE_PARAMS + TURNTABLE_LIVE_PARAMS
+"""turntable_node: the turntable (shared with batch runs) and its live-time behaviour."""
