@@ -13,7 +13,7 @@ import sys
 import pytest
 
 from rins_bringup import analyze
-from rins_core.schedule import builtin_scheme_yaml
+from rins_core.schedule import SchemeError, builtin_scheme_yaml
 
 PI = math.pi
 # DESIGN's reference accuracy; JSON carries floats at full (repr) precision.
@@ -114,7 +114,7 @@ def test_plot_writes_a_png(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ('args', 'fragments'),
     [
-        (['--scheme', 'zha99'], ['--scheme', "'zha99'", 'zha16', 'not a file']),
+        (['--scheme', 'zha99'], ['--scheme', "'zha99'", 'zha16', 'nor a readable file']),
         (['--mount', 'diagonal'], ['--mount', "'diagonal'", 'traditional']),
         (['--error', 'drift'], ['--error', "'drift'", 'scale_factor']),
         (['--format', 'xml'], ['--format', "'xml'", 'json']),
@@ -158,5 +158,5 @@ def test_add_arguments_and_run_in_process(capsys: pytest.CaptureFixture[str]) ->
     doc = json.loads(capsys.readouterr().out)
     assert doc['steps'][1]['attitude_error_enu'] == pytest.approx([-PI, 0.0, PI], abs=REF)
     args.scheme = 'nope'
-    assert analyze.run(args) == 2
-    assert "--scheme 'nope'" in capsys.readouterr().err
+    with pytest.raises(SchemeError, match="--scheme = 'nope'"):
+        analyze.run(args)  # rins_bringup.cli.main reports it (exit 2)

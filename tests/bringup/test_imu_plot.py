@@ -35,9 +35,9 @@ def test_later_window_continues_the_error_stream() -> None:
 
 @pytest.mark.parametrize(('args', 'fragment'), [
     (['--errors', 'bogus'], "unknown word 'bogus'"),
-    (['--scheme', 'nope'], "--scheme 'nope': not a built-in scheme"),
+    (['--scheme', 'nope'], "--scheme = 'nope': neither a built-in scheme"),
     (['--duration', '0'], '--duration 0.0: allowed'),
-    (['--out', 'x.jpg'], "--out 'x.jpg': allowed: a .png file"),
+    (['--out', 'x.jpg'], "--out 'x.jpg': allowed: a file ending in .png"),
 ])
 def test_bad_input_is_named(args: list[str], fragment: str,
                             capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:

@@ -4,7 +4,9 @@ import csv
 import json
 from pathlib import Path
 import shutil
+import sys
 
+import cloudpickle
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -85,7 +87,7 @@ def test_same_seed_is_bit_identical_alone_and_in_the_sweep(swept: Path, tmp_path
                      '--summary-json', str(summary_json)]) == 0
     simulated = json.loads(summary_json.read_text())
     for summary in (alone, simulated):
-        flat = sweep._flatten(summary)
+        flat = sweep.flatten_summary(summary)
         compared = 0
         for key, value in flat.items():
             if key in TIMING or key in {'scheme', 'mount'}:
@@ -118,12 +120,31 @@ def test_resume_runs_only_the_missing_run(swept: Path, tmp_path: Path,
             assert r == before[run_id]  # untouched, timing included
 
 
+class InjectedFaultError(RuntimeError):
+    """The failure of the injected task."""
+
+
+FAILING_SEED = 2
+
+
+def _task_failing_on_seed_2(config):  # type: ignore[no-untyped-def]
+    if config.seed == FAILING_SEED:
+        raise InjectedFaultError('injected by the test')
+    return sweep.run_task(config)
+
+
 def test_failing_run_is_retried_recorded_and_the_sweep_goes_on(
-        tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-        capsys: pytest.CaptureFixture[str]) -> None:
-    monkeypatch.setenv(sweep.FAULT_ENV, 'zha16/traditional/2')
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / 'store'
-    assert _sweep(out, seeds='1-3', mounts='traditional') == 1
+    argv = ['sweep', '--schemes', 'zha16', '--mounts', 'traditional', '--seeds', '1-3',
+            '--hours', HOURS, '--workers', '2', '--out', str(out)]
+    # The workers are other processes: they get the task's code by value, not by import.
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        status = sweep.run(cli.build_parser().parse_args(argv), task=_task_failing_on_seed_2)
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert status == 1
     captured = capsys.readouterr()
     assert 'zha16/traditional/2 failed' in captured.err and 'retrying' in captured.err
     rows = {r['seed']: r for r in _rows(out)}
@@ -135,7 +156,6 @@ def test_failing_run_is_retried_recorded_and_the_sweep_goes_on(
     with (out / 'aggregate.csv').open() as stream:
         assert {int(t['n']) for t in csv.DictReader(stream)} == {2}
     # Once the fault is gone, the rerun executes only the failed run.
-    monkeypatch.delenv(sweep.FAULT_ENV)
     assert _sweep(out, seeds='1-3', mounts='traditional') == 0
     assert '3 runs, 2 already done' in capsys.readouterr().err
     assert all(r['status'] == 'ok' for r in _rows(out))

@@ -22,17 +22,13 @@ from pathlib import Path
 import sys
 from typing import Any
 
+from rins_bringup.cli_support import UsageError, output_file
+from rins_bringup.plots import ModulationLabels, image_types, plot_modulation
 from rins_core.analysis import ERROR_KINDS, ErrorKind, ModulationTable, analyze_scheme
-from rins_core.schedule import (
-    BUILTIN_SCHEMES,
-    Scheme,
-    SchemeError,
-    builtin_scheme,
-    scheme_from_yaml,
-)
+from rins_core.schedule import BUILTIN_SCHEMES, Scheme
 from rins_core.turntable import MOUNTINGS
+from rins_ros.scheme_files import load_scheme
 
-PROG = 'rins analyze'
 FORMATS = ('table', 'csv', 'json')
 MOUNT_NAMES = tuple(MOUNTINGS)
 
@@ -55,10 +51,8 @@ _ATTITUDE_UNIT: dict[str, str] = {
 _ATTITUDE_UNIT_SHORT: dict[str, str] = {
     'scale_factor': 'rad / k', 'installation': 'rad / k', 'bias': 's',
 }
-
-
-class UsageError(Exception):
-    """Bad command-line input; the message names the option and its value."""
+MODULATION_LABELS = ModulationLabels(error=_ERROR_LABELS, k_meaning=_K_MEANING,
+                                     attitude_unit=_ATTITUDE_UNIT_SHORT)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -75,46 +69,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='output format (default: table)')
     parser.add_argument('--plot', metavar='FILE.png', type=Path, default=None,
                         help='also draw both mountings side by side into this image file')
-
-
-def load_scheme(spec: str) -> Scheme:
-    """
-    A built-in scheme by name, or the scheme in a YAML file.
-
-    Raises
-    ------
-    UsageError
-        Naming ``--scheme`` and the value: neither a built-in name nor a readable, valid file.
-    """
-    if spec in BUILTIN_SCHEMES:
-        return builtin_scheme(spec)
-    path = Path(spec)
-    if not path.is_file():
-        raise UsageError(
-            f'--scheme {spec!r}: not a built-in scheme (' + ', '.join(sorted(BUILTIN_SCHEMES))
-            + ') and not a file')
-    try:
-        text = path.read_text(encoding='utf-8')
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f'--scheme {spec!r}: cannot read the file: {exc}') from exc
-    try:
-        return scheme_from_yaml(text, source=spec)
-    except SchemeError as exc:
-        raise UsageError(f'--scheme {spec!r}: invalid scheme: {exc}') from exc
-
-
-def _check_plot_path(path: Path) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    supported = FigureCanvasAgg(Figure()).get_supported_filetypes()
-    suffix = path.suffix.lower().lstrip('.')
-    if suffix not in supported:
-        raise UsageError(f'--plot {str(path)!r}: unknown image type {path.suffix!r}; allowed: '
-                         + ', '.join('.' + s for s in sorted(supported)))
-    parent = path.parent if str(path.parent) else Path('.')
-    if not parent.is_dir():
-        raise UsageError(f'--plot {str(path)!r}: directory {str(parent)!r} does not exist')
 
 
 def _fixed(x: float) -> str:
@@ -187,81 +141,17 @@ def format_json(table: ModulationTable, *, mount: str) -> str:
     return json.dumps(table_to_dict(table, mount=mount), indent=2) + '\n'
 
 
-def plot_tables(tables: dict[str, ModulationTable], *, scheme: Scheme, path: Path) -> None:
-    """
-    Draw per-step attitude error (grouped bars) and velocity error (steps) per mounting.
-
-    One column per mounting, the same y scale in each row; legends give the cycle means.
-    Uses matplotlib's Agg canvas directly, so no display or global backend is involved.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    import numpy as np
-
-    error = next(iter(tables.values())).error
-    fig = Figure(figsize=(14, 8.5), layout='constrained')
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(2, len(tables), sharex=True, sharey='row', squeeze=False)
-    colours = {'E': 'tab:blue', 'N': 'tab:orange', 'U': 'tab:green'}
-    width = 0.27
-    # Legends in one row between the title and the axes, so they never hide a bar.
-    legend_style: dict[str, Any] = {
-        'loc': 'lower left', 'bbox_to_anchor': (0.0, 1.0), 'ncol': 3, 'fontsize': 9,
-        'columnspacing': 1.2, 'handlelength': 1.5, 'frameon': False, 'borderaxespad': 0.2}
-    for col, (mount, table) in enumerate(tables.items()):
-        att, vel = table.attitude, table.velocity
-        steps = np.arange(1, len(att) + 1)
-        ax = axes[0, col]
-        for i, axis in enumerate('ENU'):
-            mean = table.mean_attitude_error_enu[i] + 0.0
-            ax.bar(steps + (i - 1) * width, att[:, i], width, color=colours[axis],
-                   label=f'{axis}, cycle mean {round(mean, 4) + 0.0:+.4f}')
-        ax.axhline(0.0, color='black', linewidth=0.8)
-        ax.set_title(f'{mount.replace("_", "-")} mounting: attitude error after each step',
-                     pad=22)
-        ax.set_ylabel(f'attitude error $\\phi$ / k  [{_ATTITUDE_UNIT_SHORT[error]}]')
-        ax.legend(**legend_style)
-        ax.grid(axis='y', alpha=0.3)
-        ax.set_xlabel('step')
-        ax.tick_params(labelbottom=True)
-        ax = axes[1, col]
-        for i, axis in enumerate('EN'):
-            mean = table.mean_velocity_error_en[i] + 0.0
-            ax.plot(steps, vel[:, i], marker='o', color=colours[axis],
-                    label=f'{axis}, cycle mean {round(mean, 4) + 0.0:+.4f}')
-        ax.axhline(0.0, color='black', linewidth=0.8)
-        ax.set_title(f'{mount.replace("_", "-")} mounting: velocity error after each step',
-                     pad=22)
-        ax.set_xlabel('step')
-        ax.set_ylabel(r'velocity error $\delta v$ / (k g $t_r$)')
-        ax.legend(**legend_style)
-        ax.grid(alpha=0.3)
-        ax.set_xticks(steps)
-    fig.suptitle(f'Error modulation of scheme {scheme.name}: {_ERROR_LABELS[error]} error, '
-                 f'{_K_MEANING[error]}', fontsize=13)
-    fig.savefig(path, dpi=110)
-
-
 def run(args: argparse.Namespace) -> int:
-    """
-    Run ``rins analyze`` on parsed arguments; 0 on success, 2 on bad input.
-
-    Every input is checked before any computation; messages go to stderr.
-    """
-    try:
-        if args.mount not in MOUNTINGS:
-            raise UsageError(f'--mount {args.mount!r}: allowed: ' + ', '.join(MOUNT_NAMES))
-        if args.error not in ERROR_KINDS:
-            raise UsageError(f'--error {args.error!r}: allowed: ' + ', '.join(ERROR_KINDS))
-        if args.format not in FORMATS:
-            raise UsageError(f'--format {args.format!r}: allowed: ' + ', '.join(FORMATS))
-        scheme = load_scheme(args.scheme)
-        plot_path = None if args.plot is None else Path(args.plot)
-        if plot_path is not None:
-            _check_plot_path(plot_path)
-    except UsageError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
+    """Run ``rins analyze``; every input is checked before any computation."""
+    if args.mount not in MOUNTINGS:
+        raise UsageError(f'--mount {args.mount!r}: allowed: ' + ', '.join(MOUNT_NAMES))
+    if args.error not in ERROR_KINDS:
+        raise UsageError(f'--error {args.error!r}: allowed: ' + ', '.join(ERROR_KINDS))
+    if args.format not in FORMATS:
+        raise UsageError(f'--format {args.format!r}: allowed: ' + ', '.join(FORMATS))
+    scheme = load_scheme(args.scheme, name='--scheme')
+    plot_path = None if args.plot is None else output_file(
+        args.plot, option='--plot', suffixes=tuple('.' + s for s in image_types()))
     error: ErrorKind = args.error
     mounts = MOUNT_NAMES if plot_path is not None else (args.mount,)
     tables = {mount: analyze_scheme(scheme, mount, error) for mount in mounts}
@@ -273,6 +163,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         sys.stdout.write(format_table(table, mount=args.mount, scheme=scheme))
     if plot_path is not None:
-        plot_tables(tables, scheme=scheme, path=plot_path)
+        plot_modulation(tables, scheme=scheme, path=plot_path, labels=MODULATION_LABELS)
     return 0
 

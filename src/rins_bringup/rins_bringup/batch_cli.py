@@ -12,84 +12,38 @@ from pathlib import Path
 import queue
 import sys
 import threading
-import time
 from typing import Any
 
+from rins_bringup.cli_support import (
+    add_run_options,
+    output_file,
+    output_folder,
+    run_options,
+)
+from rins_bringup.plots import plot_comparison
 from rins_bringup.progress import Progress
 from rins_bringup.report import (
     comparison_rows,
     format_comparison,
-    plot_comparison,
     rows_to_csv,
     summary_dict,
     write_json,
 )
-from rins_bringup.run_config import RunOptions, build_run_config
+from rins_bringup.run_config import build_run_config
 from rins_core.batch import RunConfig, RunResult, run_batch
 from rins_core.config import sample_period_ns
 from rins_core.imu_model import imu_message_covariances
-from rins_core.params import ConfigError
 
-EXIT_USAGE = 2
 MOUNTS = ('traditional', 'body_diagonal')
 
 
-class UsageError(Exception):
-    """A bad option; reported as ``rins <command>: error: ...`` with exit status 2."""
-
-
-def add_run_options(parser: argparse.ArgumentParser, *, with_mount: bool) -> None:
-    """Options shared by simulate and compare."""
-    parser.add_argument('--config', metavar='FILE',
-                        help='params file (the --params-file format of the nodes)')
-    parser.add_argument('--scheme', help='built-in scheme name or a scheme YAML file '
-                        '(default zha16)')
-    if with_mount:
-        parser.add_argument('--mount', help='traditional | body_diagonal | custom_matrix | '
-                            'custom_euler (default traditional)')
-    parser.add_argument('--errors', help='IMU errors: none, all, or a comma list of bias, '
-                        'random, scale_factor, installation, gyro_bias, accel_random, ... '
-                        '(default all)')
-    parser.add_argument('--seed', type=int, help='seed of every random process (default 1)')
-    parser.add_argument('--hours', type=float, help='simulated hours (default 72)')
-    parser.add_argument('--rate-hz', type=float, help='IMU sample rate (default 100)')
+def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
+    """Output options of simulate and compare (a sweep writes no bags)."""
     parser.add_argument('--output-rate-hz', type=float,
                         help='rate of recorded solutions, errors and bag topics (default 1)')
     parser.add_argument('--record-imu', action='store_true',
                         help='also record /imu/data_raw at the full rate (large)')
     parser.add_argument('--no-bag', action='store_true', help='do not write bags')
-
-
-def options_from(args: argparse.Namespace, *, mount: str | None = None) -> RunOptions:
-    """The overrides given on the command line."""
-    return RunOptions(scheme=args.scheme, mount=mount or getattr(args, 'mount', None),
-                      errors=args.errors, seed=args.seed, hours=args.hours,
-                      rate_hz=args.rate_hz, output_rate_hz=args.output_rate_hz)
-
-
-def _output_folder(given: str | None, command: str) -> Path:
-    """The --out folder, or a new timestamped one under out/ (so reruns never collide)."""
-    if given:
-        return Path(given)
-    stamp = time.strftime('%Y%m%d-%H%M%S')
-    out = Path('out') / f'{command}-{stamp}'
-    suffix = 1
-    while out.exists():
-        suffix += 1
-        out = Path('out') / f'{command}-{stamp}-{suffix}'
-    Path('out').mkdir(exist_ok=True)
-    return out
-
-
-def _prepare_out(out: Path, names: list[str]) -> None:
-    for name in names:
-        if (out / name).exists():
-            raise UsageError(f'--out {str(out)!r}: {name} exists already; choose another '
-                             'folder or remove it')
-    parent = out.parent
-    if not parent.exists():
-        raise UsageError(f'--out {str(out)!r}: the parent folder {str(parent)!r} does not '
-                         'exist')
 
 
 def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
@@ -166,7 +120,8 @@ def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bo
 
 
 def simulate_arguments(parser: argparse.ArgumentParser) -> None:
-    add_run_options(parser, with_mount=True)
+    add_run_options(parser)
+    add_batch_output_options(parser)
     parser.add_argument('--out', metavar='DIR',
                         help='output folder for the bag and summary (default: a new '
                         'out/simulate-<date>-<time>)')
@@ -175,16 +130,11 @@ def simulate_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def simulate_run(args: argparse.Namespace) -> int:
-    try:
-        config = build_run_config(args.config, options_from(args))
-        out = _output_folder(args.out, 'simulate')
-        _prepare_out(out, [] if args.no_bag else ['bag'])
-        if args.summary_json and not Path(args.summary_json).parent.exists():
-            raise UsageError(f'--summary-json {args.summary_json!r}: folder does not exist')
-    except (ConfigError, UsageError) as exc:
-        print(f'rins simulate: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
-    out.mkdir(exist_ok=True)
+    config = build_run_config(args.config, run_options(args))
+    out = output_folder(args.out, 'simulate', reserved=[] if args.no_bag else ['bag'])
+    if args.summary_json:
+        output_file(args.summary_json, option='--summary-json', suffixes=('.json',))
+    out.mkdir(parents=True, exist_ok=True)
     print(f'rins simulate: {config.label}, errors {args.errors or "all"}, seed {config.seed}, '
           f'{config.duration_s / 3600:g} h at {config.rate_hz:g} Hz '
           f'({config.n_samples} samples)', file=sys.stderr)
@@ -207,22 +157,18 @@ _KEYS_SHOWN = ('lat_error_final_nmi', 'lat_error_max_nmi', 'lon_error_final_nmi'
 
 
 def compare_arguments(parser: argparse.ArgumentParser) -> None:
-    add_run_options(parser, with_mount=False)
+    add_run_options(parser, mount=False)
+    add_batch_output_options(parser)
     parser.add_argument('--out', metavar='DIR',
                         help='output folder: table, figures, bags (default: a new '
                         'out/compare-<date>-<time>)')
 
 
 def compare_run(args: argparse.Namespace) -> int:
-    try:
-        configs = {m: build_run_config(args.config, options_from(args, mount=m))
-                   for m in MOUNTS}
-        out = _output_folder(args.out, 'compare')
-        _prepare_out(out, [] if args.no_bag else [f'bag_{m}' for m in MOUNTS])
-    except (ConfigError, UsageError) as exc:
-        print(f'rins compare: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
-    out.mkdir(exist_ok=True)
+    configs = {m: build_run_config(args.config, run_options(args, mount=m)) for m in MOUNTS}
+    out = output_folder(args.out, 'compare',
+                        reserved=[] if args.no_bag else [f'bag_{m}' for m in MOUNTS])
+    out.mkdir(parents=True, exist_ok=True)
     first = configs['traditional']
     hours = first.duration_s / 3600
     print(f'rins compare: {first.turntable.scheme.name}, traditional vs body-diagonal, '

@@ -2,7 +2,15 @@
 The ``rins`` command line.
 
 ``rins`` with no arguments runs the main job on built-in defaults; ``rins <command> -h``
-explains each command.
+explains each command. Bad input is reported here, once for every command: a command raises
+:class:`~rins_bringup.cli_support.UsageError` or a core
+:class:`~rins_core.params.ConfigError` before it starts any work, and ``main`` prints
+``rins <command>: error: <message>``, exit status
+:data:`~rins_bringup.cli_support.EXIT_USAGE`.
+
+Every command accepts the ROS arguments that ``ros2 run`` and launch_ros append
+(``--ros-args ... [--]``): they are taken out before the command's own options are parsed
+and handed to the commands that start ROS nodes (``args.ros_args``).
 """
 
 import argparse
@@ -10,6 +18,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 import sys
 
+from rins_bringup.cli_support import EXIT_USAGE, UsageError
+from rins_core.params import ConfigError
 from rins_core.schedule import BUILTIN_SCHEMES, builtin_scheme, builtin_scheme_yaml
 
 # The main job (what `rins` does with no arguments), as the argument list it stands for.
@@ -111,16 +121,49 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+ROS_ARGS_START = '--ros-args'
+ROS_ARGS_END = '--'
+
+
+def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """
+    Separate the ROS arguments from a command line.
+
+    As rcl parses them: each ``--ros-args`` opens a ROS section that runs to the next
+    ``--`` or to the end. Returns (the other arguments, the ROS sections with their
+    ``--ros-args`` markers, ready for ``rclpy.init(args=...)``).
+    """
+    own: list[str] = []
+    ros: list[str] = []
+    inside = False
+    for arg in argv:
+        if arg == ROS_ARGS_START:
+            inside = True
+            ros.append(arg)
+        elif inside and arg == ROS_ARGS_END:
+            inside = False
+        elif inside:
+            ros.append(arg)
+        else:
+            own.append(arg)
+    return own, ros
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args_list = list(sys.argv[1:] if argv is None else argv)
+    args_list, ros_args = split_ros_args(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     if not args_list:
         print(f'rins: main job: rins {" ".join(MAIN_JOB)}', file=sys.stderr)
     args = parser.parse_args(args_list or MAIN_JOB)
     if not getattr(args, 'run', None):
         parser.print_help()
-        return 2
-    status: int = args.run(args)
+        return EXIT_USAGE
+    args.ros_args = ros_args
+    try:
+        status: int = args.run(args)
+    except (UsageError, ConfigError) as exc:
+        print(f'rins {args.command}: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
     return status
 
 

@@ -19,12 +19,12 @@ Examples::
 import argparse
 import math
 from pathlib import Path
-import sys
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rins_bringup.analyze import UsageError, load_scheme
+from rins_bringup.cli_support import UsageError, output_file
+from rins_bringup.plots import plot_imu_outputs
 from rins_core.config import IMU_SIM_PARAMS, imu_errors_from_params
 from rins_core.imu_model import ImuErrorInjector
 from rins_core.imu_truth import TruthGenerator
@@ -32,7 +32,7 @@ from rins_core.params import defaults
 from rins_core.schedule import BUILTIN_SCHEMES
 from rins_core.trajectory import Scenario, Sway, default_scenario
 from rins_core.turntable import MOUNTINGS, Turntable
-from rins_core.units import DEG
+from rins_ros.scheme_files import load_scheme
 
 PROG = 'rins imu-plot'
 Array = NDArray[np.float64]
@@ -94,93 +94,31 @@ def imu_outputs(
     return t, np.concatenate(gyro), np.concatenate(accel)
 
 
-def plot(path: Path, t: Array, gyro: Array, accel: Array, turntable: Turntable,
-         title: str) -> None:
-    """Six stacked panels, gyro left and accelerometers right, step boundaries marked."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(14, 8.5), layout='constrained')
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(3, 2, sharex=True)
-    state = turntable.state(np.concatenate([[t[0] - (t[1] - t[0])], t]))
-    step = state.step
-    changes = np.flatnonzero(np.diff(step)) + 1  # index into [t_prev, t...]
-    boundaries = [float(t[i - 1]) for i in changes]
-    # Turning phases (either gimbal's rate nonzero at the sample end), shaded.
-    turning = np.concatenate([[False], (state.alpha_rate[1:] != 0)
-                              | (state.beta_rate[1:] != 0), [False]])
-    edges_turn = np.flatnonzero(np.diff(turning.astype(np.int8)))
-    spans = [(float(t[a]), float(t[b - 1]))
-             for a, b in zip(edges_turn[::2], edges_turn[1::2], strict=True)]
-    colours = ('tab:red', 'tab:green', 'tab:blue')
-    for col, (data, scale, unit, sensor) in enumerate((
-            (gyro, 1.0 / DEG, 'deg/s', 'gyro'), (accel, 1.0, 'm/s²', 'accelerometer'))):
-        for row in range(3):
-            ax = axes[row, col]
-            ax.plot(t, data[:, row] * scale, color=colours[row], linewidth=0.6)
-            ax.set_ylabel(f'{sensor} {"xyz"[row]}_m [{unit}]')
-            ax.grid(True, alpha=0.3)
-            for x in boundaries:
-                ax.axvline(x, color='0.35', linestyle='--', linewidth=0.8)
-            for a, b in spans:
-                ax.axvspan(a, b, color='0.5', alpha=0.12, linewidth=0)
-            ax.margins(x=0)
-    # Step numbers at the top, centred on each step's span within the window.
-    edges = [float(t[0])] + boundaries + [float(t[-1])]
-    first_steps = [int(step[1])] + [int(step[i]) for i in changes]
-    for ax in axes[0]:
-        for a, b, s in zip(edges[:-1], edges[1:], first_steps, strict=True):
-            if b - a > 0.03 * (edges[-1] - edges[0]):
-                ax.text(0.5 * (a + b), 1.02, f'step {s}', transform=ax.get_xaxis_transform(),
-                        ha='center', va='bottom', fontsize=8, color='0.25')
-    for ax in axes[2]:
-        ax.set_xlabel('time [s]')
-    fig.suptitle(title, fontsize=11)
-    fig.savefig(path, dpi=110)
-
-
 def run(args: argparse.Namespace) -> int:
-    """
-    Run ``rins imu-plot`` on parsed arguments; 0 on success, 2 on bad input.
-
-    Every input is checked before any computation; messages go to stderr.
-    """
-    try:
-        scheme = load_scheme(args.scheme)
-        if args.mount not in MOUNTINGS:
-            raise UsageError(f'--mount {args.mount!r}: allowed: ' + ', '.join(MOUNTINGS))
-        for name in ('start', 'duration', 'rate'):
-            value = getattr(args, name)
-            if not math.isfinite(value) or value < 0 or (name != 'start' and value == 0):
-                raise UsageError(f'--{name} {value!r}: allowed: a finite number '
-                                 + ('>= 0' if name == 'start' else '> 0'))
-        k0 = int(round(args.start * args.rate))
-        k1 = k0 + int(round(args.duration * args.rate))
-        if k1 - k0 < 2:
-            raise UsageError(f'--duration {args.duration!r}: allowed: at least two samples')
-        out = Path(args.out)
-        if out.suffix.lower() != '.png':
-            raise UsageError(f'--out {str(out)!r}: allowed: a .png file')
-        parent = out.parent if str(out.parent) else Path('.')
-        if not parent.is_dir():
-            raise UsageError(f'--out {str(out)!r}: directory {str(parent)!r} does not exist')
-        scenario = (Scenario(heading=Sway.constant(), pitch=Sway.constant(),
-                             roll=Sway.constant()) if args.still else default_scenario())
-        turntable = Turntable(scheme)
-        try:
-            t, gyro, accel = imu_outputs(scenario, turntable, args.mount, args.errors,
-                                         args.seed, args.rate, k0, k1)
-        except ValueError as exc:  # the core names the bad value (errors, rate, ...)
-            raise UsageError(str(exc)) from exc
-    except UsageError as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return 2
+    """Run ``rins imu-plot``; every input is checked before any computation."""
+    scheme = load_scheme(args.scheme, name='--scheme')
+    if args.mount not in MOUNTINGS:
+        raise UsageError(f'--mount {args.mount!r}: allowed: ' + ', '.join(MOUNTINGS))
+    for name in ('start', 'duration', 'rate'):
+        value = getattr(args, name)
+        if not math.isfinite(value) or value < 0 or (name != 'start' and value == 0):
+            raise UsageError(f'--{name} {value!r}: allowed: a finite number '
+                             + ('>= 0' if name == 'start' else '> 0'))
+    k0 = int(round(args.start * args.rate))
+    k1 = k0 + int(round(args.duration * args.rate))
+    if k1 - k0 < 2:
+        raise UsageError(f'--duration {args.duration!r}: allowed: at least two samples')
+    out = output_file(args.out, option='--out', suffixes=('.png',))
+    scenario = (Scenario(heading=Sway.constant(), pitch=Sway.constant(),
+                         roll=Sway.constant()) if args.still else default_scenario())
+    turntable = Turntable(scheme)
+    t, gyro, accel = imu_outputs(scenario, turntable, args.mount, args.errors,
+                                 args.seed, args.rate, k0, k1)
     title = (f'IMU outputs in m (/imu/data_raw): scheme {scheme.name}, mount {args.mount}, '
              f'errors {args.errors}, seed {args.seed}, {args.rate:g} Hz, '
              + ('vehicle still' if args.still else 'default scenario (ship sway)')
              + '; dashed: step boundaries, shaded: gimbal turning')
-    plot(out, t, gyro, accel, turntable, title)
+    plot_imu_outputs(out, t, gyro, accel, turntable, title)
     print(f'{PROG}: wrote {out} ({len(t)} samples, {t[0] - 1 / args.rate:g} to {t[-1]:g} s)')
     return 0
 

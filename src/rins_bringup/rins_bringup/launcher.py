@@ -17,6 +17,7 @@ launcher then stops the others, lets the recorder close the bag, and exits non-z
 
 import argparse
 from dataclasses import dataclass
+import math
 import os
 from pathlib import Path
 import signal
@@ -24,18 +25,13 @@ import subprocess
 import sys
 import time
 
+from rins_bringup.cli_support import UsageError, new_output_path, parse_rate
 from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_bringup.system import NODES, RECORDED_TOPICS, NodeDescription
-from rins_core.params import ConfigError
 
-EXIT_USAGE = 2
 STOP_TIMEOUT_S = 20.0
 FASTDDS_PROFILE = Path(__file__).with_name('data') / 'fastdds_profile.xml'
 """Fast DDS defaults for the launched processes: a 50 ms heartbeat (see the file)."""
-
-
-class LaunchError(Exception):
-    """Bad launch options; reported with exit status 2 before anything starts."""
 
 
 def resolve_executable(package: str, executable: str) -> Path:
@@ -56,22 +52,8 @@ def resolve_executable(package: str, executable: str) -> Path:
     candidate = Path(sys.prefix) / 'lib' / package / executable
     if candidate.is_file():
         return candidate
-    raise LaunchError(f'{package}/{executable}: not found in AMENT_PREFIX_PATH or in '
+    raise UsageError(f'{package}/{executable}: not found in AMENT_PREFIX_PATH or in '
                       f'{sys.prefix}/lib/{package}; is the workspace built / installed?')
-
-
-def parse_rate(text: str) -> float:
-    """``--rate``: 'max' (0, as fast as possible) or a positive real-time factor."""
-    if text == 'max':
-        return 0.0
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value > 0:
-        raise LaunchError(f'--rate {text!r}: allowed: max, or a real-time factor > 0 (1 is '
-                          'wall-paced)')
-    return value
 
 
 PR_SET_PDEATHSIG = 1
@@ -235,23 +217,17 @@ def launch_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def launch_run(args: argparse.Namespace) -> int:
-    try:
-        rate = parse_rate(args.rate)
-        if not args.duration > 0:
-            raise LaunchError(f'--duration {args.duration!r}: allowed: > 0 s')
-        config = Path(args.config) if args.config else None
-        # The same validation the nodes and the batch runner apply, before anything starts.
-        effective_parameters(config, RunOptions())
-        bag = Path(args.bag) if args.bag else None
-        if bag is not None and bag.exists():
-            raise LaunchError(f'--bag {str(bag)!r} exists already; allowed: a new path')
-        if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-            raise LaunchError(f'--domain-id {args.domain_id}: allowed: 0..232')
-        for node in NODES:
-            resolve_executable(node.package, node.executable)
-    except (ConfigError, LaunchError) as exc:
-        print(f'rins launch: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
+    rate = parse_rate(args.rate)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise UsageError(f'--duration {args.duration!r}: allowed: a finite number > 0 s')
+    config = Path(args.config) if args.config else None
+    # The same validation the nodes and the batch runner apply, before anything starts.
+    effective_parameters(config, RunOptions())
+    bag = new_output_path(args.bag, option='--bag') if args.bag else None
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
+    for node in NODES:
+        resolve_executable(node.package, node.executable)
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',

@@ -13,22 +13,17 @@ from pathlib import Path
 import sys
 
 from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
+from rins_bringup.cli_support import UsageError, new_output_path
 from rins_bringup.run_config import RunOptions, effective_parameters
-from rins_core.params import ConfigError
 from rins_nav.messages import issue_diagnostic, solution_messages, status_diagnostic
 from rins_nav.navigator import Navigator, navigator_from_params
 from rins_ros.ros_conversions import imu_vectors, joint_state_values
 from rins_ros.topics import DIAGNOSTICS, IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY
 
-EXIT_USAGE = 2
 INPUT_TYPES = {t.resolve(): t.msgtype for t in (IMU_RAW, JOINT_STATES)}
 OUTPUT_TYPES = {t.resolve(): t.msgtype for t in (NAV_ODOMETRY, NAV_FIX, DIAGNOSTICS)}
 STEP_EVERY = 1000
 """Messages read between navigation steps (the result does not depend on it)."""
-
-
-class UsageError(Exception):
-    """A bad option or input; reported with exit status 2 before any work."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,12 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _check_inputs(bag: Path, out: Path) -> None:
     if not bag.exists():
         raise UsageError(f'--bag {str(bag)!r}: not found')
-    if out.exists():
-        raise UsageError(f'--out {str(out)!r}: exists already; choose another path or '
-                         'remove it')
-    if not out.parent.exists():
-        raise UsageError(f'--out {str(out)!r}: the parent folder {str(out.parent)!r} does not '
-                         'exist')
+    new_output_path(out, option='--out')
     try:
         topics = bag_topics(bag)
     except Exception as exc:  # rosbags raises several types for an unreadable bag
@@ -74,12 +64,8 @@ def navigator_from_config(config: str | None) -> Navigator:
 def run(args: argparse.Namespace) -> int:
     """Navigate the bag; exit status 0, or 2 for bad input."""
     bag, out = Path(args.bag), Path(args.out)
-    try:
-        _check_inputs(bag, out)
-        navigator = navigator_from_config(args.config)
-    except (ConfigError, UsageError) as exc:
-        print(f'rins nav: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
+    _check_inputs(bag, out)
+    navigator = navigator_from_config(args.config)
     outputs = 0
     issues = 0
     last_stamp = 0

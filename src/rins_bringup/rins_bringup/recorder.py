@@ -30,6 +30,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
 from rins_bringup.bag import STORAGES, TYPESTORE, BagWriter
+from rins_bringup.cli_support import new_output_path
 from rins_ros.node_main import init_without_signal_handlers, spin_until_stopped
 from rins_ros.progress import ProgressReporter
 from rins_ros.topics import (
@@ -193,16 +194,8 @@ def record_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def record_run(args: argparse.Namespace) -> int:
-    out = Path(args.out)
-    if out.exists():
-        print(f'rins record: error: --out {str(out)!r} exists already; allowed: a new path',
-              file=sys.stderr)
-        return 2
-    if not out.parent.exists():
-        print(f'rins record: error: --out {str(out)!r}: folder {str(out.parent)!r} does not '
-              'exist', file=sys.stderr)
-        return 2
-    stop = init_without_signal_handlers()
+    out = new_output_path(args.out, option='--out')
+    stop = init_without_signal_handlers(['rins', *getattr(args, 'ros_args', [])])
     recorder = Recorder(args.topics, out, storage=args.storage,
                         progress_topic=args.progress_topic or None)
     executor = SingleThreadedExecutor()

@@ -24,6 +24,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from rins_bringup.bag import bag_topics, read_raw
+from rins_bringup.cli_support import EXIT_FAILED, UsageError, parse_rate
 from rins_ros.node_main import StopRequest, init_without_signal_handlers, wait_for_acknowledgements
 from rins_ros.ros_conversions import clock_message
 from rins_ros.topics import CLOCK, LOSSLESS, message_class
@@ -96,23 +97,13 @@ def replay_arguments(parser: argparse.ArgumentParser) -> None:
 def replay_run(args: argparse.Namespace) -> int:
     bag = Path(args.bag)
     if not (bag / 'metadata.yaml').exists():
-        print(f'rins replay: error: BAG {str(bag)!r}: not a rosbag2 bag (no metadata.yaml)',
-              file=sys.stderr)
-        return 2
-    try:
-        rate = 0.0 if args.rate == 'max' else float(args.rate)
-        if rate <= 0 and args.rate != 'max':
-            raise ValueError
-    except ValueError:
-        print(f'rins replay: error: --rate {args.rate!r}: allowed: a factor > 0, or max',
-              file=sys.stderr)
-        return 2
+        raise UsageError(f'BAG {str(bag)!r}: not a rosbag2 bag (no metadata.yaml)')
+    rate = parse_rate(args.rate)
     missing = sorted(set(args.topics or []) - set(bag_topics(bag)))
     if missing:
-        print(f'rins replay: error: --topics: {missing} not in the bag; it has: '
-              + ', '.join(bag_topics(bag)), file=sys.stderr)
-        return 2
-    stop = init_without_signal_handlers()
+        raise UsageError(f'--topics: {missing} not in the bag; it has: '
+                         + ', '.join(bag_topics(bag)))
+    stop = init_without_signal_handlers(['rins', *getattr(args, 'ros_args', [])])
     node = Replayer(bag, args.topics)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -121,7 +112,7 @@ def replay_run(args: argparse.Namespace) -> int:
         if args.wait_for_subscribers and not node.wait_for_subscribers(
                 executor, args.wait_for_subscribers, 60.0, stop) and not stop.requested:
             print('rins replay: error: subscribers did not appear within 60 s', file=sys.stderr)
-            return 1
+            return EXIT_FAILED
         while not stop.requested:
             total += node.play(executor, rate, stop)
             if not args.loop:

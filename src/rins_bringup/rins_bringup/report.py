@@ -1,8 +1,7 @@
 """
-Reports of batch runs: summary figures, comparison table, CSV / JSON and plots.
+Reports of batch runs: summary figures, comparison table, CSV and JSON.
 
-The plots are like the paper's (Wei, Zha & Chang 2022: attitude, velocity and position
-error against time).
+The figures are drawn by :mod:`rins_bringup.plots`.
 """
 
 from collections.abc import Mapping, Sequence
@@ -15,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from rins_core.batch import RunResult
-from rins_core.units import ARCSEC, HOUR
+from rins_core.units import HOUR
 
 
 def summary_dict(result: RunResult) -> dict[str, Any]:
@@ -91,49 +90,3 @@ def rows_to_csv(rows: Sequence[Mapping[str, Any]]) -> str:
 def write_json(path: Path, data: Any) -> None:
     """Pretty JSON with a trailing newline."""
     path.write_text(json.dumps(data, indent=2) + '\n')
-
-
-def plot_comparison(results: Mapping[str, RunResult], path: Path, *,
-                    window_s: tuple[float, float] | None = None, title: str = '') -> None:
-    """
-    The paper's six error panels against time, one line per mounting.
-
-    x- and y-axis attitude error (``phi`` East and North, arcsec), East and North velocity
-    error (m/s), latitude and longitude error (nmi). ``window_s`` zooms on a time span.
-    """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 2, figsize=(13, 10), sharex=True)
-    styles = {'traditional': ('tab:red', 'traditional mounting'),
-              'body_diagonal': ('tab:blue', 'body-diagonal mounting')}
-    panels = [
-        (axes[0, 0], 'x-axis attitude error (East)', 'arcsec',
-         lambda r: r.errors.attitude[:, 0] / ARCSEC),
-        (axes[0, 1], 'y-axis attitude error (North)', 'arcsec',
-         lambda r: r.errors.attitude[:, 1] / ARCSEC),
-        (axes[1, 0], 'East velocity error', 'm/s', lambda r: r.errors.velocity[:, 0]),
-        (axes[1, 1], 'North velocity error', 'm/s', lambda r: r.errors.velocity[:, 1]),
-        (axes[2, 0], 'latitude error', 'nmi', lambda r: r.errors.lat_nmi),
-        (axes[2, 1], 'longitude error', 'nmi', lambda r: r.errors.lon_nmi),
-    ]
-    zoom = window_s is not None
-    for ax, name, unit, get in panels:
-        for mount, result in results.items():
-            t = result.time
-            mask = slice(None) if window_s is None else (t >= window_s[0]) & (t <= window_s[1])
-            x = t[mask] if zoom else t[mask] / HOUR
-            color, label = styles.get(mount, ('tab:gray', mount))
-            ax.plot(x, get(result)[mask], color=color, lw=0.9, label=label)
-        ax.set_title(name)
-        ax.set_ylabel(unit)
-        ax.grid(alpha=0.3)
-        ax.axhline(0.0, color='black', lw=0.5)
-    for ax in axes[2]:
-        ax.set_xlabel('time [s]' if zoom else 'time [h]')
-    axes[0, 0].legend(loc='best', fontsize=9)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)

@@ -33,7 +33,13 @@ def load_scheme(spec: str, *, name: str = 'scheme') -> Scheme:
             + ', '.join(sorted(BUILTIN_SCHEMES)) + ', or a path to a scheme YAML file'
         )
     try:
-        text = path.read_text()
+        text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise SchemeError(f'{name} = {spec!r}: cannot read the file: {exc}') from exc
-    return scheme_from_yaml(text, source=str(path))
+    except UnicodeDecodeError as exc:
+        raise SchemeError(f'{name} = {spec!r}: not a UTF-8 text file ({exc.reason} at byte '
+                          f'{exc.start}); allowed: a scheme YAML file') from exc
+    try:
+        return scheme_from_yaml(text, source=str(path))
+    except SchemeError as exc:
+        raise SchemeError(f'{name} = {spec!r}: invalid scheme: {exc}') from exc
