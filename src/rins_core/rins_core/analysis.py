@@ -40,7 +40,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core.params import ConfigError
+from rins_core.params import ConfigError, check_array
 from rins_core.schedule import Scheme
 from rins_core.turntable import C_p_b, GimbalProfile, compile_scheme, mounting_matrix, w_bp_p
 
@@ -192,12 +192,10 @@ def step_attitude_increments(
     (n_steps, 3) array, rad: attitude error (E, N, U) gained during each step
     """
     C = mounting_matrix(C_m_p, name='C_m_p')
-    E = np.zeros((3, 3)) if error_matrix is None else np.asarray(error_matrix, dtype=np.float64)
-    b = np.zeros(3) if bias_m is None else np.asarray(bias_m, dtype=np.float64)
-    if E.shape != (3, 3) or not np.all(np.isfinite(E)):
-        raise AnalysisError(f'error_matrix = {E.tolist()}: allowed: a finite 3x3 matrix')
-    if b.shape != (3,) or not np.all(np.isfinite(b)):
-        raise AnalysisError(f'bias_m = {b.tolist()}: allowed: 3 finite numbers (rad/s)')
+    E = np.zeros((3, 3)) if error_matrix is None else check_array(
+        'error_matrix', error_matrix, shape=(3, 3), error=AnalysisError)
+    b = np.zeros(3) if bias_m is None else check_array('bias_m', bias_m, shape=(3,),
+                                                       unit='rad/s', error=AnalysisError)
     M_p = C @ E @ C.T
     bias_p = C @ b
     profile = compile_scheme(scheme)

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core.earth import local_enu
+from rins_core.params import ConfigError
 from rins_core.rotation import dcm_from_quat, euler_from_dcm, quat_from_dcm
 from rins_core.strapdown import NavState
 from rins_core.trajectory import Scenario
@@ -162,8 +163,8 @@ class GimbalRateSteps:
         beta = np.asarray(beta_start, dtype=np.float64).reshape(-1)
         n = beta.shape[0]
         if rates.shape[0] != n + 1:
-            raise ValueError(f'tick_rates has {rates.shape[0]} rows for {n} samples: '
-                             'expected one per interval start plus the last end')
+            raise ConfigError(f'tick_rates has {rates.shape[0]} rows for {n} samples: '
+                              'expected one per interval start plus the last end')
         changes = np.zeros((n, 3))
         if n == 0:
             return changes

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core.earth import nautical_miles_of_position_error
+from rins_core.params import ConfigError
 from rins_core.rotation import euler_from_dcm, rotvec_from_dcm
 from rins_core.units import ARCSEC
 
@@ -32,7 +33,7 @@ Array = NDArray[np.float64]
 FigureValue = float | list[float]
 
 
-class NavErrorsError(ValueError):
+class NavErrorsError(ConfigError):
     """Navigation and truth arrays that do not fit together; the message names them."""
 
 

@@ -15,6 +15,9 @@ from dataclasses import dataclass
 import math
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 ParamValue = bool | int | float | str | list[float] | list[int] | list[str]
 
 
@@ -24,6 +27,71 @@ class ConfigError(ValueError):
 
 class ParamError(ConfigError):
     """A parameter value is not allowed; the message names it, its value and what is allowed."""
+
+
+def not_allowed(name: str, value: Any, allowed: str, *,
+                error: type[ConfigError] = ParamError) -> ConfigError:
+    """The one form of every configuration message: ``'<name> = <value>: allowed: <what>'``."""
+    return error(f'{name} = {value!r}: allowed: {allowed}')
+
+
+def _bounds_text(minimum: float | None, maximum: float | None, above: float | None,
+                 below: float | None, unit: str) -> str:
+    parts = ['a finite number']
+    parts += [f'>= {minimum:g}'] if minimum is not None else []
+    parts += [f'> {above:g}'] if above is not None else []
+    parts += [f'<= {maximum:g}'] if maximum is not None else []
+    parts += [f'< {below:g}'] if below is not None else []
+    return ' '.join(parts) + (f' [{unit}]' if unit else '')
+
+
+def check_number(
+    name: str, value: Any, *, minimum: float | None = None, maximum: float | None = None,
+    above: float | None = None, below: float | None = None, unit: str = '',
+    error: type[ConfigError] = ParamError,
+) -> float:
+    """
+    A finite real number (an integer is accepted) within inclusive or strict bounds.
+
+    Raises
+    ------
+    ConfigError (``error``)
+        ``'<name> = <value>: allowed: a finite number > 0 [unit]'`` and the like.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise not_allowed(name, value, _bounds_text(minimum, maximum, above, below, unit),
+                          error=error)
+    x = float(value)
+    if not math.isfinite(x) or (minimum is not None and x < minimum) or (
+            maximum is not None and x > maximum) or (above is not None and x <= above) or (
+            below is not None and x >= below):
+        raise not_allowed(name, value, _bounds_text(minimum, maximum, above, below, unit),
+                          error=error)
+    return x
+
+
+def check_array(
+    name: str, value: Any, *, shape: tuple[int, ...], unit: str = '',
+    error: type[ConfigError] = ParamError,
+) -> NDArray[np.float64]:
+    """
+    A finite float array of exactly ``shape`` (a copy).
+
+    Raises
+    ------
+    ConfigError (``error``)
+        Naming ``name``, the value and the shape allowed.
+    """
+    what = ('a finite number' if shape == () else
+            f'{shape[0]} finite numbers' if len(shape) == 1 else
+            'a finite ' + 'x'.join(map(str, shape)) + ' matrix') + (f' [{unit}]' if unit else '')
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise not_allowed(name, value, what, error=error) from None
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        raise not_allowed(name, value, what, error=error)
+    return array
 
 
 @dataclass(frozen=True)

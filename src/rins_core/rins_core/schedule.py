@@ -25,7 +25,7 @@ from typing import Any, Literal
 
 import yaml
 
-from rins_core.params import ConfigError
+from rins_core.params import ConfigError, check_number
 from rins_core.units import DEG
 
 Gimbal = Literal['outer', 'inner']
@@ -97,15 +97,12 @@ class Scheme:
         return math.fsum(m.angle for m in self.moves if m.gimbal == gimbal)
 
 
-def _number(value: Any, field: str, allowed: str, *, positive: bool, zero_ok: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise SchemeError(f'{field} = {value!r}: expected a number, {allowed}')
-    x = float(value)
-    if not math.isfinite(x):
-        raise SchemeError(f'{field} = {value!r}: expected a finite number, {allowed}')
-    if positive and (x < 0 or (x == 0 and not zero_ok)):
-        raise SchemeError(f'{field} = {value!r}: allowed: {allowed}')
-    return x
+def _number(value: Any, field: str, unit: str, *, positive: bool, zero_ok: bool) -> float:
+    if not positive:
+        return check_number(field, value, unit=unit, error=SchemeError)
+    if zero_ok:
+        return check_number(field, value, minimum=0.0, unit=unit, error=SchemeError)
+    return check_number(field, value, above=0.0, unit=unit, error=SchemeError)
 
 
 def scheme_from_mapping(doc: Any, *, source: str = 'scheme') -> Scheme:
@@ -163,19 +160,18 @@ def scheme_from_mapping(doc: Any, *, source: str = 'scheme') -> Scheme:
         for key in ('angle_deg', 'rate_deg_per_s', 'rest_s'):
             if key not in entry:
                 raise SchemeError(f'{where}.{key} is missing (set it here or in defaults)')
-        angle = _number(entry['angle_deg'], f'{where}.angle_deg', 'non-zero degrees',
+        angle = _number(entry['angle_deg'], f'{where}.angle_deg', 'deg',
                         positive=False, zero_ok=False)
         if angle == 0.0:
             raise SchemeError(f'{where}.angle_deg = 0: allowed: a non-zero angle in degrees')
-        rate = _number(entry['rate_deg_per_s'], f'{where}.rate_deg_per_s', '> 0 deg/s',
+        rate = _number(entry['rate_deg_per_s'], f'{where}.rate_deg_per_s', 'deg/s',
                        positive=True, zero_ok=False)
-        rest = _number(entry['rest_s'], f'{where}.rest_s', '>= 0 s',
-                       positive=True, zero_ok=True)
+        rest = _number(entry['rest_s'], f'{where}.rest_s', 's', positive=True, zero_ok=True)
         acceleration = None
         if entry.get('acceleration_deg_per_s2') is not None:
             acceleration = _number(
                 entry['acceleration_deg_per_s2'], f'{where}.acceleration_deg_per_s2',
-                '> 0 deg/s^2 (omit the key for the ideal profile)', positive=True, zero_ok=False,
+                'deg/s^2; omit the key for the ideal profile', positive=True, zero_ok=False,
             ) * DEG
         moves.append(Move(gimbal=gimbal, angle=angle * DEG, rate=rate * DEG, rest=rest,
                           acceleration=acceleration))

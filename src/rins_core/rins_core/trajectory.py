@@ -48,7 +48,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core._jit import jit
 from rins_core.earth import E2, A, F
-from rins_core.params import ParamError, ParamSpec, ParamValue, validate_subset
+from rins_core.params import (
+    ConfigError,
+    ParamError,
+    ParamSpec,
+    ParamValue,
+    check_number,
+    not_allowed,
+    validate_subset,
+)
 from rins_core.rotation import dcm_from_euler
 from rins_core.units import DEG
 
@@ -262,6 +270,10 @@ def rhumb_line_longitude(
     return result
 
 
+class ScenarioError(ConfigError):
+    """A bad vehicle scenario; the message names the field, its value and what is allowed."""
+
+
 @dataclass(frozen=True)
 class Sway:
     """
@@ -281,14 +293,11 @@ class Sway:
     mean: float = 0.0
 
     def __post_init__(self) -> None:
-        for key in ('amplitude', 'period', 'phase', 'mean'):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int | float) \
-                    or not math.isfinite(value):
-                raise ValueError(f'Sway.{key} = {value!r}: allowed: a finite number')
-            object.__setattr__(self, key, float(value))
-        if self.period <= 0.0:
-            raise ValueError(f'Sway.period = {self.period!r}: allowed: > 0 s')
+        for key in ('amplitude', 'phase', 'mean'):
+            object.__setattr__(self, key, check_number(f'Sway.{key}', getattr(self, key),
+                                                       error=ScenarioError))
+        object.__setattr__(self, 'period', check_number('Sway.period', self.period, above=0.0,
+                                                        unit='s', error=ScenarioError))
 
     @classmethod
     def constant(cls, mean: float = 0.0) -> 'Sway':
@@ -405,18 +414,17 @@ class Scenario:
     velocity_north: float = 0.0
 
     def __post_init__(self) -> None:
-        for key in ('latitude', 'longitude', 'height', 'velocity_east', 'velocity_north'):
-            value = getattr(self, key)
-            if isinstance(value, bool) or not isinstance(value, int | float) \
-                    or not math.isfinite(value):
-                raise ValueError(f'Scenario.{key} = {value!r}: allowed: a finite number')
-            object.__setattr__(self, key, float(value))
-        if not abs(self.latitude) < 0.5 * math.pi:
-            raise ValueError(f'Scenario.latitude = {self.latitude!r}: allowed: |latitude| < '
-                             'pi/2 rad (the ENU frame is undefined at the poles)')
+        for key in ('longitude', 'height', 'velocity_east', 'velocity_north'):
+            object.__setattr__(self, key, check_number(f'Scenario.{key}', getattr(self, key),
+                                                       error=ScenarioError))
+        # The ENU frame is undefined at the poles.
+        object.__setattr__(self, 'latitude', check_number(
+            'Scenario.latitude', self.latitude, above=-0.5 * math.pi, below=0.5 * math.pi,
+            unit='rad', error=ScenarioError))
         for key in ('heading', 'pitch', 'roll'):
             if not isinstance(getattr(self, key), Sway):
-                raise ValueError(f'Scenario.{key} = {getattr(self, key)!r}: expected a Sway')
+                raise not_allowed(f'Scenario.{key}', getattr(self, key), 'a Sway',
+                                  error=ScenarioError)
 
     @property
     def moored(self) -> bool:
@@ -452,7 +460,7 @@ class Scenario:
         _rhumb_latitudes(self.latitude, self.height, distance, MERIDIAN_ARC_COEFFICIENTS, flat)
         result = flat.reshape(t.shape)
         if not np.all(np.abs(result) < 0.5 * math.pi):
-            raise ValueError('the course reaches a pole within the times asked for')
+            raise ScenarioError('the course reaches a pole within the times asked for')
         return result
 
     def position(self, t: ArrayLike) -> tuple[Array, Array, Array]:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core.params import ConfigError
+from rins_core.params import ConfigError, check_number
 from rins_core.rotation import dcm_from_euler, rx, ry, rz
 from rins_core.schedule import Scheme
 from rins_core.units import DEG
@@ -306,8 +306,9 @@ class TurntableImperfections:
     def __post_init__(self) -> None:
         for key in ('nonorthogonality', 'encoder_resolution', 'encoder_noise'):
             value = getattr(self, key)
-            if not math.isfinite(value) or (key != 'nonorthogonality' and value < 0):
-                raise TurntableError(f'{key} = {value!r}: allowed: finite, >= 0 for encoders')
+            object.__setattr__(self, key, check_number(
+                key, value, minimum=None if key == 'nonorthogonality' else 0.0, unit='rad',
+                error=TurntableError))
 
 
 @dataclass(frozen=True)
