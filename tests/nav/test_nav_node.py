@@ -24,9 +24,9 @@ from sensor_msgs.msg import Imu, JointState, NavSatFix
 
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core.batch import BatchRun, OutputChunk, RunConfig
-from rins_core.compensation import C_b_n_from_ros_orientation, odometry_arrays
 from rins_core.config import NAV_PARAMS, calibration_from_params
 from rins_core.params import ParamError, validate_params
+from rins_core.rep103 import C_b_n_from_ros_orientation, odometry_arrays
 from rins_core.rotation import rotvec_from_dcm
 from rins_core.units import ARCSEC
 from rins_nav.nav_node import NavNode

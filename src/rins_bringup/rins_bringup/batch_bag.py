@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from rins_bringup.bag import BagWriter, CdrBatch
 from rins_core.batch import OutputChunk
-from rins_core.compensation import odometry_arrays
+from rins_core.rep103 import odometry_arrays
 from rins_core.units import DEG
 from rins_ros.ros_conversions import (
     TRUTH_COVARIANCE_36,

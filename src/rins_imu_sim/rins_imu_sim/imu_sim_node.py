@@ -22,7 +22,6 @@ import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
-from rins_core.compensation import odometry_arrays
 from rins_core.config import (
     IMU_SIM_PARAMS,
     NANOSECONDS_PER_SECOND,
@@ -33,6 +32,7 @@ from rins_core.config import (
 from rins_core.imu_model import ImuErrorInjector, imu_message_covariances
 from rins_core.imu_truth import TruthGenerator
 from rins_core.params import ParamError
+from rins_core.rep103 import odometry_arrays
 from rins_core.trajectory import scenario_from_params
 from rins_core.units import DEG
 from rins_ros.node_main import run_node

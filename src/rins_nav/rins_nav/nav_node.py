@@ -11,8 +11,8 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
-from rins_core.compensation import C_b_n_from_ros_orientation, vector_base_link_to_b
 from rins_core.config import NAV_PARAMS, mounting_from_params
+from rins_core.rep103 import C_b_n_from_ros_orientation, vector_base_link_to_b
 from rins_core.units import DEG
 from rins_nav.messages import (
     DIAGNOSTIC_NAME,

@@ -36,13 +36,13 @@ from numpy.typing import ArrayLike, NDArray
 from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
-    odometry_arrays,
     vehicle_attitude,
     vehicle_rate_b,
 )
 from rins_core.config import calibration_from_params, mounting_from_params
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.nav_errors import navigation_errors
+from rins_core.rep103 import odometry_arrays
 from rins_core.strapdown import Calibration, Strapdown
 from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
