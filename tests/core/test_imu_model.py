@@ -285,7 +285,8 @@ def test_per_axis_and_six_angle_parameters() -> None:
 
 @pytest.mark.parametrize(('values', 'fragment'), [
     ({'gyro_bias_deg_per_h': [1.0, 2.0]},
-     'gyro_bias_deg_per_h = [1.0, 2.0]: allowed: a list of 1 or 3 numbers [deg/h]'),
+     'gyro_bias_deg_per_h = [1.0, 2.0]: allowed: a list of 1 or 3 numbers >= -3600 <= 3600 '
+     '[deg/h]'),
     ({'gyro_arw_deg_per_sqrt_h': [-0.1]},
      'gyro_arw_deg_per_sqrt_h = [-0.1]: allowed: a list of 1 or 3 numbers >= 0'),
     ({'accel_installation_arcsec': [1.0, 2.0, 3.0]},
@@ -293,6 +294,9 @@ def test_per_axis_and_six_angle_parameters() -> None:
     ({'gyro_correlation_time_s': [0.0]},
      'gyro_correlation_time_s = [0.0]: allowed: numbers > 0 [s]'),
     ({'accel_bias_ug': 'ten'}, "accel_bias_ug = 'ten': allowed: a list of 1 or 3 numbers"),
+    # Finite but absurd: it ran before and every figure came out NaN.
+    ({'gyro_bias_deg_per_h': [1.0e300]}, 'gyro_bias_deg_per_h = [1e+300]: allowed: a list'),
+    ({'seed': 10**23}, 'seed = 100000000000000000000000: allowed: an integer >= 0 <= 9.22337e+18'),
     ({'seed': -1}, 'seed = -1: allowed: an integer >= 0'),
     ({'seed': 1.5}, 'seed = 1.5: allowed: an integer'),
 ])

@@ -6,7 +6,9 @@ explains each command. Bad input is reported here, once for every command: a com
 :class:`~rins_bringup.cli_support.UsageError` or a core
 :class:`~rins_core.params.ConfigError` before it starts any work, and ``main`` prints
 ``rins <command>: error: <message>``, exit status
-:data:`~rins_bringup.cli_support.EXIT_USAGE`.
+:data:`~rins_bringup.cli_support.EXIT_USAGE`. Work that started and failed (a
+:class:`~rins_bringup.cli_support.RunFailedError`, a non-finite navigation solution) ends
+with ``rins <command>: failed: <message>`` and :data:`~rins_bringup.cli_support.EXIT_FAILED`.
 
 Every command accepts the ROS arguments that ``ros2 run`` and launch_ros append
 (``--ros-args ... [--]``): they are taken out before the command's own options are parsed
@@ -18,7 +20,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 import sys
 
-from rins_bringup.cli_support import EXIT_USAGE, UsageError
+from rins_bringup.cli_support import EXIT_FAILED, EXIT_USAGE, RunFailedError, UsageError
+from rins_core.batch import NonFiniteError
 from rins_core.params import ConfigError
 from rins_core.schedule import BUILTIN_SCHEMES, builtin_scheme, builtin_scheme_yaml
 
@@ -164,6 +167,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ConfigError) as exc:
         print(f'rins {args.command}: error: {exc}', file=sys.stderr)
         return EXIT_USAGE
+    except (RunFailedError, NonFiniteError) as exc:
+        print(f'rins {args.command}: failed: {exc}', file=sys.stderr)
+        return EXIT_FAILED
     return status
 
 

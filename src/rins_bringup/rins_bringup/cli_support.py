@@ -31,6 +31,10 @@ class UsageError(Exception):
     """A bad option or input; the message names the option, its value and what to do."""
 
 
+class RunFailedError(Exception):
+    """Work that started and failed (a node died, the disk filled, the result was NaN)."""
+
+
 def _writable_folder(folder: Path, what: str) -> None:
     if not folder.is_dir():
         raise UsageError(f'{what}: the folder {str(folder)!r} does not exist')

@@ -13,9 +13,14 @@ from pathlib import Path
 import sys
 
 from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
-from rins_bringup.cli_support import UsageError, new_output_path
+from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
 from rins_bringup.run_config import RunOptions, effective_parameters
-from rins_nav.messages import issue_diagnostic, solution_messages, status_diagnostic
+from rins_nav.messages import (
+    issue_diagnostic,
+    no_fix_message,
+    solution_messages,
+    status_diagnostic,
+)
 from rins_nav.navigator import Navigator, navigator_from_params
 from rins_ros.ros_conversions import imu_vectors, joint_state_values
 from rins_ros.topics import DIAGNOSTICS, IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY
@@ -62,29 +67,42 @@ def navigator_from_config(config: str | None) -> Navigator:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Navigate the bag; exit status 0, or 2 for bad input."""
+    """Navigate the bag; exit status 0, 1 if the navigation halted (the bag says where)."""
     bag, out = Path(args.bag), Path(args.out)
     _check_inputs(bag, out)
     navigator = navigator_from_config(args.config)
     outputs = 0
     issues = 0
     last_stamp = 0
+    last_fix = None
+    halt_text = ''
     with BagWriter(out) as writer:
         for topic, msgtype in OUTPUT_TYPES.items():
             writer.add_topic(topic, msgtype)
 
         def flush() -> None:
-            nonlocal outputs, issues
+            nonlocal outputs, issues, last_fix, halt_text
+            halted_before = navigator.halted
             solution = navigator.step()
-            for issue in navigator.take_issues():
-                issues += 1
-                print(f'rins nav: {issue.text}', file=sys.stderr)
-                writer.write(DIAGNOSTICS.resolve(), last_stamp, serialize(
-                    issue_diagnostic(last_stamp, issue, navigator.samples)))
             for stamp, odometry, fix in solution_messages(navigator, solution):
                 writer.write(NAV_ODOMETRY.resolve(), stamp, serialize(odometry))
                 writer.write(NAV_FIX.resolve(), stamp, serialize(fix))
+                last_fix = fix
                 outputs += 1
+            for issue in navigator.take_issues():
+                issues += 1
+                print(f'rins nav: {issue.text}', file=sys.stderr)
+                # Stamped where it happened (the newest stamp the issue names), not at the
+                # last message read.
+                at = max(issue.stamps_ns)
+                writer.write(DIAGNOSTICS.resolve(), at, serialize(
+                    issue_diagnostic(at, issue, navigator.samples)))
+                if issue.halts:
+                    halt_text = halt_text or issue.text
+            if navigator.halted and not halted_before:
+                done = navigator.done_ns or 0
+                writer.write(NAV_FIX.resolve(), done + 1, serialize(
+                    no_fix_message(done + 1, last_fix)))
 
         for count, (topic, _, _, msg) in enumerate(read_bag(bag, list(INPUT_TYPES)), 1):
             if topic == IMU_RAW.resolve():
@@ -102,4 +120,7 @@ def run(args: argparse.Namespace) -> int:
             last_stamp, navigator, {'outputs': outputs, 'issues': issues})))
     print(f'rins nav: {navigator.samples} samples, {outputs} solutions, {issues} issues '
           f'({status}); written: {out}', file=sys.stderr)
+    if navigator.halted:
+        print(f'rins nav: failed: navigation halted: {halt_text}', file=sys.stderr)
+        return EXIT_FAILED
     return 0

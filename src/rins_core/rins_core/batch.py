@@ -34,6 +34,10 @@ from rins_core.turntable import C_p_b, Turntable
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
+class NonFiniteError(RuntimeError):
+    """The navigation solution became NaN or infinite: the run failed (never a result)."""
+
+
 DEFAULT_CHUNK = 100_000
 """Samples per chunk: ~20 MB of working arrays, large enough to amortise the call costs."""
 
@@ -243,6 +247,17 @@ class BatchRun:
         nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, nav.C_m_n, w_in_n,
                                     alpha_enc[index], beta_enc[index], gimbal_rate_alpha,
                                     gimbal_rate_beta, cfg.C_m_p)
+        # Once NaN, always NaN: the state at the end of the chunk tells for every sample
+        # before it. Garbage out is a failure, whatever produced it.
+        if not np.all(np.isfinite(self._nav.q_m_n)) or not (
+                np.all(np.isfinite(nav.latitude)) and np.all(np.isfinite(nav.v_n))):
+            bad = np.flatnonzero(~np.isfinite(nav.latitude) | ~np.all(np.isfinite(nav.v_n),
+                                                                      axis=1))
+            when = (f't = {nav.time[bad[0]]:.9g} s' if bad.size
+                    else f'between t = {k0 / cfg.rate_hz:.9g} and {k1 / cfg.rate_hz:.9g} s')
+            raise NonFiniteError(f'{cfg.label or "run"}: the navigation solution became '
+                                 f'non-finite ({when}); the IMU errors or the scenario are '
+                                 'beyond what the navigator can integrate')
         errors = navigation_errors(
             C_b_n_nav=nav_C_b_n, v_n_nav=nav.v_n, latitude_nav=nav.latitude,
             longitude_nav=nav.longitude, C_b_n_true=true_C_b_n, v_n_true=true_v,

@@ -112,23 +112,25 @@ def mounting_from_params(params: Mapping[str, Any]) -> tuple[str, NDArray[np.flo
     return mount, mounting_matrix(mount, name='mount')
 
 
-def _known_error_specs(triad: str, bias_unit: str, bias_key: str) -> tuple[ParamSpec, ...]:
+def _known_error_specs(triad: str, bias_unit: str, bias_key: str, bias_bound: float
+                       ) -> tuple[ParamSpec, ...]:
+    # The bounds of the IMU error parameters (rins_core.imu_model): what the model describes.
     return (
         ParamSpec(f'calibrated_{triad}_bias_{bias_key}', [0.0],
                   f'known {triad} bias removed before integration, one value or x y z',
-                  bias_unit, length=(1, 3)),
+                  bias_unit, minimum=-bias_bound, maximum=bias_bound, length=(1, 3)),
         ParamSpec(f'calibrated_{triad}_scale_factor_ppm', [0.0],
                   f'known {triad} scale-factor error removed before integration', 'ppm',
-                  length=(1, 3)),
+                  minimum=-10000.0, maximum=10000.0, length=(1, 3)),
         ParamSpec(f'calibrated_{triad}_installation_arcsec', [0.0],
                   f'known {triad} installation angles k12 k13 k21 k23 k31 k32, one value or '
-                  'six', 'arcsec', length=(1, 6)),
+                  'six', 'arcsec', minimum=-3600.0, maximum=3600.0, length=(1, 6)),
     )
 
 
 CALIBRATION_PARAMS: tuple[ParamSpec, ...] = (
-    _known_error_specs('gyro', 'deg/h', 'deg_per_h')
-    + _known_error_specs('accel', 'micro-g', 'ug')
+    _known_error_specs('gyro', 'deg/h', 'deg_per_h', 3600.0)
+    + _known_error_specs('accel', 'micro-g', 'ug', 1e5)
 )
 
 NAV_OUTPUT_PARAMS: tuple[ParamSpec, ...] = (

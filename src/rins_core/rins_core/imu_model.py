@@ -557,74 +557,83 @@ def imu_message_covariances(model: ImuErrorModel, rate_hz: float) -> tuple[Array
 
 @dataclass(frozen=True)
 class _Term:
+    """
+    One IMU error parameter: its key and spec in human units, and where it goes in the model.
+
+    Bounds are physical: the model (``(I + K + A)`` with small angles, biases well below the
+    rates and forces measured) stops describing a real IMU beyond them, and numbers that
+    large (``1e300 deg/h``) are typing errors that would only end in NaN. The limits lie
+    beyond consumer-grade MEMS (about 1 deg/s of bias, 1 % of scale factor), so every real
+    sensor fits.
+    """
+
     key: str
     attribute: str
     triad: Triad
     factor: float
     size: int
+    default: float
+    description: str
+    unit: str
+    bound: float
+    signed: bool
 
+    def spec(self) -> ParamSpec:
+        """The parameter spec: one value or one per axis (angle), within +-bound."""
+        return ParamSpec(self.key, [self.default], self.description, self.unit,
+                         minimum=-self.bound if self.signed else 0.0, maximum=self.bound,
+                         length=(1, self.size))
 
-_PARAM_TERMS = (
-    _Term('gyro_bias_deg_per_h', 'bias', 'gyro', DEG_PER_H, 3),
-    _Term('gyro_arw_deg_per_sqrt_h', 'white_noise', 'gyro', DEG_PER_SQRT_H, 3),
-    _Term('gyro_scale_factor_ppm', 'scale_factor', 'gyro', PPM, 3),
-    _Term('gyro_installation_arcsec', 'installation', 'gyro', ARCSEC, 6),
-    _Term('gyro_bias_instability_deg_per_h', 'bias_instability', 'gyro', DEG_PER_H, 3),
-    _Term('gyro_correlation_time_s', 'correlation_time', 'gyro', 1.0, 3),
-    _Term('gyro_quantization_arcsec', 'quantization', 'gyro', ARCSEC, 3),
-    _Term('accel_bias_ug', 'bias', 'accel', MICRO_G, 3),
-    _Term('accel_white_noise_ug_per_sqrt_hz', 'white_noise', 'accel', MICRO_G_PER_SQRT_HZ, 3),
-    _Term('accel_scale_factor_ppm', 'scale_factor', 'accel', PPM, 3),
-    _Term('accel_installation_arcsec', 'installation', 'accel', ARCSEC, 6),
-    _Term('accel_bias_instability_ug', 'bias_instability', 'accel', MICRO_G, 3),
-    _Term('accel_correlation_time_s', 'correlation_time', 'accel', 1.0, 3),
-    _Term('accel_quantization_m_per_s', 'quantization', 'accel', 1.0, 3),
-)
 
 _AXES = 'one value for every axis or one per axis x, y, z'
 _ANGLES = 'one value for all six or k12, k13, k21, k23, k31, k32'
 
-IMU_ERROR_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('gyro_bias_deg_per_h', [0.001], f'gyro constant bias in deg/h ({_AXES})',
-              'deg/h', length=(1, 3)),
-    ParamSpec('gyro_arw_deg_per_sqrt_h', [0.0003],
-              f'gyro angle random walk in deg/sqrt(h), white rate noise ({_AXES}; 0: off)',
-              'deg/sqrt(h)', minimum=0.0, length=(1, 3)),
-    ParamSpec('gyro_scale_factor_ppm', [5.0], f'gyro scale factor error in ppm ({_AXES})',
-              'ppm', length=(1, 3)),
-    ParamSpec('gyro_installation_arcsec', [5.0],
-              f'gyro installation (non-orthogonality) angles in arcsec ({_ANGLES})', 'arcsec',
-              length=(1, 6)),
-    ParamSpec('gyro_bias_instability_deg_per_h', [0.0],
-              f'gyro Gauss-Markov bias instability, stationary std in deg/h ({_AXES}; 0: off)',
-              'deg/h', minimum=0.0, length=(1, 3)),
-    ParamSpec('gyro_correlation_time_s', [3600.0],
-              f'gyro Gauss-Markov correlation time in seconds, > 0 ({_AXES})', 's',
-              minimum=0.0, length=(1, 3)),
-    ParamSpec('gyro_quantization_arcsec', [0.0],
-              f'gyro angle increment LSB in arcsec ({_AXES}; 0: not quantised)', 'arcsec',
-              minimum=0.0, length=(1, 3)),
-    ParamSpec('accel_bias_ug', [10.0], f'accelerometer constant bias in micro-g ({_AXES})',
-              'ug', length=(1, 3)),
-    ParamSpec('accel_white_noise_ug_per_sqrt_hz', [1.0],
-              f'accelerometer white noise density in micro-g/sqrt(Hz) ({_AXES}; 0: off)',
-              'ug/sqrt(Hz)', minimum=0.0, length=(1, 3)),
-    ParamSpec('accel_scale_factor_ppm', [10.0],
-              f'accelerometer scale factor error in ppm ({_AXES})', 'ppm', length=(1, 3)),
-    ParamSpec('accel_installation_arcsec', [10.0],
-              f'accelerometer installation (non-orthogonality) angles in arcsec ({_ANGLES})',
-              'arcsec', length=(1, 6)),
-    ParamSpec('accel_bias_instability_ug', [0.0],
-              f'accelerometer Gauss-Markov bias instability, stationary std in micro-g '
-              f'({_AXES}; 0: off)', 'ug', minimum=0.0, length=(1, 3)),
-    ParamSpec('accel_correlation_time_s', [3600.0],
-              f'accelerometer Gauss-Markov correlation time in seconds, > 0 ({_AXES})', 's',
-              minimum=0.0, length=(1, 3)),
-    ParamSpec('accel_quantization_m_per_s', [0.0],
-              f'accelerometer velocity increment LSB in m/s ({_AXES}; 0: not quantised)',
-              'm/s', minimum=0.0, length=(1, 3)),
+_PARAM_TERMS = (
+    _Term('gyro_bias_deg_per_h', 'bias', 'gyro', DEG_PER_H, 3, 0.001,
+          f'gyro constant bias in deg/h ({_AXES})', 'deg/h', 3600.0, True),
+    _Term('gyro_arw_deg_per_sqrt_h', 'white_noise', 'gyro', DEG_PER_SQRT_H, 3, 0.0003,
+          f'gyro angle random walk in deg/sqrt(h), white rate noise ({_AXES}; 0: off)',
+          'deg/sqrt(h)', 10.0, False),
+    _Term('gyro_scale_factor_ppm', 'scale_factor', 'gyro', PPM, 3, 5.0,
+          f'gyro scale factor error in ppm ({_AXES})', 'ppm', 10000.0, True),
+    _Term('gyro_installation_arcsec', 'installation', 'gyro', ARCSEC, 6, 5.0,
+          f'gyro installation (non-orthogonality) angles in arcsec ({_ANGLES})', 'arcsec',
+          3600.0, True),
+    _Term('gyro_bias_instability_deg_per_h', 'bias_instability', 'gyro', DEG_PER_H, 3, 0.0,
+          f'gyro Gauss-Markov bias instability, stationary std in deg/h ({_AXES}; 0: off)',
+          'deg/h', 3600.0, False),
+    _Term('gyro_correlation_time_s', 'correlation_time', 'gyro', 1.0, 3, 3600.0,
+          f'gyro Gauss-Markov correlation time in seconds, > 0 ({_AXES})', 's', 1e9, False),
+    _Term('gyro_quantization_arcsec', 'quantization', 'gyro', ARCSEC, 3, 0.0,
+          f'gyro angle increment LSB in arcsec ({_AXES}; 0: not quantised)', 'arcsec',
+          3600.0, False),
+    _Term('accel_bias_ug', 'bias', 'accel', MICRO_G, 3, 10.0,
+          f'accelerometer constant bias in micro-g ({_AXES})', 'ug', 1e5, True),
+    _Term('accel_white_noise_ug_per_sqrt_hz', 'white_noise', 'accel', MICRO_G_PER_SQRT_HZ, 3,
+          1.0, f'accelerometer white noise density in micro-g/sqrt(Hz) ({_AXES}; 0: off)',
+          'ug/sqrt(Hz)', 1e4, False),
+    _Term('accel_scale_factor_ppm', 'scale_factor', 'accel', PPM, 3, 10.0,
+          f'accelerometer scale factor error in ppm ({_AXES})', 'ppm', 10000.0, True),
+    _Term('accel_installation_arcsec', 'installation', 'accel', ARCSEC, 6, 10.0,
+          f'accelerometer installation (non-orthogonality) angles in arcsec ({_ANGLES})',
+          'arcsec', 3600.0, True),
+    _Term('accel_bias_instability_ug', 'bias_instability', 'accel', MICRO_G, 3, 0.0,
+          f'accelerometer Gauss-Markov bias instability, stationary std in micro-g '
+          f'({_AXES}; 0: off)', 'ug', 1e5, False),
+    _Term('accel_correlation_time_s', 'correlation_time', 'accel', 1.0, 3, 3600.0,
+          f'accelerometer Gauss-Markov correlation time in seconds, > 0 ({_AXES})', 's', 1e9,
+          False),
+    _Term('accel_quantization_m_per_s', 'quantization', 'accel', 1.0, 3, 0.0,
+          f'accelerometer velocity increment LSB in m/s ({_AXES}; 0: not quantised)', 'm/s',
+          1.0, False),
+)
+
+SEED_MAX = 2**63 - 1
+"""Largest seed: a ROS integer parameter is a signed 64-bit number."""
+
+IMU_ERROR_PARAMS: tuple[ParamSpec, ...] = tuple(term.spec() for term in _PARAM_TERMS) + (
     ParamSpec('seed', 1, 'seed of every random error process (same seed, same bits)', '',
-              minimum=0),
+              minimum=0, maximum=SEED_MAX),
 )
 """IMU error parameters in human units; defaults are the paper's Table 4."""
 

@@ -5,12 +5,19 @@ Message types only (through :mod:`rins_ros.ros_conversions`), no rclpy node, so 
 tool builds byte-for-byte what the node publishes without ROS running.
 """
 
+import copy
+
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import NavSatFix
+from sensor_msgs.msg import NavSatFix, NavSatStatus
 
 from rins_nav.navigator import Navigator, NavSolution, StreamIssue, degrees
-from rins_ros.ros_conversions import diagnostic_array, navsatfix_message, odometry_message
+from rins_ros.ros_conversions import (
+    diagnostic_array,
+    navsatfix_message,
+    odometry_message,
+    time_from_ns,
+)
 
 DIAGNOSTIC_NAME = 'nav'
 OK = 0
@@ -33,6 +40,21 @@ def solution_messages(
                            float(solution.height[i])))
         for i, stamp in enumerate(solution.stamp_ns.tolist())
     ]
+
+
+def no_fix_message(stamp_ns: int, last_fix: NavSatFix | None) -> NavSatFix:
+    """
+    ``/nav/fix`` once the navigation has halted: STATUS_NO_FIX, so no consumer takes it.
+
+    The position is the last one published (NaN before any), its covariance unknown.
+    """
+    msg = copy.deepcopy(last_fix) if last_fix is not None else navsatfix_message(
+        stamp_ns, float('nan'), float('nan'), float('nan'))
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.status.status = NavSatStatus.STATUS_NO_FIX
+    msg.position_covariance = [0.0] * 9
+    msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
+    return msg
 
 
 def issue_diagnostic(stamp_ns: int, issue: StreamIssue, samples: int) -> DiagnosticArray:

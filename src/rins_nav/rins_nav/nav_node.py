@@ -17,6 +17,7 @@ from rins_core.units import DEG
 from rins_nav.messages import (
     DIAGNOSTIC_NAME,
     issue_diagnostic,
+    no_fix_message,
     solution_messages,
     status_diagnostic,
 )
@@ -60,6 +61,8 @@ class NavNode(Node):
         self._mount = mounting_from_params(params)[0]
         self._navigator = navigator_from_params(params, section=self.get_name())
         self._published = 0
+        self._last_fix: NavSatFix | None = None
+        self._no_fix_sent = False
         self._odometry_pub = self.create_publisher(Odometry, NAV_ODOMETRY.name,
                                                    NAV_ODOMETRY.qos)
         self._fix_pub = self.create_publisher(NavSatFix, NAV_FIX.name, NAV_FIX.qos)
@@ -136,7 +139,13 @@ class NavNode(Node):
         for _, odometry, fix in solution_messages(nav, solution):
             self._odometry_pub.publish(odometry)
             self._fix_pub.publish(fix)
+            self._last_fix = fix
             self._published += 1
+        if nav.halted and not self._no_fix_sent:
+            # Consumers that only read /nav/fix must learn that the position is gone.
+            self._no_fix_sent = True
+            last = ns_from_time(self._last_fix.header.stamp) if self._last_fix else -1
+            self._fix_pub.publish(no_fix_message(max(stamp_ns, last + 1), self._last_fix))
         # After a halt the inputs are only dropped; report them done so the pipeline ends.
         done = stamp_ns if nav.halted else nav.done_ns
         if done is not None and done > self._reported_ns:

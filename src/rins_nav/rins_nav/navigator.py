@@ -43,7 +43,7 @@ from rins_core.config import calibration_from_params, mounting_from_params
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.nav_errors import navigation_errors
 from rins_core.rep103 import odometry_arrays
-from rins_core.strapdown import Calibration, Strapdown
+from rins_core.strapdown import Calibration, NavOutput, Strapdown
 from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
 from rins_core.units import ARCSEC, DEG
@@ -65,7 +65,8 @@ OUT_OF_ORDER = 'out_of_order'
 UNPAIRED = 'unpaired'
 BEFORE_START = 'before_start'
 BAD_RATE = 'bad_rate'
-HALTING = frozenset({GAP, UNPAIRED, BAD_RATE})
+NON_FINITE = 'non_finite'
+HALTING = frozenset({GAP, UNPAIRED, BAD_RATE, NON_FINITE})
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,8 @@ class StreamIssue:
 
     Attributes
     ----------
-    kind : one of gap, duplicate, out_of_order, unpaired, before_start, bad_rate
+    kind : one of gap, duplicate, out_of_order, unpaired, before_start, bad_rate,
+        non_finite
     topic : the stream it was found on
     stamps_ns : the stamps involved (ns)
     text : human description naming the stamps
@@ -308,9 +310,12 @@ class Navigator:
                     return 0
                 last = self._last_stamp[topic]
                 if not have and last is not None and last > stamp:
-                    self._report(GAP, topic, (previous, stamp, last),
+                    # The first message after the hole (later ones may be in as well when
+                    # the input is read in batches, as rins nav does).
+                    after = min((s for s in pending if s > stamp), default=last)
+                    self._report(GAP, topic, (previous, stamp, after),
                                  f'{topic}: gap: no message at {stamp} ns (after {previous} '
-                                 f'ns, next received {last} ns)')
+                                 f'ns, next received {after} ns)')
                     return 0
             return n
 
@@ -334,6 +339,16 @@ class Navigator:
         for s in stamps:  # keep the last one: the next sample's interval start
             del self._joints[s - period]
         self._next_k = k0 + n
+        finite = np.isfinite(nav.latitude) & np.all(np.isfinite(nav.v_n), axis=1) & np.all(
+            np.isfinite(nav.q_m_n), axis=1)
+        if not (np.all(finite) and np.all(np.isfinite(self._nav.q_m_n))):
+            # Once NaN, always NaN: keep the finite solutions before it, then halt.
+            good = int(np.argmin(finite)) if not np.all(finite) else len(finite)
+            self._report(NON_FINITE, IMU_TOPIC, (stamps[0], stamps[-1]),
+                         f'the navigation solution became non-finite between stamps '
+                         f'{stamps[0]} and {stamps[-1]} ns; the inputs are beyond what '
+                         'the navigator can integrate')
+            nav = _first(nav, good)
         index = nav.sample - k0
         at_end = joints[1:][index]  # joint states at t_k of the output samples
         alpha, beta, alpha_rate, beta_rate = (at_end[:, i] for i in range(4))
@@ -365,6 +380,13 @@ def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node
     return Navigator(scenario=scenario_from_params(params, section=section), C_m_p=C_m_p,
                      calibration=calibration_from_params(params),
                      output_rate_hz=float(params['output_rate_hz']))
+
+
+def _first(nav: NavOutput, count: int) -> NavOutput:
+    """The first ``count`` states of a strapdown output."""
+    return NavOutput(sample=nav.sample[:count], time=nav.time[:count], q_m_n=nav.q_m_n[:count],
+                     v_n=nav.v_n[:count], latitude=nav.latitude[:count],
+                     longitude=nav.longitude[:count], height=nav.height[:count])
 
 
 def _empty_solution() -> NavSolution:

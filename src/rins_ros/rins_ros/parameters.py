@@ -51,11 +51,14 @@ def declare_and_validate(node: Node, specs: Iterable[ParamSpec]) -> dict[str, Pa
     specs = tuple(specs)
     values: dict[str, Any] = {}
     for spec in specs:
-        # Declare without the range first so that an out-of-range override reaches our
-        # validation (and its message) instead of failing inside rclpy.
+        # Declare without the range and with dynamic typing, so that every override reaches
+        # the one validation the batch runner applies too (and its message) instead of
+        # failing inside rclpy: an integer given for a double (`rate_hz: 100`, as users
+        # write it) is accepted there and converted, an out-of-range value named.
         d = descriptor(spec)
         d.floating_point_range = []
         d.integer_range = []
+        d.dynamic_typing = True
         try:
             param = node.declare_parameter(spec.name, spec.default, d)
         except Exception as exc:  # rclpy raises several types for a mistyped override
