@@ -49,6 +49,28 @@ _JOINT_FIELDS = {**_STAMP, 'alpha': ('position[0]', 'f8'), 'beta': ('position[1]
 _IMU_FIELDS = {**_STAMP, **{f'w{a}': (f'angular_velocity.{a}', 'f8') for a in _VEC},
                **{f'a{a}': (f'linear_acceleration.{a}', 'f8') for a in _VEC}}
 
+def estimated_bag_bytes(n_samples: int, output_every: int, *, record_imu: bool) -> int:
+    """
+    Upper bound of a batch bag's size (uncompressed messages and their MCAP records).
+
+    Per output sample: nav and truth odometry and fix, and the joint state; with
+    ``record_imu`` every sample's IMU message and joint state instead of the decimated one.
+    """
+    from rins_bringup.bag import serialize
+    from rins_bringup.mcap import MESSAGE_OVERHEAD
+
+    zeros = (0.0, 0.0, 0.0)
+    record = MESSAGE_OVERHEAD + 16  # a message record and its index entry
+    odometry = len(serialize(odometry_message(0, zeros, (0, 0, 0, 1), zeros, zeros))) + record
+    fix = len(serialize(navsatfix_message(0, 0.0, 0.0, 0.0, zeros))) + record
+    joint = len(serialize(joint_state_message(0, 0.0, 0.0, 0.0, 0.0))) + record
+    imu = len(serialize(imu_message(0, zeros, zeros, zeros, zeros))) + record
+    outputs = n_samples // output_every
+    total = outputs * 2 * (odometry + fix)
+    total += (n_samples + 1) * (imu + joint) if record_imu else outputs * joint
+    return total
+
+
 def _stamps(sample: NDArray[np.int64], period_ns: int) -> tuple[NDArray[np.int64], ...]:
     stamp_ns = sample.astype(np.int64) * period_ns
     sec, nanosec = np.divmod(stamp_ns, 1_000_000_000)

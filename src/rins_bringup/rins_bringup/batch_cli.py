@@ -16,6 +16,7 @@ from typing import Any
 
 from rins_bringup.cli_support import (
     add_run_options,
+    check_budget,
     output_file,
     output_folder,
     run_options,
@@ -71,6 +72,18 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
     finally:
         if sink is not None:
             sink.close()
+
+
+def _budget(configs: dict[str, RunConfig], out: Path, args: argparse.Namespace) -> str:
+    """The disk and time check of simulate and compare (their figures and JSON are small)."""
+    from rins_bringup.batch_bag import estimated_bag_bytes
+
+    bags = 0 if args.no_bag else sum(
+        estimated_bag_bytes(c.n_samples, c.output_every, record_imu=args.record_imu)
+        for c in configs.values())
+    return check_budget(samples=sum(c.n_samples for c in configs.values()),
+                        output_bytes=bags + 2**20, folder=out,
+                        workers=min(len(configs), os.cpu_count() or 1), confirmed=args.yes)
 
 
 def _variances(config: RunConfig) -> tuple[list[float], list[float]]:
@@ -134,10 +147,11 @@ def simulate_run(args: argparse.Namespace) -> int:
     out = output_folder(args.out, 'simulate', reserved=[] if args.no_bag else ['bag'])
     if args.summary_json:
         output_file(args.summary_json, option='--summary-json', suffixes=('.json',))
+    budget = _budget({'run': config}, out, args)
     out.mkdir(parents=True, exist_ok=True)
     print(f'rins simulate: {config.label}, errors {args.errors or "all"}, seed {config.seed}, '
           f'{config.duration_s / 3600:g} h at {config.rate_hz:g} Hz '
-          f'({config.n_samples} samples)', file=sys.stderr)
+          f'({config.n_samples} samples; {budget})', file=sys.stderr)
     results = run_parallel({config.mount: config}, None if args.no_bag else out,
                            args.record_imu, label='simulate ')
     result = results[config.mount]
@@ -168,12 +182,13 @@ def compare_run(args: argparse.Namespace) -> int:
     configs = {m: build_run_config(args.config, run_options(args, mount=m)) for m in MOUNTS}
     out = output_folder(args.out, 'compare',
                         reserved=[] if args.no_bag else [f'bag_{m}' for m in MOUNTS])
+    budget = _budget(configs, out, args)
     out.mkdir(parents=True, exist_ok=True)
     first = configs['traditional']
     hours = first.duration_s / 3600
     print(f'rins compare: {first.turntable.scheme.name}, traditional vs body-diagonal, '
           f'errors {args.errors or "all"}, seed {first.seed}, {hours:g} h at '
-          f'{first.rate_hz:g} Hz, {len(MOUNTS)} runs in parallel', file=sys.stderr)
+          f'{first.rate_hz:g} Hz, {len(MOUNTS)} runs in parallel; {budget}', file=sys.stderr)
     results = run_parallel(configs, None if args.no_bag else out, args.record_imu,
                            label='compare ')
     summaries = {m: summary_dict(r) for m, r in results.items()}

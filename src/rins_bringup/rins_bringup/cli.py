@@ -20,6 +20,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 import sys
 
+from rins_bringup.bag import BagError
 from rins_bringup.cli_support import EXIT_FAILED, EXIT_USAGE, RunFailedError, UsageError
 from rins_core.batch import NonFiniteError
 from rins_core.params import ConfigError
@@ -70,6 +71,7 @@ def _commands() -> list[Command]:
     # One import per line: several commands are added independently.
     from rins_bringup import (
         analyze,
+        bag_cli,
         batch_cli,
         bench,
         imu_plot,
@@ -93,6 +95,8 @@ def _commands() -> list[Command]:
          recorder.record_arguments, recorder.record_run),
         ('replay: publish a bag with its original timing and /clock',
          replay.replay_arguments, replay.replay_run),
+        ('bag: bag tools: info, and reindex for a bag whose writer died',
+         bag_cli.add_arguments, bag_cli.run),
         ('nav: navigate a bag of /imu/data_raw and /turntable/joint_states as the nav node',
          nav_offline.add_arguments, nav_offline.run),
         ('imu-plot: gyro and accelerometer outputs over minutes of a scheme, as a PNG',
@@ -167,7 +171,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ConfigError) as exc:
         print(f'rins {args.command}: error: {exc}', file=sys.stderr)
         return EXIT_USAGE
-    except (RunFailedError, NonFiniteError) as exc:
+    except (RunFailedError, NonFiniteError, BagError) as exc:
         print(f'rins {args.command}: failed: {exc}', file=sys.stderr)
         return EXIT_FAILED
     return status

@@ -35,6 +35,62 @@ class RunFailedError(Exception):
     """Work that started and failed (a node died, the disk filled, the result was NaN)."""
 
 
+def write_text_atomic(path: Path, text: str) -> None:
+    """
+    Write a whole file or nothing: a temporary file, then a rename.
+
+    A full disk or a crash leaves the previous file (or none), never a truncated one.
+
+    Raises
+    ------
+    RunFailedError
+        When the file cannot be written (the message names it).
+    """
+    tmp = path.with_name(f'.{path.name}.partial')
+    try:
+        tmp.write_text(text, encoding='utf-8')
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise RunFailedError(f'{path}: not written: {exc.strerror or exc}') from exc
+
+
+SECONDS_PER_SAMPLE = 0.5e-6
+"""CPU time of one sample of a batch run (truth, errors, navigation): about what ``rins
+bench`` measures on a 2-core machine of this project's CI; for estimates only."""
+
+LONGEST_UNCONFIRMED_S = 24 * 3600.0
+"""Work estimated to take longer than this (wall) needs ``--yes``."""
+
+
+def check_budget(*, samples: int, output_bytes: int, folder: Path, workers: int,
+                 confirmed: bool, min_free_bytes: int = 64 * 2**20) -> str:
+    """
+    Refuse work the disk cannot hold, or that would run for days unless confirmed.
+
+    Returns the estimate as text (for the start-up line).
+
+    Raises
+    ------
+    UsageError
+        With the estimated wall time and disk, and what to do.
+    """
+    import shutil
+
+    wall = samples * SECONDS_PER_SAMPLE / max(1, workers)
+    existing = folder if folder.exists() else folder.parent if str(folder.parent) else Path('.')
+    free = shutil.disk_usage(existing).free
+    text = (f'estimated {wall / 3600:.3g} h of wall time on {workers} worker(s) and '
+            f'{output_bytes / 2**20:.4g} MiB of output ({free / 2**20:.0f} MiB free)')
+    if output_bytes + min_free_bytes > free:
+        raise UsageError(f'{text}: not enough disk space in {str(existing)!r}; write '
+                         'elsewhere (--out), record less (--no-bag, a lower '
+                         '--output-rate-hz) or shorten the run')
+    if wall > LONGEST_UNCONFIRMED_S and not confirmed:
+        raise UsageError(f'{text}: add --yes to run it anyway')
+    return text
+
+
 def _writable_folder(folder: Path, what: str) -> None:
     if not folder.is_dir():
         raise UsageError(f'{what}: the folder {str(folder)!r} does not exist')
@@ -160,10 +216,12 @@ def add_run_options(parser: argparse.ArgumentParser, *, scheme: bool = True,
         parser.add_argument('--seed', type=int, help='seed of every random process (default 1)')
     parser.add_argument('--hours', type=float, help='simulated hours (default 72)')
     parser.add_argument('--rate-hz', type=float, help='IMU sample rate (default 100)')
+    parser.add_argument('--yes', action='store_true',
+                        help='run even when the work is estimated to take more than a day')
 
 
 def run_options(args: argparse.Namespace, **overrides: object) -> RunOptions:
     """The run options given on the command line; ``overrides`` (one sweep run's) win."""
-    values = {field: getattr(args, field, None) for field in RunOptions.__dataclass_fields__}
+    values = {name: getattr(args, name, None) for name in RunOptions.__dataclass_fields__}
     values.update(overrides)
     return RunOptions(**values)  # type: ignore[arg-type]

@@ -29,7 +29,7 @@ from rins_core.config import IMU_SIM_PARAMS, imu_errors_from_params
 from rins_core.imu_model import ImuErrorInjector
 from rins_core.imu_truth import TruthGenerator
 from rins_core.params import defaults
-from rins_core.schedule import BUILTIN_SCHEMES
+from rins_core.schedule import BUILTIN_SCHEMES, check_sample_rate
 from rins_core.trajectory import Scenario, Sway, default_scenario
 from rins_core.turntable import MOUNTINGS, Turntable
 from rins_ros.scheme_files import load_scheme
@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
     out = output_file(args.out, option='--out', suffixes=('.png',))
     scenario = (Scenario(heading=Sway.constant(), pitch=Sway.constant(),
                          roll=Sway.constant()) if args.still else default_scenario())
+    check_sample_rate(scheme, args.rate, name='--scheme')
     turntable = Turntable(scheme)
     t, gyro, accel = imu_outputs(scenario, turntable, args.mount, args.errors,
                                  args.seed, args.rate, k0, k1)

@@ -13,6 +13,10 @@ it, the nodes get SIGINT, each stopping once its last messages are acknowledged,
 recorder, which writes what is still queued for it and closes the bag. On SIGINT or SIGTERM
 to the launcher every process gets SIGINT. A node that dies is reported by name; the
 launcher then stops the others, lets the recorder close the bag, and exits non-zero.
+
+A recorder that dies (killed, or stopped by a full disk) is reported by name too; the
+launcher stops the nodes, reindexes the bag (``rins bag reindex``: every complete chunk is
+kept), prints what it holds per topic and exits non-zero.
 """
 
 import argparse
@@ -25,7 +29,8 @@ import subprocess
 import sys
 import time
 
-from rins_bringup.cli_support import UsageError, new_output_path, parse_rate
+from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, parse_rate
+from rins_bringup.recorder import add_split_options, split_options
 from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_bringup.system import NODES, RECORDED_TOPICS, NodeDescription
 
@@ -120,12 +125,14 @@ class Launcher:
     """Starts, watches and stops the processes of one live run."""
 
     def __init__(self, *, config: Path | None, rate: float, duration: float,
-                 bag: Path | None, env: dict[str, str]) -> None:
+                 bag: Path | None, env: dict[str, str],
+                 recorder_options: list[str] | None = None) -> None:
         self.config = config
         self.rate = rate
         self.duration = duration
         self.bag = bag
         self.env = env
+        self.recorder_options = recorder_options or []
         self.children: list[Child] = []
         self._stop_requested: int | None = None
 
@@ -133,7 +140,7 @@ class Launcher:
         """Recorder first (it must listen before anything is published), then the nodes."""
         if self.bag is not None:
             argv = [sys.executable, '-m', 'rins_bringup.cli', 'record', '--out', str(self.bag),
-                    '--topics', *RECORDED_TOPICS]
+                    *self.recorder_options, '--topics', *RECORDED_TOPICS]
             self._spawn('recorder', argv)
         overrides = launch_overrides(rate=self.rate, duration=self.duration,
                                      with_recorder=self.bag is not None)
@@ -202,8 +209,29 @@ class Launcher:
             for c in late:
                 print(f'rins launch: {c.name} exited with status {c.process.returncode}',
                       file=sys.stderr)
-            status = 1
+            status = EXIT_FAILED
+        recorder = next((c for c in self.children if c.name == 'recorder'), None)
+        if recorder is not None and recorder.process.returncode not in (0, -signal.SIGINT,
+                                                                        128 + signal.SIGINT):
+            status = self._recover_bag() or EXIT_FAILED
         return status
+
+    def _recover_bag(self) -> int:
+        """After the recorder died: reindex the bag and say what it holds; the exit status."""
+        from rins_bringup.bag import BagError, reindex
+        from rins_bringup.bag_cli import format_report
+
+        assert self.bag is not None
+        print(f'rins launch: the recorder died; reindexing {self.bag}', file=sys.stderr)
+        try:
+            report = reindex(self.bag)
+        except BagError as exc:
+            print(f'rins launch: failed: the bag could not be recovered: {exc}',
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f'rins launch: recovered {report.total} messages in {self.bag}:\n'
+              + format_report(report), file=sys.stderr)
+        return EXIT_FAILED
 
 
 def launch_arguments(parser: argparse.ArgumentParser) -> None:
@@ -214,6 +242,7 @@ def launch_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bag', metavar='DIR', help='record every topic to this new bag')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID (default: the environment, else 0)')
+    add_split_options(parser)
 
 
 def launch_run(args: argparse.Namespace) -> int:
@@ -224,6 +253,10 @@ def launch_run(args: argparse.Namespace) -> int:
     # The same validation the nodes and the batch runner apply, before anything starts.
     effective_parameters(config, RunOptions())
     bag = new_output_path(args.bag, option='--bag') if args.bag else None
+    writer = split_options(args)
+    recorder_options = ['--max-bag-size', str(writer['max_bag_size']),
+                        '--max-bag-duration', repr(args.max_bag_duration),
+                        '--min-free-space', repr(args.min_free_space)]
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
     for node in NODES:
@@ -237,7 +270,8 @@ def launch_run(args: argparse.Namespace) -> int:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
     if args.domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(args.domain_id)
-    launcher = Launcher(config=config, rate=rate, duration=args.duration, bag=bag, env=env)
+    launcher = Launcher(config=config, rate=rate, duration=args.duration, bag=bag, env=env,
+                        recorder_options=recorder_options)
     signal.signal(signal.SIGINT, launcher.request_stop)
     signal.signal(signal.SIGTERM, launcher.request_stop)
     launcher.start()

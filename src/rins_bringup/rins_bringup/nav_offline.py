@@ -12,7 +12,7 @@ import argparse
 from pathlib import Path
 import sys
 
-from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
+from rins_bringup.bag import BagError, BagWriter, bag_topics, read_bag, serialize
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
 from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_nav.messages import (
@@ -50,8 +50,8 @@ def _check_inputs(bag: Path, out: Path) -> None:
     new_output_path(out, option='--out')
     try:
         topics = bag_topics(bag)
-    except Exception as exc:  # rosbags raises several types for an unreadable bag
-        raise UsageError(f'--bag {str(bag)!r}: not a readable rosbag2 bag: {exc}') from exc
+    except BagError as exc:
+        raise UsageError(f'--bag {str(bag)!r}: {exc}') from exc
     for topic, msgtype in INPUT_TYPES.items():
         if topic not in topics or topics[topic][1] == 0:
             raise UsageError(f'--bag {str(bag)!r}: no {topic} messages (found: '

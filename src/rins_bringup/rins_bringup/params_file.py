@@ -13,6 +13,7 @@ from typing import Any
 import yaml
 
 from rins_core.params import ConfigError
+from rins_core.yaml_text import load_yaml
 
 WILDCARD = '/**'
 
@@ -66,7 +67,7 @@ def load_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     except OSError as exc:
         raise ConfigError(f'--config = {str(path)!r}: cannot read: {exc}') from exc
     try:
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f'--config = {str(path)!r}: not valid YAML: {exc}') from exc
     return parse_params_document(doc, source=str(path))

@@ -16,6 +16,13 @@ On SIGINT or SIGTERM the recorder first takes what is already queued for it (unt
 message has come for :data:`DRAIN_QUIET_S`), then closes the bag: every message that reached
 it before is in it. ``rins launch`` stops the recorder last, after every node has had its
 last messages acknowledged, so the bag ends with everything the nodes published.
+
+Faults: what is written goes to the operating system chunk by chunk, at least every
+:data:`FLUSH_PERIOD_S`, so a recorder killed outright (``kill -9``) loses at most that much
+and ``rins bag reindex`` recovers the rest; ``--max-bag-size`` / ``--max-bag-duration``
+split the bag into files, so a fault costs at most the last one. When the free space of the
+bag's file system falls below ``--min-free-space`` the recorder closes the bag cleanly and
+exits with status 1 and a message saying so.
 """
 
 import argparse
@@ -29,8 +36,8 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from rins_bringup.bag import STORAGES, TYPESTORE, BagWriter
-from rins_bringup.cli_support import new_output_path
+from rins_bringup.bag import RECORDER_CHUNK_BYTES, STORAGES, TYPESTORE, BagWriter, DiskSpaceError
+from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
 from rins_ros.node_main import init_without_signal_handlers, spin_until_stopped
 from rins_ros.progress import ProgressReporter
 from rins_ros.topics import (
@@ -43,6 +50,9 @@ from rins_ros.topics import (
 )
 
 TIME_SOURCE_TOPIC = JOINT_STATES.resolve()
+
+FLUSH_PERIOD_S = 0.5
+"""Wall seconds between two hand-overs of the bag's open chunk to the operating system."""
 
 DRAIN_QUIET_S = 0.1
 """After a stop signal, the recorder closes once no message has come for this long."""
@@ -86,9 +96,15 @@ class Recorder(Node):
 
     def __init__(self, topics: Sequence[str], out: str | Path, *, storage: str = 'mcap',
                  progress_topic: str | None = IMU_RAW.resolve(), name: str = 'rins_recorder',
-                 **kwargs: object) -> None:
+                 max_bag_size: int = 0, max_bag_duration_ns: int = 0,
+                 min_free_bytes: int = 0, **kwargs: object) -> None:
         super().__init__(name, **kwargs)  # type: ignore[arg-type]
-        self._bag = BagWriter(out, storage=storage)  # type: ignore[arg-type]
+        self._bag = BagWriter(out, storage=storage,  # type: ignore[arg-type]
+                              max_bag_size=max_bag_size,
+                              max_bag_duration_ns=max_bag_duration_ns,
+                              chunk_bytes=RECORDER_CHUNK_BYTES, min_free_bytes=min_free_bytes)
+        self.failure: str | None = None
+        """Why the recorder stopped by itself (the disk filled), None while it records."""
         self._topics = list(dict.fromkeys(topics))
         self._types: dict[str, str] = {}
         self._subscribed: set[str] = set()
@@ -101,6 +117,7 @@ class Recorder(Node):
         ) if progress_topic else None
         self._closed = False
         self._timer = self.create_timer(0.02, self._subscribe_pending)
+        self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush)
         self._subscribe_pending()
 
     @property
@@ -126,7 +143,11 @@ class Recorder(Node):
         def on_message(data: bytes, topic: str = topic, with_stamp: bool = with_stamp) -> None:
             stamp = stamp_of(data) if with_stamp else self.get_clock().now().nanoseconds
             if not self._closed:
-                self._bag.write(topic, stamp, data)
+                try:
+                    self._bag.write(topic, stamp, data)
+                except DiskSpaceError as exc:  # the writer has closed the bag
+                    self._stop_recording(str(exc))
+                    return
                 self._counts[topic] += 1
                 if self._progress is not None and topic == self._progress_topic:
                     self._progress.report(stamp)
@@ -153,11 +174,24 @@ class Recorder(Node):
         if all(t in self._subscribed for t in self._topics):
             self._timer.cancel()
 
+    def _flush(self) -> None:
+        if self._closed:
+            return
+        try:
+            self._bag.flush()
+        except DiskSpaceError as exc:
+            self._stop_recording(str(exc))
+
+    def _stop_recording(self, why: str) -> None:
+        self._closed = True
+        self.failure = why
+        self.get_logger().error(f'recording stopped: {why}')
+
     def drain(self, executor: SingleThreadedExecutor) -> None:
         """Take and write what is queued, until the topics have been quiet a while."""
         start = time.monotonic()
         quiet_since: float | None = None
-        while executor.context.ok():
+        while executor.context.ok() and self.failure is None:
             total = sum(self._counts.values())
             executor.spin_once(timeout_sec=0.02)
             if sum(self._counts.values()) != total:
@@ -191,18 +225,50 @@ def record_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--progress-topic', default=IMU_RAW.resolve(),
                         help='report progress of this topic on /rins/progress for the time '
                         "source's back-pressure ('' for none)")
+    add_split_options(parser)
+
+
+def add_split_options(parser: argparse.ArgumentParser) -> None:
+    """Bag splitting and the disk-space guard, as ``rins record`` and ``rins launch`` take them."""
+    parser.add_argument('--max-bag-size', type=int, default=0, metavar='BYTES',
+                        help='start a new bag file once the current one is this large '
+                        '(0: one file; MCAP only)')
+    parser.add_argument('--max-bag-duration', type=float, default=0.0, metavar='S',
+                        help='start a new bag file once the current one spans this many '
+                        'seconds of bag time (0: one file; MCAP only)')
+    parser.add_argument('--min-free-space', type=float, default=64.0, metavar='MIB',
+                        help='close the bag cleanly and stop when its file system has less '
+                        'free space than this (default 64 MiB; 0: no check)')
+
+
+def split_options(args: argparse.Namespace) -> dict[str, int]:
+    """The writer settings of :func:`add_split_options`, checked (UsageError)."""
+    if args.max_bag_size < 0:
+        raise UsageError(f'--max-bag-size {args.max_bag_size}: allowed: >= 0 bytes')
+    for option, value in (('--max-bag-duration', args.max_bag_duration),
+                          ('--min-free-space', args.min_free_space)):
+        if not (value >= 0 and value < float('inf')):
+            raise UsageError(f'{option} {value!r}: allowed: a finite number >= 0')
+    if getattr(args, 'storage', 'mcap') != 'mcap' and (args.max_bag_size
+                                                       or args.max_bag_duration):
+        raise UsageError('--max-bag-size / --max-bag-duration: allowed with --storage mcap '
+                         'only')
+    return {'max_bag_size': int(args.max_bag_size),
+            'max_bag_duration_ns': round(args.max_bag_duration * 1e9),
+            'min_free_bytes': round(args.min_free_space * 2**20)}
 
 
 def record_run(args: argparse.Namespace) -> int:
     out = new_output_path(args.out, option='--out')
+    writer_options = split_options(args)
     stop = init_without_signal_handlers(['rins', *getattr(args, 'ros_args', [])])
     recorder = Recorder(args.topics, out, storage=args.storage,
-                        progress_topic=args.progress_topic or None)
+                        progress_topic=args.progress_topic or None, **writer_options)
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
     started = time.monotonic()
     try:
-        spin_until_stopped(executor, stop)
+        spin_until_stopped(executor, stop, until=lambda: recorder.failure is not None)
         recorder.drain(executor)
     except ExternalShutdownException:
         pass
@@ -215,4 +281,7 @@ def record_run(args: argparse.Namespace) -> int:
     total = sum(counts.values())
     print(f'rins record: {total} messages in {time.monotonic() - started:.1f} s -> {out}: '
           + ', '.join(f'{t} {n}' for t, n in counts.items()), file=sys.stderr)
+    if recorder.failure is not None:
+        print(f'rins record: failed: {recorder.failure}', file=sys.stderr)
+        return EXIT_FAILED
     return 0

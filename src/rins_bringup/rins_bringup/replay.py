@@ -23,7 +23,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from rins_bringup.bag import bag_topics, read_raw
+from rins_bringup.bag import BagError, bag_topics, read_raw
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, parse_rate
 from rins_ros.node_main import StopRequest, init_without_signal_handlers, wait_for_acknowledgements
 from rins_ros.ros_conversions import clock_message
@@ -96,13 +96,15 @@ def replay_arguments(parser: argparse.ArgumentParser) -> None:
 
 def replay_run(args: argparse.Namespace) -> int:
     bag = Path(args.bag)
-    if not (bag / 'metadata.yaml').exists():
-        raise UsageError(f'BAG {str(bag)!r}: not a rosbag2 bag (no metadata.yaml)')
     rate = parse_rate(args.rate)
-    missing = sorted(set(args.topics or []) - set(bag_topics(bag)))
+    try:
+        available = bag_topics(bag)
+    except BagError as exc:
+        raise UsageError(f'BAG {str(bag)!r}: {exc}') from exc
+    missing = sorted(set(args.topics or []) - set(available))
     if missing:
         raise UsageError(f'--topics: {missing} not in the bag; it has: '
-                         + ', '.join(bag_topics(bag)))
+                         + ', '.join(available))
     stop = init_without_signal_handlers(['rins', *getattr(args, 'ros_args', [])])
     node = Replayer(bag, args.topics)
     executor = SingleThreadedExecutor()

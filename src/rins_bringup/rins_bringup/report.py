@@ -88,5 +88,7 @@ def rows_to_csv(rows: Sequence[Mapping[str, Any]]) -> str:
 
 
 def write_json(path: Path, data: Any) -> None:
-    """Pretty JSON with a trailing newline."""
-    path.write_text(json.dumps(data, indent=2) + '\n')
+    """Pretty JSON with a trailing newline, written whole or not at all."""
+    from rins_bringup.cli_support import write_text_atomic
+
+    write_text_atomic(path, json.dumps(data, indent=2) + '\n')

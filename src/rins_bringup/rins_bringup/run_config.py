@@ -23,6 +23,7 @@ from rins_core.config import (
     turntable_from_params,
 )
 from rins_core.params import ConfigError, ParamSpec, validate_params
+from rins_core.schedule import check_sample_rate
 from rins_core.trajectory import scenario_from_params
 from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.scheme_files import load_scheme
@@ -125,6 +126,7 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
                           f'({1.0 / output_rate:g} s at nav_node.output_rate_hz = '
                           f'{output_rate:g} Hz)')
     scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
+    check_sample_rate(scheme, rate_hz, name='turntable_node.scheme')
     mount, C_m_p = mounting_from_params(imu)
     return RunConfig(
         scenario=scenario_from_params(imu),

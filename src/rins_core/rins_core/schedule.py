@@ -27,6 +27,7 @@ import yaml
 
 from rins_core.params import ConfigError, check_number
 from rins_core.units import DEG
+from rins_core.yaml_text import load_yaml
 
 Gimbal = Literal['outer', 'inner']
 GIMBALS: tuple[Gimbal, ...] = ('outer', 'inner')
@@ -95,6 +96,34 @@ class Scheme:
     def net_angle(self, gimbal: Gimbal) -> float:
         """Change of a gimbal angle over one cycle (rad): 0 for a returning scheme."""
         return math.fsum(m.angle for m in self.moves if m.gimbal == gimbal)
+
+
+MIN_SAMPLES_PER_PHASE = 2
+"""Fewest samples a turn or a rest may last: the navigator tells a gimbal rate step from
+a ramp by the rate holding over two samples on either side (rins_core.compensation), and a
+phase shorter than a sample would put several breakpoints into one sample interval."""
+
+
+def check_sample_rate(scheme: Scheme, rate_hz: float, *, name: str = 'scheme') -> None:
+    """
+    Check that every turn and every rest of ``scheme`` lasts at least two samples.
+
+    Raises
+    ------
+    SchemeError
+        Naming the move, its duration and the shortest allowed at ``rate_hz``.
+    """
+    shortest = MIN_SAMPLES_PER_PHASE / rate_hz
+    for i, move in enumerate(scheme.moves):
+        for what, duration in (('turn', move.turn_duration), ('rest', move.rest)):
+            if what == 'rest' and duration == 0.0:
+                continue
+            if duration < shortest:
+                raise SchemeError(
+                    f'{name}: moves[{i}] {what} lasts {duration:.3g} s: allowed: at least '
+                    f'{MIN_SAMPLES_PER_PHASE} samples ({shortest:g} s at {rate_hz:g} Hz); '
+                    'make the move slower or larger, the rest longer (or 0), or the rate '
+                    'higher')
 
 
 def _number(value: Any, field: str, unit: str, *, positive: bool, zero_ok: bool) -> float:
@@ -181,7 +210,7 @@ def scheme_from_mapping(doc: Any, *, source: str = 'scheme') -> Scheme:
 def scheme_from_yaml(text: str, *, source: str = 'scheme') -> Scheme:
     """Parse and validate a scheme YAML document; see :func:`scheme_from_mapping`."""
     try:
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text)
     except yaml.YAMLError as exc:
         raise SchemeError(f'{source}: not valid YAML: {exc}') from exc
     return scheme_from_mapping(doc, source=source)

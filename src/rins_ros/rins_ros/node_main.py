@@ -64,9 +64,10 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> StopReque
     return StopRequest()
 
 
-def spin_until_stopped(executor: Executor, stop: StopRequest) -> None:
-    """Run callbacks until a stop signal, an external shutdown, or SystemExit from one."""
-    while not stop.requested and executor.context.ok():
+def spin_until_stopped(executor: Executor, stop: StopRequest,
+                       until: Callable[[], bool] | None = None) -> None:
+    """Run callbacks until a stop signal, an external shutdown, SystemExit, or ``until()``."""
+    while not stop.requested and executor.context.ok() and not (until and until()):
         executor.spin_once(timeout_sec=POLL_S)
 
 

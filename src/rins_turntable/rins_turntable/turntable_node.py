@@ -19,6 +19,7 @@ from rins_core.config import (
     seconds_from_ns,
     turntable_from_params,
 )
+from rins_core.schedule import check_sample_rate
 from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
@@ -46,6 +47,7 @@ class TurntableNode(Node):
         self._scheme = load_scheme(str(params['scheme']), name='turntable_node.scheme')
         self._turntable = turntable_from_params(params, self._scheme)
         self._period_ns = sample_period_ns(float(params['rate_hz']))
+        check_sample_rate(self._scheme, float(params['rate_hz']), name='turntable_node.scheme')
         self._rng = np.random.default_rng(int(params['encoder_seed']))
         self._factor = float(params['real_time_factor'])
         duration_ns = round(float(params['duration_s']) * 1e9)

@@ -2,12 +2,18 @@
 
 import argparse
 from collections.abc import Callable
+import os
 from pathlib import Path
 import sys
 from typing import Any
 
 from rins_bringup.batch_cli import MOUNTS
-from rins_bringup.cli_support import EXIT_INTERRUPTED, add_run_options, new_output_path
+from rins_bringup.cli_support import (
+    EXIT_INTERRUPTED,
+    add_run_options,
+    check_budget,
+    new_output_path,
+)
 from rins_bringup.sweep.aggregate import write_aggregates
 from rins_bringup.sweep.execute import execute_sweep
 from rins_bringup.sweep.plan import RunSpec, SweepError, plan_runs
@@ -60,7 +66,14 @@ def run(args: argparse.Namespace, *,
         raise SweepError(f'--out {args.out!r}: exists and is not a folder')
     if not out.exists():
         new_output_path(out, option='--out')
-    runs = plan_runs(args)
+    workers = args.workers or (1 if args.scheduler else os.cpu_count() or 1)
+
+    def budget(samples: int, count: int) -> None:
+        # A run's row (figures and 10-min error series) is a few kB of Parquet.
+        _log('rins sweep: ' + check_budget(samples=samples, output_bytes=count * 2**15,
+                                           folder=out, workers=workers, confirmed=args.yes))
+
+    runs = plan_runs(args, budget=budget)
     (out / 'runs').mkdir(parents=True, exist_ok=True)
     try:
         executed, failed, wall = execute_sweep(args, runs, out, task=task)

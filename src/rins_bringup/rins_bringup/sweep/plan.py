@@ -6,7 +6,7 @@ Every configuration is built and checked on the client; the workers get pickled
 """
 
 import argparse
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 import hashlib
 import json
@@ -22,6 +22,10 @@ from rins_core.units import HOUR
 
 class SweepError(UsageError):
     """A bad sweep option or results folder; reported with exit status 2."""
+
+
+MAX_SEEDS = 1_000_000
+"""Most seeds one sweep takes (its plan alone holds a configuration per run)."""
 
 
 @dataclass(frozen=True)
@@ -90,10 +94,47 @@ def parse_seeds(text: str) -> list[int]:
                              'FIRST-LAST of non-negative integers') from None
         if lo < 0 or hi < lo:
             raise SweepError(f'--seeds {text!r}: {item!r}: allowed: 0 <= FIRST <= LAST')
+        if len(seeds) + hi - lo + 1 > MAX_SEEDS:
+            raise SweepError(f'--seeds {text!r}: more than {MAX_SEEDS} seeds; allowed: at '
+                             f'most {MAX_SEEDS} per sweep (split it into several sweeps)')
         seeds.extend(range(lo, hi + 1))
     if len(set(seeds)) != len(seeds):
         raise SweepError(f'--seeds {text!r}: a seed is given twice')
     return seeds
+
+
+SCHEDULER_TIMEOUT_S = 5.0
+"""How long a sweep tries to reach ``--scheduler`` before it refuses to start."""
+
+
+def check_scheduler(address: str) -> None:
+    """
+    Check that ``--scheduler`` is a ``tcp://HOST:PORT`` address something listens on.
+
+    Raises
+    ------
+    SweepError
+        For a malformed address, or one where nothing answers within
+        :data:`SCHEDULER_TIMEOUT_S`.
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    text = address if '://' in address else f'tcp://{address}'
+    try:
+        parts = urlsplit(text)
+        scheme, host, port = parts.scheme, parts.hostname, parts.port
+    except ValueError:
+        scheme, host, port = '', None, None
+    if scheme != 'tcp' or not host or port is None:
+        raise SweepError(f'--scheduler {address!r}: allowed: tcp://HOST:PORT (a Dask '
+                         'scheduler address, e.g. tcp://head:8786)')
+    try:
+        socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT_S).close()
+    except OSError as exc:
+        raise SweepError(f'--scheduler {address!r}: no scheduler answers there ({exc}); '
+                         'start one (dask scheduler) or drop --scheduler for a local '
+                         'cluster') from None
 
 
 def _file_sha256(paths: Iterable[str | Path]) -> str:
@@ -103,9 +144,14 @@ def _file_sha256(paths: Iterable[str | Path]) -> str:
     return digest.hexdigest()
 
 
-def plan_runs(args: argparse.Namespace) -> list[RunSpec]:
+def plan_runs(args: argparse.Namespace,
+              budget: Callable[[int, int], object] | None = None) -> list[RunSpec]:
     """
     Validate every option and build every run's configuration, before any work starts.
+
+    ``budget(samples, runs)`` is called with the totals once the first run of
+    each scheme and mounting is checked and before the others are built, so that work too
+    large is refused at once.
 
     Raises
     ------
@@ -122,6 +168,20 @@ def plan_runs(args: argparse.Namespace) -> list[RunSpec]:
                          '(--scheduler) has its own workers')
     if args.config is not None and not Path(args.config).is_file():
         raise SweepError(f'--config {args.config!r}: no such file')
+    if args.scheduler:
+        check_scheduler(args.scheduler)
+    if budget is not None:
+        samples = 0
+        for scheme in schemes:
+            for mount in mounts:
+                try:
+                    first = build_run_config(args.config, run_options(
+                        args, scheme=scheme, mount=mount, seed=seeds[0]))
+                except ConfigError as exc:
+                    raise SweepError(f'--schemes {scheme} with --mounts {mount}: {exc}') \
+                        from None
+                samples += first.n_samples * len(seeds)
+        budget(samples, len(schemes) * len(mounts) * len(seeds))
     runs = []
     for scheme in schemes:
         files = [f for f in (args.config, scheme) if f is not None and Path(f).is_file()]

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from rins_bringup.batch_cli import MOUNTS
+from rins_bringup.cli_support import RunFailedError
 from rins_bringup.sweep.task import AXES
 
 
@@ -44,8 +45,13 @@ def write_row(folder: Path, row: Mapping[str, Any]) -> Path:
                                  schema=schema)
     path = folder / 'runs' / f'{row["run_id"]}.parquet'
     partial = path.with_suffix('.parquet.partial')
-    pq.write_table(table, partial)
-    os.replace(partial, path)
+    try:
+        pq.write_table(table, partial)
+        os.replace(partial, path)
+    except OSError as exc:
+        partial.unlink(missing_ok=True)
+        raise RunFailedError(f'{path}: the run finished but its row could not be stored: '
+                             f'{exc}; the sweep stops (rerun it to resume)') from exc
     return path
 
 
