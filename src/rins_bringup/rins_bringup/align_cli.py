@@ -15,14 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from rins_bringup.batch_cli import EXIT_USAGE, UsageError
+from rins_bringup.cli_support import output_file, output_folder
 from rins_bringup.progress import Progress
 from rins_bringup.report import rows_to_csv, write_json
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core.batch import BatchRun, RunConfig
 from rins_core.filter_track import FilterTrack, concatenate_tracks
 from rins_core.ins_filter import PHI_E, PHI_N, PHI_U
-from rins_core.params import ConfigError
 from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G
 
 TABLE_TIMES_S = (120.0, 180.0, 300.0, 600.0, 900.0, 1200.0, 1800.0, 2400.0, 3600.0)
@@ -156,27 +155,13 @@ def plot_alignment(track: FilterTrack, path: Path, *, title: str) -> None:
     plt.close(fig)
 
 
-def _output_folder(given: str | None) -> Path:
-    from rins_bringup.batch_cli import _output_folder as folder
-    return folder(given, 'align')
-
-
 def align_run(args: argparse.Namespace) -> int:
-    try:
-        options = RunOptions(scheme=args.scheme, mount=args.mount, errors=args.errors,
-                             seed=args.seed, rate_hz=args.rate_hz,
-                             align_minutes=args.align_minutes)
-        config = alignment_config(args.config, options)
-        out = _output_folder(args.out)
-        for name in ('align.csv', 'align.png', 'summary.json'):
-            if (out / name).exists():
-                raise UsageError(f'--out {str(out)!r}: {name} exists already; choose another '
-                                 'folder or remove it')
-        if args.summary_json and not Path(args.summary_json).parent.exists():
-            raise UsageError(f'--summary-json {args.summary_json!r}: folder does not exist')
-    except (ConfigError, UsageError) as exc:
-        print(f'rins align: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
+    options = RunOptions(scheme=args.scheme, mount=args.mount, errors=args.errors,
+                         seed=args.seed, rate_hz=args.rate_hz, align_minutes=args.align_minutes)
+    config = alignment_config(args.config, options)
+    out = output_folder(args.out, 'align', reserved=['align.csv', 'align.png', 'summary.json'])
+    if args.summary_json:
+        output_file(args.summary_json, option='--summary-json', suffixes=('.json',))
     out.mkdir(parents=True, exist_ok=True)
     f = config.nav_filter
     assert f is not None

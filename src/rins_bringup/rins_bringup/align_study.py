@@ -45,16 +45,15 @@ from typing import Any
 import numpy as np
 
 from rins_bringup.align_cli import alignment_config, run_alignment
-from rins_bringup.batch_cli import EXIT_USAGE, UsageError, _output_folder
+from rins_bringup.cli_support import UsageError, output_folder
 from rins_bringup.report import write_json
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core.batch import RunConfig, run_batch
 from rins_core.filter_nav import Aiding
 from rins_core.filter_track import FilterTrack, chi2_band
 from rins_core.ins_filter import DLAT, DLON, PHI_E, PHI_N
-from rins_core.params import ConfigError
-from rins_core.schedule import Scheme, scheme_from_mapping
-from rins_core.turntable import Turntable
+from rins_core.schedule import Scheme
+from rins_core.turntable import GimbalProfile, Turntable
 from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G
 
 MOUNTS = ('traditional', 'body_diagonal')
@@ -64,16 +63,26 @@ NEES_CHECK_S = 30.0
 """Spacing of the checked times of the NEES (s)."""
 
 
-def static_scheme() -> Scheme:
+@dataclasses.dataclass(frozen=True)
+class StaticTurntable(Turntable):
     """
-    A turntable at rest for any run of this study.
+    A turntable whose gimbals stay at zero: the comparison of a static alignment.
 
-    Schemes are lists of moves, so this is one outer move of 1e-9 deg (shorter than a
-    nanosecond, inside the first sample), then 1e7 s of rest: the gimbals held at zero.
+    Schemes are lists of moves (none is not a scheme), so the profile is built here
+    directly: one rest segment, repeated.
     """
-    return scheme_from_mapping({'name': 'static', 'moves': [
-        {'gimbal': 'outer', 'angle_deg': 1e-9, 'rate_deg_per_s': 6.0, 'rest_s': 1e7}]},
-        source='static')
+
+    def __post_init__(self) -> None:
+        zero = np.zeros(1)
+        object.__setattr__(self, 'profile', GimbalProfile(
+            period=1e7, start=zero, outer0=zero, outer_rate0=zero, outer_acc=zero,
+            inner0=zero, inner_rate0=zero, inner_acc=zero, step=np.ones(1, dtype=np.int64),
+            net_outer=0.0, net_inner=0.0))
+
+
+def static_turntable() -> StaticTurntable:
+    """The :class:`StaticTurntable` (scheme name ``static``, no moves)."""
+    return StaticTurntable(Scheme(name='static', moves=()))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -99,7 +108,7 @@ def _config(job: StudyJob, *, alignment_only: bool) -> RunConfig:
     cfg = (alignment_config(job.config, options) if alignment_only
            else build_run_config(job.config, options))
     if job.turntable == 'static':
-        cfg = dataclasses.replace(cfg, turntable=Turntable(static_scheme()),
+        cfg = dataclasses.replace(cfg, turntable=static_turntable(),
                                   label=f'static/{job.mount}')
     if job.fix_period_s > 0.0:
         assert cfg.nav_filter is not None
@@ -480,30 +489,24 @@ def study_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def study_run(args: argparse.Namespace) -> int:
-    try:
-        parts = [p for p in args.parts.split(',') if p]
-        bad = sorted(set(parts) - set(PARTS))
-        if bad:
-            raise UsageError(f'--parts: {bad[0]!r}: allowed: ' + ', '.join(PARTS))
-        for name in ('seeds', 'jobs', 'cost_pairs'):
-            if getattr(args, name) < 1:
-                raise UsageError(f'--{name.replace("_", "-")} = {getattr(args, name)}: '
-                                 'allowed: >= 1')
-        for name in ('align_minutes', 'hours', 'fix_period_s', 'fix_sigma_m'):
-            if not getattr(args, name) > 0:
-                raise UsageError(f'--{name.replace("_", "-")} = {getattr(args, name)}: '
-                                 'allowed: > 0')
-        # Validate the configuration once before any work.
-        probe = StudyJob('alignment', 'traditional', 'zha16', 1, 'align', args.config,
-                         args.errors, args.align_minutes, args.hours,
-                         fix_period_s=args.fix_period_s, fix_sigma_m=args.fix_sigma_m)
-        _config(probe, alignment_only=False)
-        out = _output_folder(args.out, 'align-study')
-        if (out / 'study.json').exists():
-            raise UsageError(f'--out {str(out)!r}: study.json exists already')
-    except (ConfigError, UsageError) as exc:
-        print(f'rins align-study: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
+    parts = [p for p in args.parts.split(',') if p]
+    bad = sorted(set(parts) - set(PARTS))
+    if bad:
+        raise UsageError(f'--parts: {bad[0]!r}: allowed: ' + ', '.join(PARTS))
+    for name in ('seeds', 'jobs', 'cost_pairs'):
+        if getattr(args, name) < 1:
+            raise UsageError(f'--{name.replace("_", "-")} = {getattr(args, name)}: '
+                             'allowed: >= 1')
+    for name in ('align_minutes', 'hours', 'fix_period_s', 'fix_sigma_m'):
+        if not getattr(args, name) > 0:
+            raise UsageError(f'--{name.replace("_", "-")} = {getattr(args, name)}: '
+                             'allowed: > 0')
+    # Validate the configuration once before any work.
+    probe = StudyJob('alignment', 'traditional', 'zha16', 1, 'align', args.config,
+                     args.errors, args.align_minutes, args.hours,
+                     fix_period_s=args.fix_period_s, fix_sigma_m=args.fix_sigma_m)
+    _config(probe, alignment_only=False)
+    out = output_folder(args.out, 'align-study', reserved=['study.json'])
     out.mkdir(parents=True, exist_ok=True)
     seeds = range(1, args.seeds + 1)
     report: dict[str, Any] = {'errors': args.errors or 'all', 'seeds': args.seeds,

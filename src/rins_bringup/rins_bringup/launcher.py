@@ -13,10 +13,15 @@ it, the nodes get SIGINT, each stopping once its last messages are acknowledged,
 recorder, which writes what is still queued for it and closes the bag. On SIGINT or SIGTERM
 to the launcher every process gets SIGINT. A node that dies is reported by name; the
 launcher then stops the others, lets the recorder close the bag, and exits non-zero.
+
+A recorder that dies (killed, or stopped by a full disk) is reported by name too; the
+launcher stops the nodes, reindexes the bag (``rins bag reindex``: every complete chunk is
+kept), prints what it holds per topic and exits non-zero.
 """
 
 import argparse
 from dataclasses import dataclass
+import math
 import os
 from pathlib import Path
 import signal
@@ -24,18 +29,14 @@ import subprocess
 import sys
 import time
 
+from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, parse_rate
+from rins_bringup.recorder import add_split_options, split_options
 from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_bringup.system import NODES, RECORDED_TOPICS, NodeDescription
-from rins_core.params import ConfigError
 
-EXIT_USAGE = 2
 STOP_TIMEOUT_S = 20.0
 FASTDDS_PROFILE = Path(__file__).with_name('data') / 'fastdds_profile.xml'
 """Fast DDS defaults for the launched processes: a 50 ms heartbeat (see the file)."""
-
-
-class LaunchError(Exception):
-    """Bad launch options; reported with exit status 2 before anything starts."""
 
 
 def resolve_executable(package: str, executable: str) -> Path:
@@ -56,22 +57,8 @@ def resolve_executable(package: str, executable: str) -> Path:
     candidate = Path(sys.prefix) / 'lib' / package / executable
     if candidate.is_file():
         return candidate
-    raise LaunchError(f'{package}/{executable}: not found in AMENT_PREFIX_PATH or in '
+    raise UsageError(f'{package}/{executable}: not found in AMENT_PREFIX_PATH or in '
                       f'{sys.prefix}/lib/{package}; is the workspace built / installed?')
-
-
-def parse_rate(text: str) -> float:
-    """``--rate``: 'max' (0, as fast as possible) or a positive real-time factor."""
-    if text == 'max':
-        return 0.0
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not value > 0:
-        raise LaunchError(f'--rate {text!r}: allowed: max, or a real-time factor > 0 (1 is '
-                          'wall-paced)')
-    return value
 
 
 PR_SET_PDEATHSIG = 1
@@ -138,12 +125,14 @@ class Launcher:
     """Starts, watches and stops the processes of one live run."""
 
     def __init__(self, *, config: Path | None, rate: float, duration: float,
-                 bag: Path | None, env: dict[str, str]) -> None:
+                 bag: Path | None, env: dict[str, str],
+                 recorder_options: list[str] | None = None) -> None:
         self.config = config
         self.rate = rate
         self.duration = duration
         self.bag = bag
         self.env = env
+        self.recorder_options = recorder_options or []
         self.children: list[Child] = []
         self._stop_requested: int | None = None
 
@@ -151,7 +140,7 @@ class Launcher:
         """Recorder first (it must listen before anything is published), then the nodes."""
         if self.bag is not None:
             argv = [sys.executable, '-m', 'rins_bringup.cli', 'record', '--out', str(self.bag),
-                    '--topics', *RECORDED_TOPICS]
+                    *self.recorder_options, '--topics', *RECORDED_TOPICS]
             self._spawn('recorder', argv)
         overrides = launch_overrides(rate=self.rate, duration=self.duration,
                                      with_recorder=self.bag is not None)
@@ -220,8 +209,29 @@ class Launcher:
             for c in late:
                 print(f'rins launch: {c.name} exited with status {c.process.returncode}',
                       file=sys.stderr)
-            status = 1
+            status = EXIT_FAILED
+        recorder = next((c for c in self.children if c.name == 'recorder'), None)
+        if recorder is not None and recorder.process.returncode not in (0, -signal.SIGINT,
+                                                                        128 + signal.SIGINT):
+            status = self._recover_bag() or EXIT_FAILED
         return status
+
+    def _recover_bag(self) -> int:
+        """After the recorder died: reindex the bag and say what it holds; the exit status."""
+        from rins_bringup.bag import BagError, reindex
+        from rins_bringup.bag_cli import format_report
+
+        assert self.bag is not None
+        print(f'rins launch: the recorder died; reindexing {self.bag}', file=sys.stderr)
+        try:
+            report = reindex(self.bag)
+        except BagError as exc:
+            print(f'rins launch: failed: the bag could not be recovered: {exc}',
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f'rins launch: recovered {report.total} messages in {self.bag}:\n'
+              + format_report(report), file=sys.stderr)
+        return EXIT_FAILED
 
 
 def launch_arguments(parser: argparse.ArgumentParser) -> None:
@@ -232,26 +242,25 @@ def launch_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bag', metavar='DIR', help='record every topic to this new bag')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID (default: the environment, else 0)')
+    add_split_options(parser)
 
 
 def launch_run(args: argparse.Namespace) -> int:
-    try:
-        rate = parse_rate(args.rate)
-        if not args.duration > 0:
-            raise LaunchError(f'--duration {args.duration!r}: allowed: > 0 s')
-        config = Path(args.config) if args.config else None
-        # The same validation the nodes and the batch runner apply, before anything starts.
-        effective_parameters(config, RunOptions())
-        bag = Path(args.bag) if args.bag else None
-        if bag is not None and bag.exists():
-            raise LaunchError(f'--bag {str(bag)!r} exists already; allowed: a new path')
-        if args.domain_id is not None and not 0 <= args.domain_id <= 232:
-            raise LaunchError(f'--domain-id {args.domain_id}: allowed: 0..232')
-        for node in NODES:
-            resolve_executable(node.package, node.executable)
-    except (ConfigError, LaunchError) as exc:
-        print(f'rins launch: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
+    rate = parse_rate(args.rate)
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise UsageError(f'--duration {args.duration!r}: allowed: a finite number > 0 s')
+    config = Path(args.config) if args.config else None
+    # The same validation the nodes and the batch runner apply, before anything starts.
+    effective_parameters(config, RunOptions())
+    bag = new_output_path(args.bag, option='--bag') if args.bag else None
+    writer = split_options(args)
+    recorder_options = ['--max-bag-size', str(writer['max_bag_size']),
+                        '--max-bag-duration', repr(args.max_bag_duration),
+                        '--min-free-space', repr(args.min_free_space)]
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
+    for node in NODES:
+        resolve_executable(node.package, node.executable)
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',
@@ -261,7 +270,8 @@ def launch_run(args: argparse.Namespace) -> int:
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
     if args.domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(args.domain_id)
-    launcher = Launcher(config=config, rate=rate, duration=args.duration, bag=bag, env=env)
+    launcher = Launcher(config=config, rate=rate, duration=args.duration, bag=bag, env=env,
+                        recorder_options=recorder_options)
     signal.signal(signal.SIGINT, launcher.request_stop)
     signal.signal(signal.SIGTERM, launcher.request_stop)
     launcher.start()

@@ -12,25 +12,23 @@ import argparse
 from pathlib import Path
 import sys
 
-from rins_bringup.bag import BagWriter, bag_topics, read_bag, serialize
+from rins_bringup.bag import BagError, BagWriter, bag_topics, read_bag, serialize
+from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
 from rins_bringup.run_config import RunOptions, effective_parameters
-from rins_core.config import calibration_from_params, mounting_from_params, require_no_filter
-from rins_core.params import ConfigError
-from rins_core.trajectory import scenario_from_params
-from rins_nav.messages import issue_diagnostic, solution_messages, status_diagnostic
-from rins_nav.navigator import IMU_TOPIC, JOINT_TOPIC, Navigator
+from rins_nav.messages import (
+    issue_diagnostic,
+    no_fix_message,
+    solution_messages,
+    status_diagnostic,
+)
+from rins_nav.navigator import Navigator, navigator_from_params
 from rins_ros.ros_conversions import imu_vectors, joint_state_values
+from rins_ros.topics import DIAGNOSTICS, IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY
 
-EXIT_USAGE = 2
-INPUT_TYPES = {IMU_TOPIC: 'sensor_msgs/msg/Imu', JOINT_TOPIC: 'sensor_msgs/msg/JointState'}
-OUTPUT_TYPES = {'/nav/odometry': 'nav_msgs/msg/Odometry', '/nav/fix': 'sensor_msgs/msg/NavSatFix',
-                '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray'}
+INPUT_TYPES = {t.resolve(): t.msgtype for t in (IMU_RAW, JOINT_STATES)}
+OUTPUT_TYPES = {t.resolve(): t.msgtype for t in (NAV_ODOMETRY, NAV_FIX, DIAGNOSTICS)}
 STEP_EVERY = 1000
 """Messages read between navigation steps (the result does not depend on it)."""
-
-
-class UsageError(Exception):
-    """A bad option or input; reported with exit status 2 before any work."""
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -49,16 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _check_inputs(bag: Path, out: Path) -> None:
     if not bag.exists():
         raise UsageError(f'--bag {str(bag)!r}: not found')
-    if out.exists():
-        raise UsageError(f'--out {str(out)!r}: exists already; choose another path or '
-                         'remove it')
-    if not out.parent.exists():
-        raise UsageError(f'--out {str(out)!r}: the parent folder {str(out.parent)!r} does not '
-                         'exist')
+    new_output_path(out, option='--out')
     try:
         topics = bag_topics(bag)
-    except Exception as exc:  # rosbags raises several types for an unreadable bag
-        raise UsageError(f'--bag {str(bag)!r}: not a readable rosbag2 bag: {exc}') from exc
+    except BagError as exc:
+        raise UsageError(f'--bag {str(bag)!r}: {exc}') from exc
     for topic, msgtype in INPUT_TYPES.items():
         if topic not in topics or topics[topic][1] == 0:
             raise UsageError(f'--bag {str(bag)!r}: no {topic} messages (found: '
@@ -70,45 +63,49 @@ def _check_inputs(bag: Path, out: Path) -> None:
 
 def navigator_from_config(config: str | None) -> Navigator:
     """The navigator of the ``nav_node`` parameters in ``config`` (defaults without one)."""
-    params = effective_parameters(config, RunOptions())['nav_node']
-    require_no_filter(params, where='rins nav')
-    _, C_m_p = mounting_from_params(params)
-    return Navigator(scenario=scenario_from_params(params, section='nav_node'), C_m_p=C_m_p,
-                     calibration=calibration_from_params(params),
-                     output_rate_hz=float(params['output_rate_hz']))
+    return navigator_from_params(effective_parameters(config, RunOptions())['nav_node'])
 
 
 def run(args: argparse.Namespace) -> int:
-    """Navigate the bag; exit status 0, or 2 for bad input."""
+    """Navigate the bag; exit status 0, 1 if the navigation halted (the bag says where)."""
     bag, out = Path(args.bag), Path(args.out)
-    try:
-        _check_inputs(bag, out)
-        navigator = navigator_from_config(args.config)
-    except (ConfigError, UsageError) as exc:
-        print(f'rins nav: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
+    _check_inputs(bag, out)
+    navigator = navigator_from_config(args.config)
     outputs = 0
     issues = 0
     last_stamp = 0
+    last_fix = None
+    halt_text = ''
     with BagWriter(out) as writer:
         for topic, msgtype in OUTPUT_TYPES.items():
             writer.add_topic(topic, msgtype)
 
         def flush() -> None:
-            nonlocal outputs, issues
+            nonlocal outputs, issues, last_fix, halt_text
+            halted_before = navigator.halted
             solution = navigator.step()
+            for stamp, odometry, fix in solution_messages(navigator, solution):
+                writer.write(NAV_ODOMETRY.resolve(), stamp, serialize(odometry))
+                writer.write(NAV_FIX.resolve(), stamp, serialize(fix))
+                last_fix = fix
+                outputs += 1
             for issue in navigator.take_issues():
                 issues += 1
                 print(f'rins nav: {issue.text}', file=sys.stderr)
-                writer.write('/diagnostics', last_stamp, serialize(
-                    issue_diagnostic(last_stamp, issue, navigator.samples)))
-            for stamp, odometry, fix in solution_messages(navigator, solution):
-                writer.write('/nav/odometry', stamp, serialize(odometry))
-                writer.write('/nav/fix', stamp, serialize(fix))
-                outputs += 1
+                # Stamped where it happened (the newest stamp the issue names), not at the
+                # last message read.
+                at = max(issue.stamps_ns)
+                writer.write(DIAGNOSTICS.resolve(), at, serialize(
+                    issue_diagnostic(at, issue, navigator.samples)))
+                if issue.halts:
+                    halt_text = halt_text or issue.text
+            if navigator.halted and not halted_before:
+                done = navigator.done_ns or 0
+                writer.write(NAV_FIX.resolve(), done + 1, serialize(
+                    no_fix_message(done + 1, last_fix)))
 
         for count, (topic, _, _, msg) in enumerate(read_bag(bag, list(INPUT_TYPES)), 1):
-            if topic == IMU_TOPIC:
+            if topic == IMU_RAW.resolve():
                 last_stamp, w, a = imu_vectors(msg)
                 navigator.add_imu(last_stamp, w, a)
             else:
@@ -119,8 +116,11 @@ def run(args: argparse.Namespace) -> int:
                 flush()
         flush()
         status = 'halted' if navigator.halted else 'ok'
-        writer.write('/diagnostics', last_stamp, serialize(status_diagnostic(
+        writer.write(DIAGNOSTICS.resolve(), last_stamp, serialize(status_diagnostic(
             last_stamp, navigator, {'outputs': outputs, 'issues': issues})))
     print(f'rins nav: {navigator.samples} samples, {outputs} solutions, {issues} issues '
           f'({status}); written: {out}', file=sys.stderr)
+    if navigator.halted:
+        print(f'rins nav: failed: navigation halted: {halt_text}', file=sys.stderr)
+        return EXIT_FAILED
     return 0

@@ -16,7 +16,6 @@ from rins_core.batch import RunConfig
 from rins_core.config import (
     IMU_SIM_PARAMS,
     NAV_PARAMS,
-    TURNTABLE_NODE_PARAMS,
     calibration_from_params,
     filter_settings_from_params,
     imu_errors_from_params,
@@ -25,7 +24,9 @@ from rins_core.config import (
     turntable_from_params,
 )
 from rins_core.params import ConfigError, ParamSpec, validate_params
+from rins_core.schedule import check_sample_rate
 from rins_core.trajectory import scenario_from_params
+from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.scheme_files import load_scheme
 
 NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {
@@ -139,6 +140,7 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
     except ConfigError as exc:
         raise ConfigError(f'nav_node.{exc}') from exc
     scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
+    check_sample_rate(scheme, rate_hz, name='turntable_node.scheme')
     mount, C_m_p = mounting_from_params(imu)
     return RunConfig(
         scenario=scenario_from_params(imu),

@@ -62,35 +62,6 @@ TURNTABLE_PARAMS: tuple[ParamSpec, ...] = (
 )
 
 
-TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
-    ParamSpec('real_time_factor', 1.0,
-              'simulated seconds per wall second; 0 runs as fast as the pipeline allows',
-              minimum=0.0, maximum=1e6),
-    ParamSpec('duration_s', 0.0, 'simulated time to run, then stop; 0 runs until stopped', 's',
-              minimum=0.0),
-    ParamSpec('publish_clock', True, 'publish /clock (be the simulated time source)'),
-    ParamSpec('diagnostics_period_s', 1.0, 'simulated time between /diagnostics messages', 's',
-              minimum=0.01),
-    ParamSpec('max_samples_per_tick', 200,
-              'most joint states published per 10 ms wall tick (bounds latency)', minimum=1),
-    ParamSpec('wait_for_subscribers', 0,
-              'publish nothing until this many subscribers of /turntable/joint_states are '
-              'matched (so no sample is sent before its consumers listen)', minimum=0),
-    ParamSpec('backpressure_consumers', '',
-              'comma list of consumer names whose progress (/rins/progress) bounds how far '
-              'ahead the time source may run; empty: no back-pressure'),
-    ParamSpec('max_in_flight', 200,
-              'most samples published ahead of the slowest back-pressure consumer',
-              minimum=1),
-    ParamSpec('finish_timeout_s', 60.0,
-              'wall seconds to wait, after the last sample, for the consumers to finish', 's',
-              minimum=0.0),
-)
-
-TURNTABLE_NODE_PARAMS = TURNTABLE_PARAMS + TURNTABLE_LIVE_PARAMS
-"""turntable_node: the turntable and its live-time behaviour (ignored by batch runs)."""
-
-
 def sample_period_ns(rate_hz: float, *, name: str = 'rate_hz') -> int:
     """
     The sample period in integer nanoseconds, so that stamps ``k * period`` are exact.
@@ -151,23 +122,25 @@ def mounting_from_params(params: Mapping[str, Any]) -> tuple[str, NDArray[np.flo
     return mount, mounting_matrix(mount, name='mount')
 
 
-def _known_error_specs(triad: str, bias_unit: str, bias_key: str) -> tuple[ParamSpec, ...]:
+def _known_error_specs(triad: str, bias_unit: str, bias_key: str, bias_bound: float
+                       ) -> tuple[ParamSpec, ...]:
+    # The bounds of the IMU error parameters (rins_core.imu_model): what the model describes.
     return (
         ParamSpec(f'calibrated_{triad}_bias_{bias_key}', [0.0],
                   f'known {triad} bias removed before integration, one value or x y z',
-                  bias_unit, length=(1, 3)),
+                  bias_unit, minimum=-bias_bound, maximum=bias_bound, length=(1, 3)),
         ParamSpec(f'calibrated_{triad}_scale_factor_ppm', [0.0],
                   f'known {triad} scale-factor error removed before integration', 'ppm',
-                  length=(1, 3)),
+                  minimum=-10000.0, maximum=10000.0, length=(1, 3)),
         ParamSpec(f'calibrated_{triad}_installation_arcsec', [0.0],
                   f'known {triad} installation angles k12 k13 k21 k23 k31 k32, one value or '
-                  'six', 'arcsec', length=(1, 6)),
+                  'six', 'arcsec', minimum=-3600.0, maximum=3600.0, length=(1, 6)),
     )
 
 
 CALIBRATION_PARAMS: tuple[ParamSpec, ...] = (
-    _known_error_specs('gyro', 'deg/h', 'deg_per_h')
-    + _known_error_specs('accel', 'micro-g', 'ug')
+    _known_error_specs('gyro', 'deg/h', 'deg_per_h', 3600.0)
+    + _known_error_specs('accel', 'micro-g', 'ug', 1e5)
 )
 
 NAV_OUTPUT_PARAMS: tuple[ParamSpec, ...] = (

@@ -25,8 +25,9 @@ from typing import Any, Literal
 
 import yaml
 
-from rins_core.params import ConfigError
+from rins_core.params import ConfigError, check_number
 from rins_core.units import DEG
+from rins_core.yaml_text import load_yaml
 
 Gimbal = Literal['outer', 'inner']
 GIMBALS: tuple[Gimbal, ...] = ('outer', 'inner')
@@ -97,15 +98,40 @@ class Scheme:
         return math.fsum(m.angle for m in self.moves if m.gimbal == gimbal)
 
 
-def _number(value: Any, field: str, allowed: str, *, positive: bool, zero_ok: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise SchemeError(f'{field} = {value!r}: expected a number, {allowed}')
-    x = float(value)
-    if not math.isfinite(x):
-        raise SchemeError(f'{field} = {value!r}: expected a finite number, {allowed}')
-    if positive and (x < 0 or (x == 0 and not zero_ok)):
-        raise SchemeError(f'{field} = {value!r}: allowed: {allowed}')
-    return x
+MIN_SAMPLES_PER_PHASE = 2
+"""Fewest samples a turn or a rest may last: the navigator tells a gimbal rate step from
+a ramp by the rate holding over two samples on either side (rins_core.compensation), and a
+phase shorter than a sample would put several breakpoints into one sample interval."""
+
+
+def check_sample_rate(scheme: Scheme, rate_hz: float, *, name: str = 'scheme') -> None:
+    """
+    Check that every turn and every rest of ``scheme`` lasts at least two samples.
+
+    Raises
+    ------
+    SchemeError
+        Naming the move, its duration and the shortest allowed at ``rate_hz``.
+    """
+    shortest = MIN_SAMPLES_PER_PHASE / rate_hz
+    for i, move in enumerate(scheme.moves):
+        for what, duration in (('turn', move.turn_duration), ('rest', move.rest)):
+            if what == 'rest' and duration == 0.0:
+                continue
+            if duration < shortest:
+                raise SchemeError(
+                    f'{name}: moves[{i}] {what} lasts {duration:.3g} s: allowed: at least '
+                    f'{MIN_SAMPLES_PER_PHASE} samples ({shortest:g} s at {rate_hz:g} Hz); '
+                    'make the move slower or larger, the rest longer (or 0), or the rate '
+                    'higher')
+
+
+def _number(value: Any, field: str, unit: str, *, positive: bool, zero_ok: bool) -> float:
+    if not positive:
+        return check_number(field, value, unit=unit, error=SchemeError)
+    if zero_ok:
+        return check_number(field, value, minimum=0.0, unit=unit, error=SchemeError)
+    return check_number(field, value, above=0.0, unit=unit, error=SchemeError)
 
 
 def scheme_from_mapping(doc: Any, *, source: str = 'scheme') -> Scheme:
@@ -163,19 +189,18 @@ def scheme_from_mapping(doc: Any, *, source: str = 'scheme') -> Scheme:
         for key in ('angle_deg', 'rate_deg_per_s', 'rest_s'):
             if key not in entry:
                 raise SchemeError(f'{where}.{key} is missing (set it here or in defaults)')
-        angle = _number(entry['angle_deg'], f'{where}.angle_deg', 'non-zero degrees',
+        angle = _number(entry['angle_deg'], f'{where}.angle_deg', 'deg',
                         positive=False, zero_ok=False)
         if angle == 0.0:
             raise SchemeError(f'{where}.angle_deg = 0: allowed: a non-zero angle in degrees')
-        rate = _number(entry['rate_deg_per_s'], f'{where}.rate_deg_per_s', '> 0 deg/s',
+        rate = _number(entry['rate_deg_per_s'], f'{where}.rate_deg_per_s', 'deg/s',
                        positive=True, zero_ok=False)
-        rest = _number(entry['rest_s'], f'{where}.rest_s', '>= 0 s',
-                       positive=True, zero_ok=True)
+        rest = _number(entry['rest_s'], f'{where}.rest_s', 's', positive=True, zero_ok=True)
         acceleration = None
         if entry.get('acceleration_deg_per_s2') is not None:
             acceleration = _number(
                 entry['acceleration_deg_per_s2'], f'{where}.acceleration_deg_per_s2',
-                '> 0 deg/s^2 (omit the key for the ideal profile)', positive=True, zero_ok=False,
+                'deg/s^2; omit the key for the ideal profile', positive=True, zero_ok=False,
             ) * DEG
         moves.append(Move(gimbal=gimbal, angle=angle * DEG, rate=rate * DEG, rest=rest,
                           acceleration=acceleration))
@@ -185,7 +210,7 @@ def scheme_from_mapping(doc: Any, *, source: str = 'scheme') -> Scheme:
 def scheme_from_yaml(text: str, *, source: str = 'scheme') -> Scheme:
     """Parse and validate a scheme YAML document; see :func:`scheme_from_mapping`."""
     try:
-        doc = yaml.safe_load(text)
+        doc = load_yaml(text)
     except yaml.YAMLError as exc:
         raise SchemeError(f'{source}: not valid YAML: {exc}') from exc
     return scheme_from_mapping(doc, source=source)

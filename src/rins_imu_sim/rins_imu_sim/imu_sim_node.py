@@ -20,10 +20,8 @@ from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
-from rins_core.compensation import ros_orientation_enu_flu, vector_b_to_base_link
 from rins_core.config import (
     IMU_SIM_PARAMS,
     NANOSECONDS_PER_SECOND,
@@ -31,10 +29,10 @@ from rins_core.config import (
     mounting_from_params,
     seconds_from_ns,
 )
-from rins_core.earth import local_enu
 from rins_core.imu_model import ImuErrorInjector, imu_message_covariances
 from rins_core.imu_truth import TruthGenerator
 from rins_core.params import ParamError
+from rins_core.rep103 import odometry_arrays
 from rins_core.trajectory import scenario_from_params
 from rins_core.units import DEG
 from rins_ros.node_main import run_node
@@ -42,6 +40,7 @@ from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressReporter
 from rins_ros.ros_conversions import (
     IMU_FRAME,
+    TRUTH_COVARIANCE_36,
     diagnostic_array,
     gimbal_angles_from_joint_state,
     imu_message,
@@ -50,14 +49,15 @@ from rins_ros.ros_conversions import (
     odometry_message,
     time_from_ns,
 )
-
-# Every joint state makes one IMU sample: reliable, keep everything until delivered (as the
-# turntable's LOSSLESS publisher).
-LOSSLESS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                      history=HistoryPolicy.KEEP_ALL)
-
-TRUTH_COVARIANCE_36 = [0.0] * 36
-"""The truth is exact: zero covariance (as the batch bags write it)."""
+from rins_ros.topics import (
+    DIAGNOSTICS,
+    IMU_DTHETA,
+    IMU_DV,
+    IMU_RAW,
+    JOINT_STATES,
+    TRUTH_FIX,
+    TRUTH_ODOMETRY,
+)
 
 NODE_NAME = 'imu_sim_node'
 
@@ -112,17 +112,20 @@ class ImuSimNode(Node):
         self._last_anomaly = ''
         self._rate_bound_exceeded = 0
         self._next_diag_ns = 0
-        self._imu_pub = self.create_publisher(Imu, '/imu/data_raw', LOSSLESS)
-        self._odom_pub = self.create_publisher(Odometry, '/truth/odometry', LOSSLESS)
-        self._fix_pub = self.create_publisher(NavSatFix, '/truth/fix', LOSSLESS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._imu_pub = self.create_publisher(Imu, IMU_RAW.name, IMU_RAW.qos)
+        self._odom_pub = self.create_publisher(Odometry, TRUTH_ODOMETRY.name,
+                                               TRUTH_ODOMETRY.qos)
+        self._fix_pub = self.create_publisher(NavSatFix, TRUTH_FIX.name, TRUTH_FIX.qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
+                                               DIAGNOSTICS.qos)
         if self._publish_increments:
-            self._dtheta_pub = self.create_publisher(Vector3Stamped, '/imu/dtheta', LOSSLESS)
-            self._dv_pub = self.create_publisher(Vector3Stamped, '/imu/dv', LOSSLESS)
+            self._dtheta_pub = self.create_publisher(Vector3Stamped, IMU_DTHETA.name,
+                                                     IMU_DTHETA.qos)
+            self._dv_pub = self.create_publisher(Vector3Stamped, IMU_DV.name, IMU_DV.qos)
         self._progress = ProgressReporter(self, self.get_name())
         self._reported_ns = -1
-        self.create_subscription(JointState, '/turntable/joint_states', self._on_joint_state,
-                                 LOSSLESS)
+        self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
+                                 JOINT_STATES.qos)
         self.get_logger().info(
             f'mount {self._mount}, errors {self._selection}, seed {self._model.seed}; '
             'waiting for /turntable/joint_states')
@@ -225,20 +228,14 @@ class ImuSimNode(Node):
     def _publish_truth(self, stamp_ns: int) -> None:
         """/truth/odometry and /truth/fix, as the batch bags write them."""
         sc = self._scenario
-        t = seconds_from_ns(stamp_ns)
-        C_b_n = sc.C_b_n(t).reshape(3, 3)
-        lat, lon, h = (float(x) for x in sc.position(t))
-        v_n = sc.velocity_n(t).reshape(3)
-        w_nb_b = sc.w_nb_b(t).reshape(3)
-        origin_lat, origin_lon, origin_h = self._origin
-        p = local_enu(lat, lon, h, origin_latitude=origin_lat, origin_longitude=origin_lon,
-                      origin_height=origin_h)
-        q = ros_orientation_enu_flu(C_b_n)
-        v = vector_b_to_base_link(C_b_n.T @ v_n)
-        w = vector_b_to_base_link(w_nb_b)
-        self._odom_pub.publish(odometry_message(stamp_ns, p, q, v, w, TRUTH_COVARIANCE_36,
-                                                TRUTH_COVARIANCE_36))
-        self._fix_pub.publish(navsatfix_message(stamp_ns, lat / DEG, lon / DEG, h,
+        t = seconds_from_ns(np.array([stamp_ns]))
+        lat, lon, h = (np.asarray(x, dtype=np.float64).reshape(1) for x in sc.position(t))
+        p, q, v, w = odometry_arrays(lat, lon, h, sc.C_b_n(t), sc.velocity_n(t), sc.w_nb_b(t),
+                                     origin=self._origin)
+        self._odom_pub.publish(odometry_message(stamp_ns, p[0], q[0], v[0], w[0],
+                                                TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36))
+        self._fix_pub.publish(navsatfix_message(stamp_ns, float(lat[0] / DEG),
+                                                float(lon[0] / DEG), float(h[0]),
                                                 (0.0, 0.0, 0.0)))
 
     def _status(self) -> dict[str, object]:

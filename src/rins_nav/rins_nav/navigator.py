@@ -1,7 +1,7 @@
 """
 The navigation step shared by the nav node and ``rins nav``: pairing, checks, strapdown.
 
-No rclpy here: messages are reduced to numbers at the edges (``rins_ros.ros_conversions``)
+No rclpy node here: messages are reduced to numbers at the edges (``rins_ros.ros_conversions``)
 and fed in with :meth:`Navigator.add_imu` and :meth:`Navigator.add_joint_state`; the live
 node and the offline tool then call :meth:`Navigator.step` and publish or write what comes
 out, so both run exactly this code.
@@ -26,7 +26,9 @@ gap or an unpaired sample halts the navigation, since the increments of the miss
 interval are lost and every later state would be wrong.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,23 +36,27 @@ from numpy.typing import ArrayLike, NDArray
 from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
-    odometry_arrays,
     vehicle_attitude,
     vehicle_rate_b,
 )
+from rins_core.config import calibration_from_params, mounting_from_params, require_no_filter
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.nav_errors import navigation_errors
-from rins_core.strapdown import Calibration, Strapdown
-from rins_core.trajectory import Scenario
+from rins_core.rep103 import odometry_arrays
+from rins_core.strapdown import Calibration, NavOutput, Strapdown
+from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
 from rins_core.units import ARCSEC, DEG
+from rins_ros.topics import IMU_RAW, JOINT_STATES
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 NS_PER_S = 1_000_000_000
-IMU_TOPIC = '/imu/data_raw'
-JOINT_TOPIC = '/turntable/joint_states'
+IMU_TOPIC = IMU_RAW.resolve()
+"""The IMU stream, as named in stream issues."""
+JOINT_TOPIC = JOINT_STATES.resolve()
+"""The joint-state stream, as named in stream issues."""
 
 # Issue kinds; the halting ones end the navigation.
 GAP = 'gap'
@@ -59,7 +65,8 @@ OUT_OF_ORDER = 'out_of_order'
 UNPAIRED = 'unpaired'
 BEFORE_START = 'before_start'
 BAD_RATE = 'bad_rate'
-HALTING = frozenset({GAP, UNPAIRED, BAD_RATE})
+NON_FINITE = 'non_finite'
+HALTING = frozenset({GAP, UNPAIRED, BAD_RATE, NON_FINITE})
 
 
 @dataclass(frozen=True)
@@ -69,7 +76,8 @@ class StreamIssue:
 
     Attributes
     ----------
-    kind : one of gap, duplicate, out_of_order, unpaired, before_start, bad_rate
+    kind : one of gap, duplicate, out_of_order, unpaired, before_start, bad_rate,
+        non_finite
     topic : the stream it was found on
     stamps_ns : the stamps involved (ns)
     text : human description naming the stamps
@@ -302,9 +310,12 @@ class Navigator:
                     return 0
                 last = self._last_stamp[topic]
                 if not have and last is not None and last > stamp:
-                    self._report(GAP, topic, (previous, stamp, last),
+                    # The first message after the hole (later ones may be in as well when
+                    # the input is read in batches, as rins nav does).
+                    after = min((s for s in pending if s > stamp), default=last)
+                    self._report(GAP, topic, (previous, stamp, after),
                                  f'{topic}: gap: no message at {stamp} ns (after {previous} '
-                                 f'ns, next received {last} ns)')
+                                 f'ns, next received {after} ns)')
                     return 0
             return n
 
@@ -328,6 +339,16 @@ class Navigator:
         for s in stamps:  # keep the last one: the next sample's interval start
             del self._joints[s - period]
         self._next_k = k0 + n
+        finite = np.isfinite(nav.latitude) & np.all(np.isfinite(nav.v_n), axis=1) & np.all(
+            np.isfinite(nav.q_m_n), axis=1)
+        if not (np.all(finite) and np.all(np.isfinite(self._nav.q_m_n))):
+            # Once NaN, always NaN: keep the finite solutions before it, then halt.
+            good = int(np.argmin(finite)) if not np.all(finite) else len(finite)
+            self._report(NON_FINITE, IMU_TOPIC, (stamps[0], stamps[-1]),
+                         f'the navigation solution became non-finite between stamps '
+                         f'{stamps[0]} and {stamps[-1]} ns; the inputs are beyond what '
+                         'the navigator can integrate')
+            nav = _first(nav, good)
         index = nav.sample - k0
         at_end = joints[1:][index]  # joint states at t_k of the output samples
         alpha, beta, alpha_rate, beta_rate = (at_end[:, i] for i in range(4))
@@ -350,6 +371,23 @@ class Navigator:
         return odometry_arrays(solution.latitude, solution.longitude, solution.height,
                                solution.C_b_n, solution.v_n, solution.w_nb_b,
                                origin=self._origin)
+
+
+def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node'
+                          ) -> Navigator:
+    """The navigator of validated ``NAV_PARAMS``: one construction for nav_node and rins nav."""
+    require_no_filter(params, where=f'{section} (the live node, and rins nav on bags)')
+    _, C_m_p = mounting_from_params(params)
+    return Navigator(scenario=scenario_from_params(params, section=section), C_m_p=C_m_p,
+                     calibration=calibration_from_params(params),
+                     output_rate_hz=float(params['output_rate_hz']))
+
+
+def _first(nav: NavOutput, count: int) -> NavOutput:
+    """The first ``count`` states of a strapdown output."""
+    return NavOutput(sample=nav.sample[:count], time=nav.time[:count], q_m_n=nav.q_m_n[:count],
+                     v_n=nav.v_n[:count], latitude=nav.latitude[:count],
+                     longitude=nav.longitude[:count], height=nav.height[:count])
 
 
 def _empty_solution() -> NavSolution:
