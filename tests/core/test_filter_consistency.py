@@ -1,0 +1,91 @@
+"""
+Statistical checks of the alignment filter with the default parameters and the Table 4
+errors, over a few seeds: NEES against its chi-square band, the heading error against the
+filter's sigma, and the position error of an aided run against its 3-sigma.
+
+The seeds are fixed, so these tests are deterministic; their tolerances are the chi-square
+quantiles for the number of seeds and states used, so that a consistent filter passes and
+an over- or under-confident one (a wrong noise, a sign error, a missing coupling) fails.
+The full study (20 seeds, 30 min, 72 h) is ``rins align-study``.
+"""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from rins_core.batch import BatchRun, RunConfig
+from rins_core.config import NAV_PARAMS, filter_settings_from_params
+from rins_core.filter_nav import POSITION_FIX, Aiding
+from rins_core.filter_track import chi2_band, concatenate_tracks
+from rins_core.imu_model import default_error_model
+from rins_core.ins_filter import DLAT, DLON, PHI_U
+from rins_core.params import defaults
+from rins_core.schedule import builtin_scheme
+from rins_core.trajectory import Scenario
+from rins_core.turntable import BODY_DIAGONAL_C_M_P, Turntable
+
+SEEDS = (1, 2, 3, 4)
+MOUNTS = {'traditional': np.eye(3), 'body_diagonal': BODY_DIAGONAL_C_M_P}
+ALIGN_S = 600.0
+
+
+def _config(mount, seed, **nav):
+    params = {**defaults(NAV_PARAMS), 'start': 'align', 'align_duration_s': ALIGN_S, **nav}
+    return RunConfig(scenario=Scenario(), turntable=Turntable(builtin_scheme('zha16')),
+                     C_m_p=MOUNTS[mount], mount=mount, errors=default_error_model(seed),
+                     seed=seed, rate_hz=100.0, duration_s=0.0,
+                     nav_filter=filter_settings_from_params(params))
+
+
+def _track(config):
+    run = BatchRun(config)
+    return concatenate_tracks([o.filter_track for o in run.chunks() if o.filter_track])
+
+
+@pytest.fixture(scope='module')
+def tracks():
+    return {(m, s): _track(_config(m, s)) for m in MOUNTS for s in SEEDS}
+
+
+def test_nees_of_the_alignment_within_its_chi_square_band(tracks):
+    # The checked times: every 60 s of the last 5 minutes of a 10-minute alignment.
+    first = next(iter(tracks.values()))
+    checked = np.nonzero((first.time >= ALIGN_S - 300.0) & (first.time % 60.0 == 0.0))[0]
+    assert len(checked) == 6
+    dof = first.error.shape[1]
+    # Two-sided 99 % band of the mean of len(SEEDS) chi-square(dof) variables.
+    low, high = chi2_band(dof, len(SEEDS), confidence=0.99)
+    for mount in MOUNTS:
+        mean = np.mean([tracks[mount, s].nees[checked] for s in SEEDS], axis=0)
+        assert np.all((mean > low) & (mean < high)), (mount, mean, low, high)
+
+
+def test_heading_error_against_the_filter_sigma(tracks):
+    # sum of (error / sigma)^2 over the runs is chi-square with one degree per run for a
+    # consistent filter; its two-sided 99 % quantiles are the tolerance.
+    z = []
+    for track in tracks.values():
+        z.append(track.error[-1, PHI_U] / track.sigma[-1, PHI_U])
+    total = float(np.sum(np.square(z)))
+    n = len(z)
+    assert stats.chi2.ppf(0.005, n) < total < stats.chi2.ppf(0.995, n), (z, total)
+
+
+def test_aided_position_error_within_three_sigma():
+    # A position fix every 10 min (sigma 5 m) after the alignment, 2 h of navigation: the
+    # North and East errors against the filter's 3-sigma at every record (10 s). For a
+    # consistent filter a component leaves its 3-sigma 0.27 % of the time; the target is
+    # at most 1 %.
+    config = _config('traditional', 1)
+    assert config.nav_filter is not None
+    config = dataclasses.replace(
+        config, duration_s=7200.0,
+        nav_filter=dataclasses.replace(config.nav_filter,
+                                       aiding=(Aiding(POSITION_FIX, 600.0, 5.0),)))
+    track = _track(config)
+    nav = track.phase == 2
+    inside = np.abs(track.error[nav][:, [DLAT, DLON]]) <= 3.0 * track.sigma[nav][:, [DLAT, DLON]]
+    assert nav.sum() > 700
+    assert np.mean(inside) >= 0.99, np.mean(inside, axis=0)
