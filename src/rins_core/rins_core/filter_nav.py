@@ -591,9 +591,9 @@ class FilterNavigator:
 
     def _current_output(self) -> '_Output':
         assert self._nav is not None
-        s = self._nav.state
-        return _Output(np.array([self._k], dtype=np.int64), self._nav.q_m_n[None, :],
-                       s.v_n[None, :].copy(), np.array([s.latitude]), np.array([s.longitude]))
+        nav = self._nav
+        return _Output(np.array([self._k], dtype=np.int64), nav.q_m_n[None, :],
+                       nav.v_n[None, :], np.array([nav.latitude]), np.array([nav.longitude]))
 
     def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int, *,
                  ends_at_measurement: bool) -> '_Output':
@@ -670,18 +670,19 @@ class FilterNavigator:
         """Measurements due now, the update, the feedback; the epoch's record restated."""
         assert self._nav is not None and self._filter is not None
         kinds = self._due()
-        for kind in kinds:
-            self._records.measurements.append((self._k, kind, self._measure(kind, C_m_b)))
         if kinds:
+            nis = self._measure(kinds, C_m_b)
+            self._records.measurements.extend((self._k, kind, value)
+                                              for kind, value in zip(kinds, nis, strict=True))
             self._feedback()
         # The epoch's row (written by its time update) now holds the state after feedback.
         last = self._records.last()
         assert last['sample'][-1] == self._k
-        s = self._nav.state
-        last['q_m_n'][-1] = self._nav.q_m_n
-        last['v_n'][-1] = s.v_n[:2]
-        last['latitude'][-1] = s.latitude
-        last['longitude'][-1] = s.longitude
+        nav = self._nav
+        last['q_m_n'][-1] = nav.q_m_n
+        last['v_n'][-1] = nav.v_n[:2]
+        last['latitude'][-1] = nav.latitude
+        last['longitude'][-1] = nav.longitude
         last['sigma'][-1] = self._filter.sigma
         last['calibration_index'][-1] = self._records.calibration_index(self._calibration)
         if last['P_index'][-1] < 0:
@@ -716,31 +717,53 @@ class FilterNavigator:
         return [kind for kind in AIDING_KINDS
                 if kind in self._aiding_every and epoch % self._aiding_every[kind] == 0]
 
-    def _measure(self, kind: str, C_m_b: Array | None) -> float:
+    def _measure(self, kinds: Sequence[str], C_m_b: Array | None) -> list[float]:
+        """
+        One update with every measurement due (their noises are independent).
+
+        Returns each measurement's normalised innovation squared (of its own block).
+        """
         assert self._filter is not None and self._nav is not None
         n = self.layout.size
-        value = np.asarray(self._source(kind, self._k), dtype=np.float64)
-        state = self._nav.state
-        if kind in (ZERO_VELOCITY, VELOCITY_N):
-            sigma = (self.settings.zero_velocity_sigma if kind == ZERO_VELOCITY
-                     else self._aiding_sigma[kind])
-            residual = state.v_n[:2] - value
-            H = velocity_n_measurement(n)
-            R = np.eye(2) * sigma**2
-        elif kind in (MOORING_POSITION, POSITION_FIX):
-            sigma = (self.settings.mooring_position_sigma if kind == MOORING_POSITION
-                     else self._aiding_sigma[kind])
-            residual = np.array([state.latitude - value[0], state.longitude - value[1]])
-            H = position_measurement(n)
-            R = position_noise(sigma, sigma, latitude=state.latitude, height=state.height)
-        else:
-            if C_m_b is None:
-                raise FilterError('velocity_b aiding needs C_m_b (the encoder attitude)')
-            C_b_n = state.C_m_n @ C_m_b.T
-            residual = C_b_n.T @ state.v_n - value
-            H = velocity_b_measurement(n, C_b_n, state.v_n)
-            R = np.eye(3) * self._aiding_sigma[kind]**2
-        return self._filter.update(residual, H, R).nis
+        nav = self._nav
+        v_n = nav.v_n
+        lat, lon, h = nav.latitude, nav.longitude, self._position[2]
+        residuals: list[Array] = []
+        rows: list[Array] = []
+        noises: list[Array] = []
+        for kind in kinds:
+            value = np.asarray(self._source(kind, self._k), dtype=np.float64)
+            if kind in (ZERO_VELOCITY, VELOCITY_N):
+                sigma = (self.settings.zero_velocity_sigma if kind == ZERO_VELOCITY
+                         else self._aiding_sigma[kind])
+                residuals.append(v_n[:2] - value)
+                rows.append(velocity_n_measurement(n))
+                noises.append(np.full(2, sigma**2))
+            elif kind in (MOORING_POSITION, POSITION_FIX):
+                sigma = (self.settings.mooring_position_sigma if kind == MOORING_POSITION
+                         else self._aiding_sigma[kind])
+                residuals.append(np.array([lat - value[0], lon - value[1]]))
+                rows.append(position_measurement(n))
+                noises.append(np.diagonal(position_noise(sigma, sigma, latitude=lat,
+                                                         height=h)))
+            else:
+                if C_m_b is None:
+                    raise FilterError('velocity_b aiding needs C_m_b (the encoder attitude)')
+                C_b_n = nav.state.C_m_n @ C_m_b.T
+                residuals.append(C_b_n.T @ v_n - value)
+                rows.append(velocity_b_measurement(n, C_b_n, v_n))
+                noises.append(np.full(3, self._aiding_sigma[kind]**2))
+        result = self._filter.update(np.concatenate(residuals), np.concatenate(rows),
+                                     np.diag(np.concatenate(noises)))
+        nis = []
+        start = 0
+        for r in residuals:
+            stop = start + len(r)
+            innovation = result.innovation[start:stop]
+            S = result.innovation_covariance[start:stop, start:stop]
+            nis.append(float(innovation @ np.linalg.solve(S, innovation)))
+            start = stop
+        return nis
 
     def _feedback(self) -> None:
         """Remove the estimated errors from the strapdown, then zero the error state."""

@@ -37,11 +37,12 @@ def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
     """
     True values of the layout's sensor-error states (module docstring), in state order.
 
+    A state acting through several pairs (``k_ij = k_ji``) has their mean as true value.
+
     Returns
     -------
     (n - 7,) array
     """
-    values: list[float] = []
     residual: dict[str, tuple[Array, Array]] = {}
     for triad in ('gyro', 'accel'):
         true = getattr(errors, triad)
@@ -52,11 +53,14 @@ def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
         E = inverse @ M_true - np.eye(3)
         e = inverse @ (np.asarray(true.bias) - np.asarray(getattr(calibration, f'{triad}_bias')))
         residual[triad] = (E, e)
+    values: list[float] = []
     for block in layout.blocks:
         E, e = residual[GYRO if block.triad == GYRO else 'accel']
-        # A state acting through several pairs (k_ij = k_ji) has their mean as true value.
         for term in block.terms:
-            values.append(float(np.mean([e[i] if j is None else E[i, j] for i, j in term])))
+            total = 0.0
+            for i, j in term:
+                total += float(e[i]) if j is None else float(E[i, j])
+            values.append(total / len(term))
     return np.array(values)
 
 

@@ -727,6 +727,21 @@ class Strapdown:
         return self._state[Q].copy()
 
     @property
+    def v_n(self) -> Array:
+        """Current velocity ``v_n`` (m/s, E N U; a copy)."""
+        return self._state[V].copy()
+
+    @property
+    def latitude(self) -> float:
+        """Current latitude (rad)."""
+        return float(self._state[LAT])
+
+    @property
+    def longitude(self) -> float:
+        """Current longitude (rad)."""
+        return float(self._state[LON])
+
+    @property
     def state(self) -> NavState:
         """Current navigation state (after sample :attr:`sample`)."""
         s = self._state
