@@ -108,7 +108,9 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
                           v_e: float, v_north: float, triad: IntArray, term_i: IntArray,
                           term_j: IntArray) -> None:
     """
-    Fill ``A = integral F dt`` (``A`` zeroed by the caller); see :mod:`rins_core.ins_filter`.
+    Fill ``A = integral F dt``; see :mod:`rins_core.ins_filter`.
+
+    Writes the same entries every call (the others must be zero, as in a fresh array).
 
     Parameters
     ----------
@@ -162,6 +164,8 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
     A[6, 5] = v_e * t / (rn * c) * T
     for m in range(triad.shape[0]):
         col = NAV_STATES + m
+        for a in range(5):
+            A[a, col] = 0.0
         for p in range(term_i.shape[1]):
             i = term_i[m, p]
             j = term_j[m, p]
@@ -184,7 +188,7 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
 def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel_vrw: Array,
                          random_walk: Array) -> None:
     """
-    Fill the continuous noise covariance ``G Q G^T`` (``Q`` zeroed by the caller).
+    Fill the continuous noise covariance ``G Q G^T`` (the entries it does not write zero).
 
     The interval mean of ``C_m_n diag(N^2) C_m_n^T``. Its isotropic part, the mean ``N^2``
     of the three axes, is that times ``I`` exactly; the rest (axes with different noise)
@@ -216,22 +220,24 @@ def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> Non
     Written for the filter's structure: the sensor-error states are random constants or
     random walks, so the rows of ``A`` below the ``NAV_STATES`` navigation states are zero
     and ``Phi = [[Phi_nn, Phi_ns], [0, I]]`` with ``Phi_nn = I + A_nn + A_nn^2 / 2``,
-    ``Phi_ns = A_ns + A_nn A_ns / 2``. With ``M = P + Q T / 2``:
-    ``P_nn <- (Phi_nn M_nn + Phi_ns M_sn) Phi_nn^T + P_ns Phi_ns^T + Q_nn T / 2``,
-    ``P_ns <- Phi_nn M_ns + Phi_ns M_ss``, ``P_ss <- M_ss + Q_ss T / 2``: a few thousand
-    multiplications instead of the dense ``n^3`` ones.
+    ``Phi_ns = A_ns + A_nn A_ns / 2``, and ``Q`` has a navigation block and a diagonal.
+    With ``M = P + Q T / 2``: ``P_nn <- (Phi M)_nn Phi_nn^T + (Phi M)_ns Phi_ns^T +
+    Q_nn T / 2``, ``P_ns <- (Phi M)_ns``, ``P_ss <- P_ss + Q_ss T``: some ``7 n^2``
+    multiplications instead of the dense ``3 n^3``.
 
     Parameters
     ----------
     P : (n, n) array, updated in place
-    A, Q : (n, n) arrays (``Q`` block diagonal: navigation and sensor blocks)
+    A : (n, n) array, only its first ``NAV_STATES`` rows are read
+    Q : (n, n) array, only its navigation block and diagonal are read
     T : float, s
-    work : (NAV_STATES, n) scratch array
+    work : (2 NAV_STATES, n) scratch array
     """
     n = P.shape[0]
     r = NAV_STATES
     h = 0.5 * T
-    Phi = work  # rows 0..r-1: [Phi_nn | Phi_ns]
+    Phi = work[:r]
+    PM = work[r:]
     for i in range(r):
         for j in range(n):
             acc = 0.0
@@ -239,41 +245,37 @@ def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> Non
                 acc += A[i, k] * A[k, j]
             Phi[i, j] = A[i, j] + 0.5 * acc
         Phi[i, i] += 1.0
-    # M = P + Q T / 2 in place (Q is block diagonal: only the nn and ss blocks).
-    for i in range(n):
-        for j in range(n):
+    # M = P + Q T / 2 where Q is non-zero: the navigation block and the diagonal.
+    for i in range(r):
+        for j in range(r):
             P[i, j] += h * Q[i, j]
-    # Rows of Phi M (the first r rows of Phi M over all n columns).
-    PM = np.empty((r, n))
+    for i in range(r, n):
+        P[i, i] += h * Q[i, i]
+    # (Phi M) over the navigation rows.
     for i in range(r):
         for j in range(n):
             acc = 0.0
             for k in range(n):
                 acc += Phi[i, k] * P[k, j]
             PM[i, j] = acc
-    # P_nn = (Phi M)[:, :] Phi^T restricted to the first r columns of Phi^T.
-    Pnn = np.empty((r, r))
+    # P_nn = (Phi M) Phi^T over the navigation columns, plus Q_nn T / 2, symmetrised.
     for i in range(r):
-        for j in range(r):
-            acc = 0.0
+        for j in range(i, r):
+            a = 0.0
+            b = 0.0
             for k in range(n):
-                acc += PM[i, k] * Phi[j, k]
-            Pnn[i, j] = acc
-    # P_ns = (Phi M)[:, r:] (the sensor rows of Phi are [0 I]).
+                a += PM[i, k] * Phi[j, k]
+                b += PM[j, k] * Phi[i, k]
+            value = 0.5 * (a + b) + h * Q[i, j]
+            P[i, j] = value
+            P[j, i] = value
+    # P_ns = (Phi M)_ns (the sensor rows of Phi are [0 I]); P_ss gains the second Q T / 2.
     for i in range(r):
         for j in range(r, n):
             P[i, j] = PM[i, j]
             P[j, i] = PM[i, j]
-    for i in range(r):
-        for j in range(i, r):
-            value = 0.5 * (Pnn[i, j] + Pnn[j, i]) + h * Q[i, j]
-            P[i, j] = value
-            P[j, i] = value
     for i in range(r, n):
-        for j in range(i, n):
-            value = 0.5 * (P[i, j] + P[j, i]) + h * Q[i, j]
-            P[i, j] = value
-            P[j, i] = value
+        P[i, i] += h * Q[i, i]
 
 
 @jit
@@ -297,12 +299,11 @@ def propagate_epochs_kernel(
     out_sigma : (E, n) array, ``sqrt(diag P)`` after each update
     """
     n = P.shape[0]
-    A = np.empty((n, n))
-    Q = np.empty((n, n))
-    work = np.empty((NAV_STATES, n))
+    A = np.zeros((n, n))
+    Q = np.zeros((n, n))
+    work = np.empty((2 * NAV_STATES, n))
     for e in range(sums.shape[0]):
-        A[:, :] = 0.0
-        Q[:, :] = 0.0
+        # Every entry the kernels write is rewritten each time; the rest stays zero.
         error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
                               term_i, term_j)
         process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, random_walk)
