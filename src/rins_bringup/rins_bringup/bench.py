@@ -130,6 +130,14 @@ def bench_run(args: argparse.Namespace) -> int:
         print(f'one mounting (truth + errors + navigation + error figures): {wall:7.2f} s wall, '
               f'{wall / samples * 1e6:6.3f} us/sample, {args.hours * 3600 / wall:9.0f}x real '
               f'time, peak RSS {rss:6.0f} MiB, exit {status}')
+        plain = wall
+        wall, rss, status = timed_child(
+            rins + ['simulate', '--hours', str(args.hours), '--no-bag', '--start', 'align',
+                    '--out', tmp + '/a'])
+        print(f'the same from its own alignment (30 min more, Kalman filter throughout): '
+              f'{wall:7.2f} s wall, {wall / plain:.2f} times the plain run (one pair; '
+              f'rins align-study --parts cost runs pairs), peak RSS {rss:6.0f} MiB, '
+              f'exit {status}')
         wall, rss, status = timed_child(
             rins + ['compare', '--hours', str(args.hours), '--out', tmp + '/c'])
         size = sum(f.stat().st_size for f in Path(tmp, 'c').rglob('*.mcap'))
