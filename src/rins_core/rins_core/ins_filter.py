@@ -13,20 +13,28 @@ State
 Blocks of the state vector are data (:class:`StateBlock`), so that IMU calibration can add
 error terms of either triad without a rewrite. The navigation blocks come first and their
 indices are fixed (the constants below); sensor-error blocks follow, each a set of terms
-of one triad, ``delta_w_m[i] += x * (1 if j is None else w_m[j])``:
+of one triad, ``delta_w_m[i] += x * (1 if j is None else w_m[j])`` for each of the state's
+pairs ``(i, j)``:
 
-=============  ====  =========  ==================================================
-block          size  unit       meaning
-=============  ====  =========  ==================================================
-attitude       3     rad        ``phi`` E N U
-velocity       2     m/s        ``v_nav - v_true``, E N (the vertical channel is held)
-position       2     rad        latitude and longitude error
-gyro_bias      3     rad/s      residual gyro bias, ``m`` axes
-accel_bias     3     m/s^2      residual accelerometer bias, ``m`` axes
-(options)
-gyro_scale     3                residual gyro scale-factor error, ``K[i, i]``
-accel_scale    3                residual accelerometer scale-factor error
-=============  ====  =========  ==================================================
+======================  ====  =========  ============================================
+block                   size  unit       meaning
+======================  ====  =========  ============================================
+attitude                3     rad        ``phi`` E N U
+velocity                2     m/s        ``v_nav - v_true``, E N (vertical held)
+position                2     rad        latitude and longitude error
+gyro_bias               3     rad/s      residual gyro bias, ``m`` axes
+accel_bias              3     m/s^2      residual accelerometer bias, ``m`` axes
+gyro_scale              3                residual gyro scale factor, ``K[i, i]``
+accel_scale             3                residual accelerometer scale factor
+gyro_installation       6     rad        gyro ``k12 k13 k21 k23 k31 k32``
+accel_nonorthogonality  3     rad        accelerometer ``k12 = k21``, ``k13 = k31``,
+                                         ``k23 = k32``
+======================  ====  =========  ============================================
+
+The last four are options (:class:`rins_core.filter_nav.FilterSettings`). The
+accelerometer installation enters through its symmetric part only: a rotation of both
+triads together changes no velocity or position, so it is not observable from the
+measurements here and the accelerometers define ``m`` up to their non-orthogonality.
 
 Error dynamics (continuous, ``v_U = 0`` and ``h`` held, as the strapdown; Titterton &
 Weston 2004 section 12.3, Groves 2013 section 14.2.4 in the phi form of Yan's PSINS):
@@ -47,8 +55,10 @@ the full rate into :class:`IntervalSums` (``integral C_m_n dt``, ``integral C_m_
 w_m[j] dt``, ``integral C_m_n[:, i] f_m[j] dt``) rather than taken at the interval ends;
 the slow terms (Earth and transport rate, radii) come from the navigation state. Process
 noise: the gyro angle random walk ``N_g`` and accelerometer velocity random walk ``N_a``
-(``C_m_n diag(N^2) C_m_n^T``, with the interval mean of ``C_m_n``) and the random walks of
-the sensor-error blocks, ``Q_d = (Phi Q Phi^T + Q) T / 2``.
+(the interval mean of ``C_m_n diag(N^2) C_m_n^T``: exact for the isotropic part) and the
+random walks of the sensor-error blocks, ``Q_d = (Phi Q Phi^T + Q) T / 2``. The
+compiled time update (:mod:`rins_core._filter_kernels`) uses the structure: sensor-error
+rows of ``A`` are zero, so ``Phi = [[Phi_nn, Phi_ns], [0, I]]``.
 
 Measurement update: Joseph form, symmetrised. Feedback (closed loop) is done by the caller
 (:mod:`rins_core.filter_nav`), after which the error state is reset to zero.
