@@ -615,16 +615,17 @@ class FilterNavigator:
         assert written == E
         self._position_in_interval = (first + n) % self._interval
         self._q_last = out.q_m_n[-1].copy()
-        k_rel = out.sample + self._k_coarse
+        # The strapdown counts from its own start k_c; k_abs counts from power-on.
+        k_abs = out.sample + self._k_coarse
         ends = np.arange(E) * self._interval + (self._interval - first - 1)
         if E:
-            self._time_updates(rows, ends, out, k_rel, ends_at_measurement)
+            self._time_updates(rows, ends, out, k_abs, ends_at_measurement)
         # Outputs: samples k (from power-on) that are multiples of output_every, from k_a.
         first_k = max(self._k + 1, self._k_align)
         first_k += (-first_k) % output_every
         keep = np.arange(first_k - (self._k + 1), n, output_every)
         self._k += n
-        return _Output(k_rel[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
+        return _Output(k_abs[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
                        out.longitude[keep])
 
     def _time_updates(self, rows: Array, ends: IntArray, out: NavOutput, k_abs: IntArray,
