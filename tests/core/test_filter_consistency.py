@@ -25,6 +25,7 @@ from rins_core.params import defaults
 from rins_core.schedule import builtin_scheme
 from rins_core.trajectory import Scenario
 from rins_core.turntable import BODY_DIAGONAL_C_M_P, Turntable
+from rins_core.units import ARCSEC
 
 SEEDS = (1, 2, 3, 4)
 MOUNTS = {'traditional': np.eye(3), 'body_diagonal': BODY_DIAGONAL_C_M_P}
@@ -89,3 +90,17 @@ def test_aided_position_error_within_three_sigma():
     inside = np.abs(track.error[nav][:, [DLAT, DLON]]) <= 3.0 * track.sigma[nav][:, [DLAT, DLON]]
     assert nav.sum() > 700
     assert np.mean(inside) >= 0.99, np.mean(inside, axis=0)
+
+
+def test_thirty_minute_alignment_against_the_targets():
+    # Issue 14's targets for 20 seeds: heading error RMS at most 10 arcsec and level RMS at
+    # most 2 arcsec after 30 min. With N runs whose errors have RMS s, N rms_N^2 / s^2 is
+    # about chi-square(N): a filter meeting the targets gives rms_N below the target times
+    # sqrt(chi2_0.99(N) / N) with 99 % probability. (rins align-study has the 20 seeds.)
+    runs = [_track(_config(m, s, align_duration_s=1800.0)) for m in MOUNTS for s in (1, 2)]
+    n = len(runs)
+    factor = float(np.sqrt(stats.chi2.ppf(0.99, n) / n))
+    heading = np.array([t.heading_error[-1] for t in runs])
+    level = np.array([t.error[-1, :2] for t in runs])
+    assert np.sqrt(np.mean(heading**2)) < 10.0 * ARCSEC * factor, heading / ARCSEC
+    assert np.all(np.sqrt(np.mean(level**2, axis=0)) < 2.0 * ARCSEC * factor), level / ARCSEC
