@@ -17,8 +17,10 @@ IMU from power-on (``t_k = k / rate_hz``; the turntable turns and the ship sways
 
 Navigation outputs are produced from ``T_a`` on (the state at ``T_a`` itself, after the last
 alignment update, is the first), so error figures cover the navigation phase; the
-alignment phase is reported through the per-epoch :class:`FilterRecord` (state after the
-epoch's feedback and the filter's covariance). With ``start='truth'`` there is no
+alignment phase is reported through the :class:`EpochRecords` (the state after each epoch's
+feedback, the filter's sigma, and its covariance at some epochs): every epoch of the
+alignment, then every ``record_every_s`` and every measurement epoch. With
+``start='truth'`` there is no
 alignment: the strapdown starts from the given state at ``k = 0`` and the filter (if
 used) starts from ``P0`` with zero navigation-error variance.
 
@@ -37,7 +39,10 @@ The filter's epochs are the ticks ``k = k_c + j N_f`` (``N_f`` samples per filte
 interval). The interval integrals of ``C_m_n`` and of the specific force
 (:class:`~rins_core.ins_filter.IntervalSums`) come from the strapdown's attitude at every
 sample of the interval, so the transition follows the IMU's turn inside the interval
-(6 deg a second on the turntable) instead of the attitudes at its ends.
+(6 deg a second on the turntable) instead of the attitudes at its ends. The strapdown runs
+once over each stretch between measurement epochs (a whole chunk in pure-inertial
+navigation), and the covariance is propagated over the stretch's intervals in one compiled
+call (split where a covariance is kept).
 
 Increments go in with :meth:`FilterNavigator.run` in chunks of any length (one sample for
 a live node): every state is carried between calls, so chunking does not change the result.
