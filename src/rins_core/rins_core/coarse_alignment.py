@@ -65,13 +65,7 @@ from rins_core._jit import jit
 from rins_core.earth import OMEGA_IE, normal_gravity
 from rins_core.params import ConfigError
 from rins_core.rotation import dcm_from_quat, dcm_from_rotvec
-from rins_core.strapdown import (
-    Calibration,
-    _increments,
-    _quat_from_rotvec,
-    _quat_multiply,
-    _quat_rotate,
-)
+from rins_core.strapdown import Calibration
 
 Array = NDArray[np.float64]
 
@@ -88,6 +82,14 @@ MIN_EPOCHS = 2
 
 class CoarseAlignmentError(ConfigError):
     """Bad coarse-alignment input or a solve with too little data; the message names it."""
+
+
+def _increments(value: ArrayLike, name: str) -> Array:
+    a = np.ascontiguousarray(value, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
+        raise CoarseAlignmentError(f'{name}: expected finite numbers of shape (N, 3), got '
+                                   f'shape {a.shape}')
+    return a
 
 
 @jit
@@ -107,6 +109,10 @@ def _inertial_kernel(state: Array, dtheta_m: Array, dv_m: Array, epoch_every: in
     Returns
     -------
     int, rows of ``out_v`` written
+
+    The quaternion algebra is written out here rather than taken from the strapdown
+    kernel's private helpers, which issue 12 restructures; this needs only the forms of
+    DESIGN section 4 to tenths of a degree.
     """
     qx, qy, qz, qw = state[0], state[1], state[2], state[3]
     vx, vy, vz = state[4], state[5], state[6]
@@ -123,16 +129,25 @@ def _inertial_kernel(state: Array, dtheta_m: Array, dv_m: Array, epoch_every: in
             (tp2 * d0 - tp0 * d2) + (dp2 * t0 - dp0 * t2))
         u2 = d2 + 0.5 * (t0 * d1 - t1 * d0) + (1.0 / 12.0) * (
             (tp0 * d1 - tp1 * d0) + (dp0 * t1 - dp1 * t0))
-        f0, f1, f2 = _quat_rotate(qx, qy, qz, qw, u0, u1, u2)
-        vx += f0
-        vy += f1
-        vz += f2
+        # C(q) u = u + w r + q_v x r with r = 2 q_v x u.
+        r0 = 2.0 * (qy * u2 - qz * u1)
+        r1 = 2.0 * (qz * u0 - qx * u2)
+        r2 = 2.0 * (qx * u1 - qy * u0)
+        vx += u0 + qw * r0 + (qy * r2 - qz * r1)
+        vy += u1 + qw * r1 + (qz * r0 - qx * r2)
+        vz += u2 + qw * r2 + (qx * r1 - qy * r0)
         # Attitude of m(k) in m0: two-sample coning correction.
         p0 = t0 + (1.0 / 12.0) * (tp1 * t2 - tp2 * t1)
         p1 = t1 + (1.0 / 12.0) * (tp2 * t0 - tp0 * t2)
         p2 = t2 + (1.0 / 12.0) * (tp0 * t1 - tp1 * t0)
-        mx, my, mz, mw = _quat_from_rotvec(p0, p1, p2)
-        qx, qy, qz, qw = _quat_multiply(qx, qy, qz, qw, mx, my, mz, mw)
+        # q <- q * [sin(a/2) p / a, cos(a/2)], the turn of m(k) relative to m(k-1).
+        a = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
+        half = 0.5 if a == 0.0 else math.sin(0.5 * a) / a
+        mx, my, mz, mw = half * p0, half * p1, half * p2, math.cos(0.5 * a)
+        qx, qy, qz, qw = (qw * mx + mw * qx + (qy * mz - qz * my),
+                          qw * my + mw * qy + (qz * mx - qx * mz),
+                          qw * mz + mw * qz + (qx * my - qy * mx),
+                          qw * mw - (qx * mx + qy * my + qz * mz))
         norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         qx /= norm
         qy /= norm
