@@ -110,9 +110,10 @@ def test_time_line_outputs_and_records():
     assert all(np.isfinite(m[2]) and m[2] >= 0.0 for r in records for m in r.measurements)
 
 
-def test_chunking_does_not_change_the_run():
+@pytest.mark.parametrize('chunk', [7, 1], ids=['7 samples', 'one sample (a live node)'])
+def test_chunking_does_not_change_the_run(chunk):
     _, outs_a, rec_a = _run(5000)
-    _, outs_b, rec_b = _run(7)
+    _, outs_b, rec_b = _run(chunk)
     for name in ('sample', 'q_m_n', 'v_n', 'latitude', 'longitude'):
         a = np.concatenate([getattr(o, name) for o in outs_a])
         b = np.concatenate([getattr(o, name) for o in outs_b])
