@@ -113,7 +113,9 @@ class Aiding:
     ----------
     kind : 'position' (latitude / longitude fix), 'velocity_n' (E N), 'velocity_b'
         (3 components in the vehicle frame ``b``: a log or DVL)
-    period_s : float, s, a whole multiple of the filter interval
+    period_s : float, s, a whole multiple of the filter interval; the measurements fall on
+        the epochs ``k_c + j period`` (from the start of the fine alignment; from power-on
+        with ``start='truth'``) after the alignment
     sigma : float, m (position, each of North and East) or m/s (each component)
     """
 
