@@ -7,6 +7,7 @@ validation and the simulated aiding.
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
+from scipy import stats
 
 from rins_core.aiding import AIDING_STREAMS, SimulatedAiding
 from rins_core.compensation import GimbalRateSteps, initial_state_from_truth
@@ -16,6 +17,8 @@ from rins_core.filter_nav import (
     PHASE_FINE,
     PHASE_NAVIGATION,
     POSITION_FIX,
+    VELOCITY_B,
+    VELOCITY_N,
     ZERO_VELOCITY,
     Aiding,
     FilterNavigator,
@@ -37,7 +40,7 @@ from rins_core.ins_filter import (
 from rins_core.schedule import builtin_scheme
 from rins_core.strapdown import Calibration, error_matrix
 from rins_core.trajectory import Scenario
-from rins_core.turntable import BODY_DIAGONAL_C_M_P, Turntable
+from rins_core.turntable import BODY_DIAGONAL_C_M_P, C_p_b, Turntable
 from rins_core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_SQRT_H, MICRO_G, PPM
 
 RATE_HZ = 100.0
@@ -206,3 +209,36 @@ def test_simulated_aiding_noise_and_streams():
     again = SimulatedAiding(scenario, settings, RATE_HZ, seed=5)
     assert np.array_equal(np.array([again(ZERO_VELOCITY, k) for k in range(4000)]), zv)
     assert len(set(AIDING_STREAMS.values())) == len(AIDING_STREAMS)
+
+
+def test_velocity_aiding_in_n_and_in_b():
+    settings = _settings(start='truth', aiding=(Aiding(VELOCITY_N, 1.0, 0.05),
+                                                Aiding(VELOCITY_B, 2.0, 0.02)))
+    scenario, dtheta, dv, steps = _inputs(20.0)
+    turntable = Turntable(builtin_scheme('zha16'))
+    t = np.arange(1, len(dtheta) + 1) / RATE_HZ
+    state = turntable.state(t)
+    C_m_b = C_p_b(state.alpha, state.beta) @ BODY_DIAGONAL_C_M_P
+    lat, lon, h = (float(x) for x in scenario.position(0.0))
+    initial = initial_state_from_truth(scenario, C_p_b=np.eye(3), C_m_p=BODY_DIAGONAL_C_M_P)
+    nav = FilterNavigator(settings=settings, rate_hz=RATE_HZ, latitude=lat, longitude=lon,
+                          height=h, calibration=None,
+                          aiding_source=SimulatedAiding(scenario, settings, RATE_HZ, 1),
+                          initial=initial)
+    nav.run(dtheta, dv, output_every=100, gimbal_rate_change=steps, C_m_b=C_m_b)
+    rec = nav.take_records()
+    kinds = [m[1] for m in rec.measurements]
+    assert kinds.count(VELOCITY_N) == 20 and kinds.count(VELOCITY_B) == 10
+    assert np.all((rec.sigma[:, 3:5] > 0.0) & (rec.sigma[:, 3:5] < 0.05))
+    # The normalised innovations of a consistent filter: the sum over the N measurements
+    # of one kind is chi-square with N times its dimension; two-sided 99 % band.
+    for kind, dim in ((VELOCITY_N, 2), (VELOCITY_B, 3)):
+        nis = np.array([m[2] for m in rec.measurements if m[1] == kind])
+        dof = dim * len(nis)
+        assert stats.chi2.ppf(0.005, dof) < nis.sum() < stats.chi2.ppf(0.995, dof), (kind, nis)
+    with pytest.raises(FilterError, match='C_m_b'):
+        nav2 = FilterNavigator(settings=settings, rate_hz=RATE_HZ, latitude=lat,
+                               longitude=lon, height=h, calibration=None,
+                               aiding_source=SimulatedAiding(scenario, settings, RATE_HZ, 1),
+                               initial=initial)
+        nav2.run(dtheta, dv, output_every=100, gimbal_rate_change=steps)
