@@ -76,6 +76,12 @@ turntable_node:
     backpressure_consumers: ''
     # most samples published ahead of the slowest back-pressure consumer; default 200
     max_in_flight: 200
+    # wall seconds a back-pressure consumer may make no progress while samples wait for it before it is reported (log and /diagnostics) by name; 0: never [s]; default 10.0
+    stall_timeout_s: 10.0
+    # wall seconds without progress after which the time source stops the run (exit status 3), so a stalled consumer cannot hold the system forever; 0: never [s]; default 60.0
+    stall_abort_s: 60.0
+    # refuse to start (exit status 2) when another time source publishes /clock or turntable/joint_states on this DDS domain; default true
+    check_domain: true
     # wall seconds to wait, after the last sample, for the consumers to finish [s]; default 60.0
     finish_timeout_s: 60.0
 

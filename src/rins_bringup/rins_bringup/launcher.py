@@ -35,6 +35,13 @@ from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_bringup.system import NODES, RECORDED_TOPICS, NodeDescription
 
 STOP_TIMEOUT_S = 20.0
+
+EXIT_MEANING = {
+    ('turntable_node', 2): 'a bad parameter, or another time source on the domain',
+    ('turntable_node', 3): 'a consumer stalled past stall_abort_s',
+    ('recorder', 1): 'it stopped recording, e.g. the disk filled; the bag is closed',
+}
+"""What a child's exit status says, for the launcher's report (details are in its log)."""
 FASTDDS_PROFILE = Path(__file__).with_name('data') / 'fastdds_profile.xml'
 """Fast DDS defaults for the launched processes: a 50 ms heartbeat (see the file)."""
 
@@ -59,6 +66,15 @@ def resolve_executable(package: str, executable: str) -> Path:
         return candidate
     raise UsageError(f'{package}/{executable}: not found in AMENT_PREFIX_PATH or in '
                       f'{sys.prefix}/lib/{package}; is the workspace built / installed?')
+
+
+def _is_stopped(pid: int) -> bool:
+    """Whether process ``pid`` is stopped by a signal (state T in /proc), as far as known."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[-1].split()[0] == 'T'
 
 
 PR_SET_PDEATHSIG = 1
@@ -173,6 +189,11 @@ class Launcher:
                     child.process.send_signal(signal.SIGINT)
             deadline = time.monotonic() + STOP_TIMEOUT_S
             for child in group:
+                if _is_stopped(child.process.pid):
+                    # A stopped process (SIGSTOP) cannot act on SIGINT: waiting is useless.
+                    print(f'rins launch: {child.name} is stopped (SIGSTOP); killing it',
+                          file=sys.stderr)
+                    child.process.kill()
                 try:
                     child.process.wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
@@ -194,9 +215,11 @@ class Launcher:
             crashed = [c for c in self.children if c.process.poll() not in (None, 0)]
             if crashed:
                 for c in crashed:
-                    print(f'rins launch: {c.name} exited with status {c.process.returncode}',
+                    why = EXIT_MEANING.get((c.name, c.process.returncode), '')
+                    print(f'rins launch: {c.name} exited with status {c.process.returncode}'
+                          + (f' ({why})' if why else '') + '; stopping the system',
                           file=sys.stderr)
-                status = 1
+                status = EXIT_FAILED
                 break
             if time_source.process.poll() == 0:
                 print(f'rins launch: {self.duration:g} s simulated; stopping', file=sys.stderr)
@@ -261,6 +284,15 @@ def launch_run(args: argparse.Namespace) -> int:
         raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
     for node in NODES:
         resolve_executable(node.package, node.executable)
+    if args.domain_id is not None:
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from rins_ros.graph_check import domain_id, running_system
+
+    others = running_system()
+    if others:
+        raise UsageError(f'ROS_DOMAIN_ID {domain_id()} is in use by another rins system ('
+                         + '; '.join(others) + '): stop it, or run with --domain-id N')
     env = dict(os.environ)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',

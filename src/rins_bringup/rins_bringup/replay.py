@@ -13,6 +13,7 @@ the rest in the replay's queue); Ctrl-C stops the replay at any point.
 """
 
 import argparse
+import os
 from pathlib import Path
 import sys
 import time
@@ -92,6 +93,8 @@ def replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--loop', action='store_true', help='start again at the end')
     parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
                         help='start once every topic has N subscribers (default 0)')
+    parser.add_argument('--domain-id', type=int,
+                        help='ROS_DOMAIN_ID to publish on (default: the environment, else 0)')
 
 
 def replay_run(args: argparse.Namespace) -> int:
@@ -105,6 +108,10 @@ def replay_run(args: argparse.Namespace) -> int:
     if missing:
         raise UsageError(f'--topics: {missing} not in the bag; it has: '
                          + ', '.join(available))
+    if args.domain_id is not None:
+        if not 0 <= args.domain_id <= 232:
+            raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
     stop = init_without_signal_handlers(['rins', *getattr(args, 'ros_args', [])])
     node = Replayer(bag, args.topics)
     executor = SingleThreadedExecutor()

@@ -29,6 +29,17 @@ TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('max_in_flight', 200,
               'most samples published ahead of the slowest back-pressure consumer',
               minimum=1),
+    ParamSpec('stall_timeout_s', 10.0,
+              'wall seconds a back-pressure consumer may make no progress while samples wait '
+              'for it before it is reported (log and /diagnostics) by name; 0: never',
+              's', minimum=0.0),
+    ParamSpec('stall_abort_s', 60.0,
+              'wall seconds without progress after which the time source stops the run '
+              '(exit status 3), so a stalled consumer cannot hold the system forever; 0: '
+              'never', 's', minimum=0.0),
+    ParamSpec('check_domain', True,
+              'refuse to start (exit status 2) when another time source publishes /clock or '
+              'turntable/joint_states on this DDS domain'),
     ParamSpec('finish_timeout_s', 60.0,
               'wall seconds to wait, after the last sample, for the consumers to finish', 's',
               minimum=0.0),

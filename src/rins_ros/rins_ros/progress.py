@@ -22,6 +22,9 @@ from rins_ros.topics import PROGRESS, PROGRESS_MONITOR_QOS, PROGRESS_QOS
 REPORT_INTERVAL_S = 0.02
 """Most one consumer reports per wall second is 1 / this."""
 
+STARTUP_GRACE_S = 60.0
+"""Extra wall time a consumer has for its first sample before it counts as stalled."""
+
 READY_NS = -1_000_000_000
 """Reported stamp meaning "listening, nothing processed yet" (sec = -1)."""
 
@@ -94,6 +97,7 @@ class ProgressMonitor:
     def __init__(self, node: Node, consumers: Iterable[str]) -> None:
         self.consumers = tuple(c for c in consumers if c)
         self._done: dict[str, int] = {}
+        self._moved: dict[str, float] = {}
         if self.consumers:
             node.create_subscription(Header, PROGRESS.name, self._on_report,
                                      PROGRESS_MONITOR_QOS)
@@ -101,7 +105,9 @@ class ProgressMonitor:
     def _on_report(self, msg: Header) -> None:
         if msg.frame_id in self.consumers:
             stamp = int(msg.stamp.sec) * 1_000_000_000 + int(msg.stamp.nanosec)
-            self._done[msg.frame_id] = max(stamp, self._done.get(msg.frame_id, -1))
+            if stamp > self._done.get(msg.frame_id, READY_NS - 1):
+                self._done[msg.frame_id] = stamp
+                self._moved[msg.frame_id] = time.monotonic()
 
     def all_ready(self) -> bool:
         """Whether every consumer has announced itself (or reported progress)."""
@@ -112,6 +118,19 @@ class ProgressMonitor:
         if not self.consumers:
             return None
         return min(self._done.get(c, -1) for c in self.consumers)
+
+    def stalled(self, published_ns: int, timeout_s: float) -> dict[str, float]:
+        """
+        Consumers behind ``published_ns`` quiet for over ``timeout_s`` (wall): quiet time.
+
+        Before its first sample a consumer gets :data:`STARTUP_GRACE_S` more: it may be
+        compiling its kernels (numba, on a first run without a cache).
+        """
+        now = time.monotonic()
+        quiet = {c: now - self._moved[c] for c in self.consumers
+                 if c in self._moved and self._done[c] < published_ns}
+        return {c: q for c, q in quiet.items()
+                if q > timeout_s + (STARTUP_GRACE_S if self._done[c] <= READY_NS else 0.0)}
 
     def lagging(self) -> dict[str, int]:
         """Each consumer's last reported stamp (-1: nothing yet), for messages."""

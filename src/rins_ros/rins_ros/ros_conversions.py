@@ -32,6 +32,9 @@ UNKNOWN_COVARIANCE_36 = [-1.0 if i % 7 == 0 else 0.0 for i in range(36)]
 "not estimated" (a free-running INS has no covariance of its own)."""
 
 
+STATUS_OK, STATUS_WARN, STATUS_ERROR = 0, 1, 2
+"""diagnostic_msgs/DiagnosticStatus levels."""
+
 TRUTH_COVARIANCE_36 = [0.0] * 36
 """The truth is exact: zero covariance (/truth/odometry, live and batch)."""
 

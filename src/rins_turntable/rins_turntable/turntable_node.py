@@ -3,6 +3,12 @@ The turntable node: turns the IMU through a rotation scheme and publishes the gi
 
 In simulated time it is the time source: it publishes ``/clock`` and stamps joint state
 ``k`` with ``k * period`` exactly (integer nanoseconds, starting at 0).
+
+Before it publishes anything it makes sure it is the only time source on its DDS domain
+(``check_domain``), and while it runs it watches its back-pressure consumers: one that makes
+no progress for ``stall_timeout_s`` is named on the log and ``/diagnostics``; after
+``stall_abort_s`` the node stops with :data:`EXIT_STALLED`, so the launcher closes the bag
+and the run ends instead of hanging.
 """
 
 import time
@@ -20,15 +26,31 @@ from rins_core.config import (
     turntable_from_params,
 )
 from rins_core.schedule import check_sample_rate
+from rins_ros.graph_check import domain_id, time_sources
 from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressMonitor
-from rins_ros.ros_conversions import clock_message, diagnostic_array, joint_state_message
+from rins_ros.ros_conversions import (
+    STATUS_ERROR,
+    clock_message,
+    diagnostic_array,
+    joint_state_message,
+)
 from rins_ros.scheme_files import load_scheme
 from rins_ros.topics import CLOCK, DIAGNOSTICS, JOINT_STATES
 
 TICK_S = 0.01
+
+EXIT_DOMAIN_TAKEN = 2
+"""Exit status when another time source runs on the domain (a configuration error)."""
+
+EXIT_STALLED = 3
+"""Exit status when a back-pressure consumer stalled past ``stall_abort_s``."""
+
+GRAPH_SETTLE_S = 1.0
+"""Wall seconds after start-up before the first sample, so the domain check has seen the
+graph (participants on one host discover each other well within this)."""
 
 
 class TurntableNode(Node):
@@ -59,6 +81,11 @@ class TurntableNode(Node):
         self._wait_for = int(params['wait_for_subscribers'])
         self._max_in_flight = int(params['max_in_flight'])
         self._finish_timeout = float(params['finish_timeout_s'])
+        self._stall_timeout = float(params['stall_timeout_s'])
+        self._stall_abort = float(params['stall_abort_s'])
+        self._check_domain = bool(params['check_domain'])
+        self._created = time.monotonic()
+        self._reported_stalls: set[str] = set()
         self._finished_at: float | None = None
         self._next_k = 0
         self._pending: list[tuple[int, JointState, int, int]] = []
@@ -106,11 +133,44 @@ class TurntableNode(Node):
     def _started(self) -> bool:
         """Start the clock once the expected subscribers listen and every consumer is ready."""
         if self._wall_start is None:
+            if self._check_domain:
+                others = time_sources(self)
+                if others:
+                    self.get_logger().error(
+                        f'another time source runs on ROS_DOMAIN_ID {domain_id()}: '
+                        + '; '.join(others) + '; refusing to start (stop it, or use another '
+                        'domain)')
+                    raise SystemExit(EXIT_DOMAIN_TAKEN)
+                if time.monotonic() - self._created < GRAPH_SETTLE_S:
+                    return False
             if self._joint_pub.get_subscription_count() < self._wait_for \
                     or not self._progress.all_ready():
                 return False
             self._wall_start = time.monotonic()
         return True
+
+    def _watch_stalls(self) -> None:
+        """Name a consumer that makes no progress; stop the run once it is past the limit."""
+        if not self._stall_timeout or self._next_k == 0:
+            return
+        published = (self._next_k - 1 - len(self._pending)) * self._period_ns
+        stalled = self._progress.stalled(published, self._stall_timeout)
+        for name, quiet in stalled.items():
+            if name not in self._reported_stalls:
+                self._reported_stalls.add(name)
+                text = (f'consumer {name} has made no progress for {quiet:.0f} s (wall) at '
+                        f'stamp {self._progress.lagging()[name]} ns; samples up to '
+                        f'{published} ns wait for it')
+                self.get_logger().error(text)
+                self._diag_pub.publish(diagnostic_array(
+                    published, 'turntable', {'stalled_consumer': name, 'quiet_s': quiet},
+                    level=STATUS_ERROR, message=text))
+        self._reported_stalls &= set(stalled)
+        if self._stall_abort and any(q > self._stall_abort for q in stalled.values()):
+            names = ', '.join(n for n, q in stalled.items() if q > self._stall_abort)
+            self.get_logger().error(f'stopping the run: {names} stalled for more than '
+                                    f'{self._stall_abort:g} s (stall_abort_s)')
+            raise SystemExit(EXIT_STALLED)
 
     def _consumers_done(self) -> bool:
         """Whether, after the last sample, every back-pressure consumer has finished it."""
@@ -130,6 +190,7 @@ class TurntableNode(Node):
     def _tick(self) -> None:
         if not self._started():
             return
+        self._watch_stalls()
         if not self._pending:
             last = min(self._due_sample(), self._next_k + self._max_per_tick - 1)
             if self._last_k is not None:
