@@ -13,7 +13,15 @@
   <exec_depend>rins_imu_sim</exec_depend>
   <exec_depend>rins_nav</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- From pip, without rosdep keys: rosbags, backports.zstd (Python < 3.14), dask,
+       distributed, pyarrow (see requirements.txt for the pinned versions). -->
 
   <test_depend>python3-pytest</test_depend>
 

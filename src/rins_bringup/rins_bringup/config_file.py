@@ -48,9 +48,26 @@ def shared_names() -> list[str]:
     return [name for name, count in seen.items() if count > 1]
 
 
+def launcher_owned() -> set[str]:
+    """
+    Parameters that ``rins launch`` and the launch file set themselves: not in the config.
+
+    A ``<node>:`` entry in a user's params file would otherwise sit next to the launcher's
+    value (the launcher's file comes later and wins, but the shipped file should not
+    suggest that these can be configured there).
+    """
+    from rins_bringup.launcher import launch_overrides
+
+    owned: set[str] = set()
+    for values in launch_overrides(rate=1.0, duration=1.0, with_recorder=True).values():
+        owned.update(values)
+    return owned
+
+
 def render_default_config() -> str:
     """The text of ``config/rins.yaml``."""
     shared = set(shared_names())
+    owned = launcher_owned()
     first: dict[str, ParamSpec] = {}
     for specs in NODE_SPECS.values():
         for s in specs:
@@ -58,6 +75,6 @@ def render_default_config() -> str:
     parts = [HEADER, '/**:', '  ros__parameters:']
     parts += _lines(tuple(first[n] for n in first if n in shared))
     for node, specs in NODE_SPECS.items():
-        own = tuple(s for s in specs if s.name not in shared)
+        own = tuple(s for s in specs if s.name not in shared and s.name not in owned)
         parts += ['', f'{node}:', '  ros__parameters:'] + _lines(own)
     return '\n'.join(parts) + '\n'

@@ -27,6 +27,7 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, parse_rate
@@ -97,15 +98,63 @@ class Child:
 
 
 def node_command(node: NodeDescription, *, config: Path | None,
-                 overrides: dict[str, object]) -> list[str]:
-    """The command line of one node: the executable, the params file, the overrides."""
+                 override_file: Path | None) -> list[str]:
+    """
+    The command line of one node: the executable, the user's params file, the overrides.
+
+    The overrides come as a second params file keyed by the node's full name: a later
+    params file wins over an earlier one, whereas ``-p`` (a ``/**`` entry) would lose to a
+    ``<node>:`` section of the user's file.
+    """
     argv = [str(resolve_executable(node.package, node.executable)), '--ros-args',
             '-r', f'__node:={node.name}']
     if config is not None:
         argv += ['--params-file', str(config)]
-    for key, value in overrides.items():
-        argv += ['-p', f'{key}:={_ros_arg(value)}']
+    if override_file is not None:
+        argv += ['--params-file', str(override_file)]
     return argv
+
+
+def launch_settings(rate: str, duration: str | float) -> tuple[float, float]:
+    """
+    The pacing and duration of a live run, checked: ``rins launch`` and the launch file.
+
+    Raises
+    ------
+    UsageError
+        Naming the option, its value and what is allowed.
+    """
+    rate_factor = parse_rate(str(rate))
+    try:
+        seconds = float(duration)
+    except ValueError:
+        seconds = math.nan
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise UsageError(f'--duration {duration!r}: allowed: a finite number > 0 s')
+    return rate_factor, seconds
+
+
+def override_params_file(overrides: dict[str, dict[str, object]], folder: Path) -> Path:
+    """The launcher's parameters as a params file, one section per node (full names)."""
+    import yaml
+
+    path = folder / 'rins_launch_overrides.yaml'
+    path.write_text(yaml.safe_dump({f'/{node}': {'ros__parameters': values}
+                                    for node, values in overrides.items()}, sort_keys=False))
+    return path
+
+
+def with_fastdds_profile(env: dict[str, str]) -> dict[str, str]:
+    """
+    ``env`` with rins' Fast DDS profile unless the user has set one.
+
+    Stopping nodes wait for their last messages to be acknowledged; with Fast DDS's default
+    3 s heartbeat that wait alone cost a second or more per node.
+    """
+    if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',
+                                  'FASTDDS_DEFAULT_PROFILES_FILE')):
+        env = {**env, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(FASTDDS_PROFILE)}
+    return env
 
 
 def launch_overrides(*, rate: float, duration: float, with_recorder: bool
@@ -113,8 +162,9 @@ def launch_overrides(*, rate: float, duration: float, with_recorder: bool
     """
     The parameters the launcher sets per node, on top of the params file.
 
-    This function's source is copied verbatim into the generated ``rins.launch.py``, so
-    ``ros2 launch`` and ``rins launch`` set the same values.
+    ``ros2 launch rins_bringup rins.launch.py`` sets the same (through
+    :mod:`rins_bringup.launch_description`). They are not in the shipped config: the
+    launcher owns them.
     """
     consumers = ['imu_sim_node', 'nav_node'] + (['recorder'] if with_recorder else [])
     return {
@@ -126,15 +176,6 @@ def launch_overrides(*, rate: float, duration: float, with_recorder: bool
         'imu_sim_node': {'use_sim_time': True},
         'nav_node': {'use_sim_time': True},
     }
-
-
-def _ros_arg(value: object) -> str:
-    """A parameter value as ``-p name:=value`` text (YAML, as ros2 run parses it)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, str):
-        return f"'{value}'"
-    return repr(value)
 
 
 class Launcher:
@@ -149,6 +190,7 @@ class Launcher:
         self.bag = bag
         self.env = env
         self.recorder_options = recorder_options or []
+        self._folder: tempfile.TemporaryDirectory[str] | None = None
         self.children: list[Child] = []
         self._stop_requested: int | None = None
 
@@ -160,9 +202,11 @@ class Launcher:
             self._spawn('recorder', argv)
         overrides = launch_overrides(rate=self.rate, duration=self.duration,
                                      with_recorder=self.bag is not None)
+        self._folder = tempfile.TemporaryDirectory(prefix='rins_launch_')
+        override_file = override_params_file(overrides, Path(self._folder.name))
         for node in reversed(NODES):  # consumers before the time source
             self._spawn(node.name, node_command(node, config=self.config,
-                                                overrides=overrides.get(node.name, {})))
+                                                override_file=override_file))
 
     def _spawn(self, name: str, argv: list[str]) -> None:
         print(f'rins launch: starting {name}: {" ".join(argv)}', file=sys.stderr)
@@ -233,6 +277,8 @@ class Launcher:
                 print(f'rins launch: {c.name} exited with status {c.process.returncode}',
                       file=sys.stderr)
             status = EXIT_FAILED
+        if self._folder is not None:
+            self._folder.cleanup()
         recorder = next((c for c in self.children if c.name == 'recorder'), None)
         if recorder is not None and recorder.process.returncode not in (0, -signal.SIGINT,
                                                                         128 + signal.SIGINT):
@@ -269,9 +315,7 @@ def launch_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def launch_run(args: argparse.Namespace) -> int:
-    rate = parse_rate(args.rate)
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise UsageError(f'--duration {args.duration!r}: allowed: a finite number > 0 s')
+    rate, duration = launch_settings(args.rate, args.duration)
     config = Path(args.config) if args.config else None
     # The same validation the nodes and the batch runner apply, before anything starts.
     effective_parameters(config, RunOptions())
@@ -293,16 +337,8 @@ def launch_run(args: argparse.Namespace) -> int:
     if others:
         raise UsageError(f'ROS_DOMAIN_ID {domain_id()} is in use by another rins system ('
                          + '; '.join(others) + '): stop it, or run with --domain-id N')
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',
-                                  'FASTDDS_DEFAULT_PROFILES_FILE')):
-        # Stopping nodes wait for their last messages to be acknowledged; with Fast DDS's
-        # default 3 s heartbeat that wait alone cost a second or more per node.
-        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
-    if args.domain_id is not None:
-        env['ROS_DOMAIN_ID'] = str(args.domain_id)
-    launcher = Launcher(config=config, rate=rate, duration=args.duration, bag=bag, env=env,
+    env = with_fastdds_profile(dict(os.environ))
+    launcher = Launcher(config=config, rate=rate, duration=duration, bag=bag, env=env,
                         recorder_options=recorder_options)
     signal.signal(signal.SIGINT, launcher.request_stop)
     signal.signal(signal.SIGTERM, launcher.request_stop)

@@ -26,7 +26,10 @@ import struct
 from typing import BinaryIO
 import zlib
 
-from backports import zstd
+try:  # the standard library's from Python 3.14 on
+    from compression import zstd  # type: ignore[import-not-found]
+except ImportError:
+    from backports import zstd
 import numpy as np
 from numpy.typing import NDArray
 

@@ -12,10 +12,11 @@ Start-up order matters for losslessness: the subscription to ``/turntable/joint_
 matched. A time source that waits for its subscribers (``wait_for_subscribers``) therefore
 starts only when the recorder already listens to everything downstream.
 
-On SIGINT or SIGTERM the recorder first takes what is already queued for it (until no
-message has come for :data:`DRAIN_QUIET_S`), then closes the bag: every message that reached
-it before is in it. ``rins launch`` stops the recorder last, after every node has had its
-last messages acknowledged, so the bag ends with everything the nodes published.
+On SIGINT or SIGTERM the recorder first takes what is already queued for it, and goes on
+while the publishers of its topics are still there (:func:`rins_ros.node_main.drain`),
+then closes the bag: every message that reached it before is in it. ``rins launch`` stops
+the recorder last, after every node has had its last messages acknowledged, so the bag ends
+with everything the nodes published.
 
 Faults: what is written goes to the operating system chunk by chunk, at least every
 :data:`FLUSH_PERIOD_S`, so a recorder killed outright (``kill -9``) loses at most that much
@@ -38,7 +39,7 @@ from rclpy.node import Node
 
 from rins_bringup.bag import RECORDER_CHUNK_BYTES, STORAGES, TYPESTORE, BagWriter, DiskSpaceError
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
-from rins_ros.node_main import init_without_signal_handlers, spin_until_stopped
+from rins_ros.node_main import drain, init_without_signal_handlers, spin_until_stopped
 from rins_ros.progress import ProgressReporter
 from rins_ros.topics import (
     IMU_RAW,
@@ -53,13 +54,6 @@ TIME_SOURCE_TOPIC = JOINT_STATES.resolve()
 
 FLUSH_PERIOD_S = 0.5
 """Wall seconds between two hand-overs of the bag's open chunk to the operating system."""
-
-DRAIN_QUIET_S = 0.1
-"""After a stop signal, the recorder closes once no message has come for this long."""
-
-DRAIN_LIMIT_S = 2.0
-"""... or after this long, if some publisher is still there and publishing (with every
-publisher gone, the queues are finite and are drained whatever it takes)."""
 
 _STAMP = struct.Struct('<iI')  # sec, nanosec right after the 4-byte CDR encapsulation
 
@@ -187,28 +181,6 @@ class Recorder(Node):
         self.failure = why
         self.get_logger().error(f'recording stopped: {why}')
 
-    def drain(self, executor: SingleThreadedExecutor) -> None:
-        """Take and write what is queued, until the topics have been quiet a while."""
-        start = time.monotonic()
-        quiet_since: float | None = None
-        while executor.context.ok() and self.failure is None:
-            total = sum(self._counts.values())
-            executor.spin_once(timeout_sec=0.02)
-            if sum(self._counts.values()) != total:
-                quiet_since = None
-                continue
-            # Quiet is measured between callbacks that wrote nothing, not from the last
-            # message: a process descheduled for a while must still look at its queue.
-            now = time.monotonic()
-            if quiet_since is None:
-                quiet_since = now
-            elif now - quiet_since >= DRAIN_QUIET_S:
-                return
-            if now - start >= DRAIN_LIMIT_S and any(
-                    sub.get_publisher_count() > 0  # type: ignore[attr-defined]
-                    for sub in self._subs):
-                return
-
     def close(self) -> None:
         """Close the bag (index, metadata): safe to call twice."""
         if not self._closed:
@@ -268,8 +240,9 @@ def record_run(args: argparse.Namespace) -> int:
     executor.add_node(recorder)
     started = time.monotonic()
     try:
-        spin_until_stopped(executor, stop, until=lambda: recorder.failure is not None)
-        recorder.drain(executor)
+        failed = lambda: recorder.failure is not None  # noqa: E731
+        spin_until_stopped(executor, stop, until=failed)
+        drain(executor, recorder, until=failed)
     except ExternalShutdownException:
         pass
     finally:

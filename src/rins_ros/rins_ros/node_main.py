@@ -3,8 +3,14 @@ The Jazzy ``main()`` idiom shared by every rins node, with a lossless stop.
 
 Build the node before ``try`` so that a configuration error ends the process with a
 non-zero status and a message naming the parameter; spin; on SIGINT or SIGTERM, finish the
-callback in progress, wait until every reliable subscriber has acknowledged what the node
-published, then destroy the node and shut down.
+callback in progress, take and handle what is already queued for the node while its
+upstream publishers are still there (:func:`drain`), wait until every reliable subscriber
+has acknowledged what the node published, then destroy the node and shut down.
+
+Together these make a stop lossless whatever order the processes are signalled in (``rins
+launch`` stops the nodes before the recorder; ``ros2 launch`` signals all at once): a node
+hands its last messages on before it goes, and a node downstream does not go while the
+nodes upstream still have something for it.
 
 rclpy's own signal handler is not used: it shuts the context down at once, and a node
 whose context is gone can neither wait for acknowledgements nor take what is still queued
@@ -33,6 +39,22 @@ ACK_TIMEOUT_S = 5.0
 
 POLL_S = 0.1
 """Longest a stop request waits for the executor to notice it."""
+
+DRAIN_QUIET_S = 0.1
+"""A stopping node is done with its queues once nothing has come for this long and no
+upstream publisher is left ..."""
+
+DRAIN_UPSTREAM_QUIET_S = 2.0
+"""... or nothing has come for this long although an upstream publisher is still there (a
+node upstream that is itself stopping hands its last messages on well within this) ..."""
+
+DRAIN_LIMIT_S = 20.0
+"""... or, whatever comes, this long after the stop (a bystander that never stops
+publishing must not hold a node forever)."""
+
+DRAIN_IGNORED_TOPICS = frozenset({'/rins/progress'})
+"""Subscriptions whose publishers do not hold a stopping node back (the consumers' progress
+reports: they outlive the time source that reads them)."""
 
 
 class StopRequest:
@@ -69,6 +91,51 @@ def spin_until_stopped(executor: Executor, stop: StopRequest,
     """Run callbacks until a stop signal, an external shutdown, SystemExit, or ``until()``."""
     while not stop.requested and executor.context.ok() and not (until and until()):
         executor.spin_once(timeout_sec=POLL_S)
+
+
+def drain(executor: Executor, node: Node, *, until: Callable[[], bool] | None = None) -> None:
+    """
+    Take and handle what is queued for ``node`` before it stops.
+
+    Runs callbacks until no message has been taken for :data:`DRAIN_QUIET_S` and none of
+    the node's subscriptions has a publisher left (the nodes upstream have stopped and
+    handed everything on), or for :data:`DRAIN_UPSTREAM_QUIET_S` with one left, or until
+    :data:`DRAIN_LIMIT_S`, or ``until()``. Quiet is measured between callbacks that took
+    nothing, so a process that was not scheduled for a while still looks at its queues;
+    messages on :data:`DRAIN_IGNORED_TOPICS` do not count as work.
+    """
+    taken = [0]
+    for subscription in node.subscriptions:
+        if subscription.topic_name in DRAIN_IGNORED_TOPICS:
+            continue
+
+        def counted(msg: object, _callback: Callable[[object], None] = subscription.callback
+                    ) -> None:
+            taken[0] += 1
+            _callback(msg)
+
+        subscription.callback = counted  # type: ignore[method-assign]
+    start = time.monotonic()
+    quiet_since: float | None = None
+    while executor.context.ok() and not (until and until()):
+        before = taken[0]
+        executor.spin_once(timeout_sec=0.02)
+        now = time.monotonic()
+        if now - start >= DRAIN_LIMIT_S:
+            return
+        if taken[0] != before:
+            quiet_since = None
+            continue
+        if quiet_since is None:
+            quiet_since = now
+            continue
+        quiet = now - quiet_since
+        if quiet < DRAIN_QUIET_S:
+            continue
+        upstream = any(s.get_publisher_count() > 0 for s in node.subscriptions
+                       if s.topic_name not in DRAIN_IGNORED_TOPICS)
+        if not upstream or quiet >= DRAIN_UPSTREAM_QUIET_S:
+            return
 
 
 def wait_for_acknowledgements(node: Node, timeout_s: float = ACK_TIMEOUT_S) -> list[str]:
@@ -114,6 +181,8 @@ def run_node(factory: Callable[[], Node], argv: Sequence[str] | None = None) -> 
     status = 0
     try:
         spin_until_stopped(executor, stop)
+        if stop.requested:
+            drain(executor, node)
     except SystemExit as exc:  # a node that has finished its work (the time source)
         status = exc.code if isinstance(exc.code, int) else 1
     except ExternalShutdownException:

@@ -60,20 +60,12 @@ turntable_node:
     encoder_noise_arcsec: 0.0
     # seed of the encoder noise; default 0
     encoder_seed: 0
-    # simulated seconds per wall second; 0 runs as fast as the pipeline allows; default 1.0
-    real_time_factor: 1.0
-    # simulated time to run, then stop; 0 runs until stopped [s]; default 0.0
-    duration_s: 0.0
     # publish /clock (be the simulated time source); default true
     publish_clock: true
     # simulated time between /diagnostics messages [s]; default 1.0
     diagnostics_period_s: 1.0
     # most joint states published per 10 ms wall tick (bounds latency); default 200
     max_samples_per_tick: 200
-    # publish nothing until this many subscribers of /turntable/joint_states are matched (so no sample is sent before its consumers listen); default 0
-    wait_for_subscribers: 0
-    # comma list of consumer names whose progress (/rins/progress) bounds how far ahead the time source may run; empty: no back-pressure; default ''
-    backpressure_consumers: ''
     # most samples published ahead of the slowest back-pressure consumer; default 200
     max_in_flight: 200
     # wall seconds a back-pressure consumer may make no progress while samples wait for it before it is reported (log and /diagnostics) by name; 0: never [s]; default 10.0
