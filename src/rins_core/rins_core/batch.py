@@ -244,9 +244,12 @@ class BatchRun:
         gimbal_rate_beta = tick_beta_rate[1:][index]
         w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
                                                                  nav.v_n)
+        # The IMU rate is the mean over (t_{k-1}, t_k]; so is the gimbal rate of the tick that
+        # starts the interval (profiles change rate on ticks; the one at t_k is the next's).
         nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, nav.C_m_n, w_in_n,
-                                    alpha_enc[index], beta_enc[index], gimbal_rate_alpha,
-                                    gimbal_rate_beta, cfg.C_m_p)
+                                    alpha_enc[index], beta_enc[index],
+                                    tick_alpha_rate[:-1][index], tick_beta_rate[:-1][index],
+                                    cfg.C_m_p)
         # Once NaN, always NaN: the state at the end of the chunk tells for every sample
         # before it. Garbage out is a failure, whatever produced it.
         if not np.all(np.isfinite(self._nav.q_m_n)) or not (

@@ -177,7 +177,9 @@ def vehicle_rate_b(
     ``w_nm = w_nb + w_bp`` (the IMU is fixed to ``p``), so
     ``w_nb_b = C_m_b (w_im_m - C_n_m w_in_n) - C_p_b w_bp_p`` with ``C_m_b = C_p_b C_m_p``.
     With interval-mean IMU rates the result is the interval mean, not the value at the
-    interval end.
+    interval end: pass the gimbal rates that hold over the interval (those of the joint
+    state at its start: an ideal profile changes rate on a tick, and the rate a joint state
+    reports is the one from its tick on).
 
     Parameters
     ----------

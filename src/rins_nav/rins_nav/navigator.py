@@ -351,7 +351,10 @@ class Navigator:
             nav = _first(nav, good)
         index = nav.sample - k0
         at_end = joints[1:][index]  # joint states at t_k of the output samples
-        alpha, beta, alpha_rate, beta_rate = (at_end[:, i] for i in range(4))
+        alpha, beta = at_end[:, 0], at_end[:, 1]
+        # The IMU rate is the mean over (t_{k-1}, t_k]; so is the gimbal rate of the tick that
+        # starts the interval (profiles change rate on ticks; the one at t_k is the next's).
+        alpha_rate, beta_rate = joints[:-1][index, 2], joints[:-1][index, 3]
         C_m_n = nav.C_m_n
         w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
                                                                  nav.v_n)
