@@ -14,31 +14,38 @@ evaluated at all (nor is the Up specific force).
 Algorithm (one update per sample, previous-sample forms; Savage 1998)
 -----------------------------------------------------------------------
 With the increments ``dtheta_k``, ``dv_k`` over ``(t_{k-1}, t_k]`` in ``m`` and
-``dt = t_k - t_{k-1}``:
+``dt = t_k - t_{k-1}``, each step one compiled stage, called in turn by
+:func:`strapdown_kernel` (the stages are importable, for filters and calibration):
 
-1. Known IMU errors are removed: ``true = inv(I + K + A) (measured - bias dt)``.
+1. Known IMU errors are removed: ``true = inv(I + K + A) (measured - bias dt)``
+   (:func:`compensate_increment`).
 2. Earth quantities at the interval midpoint, extrapolated from the last change of the
    state (``L_mid = L_{k-1} + (L_{k-1} - L_{k-2}) / 2``, likewise ``v_mid``): WGS-84 radii,
-   ``w_ie_n``, ``w_en_n`` and ``zeta = w_in_n dt``, the rotation of
-   ``n(k)`` relative to ``n(k-1)`` over the interval.
+   ``w_ie_n``, ``w_en_n`` (:func:`earth_and_transport_rate`) and ``zeta = w_in_n dt``, the
+   rotation of ``n(k)`` relative to ``n(k-1)`` over the interval
+   (:func:`navigation_frame_rotation`).
 3. Velocity: ``dv_sf_m = dv_k + 1/2 dtheta_k x dv_k + 1/6 dtheta_k x (dtheta_k x dv_k)
    + 1/12 (dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k)`` (rotation compensation through
-   second order in ``dtheta``, and sculling; in ``m(k-1)``), then
+   second order in ``dtheta``, and sculling; in ``m(k-1)``; :func:`specific_force_increment`),
+   then
    ``dv_sf_n = (I - 1/2 [zeta x]) C_m_n(k-1) dv_sf_m`` and
    ``v_k = v_{k-1} + dv_sf_n + (g_n - (2 w_ie_n + w_en_n) x v_mid) dt``, horizontal
-   components only.
+   components only (:func:`velocity_update`).
 4. Position, trapezoidal in velocity: ``L_k = L_{k-1} + v_N,avg dt / (R_M + h)``,
    ``lambda_k = lambda_{k-1} + v_E,avg dt / ((R_N + h) cos L)`` with
-   ``v_avg = (v_{k-1} + v_k) / 2`` and the radii and ``cos L`` at ``L_mid``.
+   ``v_avg = (v_{k-1} + v_k) / 2`` and the radii and ``cos L`` at ``L_mid``
+   (:func:`position_increment`, summed with compensation).
 5. Attitude: ``phi_k = dtheta_k + 1/12 dtheta_{k-1} x dtheta_k`` (two-sample coning
    correction, previous-sample form; DESIGN section 4) or, by default,
    ``phi_k = dtheta_k + (1/6 dtheta_{k-1} - 1/24 dtheta_{k-2}) x dtheta_k`` (three-sample,
-   see below) is the rotation vector of ``m(k)`` relative to ``m(k-1)``;
+   see below) is the rotation vector of ``m(k)`` relative to ``m(k-1)``
+   (:func:`coning_rotation_vector`);
    ``C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1)`` with
-   ``C_m(k)_m(k-1) = exp([phi_k x])`` and ``C_n(k-1)_n(k) = exp(-[zeta x])``.
+   ``C_m(k)_m(k-1) = exp([phi_k x])`` and ``C_n(k-1)_n(k) = exp(-[zeta x])``
+   (:func:`attitude_update`).
 
 The attitude is propagated as the quaternion ``q_m_n`` ``[x, y, z, w]``, normalised after
-every update (see :func:`strapdown_kernel` for why). The first sample of a run has no
+every update (see :func:`attitude_update` for why). The first sample of a run has no
 previous increments and no previous state change: the coning and sculling corrections and
 the midpoint extrapolation are zero there (one sample's second-order terms, once); the
 second sample uses the two-sample coning form.
@@ -355,9 +362,45 @@ class NavOutput:
         return int(self.sample.shape[0])
 
 
+# --------------------------------------------------------------------------------------------
+# Compiled stages of one update (Savage 1998; the shape of KF-GINS's insMech). Triads are
+# tuples ``(x, y, z)``, in ``m`` or E N U in ``n``; quaternions are tuples ``(x, y, z, w)``.
+# Each stage keeps the order of the floating-point operations of the equations as written,
+# which the bit-for-bit tests and studies rely on; small compiled functions are inlined into
+# the loop of :func:`strapdown_kernel` by LLVM.
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
 @jit
-def _quat_from_rotvec(x: float, y: float, z: float) -> tuple[float, float, float, float]:
-    """Quaternion ``[x, y, z, w]`` of a rotation vector (scalar, for the kernel)."""
+def _cross(a: Vec3, b: Vec3) -> Vec3:
+    """Cross product ``a x b``."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@jit
+def _add(a: Vec3, b: Vec3) -> Vec3:
+    """``a + b``."""
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@jit
+def _row(a: Array, i: int) -> Vec3:
+    """Row ``i`` of an ``(N, 3)`` array."""
+    return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@jit
+def _triad_at(state: Array, first: int) -> Vec3:
+    """The triad ``state[first:first + 3]`` of the flat state."""
+    return (state[first], state[first + 1], state[first + 2])
+
+
+@jit
+def _quat_from_rotvec(phi: Vec3) -> Quat:
+    """Quaternion ``[x, y, z, w]`` of a rotation vector (rad)."""
+    x, y, z = phi
     a2 = x * x + y * y + z * z
     if a2 < _SERIES_LIMIT2:
         # sin(a/2)/a and cos(a/2) through a^6: no square root or trigonometry per sample.
@@ -371,10 +414,10 @@ def _quat_from_rotvec(x: float, y: float, z: float) -> tuple[float, float, float
 
 
 @jit
-def _quat_multiply(
-    px: float, py: float, pz: float, pw: float, qx: float, qy: float, qz: float, qw: float
-) -> tuple[float, float, float, float]:
-    """Hamilton product ``p * q`` (scalar, for the kernel); see rotation.quat_multiply."""
+def _quat_multiply(p: Quat, q: Quat) -> Quat:
+    """Hamilton product ``p * q``; see :func:`rins_core.rotation.quat_multiply`."""
+    px, py, pz, pw = p
+    qx, qy, qz, qw = q
     return (
         pw * qx + qw * px + (py * qz - pz * qy),
         pw * qy + qw * py + (pz * qx - px * qz),
@@ -384,10 +427,10 @@ def _quat_multiply(
 
 
 @jit
-def _quat_rotate(
-    qx: float, qy: float, qz: float, qw: float, x: float, y: float, z: float
-) -> tuple[float, float, float]:
+def _quat_rotate(q: Quat, v: Vec3) -> Vec3:
     """``C(q) @ v`` for a unit quaternion: ``v + w t + q_v x t`` with ``t = 2 q_v x v``."""
+    qx, qy, qz, qw = q
+    x, y, z = v
     tx = 2.0 * (qy * z - qz * y)
     ty = 2.0 * (qz * x - qx * z)
     tz = 2.0 * (qx * y - qy * x)
@@ -396,6 +439,230 @@ def _quat_rotate(
         y + qw * ty + (qz * tx - qx * tz),
         z + qw * tz + (qx * ty - qy * tx),
     )
+
+
+@jit
+def _compensated_add(total: float, compensation: float, value: float) -> tuple[float, float]:
+    """
+    ``total + value`` by compensated (Kahan) summation; returns the sum and its compensation.
+
+    ``compensation`` carries the low-order part lost from earlier sums (start at 0).
+    """
+    y = value - compensation
+    t = total + y
+    return t, (t - total) - y
+
+
+@jit
+def compensate_increment(measured: Vec3, bias_increment: Array, inverse_matrix: Array
+                         ) -> Vec3:
+    """
+    Remove the known errors of one triad: ``true = inv(I + K + A) (measured - bias dt)``.
+
+    Parameters
+    ----------
+    measured : (3,) tuple, the measured increment in ``m`` (rad or m/s)
+    bias_increment : (3,) array, ``bias * dt`` in the same unit
+    inverse_matrix : (3, 3) array, ``inv(I + K + A)`` of the triad
+
+    Returns
+    -------
+    (3,) tuple, the compensated increment in ``m``
+    """
+    M = inverse_matrix
+    x = measured[0] - bias_increment[0]
+    y = measured[1] - bias_increment[1]
+    z = measured[2] - bias_increment[2]
+    return (M[0, 0] * x + M[0, 1] * y + M[0, 2] * z,
+            M[1, 0] * x + M[1, 1] * y + M[1, 2] * z,
+            M[2, 0] * x + M[2, 1] * y + M[2, 2] * z)
+
+
+@jit
+def earth_and_transport_rate(latitude: float, height: float, v_n: Vec3
+                             ) -> tuple[Vec3, Vec3, float, float, float]:
+    """
+    Earth rate, transport rate and curvature at one point (WGS-84).
+
+    Parameters
+    ----------
+    latitude : float, rad (geodetic)
+    height : float, m above the ellipsoid
+    v_n : (3,) tuple, m/s, velocity relative to the Earth, E N U (``v_U`` is not used)
+
+    Returns
+    -------
+    w_ie_n : (3,) tuple, rad/s, ``[0, Omega cos L, Omega sin L]``
+    w_en_n : (3,) tuple, rad/s, the rate of ``n`` relative to ``e`` as the vehicle moves,
+        ``[-v_N / (R_M + h), v_E / (R_N + h), v_E tan L / (R_N + h)]``
+    R_M_h, R_N_h : float, m, the meridian and transverse radii plus the height
+    cos_latitude : float
+    """
+    R_M, R_N = radii_kernel(latitude)
+    sin_lat = math.sin(latitude)
+    cos_lat = math.cos(latitude)
+    R_M_h = R_M + height
+    R_N_h = R_N + height
+    w_ie_n = (0.0, OMEGA_IE * cos_lat, OMEGA_IE * sin_lat)
+    w_en_n = (-v_n[1] / R_M_h, v_n[0] / R_N_h, v_n[0] * sin_lat / (cos_lat * R_N_h))
+    return w_ie_n, w_en_n, R_M_h, R_N_h, cos_lat
+
+
+@jit
+def navigation_frame_rotation(w_ie_n: Vec3, w_en_n: Vec3, dt: float) -> Vec3:
+    """
+    ``zeta = w_in_n dt``: rotation vector (rad, in ``n``) of ``n(k)`` relative to ``n(k-1)``.
+
+    Midpoint rule: the rates are those at the interval midpoint, local error O(dt^3);
+    ``|zeta| ~ 1e-6`` so the non-commutativity within the interval is negligible.
+    """
+    # w_ie_n has no East component: the sum would only add an exact zero.
+    return (w_en_n[0] * dt, (w_ie_n[1] + w_en_n[1]) * dt, (w_ie_n[2] + w_en_n[2]) * dt)
+
+
+@jit
+def specific_force_increment(dtheta: Vec3, dv: Vec3, dtheta_prev: Vec3, dv_prev: Vec3
+                             ) -> Vec3:
+    """
+    ``dv_sf_m``: the specific-force velocity increment in ``m(k-1)`` (m/s).
+
+    ``dv_k + 1/2 dtheta_k x dv_k + 1/6 dtheta_k x (dtheta_k x dv_k)`` (rotation compensation)
+    ``+ 1/12 (dtheta_{k-1} x dv_k + dv_{k-1} x dtheta_k)`` (sculling, previous-sample form),
+    all increments compensated and in ``m`` (rad, m/s).
+
+    Notes
+    -----
+    The rotation compensation is the first two terms of Savage's exact form for a
+    constant-direction rotation, ``(1 - cos a)/a^2 a x v + (1 - sin a / a)/a^2 a x (a x v)``;
+    the next is O(dtheta^3). With the 1/2 term alone, an IMU turning at a constant rate w in
+    a constant specific force f (a gimbal move) integrates ``w^2 f_perp dt^3 / 6`` of
+    velocity error per sample: 1e-6 m/s^2 (0.1 micro-g) for 6 deg/s about an axis at 45 deg
+    to gravity at 100 Hz. The third-order term cancels it. The sculling term is exact for
+    rates and specific forces linear in time over the two intervals.
+    """
+    rotation = _cross(dtheta, dv)
+    second_order = _cross(dtheta, rotation)
+    sculling_rate = _cross(dtheta_prev, dv)
+    sculling_force = _cross(dv_prev, dtheta)
+    return (
+        dv[0] + 0.5 * rotation[0] + (1.0 / 6.0) * second_order[0]
+        + (1.0 / 12.0) * (sculling_rate[0] + sculling_force[0]),
+        dv[1] + 0.5 * rotation[1] + (1.0 / 6.0) * second_order[1]
+        + (1.0 / 12.0) * (sculling_rate[1] + sculling_force[1]),
+        dv[2] + 0.5 * rotation[2] + (1.0 / 6.0) * second_order[2]
+        + (1.0 / 12.0) * (sculling_rate[2] + sculling_force[2]),
+    )
+
+
+@jit
+def velocity_update(v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3, zeta: Vec3,
+                    w_ie_n: Vec3, w_en_n: Vec3, dt: float) -> Vec3:
+    """
+    ``v_n`` at ``t_k`` from ``v_n`` at ``t_{k-1}``, the vertical channel held.
+
+    ``v_k = v_{k-1} + (I - 1/2 [zeta x]) C_m_n(k-1) dv_sf_m
+    + (g_n - (2 w_ie_n + w_en_n) x v_mid) dt``, horizontal components; ``v_U`` stays 0.
+
+    Parameters
+    ----------
+    v_n : (3,) tuple, m/s, E N U, at ``t_{k-1}``
+    v_mid : (3,) tuple, m/s, the velocity at the interval midpoint (extrapolated)
+    q_m_n : (4,) tuple, attitude ``C_m_n`` at ``t_{k-1}``, ``[x, y, z, w]``
+    dv_sf_m : (3,) tuple, m/s, :func:`specific_force_increment`, in ``m(k-1)``
+    zeta : (3,) tuple, rad, :func:`navigation_frame_rotation`
+    w_ie_n, w_en_n : (3,) tuples, rad/s, at the midpoint (:func:`earth_and_transport_rate`)
+    dt : float, s
+
+    Returns
+    -------
+    (3,) tuple, m/s, E N U, with ``v_U = 0``
+
+    Notes
+    -----
+    ``(I - 1/2 [zeta x])`` refers the specific-force increment to the mid-interval ``n``
+    frame to first order in ``zeta``; the neglected ``zeta^2 / 8 ~ 1e-13`` is relative.
+    Gravity ``g_n = [0, 0, -g]`` and the Up specific force act on the vertical channel only,
+    which is not integrated, so neither is evaluated; a vertical channel would add the Up
+    component here (and its height in :func:`position_increment`).
+    """
+    dv_sf_n_prev = _quat_rotate(q_m_n, dv_sf_m)  # in n(k-1)
+    frame_turn = _cross(zeta, dv_sf_n_prev)
+    dv_sf_e = dv_sf_n_prev[0] - 0.5 * frame_turn[0]
+    dv_sf_north = dv_sf_n_prev[1] - 0.5 * frame_turn[1]
+    # Coriolis -(2 w_ie_n + w_en_n) x v_mid with v_U = 0: its horizontal components need the
+    # Up component of 2 w_ie_n + w_en_n alone.
+    coriolis_rate_u = 2.0 * w_ie_n[2] + w_en_n[2]
+    coriolis_e = coriolis_rate_u * v_mid[1]
+    coriolis_n = -coriolis_rate_u * v_mid[0]
+    return (v_n[0] + dv_sf_e + coriolis_e * dt, v_n[1] + dv_sf_north + coriolis_n * dt, 0.0)
+
+
+@jit
+def position_increment(v_prev: Vec3, v_new: Vec3, R_M_h: float, R_N_h: float,
+                       cos_latitude: float, dt: float) -> tuple[float, float]:
+    """
+    Changes of latitude and longitude (rad) over one interval, trapezoidal in velocity.
+
+    ``dL = v_N,avg dt / (R_M + h)``, ``dlambda = v_E,avg dt / ((R_N + h) cos L)`` with
+    ``v_avg = (v_{k-1} + v_k) / 2`` (m/s, E N U) and the radii plus height (m) and ``cos L``
+    at the interval midpoint (:func:`earth_and_transport_rate`).
+
+    Notes
+    -----
+    Second order, as are gravity and Coriolis at the extrapolated midpoint (local error
+    O(dt^3)). The radii and ``cos L`` come from the extrapolated midpoint latitude, which
+    differs from the true midpoint by O(dt^2 L'') - a relative change of the radii of e^2
+    times that.
+    """
+    delta_lat = 0.5 * (v_prev[1] + v_new[1]) * dt / R_M_h
+    delta_lon = 0.5 * (v_prev[0] + v_new[0]) * dt / (R_N_h * cos_latitude)
+    return delta_lat, delta_lon
+
+
+@jit
+def coning_rotation_vector(dtheta: Vec3, dtheta_prev: Vec3, dtheta_prev2: Vec3,
+                           three_sample: bool) -> Vec3:
+    """
+    ``phi_k``: rotation vector (rad) of ``m(k)`` relative to ``m(k-1)``, in ``m(k-1)``.
+
+    ``dtheta_k + w x dtheta_k`` with the coning correction of the previous-sample forms,
+    ``w = 1/12 dtheta_{k-1}`` (two-sample) or ``w = 1/6 dtheta_{k-1} - 1/24 dtheta_{k-2}``
+    (three-sample; see the module docstring). The two-sample form is exact for rates linear
+    in time; for classical coning of frequency Omega its residual is ``x^2 / 5`` of the
+    coning rate (``a^2 x^5 / 60`` per update against ``a^2 x^3 / 12``, ``x = Omega dt``).
+    """
+    if three_sample:
+        w = ((1.0 / 6.0) * dtheta_prev[0] - (1.0 / 24.0) * dtheta_prev2[0],
+             (1.0 / 6.0) * dtheta_prev[1] - (1.0 / 24.0) * dtheta_prev2[1],
+             (1.0 / 6.0) * dtheta_prev[2] - (1.0 / 24.0) * dtheta_prev2[2])
+    else:
+        w = ((1.0 / 12.0) * dtheta_prev[0], (1.0 / 12.0) * dtheta_prev[1],
+             (1.0 / 12.0) * dtheta_prev[2])
+    return _add(dtheta, _cross(w, dtheta))
+
+
+@jit
+def attitude_update(q_m_n: Quat, phi: Vec3, zeta: Vec3) -> Quat:
+    """
+    ``q_m_n`` at ``t_k``: ``C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1)``, normalised.
+
+    ``C_m(k)_m(k-1) = exp([phi x])`` (``phi`` from :func:`coning_rotation_vector`) and
+    ``C_n(k-1)_n(k) = exp(-[zeta x])``: ``n(k)`` is turned by ``+zeta`` from ``n(k-1)``.
+
+    Notes
+    -----
+    The quaternion, not the DCM, is propagated: a product of unit quaternions is a unit
+    quaternion, so round-off only moves its norm, and dividing by the norm after every
+    update (a square root and four multiplications) restores it exactly without changing
+    the rotation represented. A propagated DCM would need a 3x3 product per update and a
+    separate re-orthonormalisation whose correction itself rotates the attitude slightly.
+    """
+    body_turn = _quat_from_rotvec(phi)
+    frame_turn = _quat_from_rotvec((-zeta[0], -zeta[1], -zeta[2]))
+    # Body side first.
+    x, y, z, w = _quat_multiply(frame_turn, _quat_multiply(q_m_n, body_turn))
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    return x / norm, y / norm, z / norm, w / norm
 
 
 @jit
@@ -420,6 +687,8 @@ def strapdown_kernel(
     """
     Integrate ``N`` samples, updating ``state`` in place; record every ``output_every``-th.
 
+    One update per sample, the stages of the module docstring in turn.
+
     Parameters
     ----------
     state : (STATE_SIZE,) array, layout given by the module's index constants
@@ -433,211 +702,74 @@ def strapdown_kernel(
         rows as recorded samples
     gimbal_rate_change : (N, 3) array, rad, the step of the gimbal rate in ``m`` at the
         start of each interval times ``dt`` (zero rows: no step); see the module docstring
+    coning_samples : int, 2 or 3, the coning correction (:data:`CONING_SAMPLES`)
 
     Returns
     -------
     int, the number of rows written
-
-    Notes
-    -----
-    Orders of the approximations (Savage 1998; ``x = Omega dt`` for a motion of angular
-    frequency ``Omega``):
-
-    - Rotation compensation ``1/2 dtheta x dv + 1/6 dtheta x (dtheta x dv)``: the first two
-      terms of Savage's exact form for a constant-direction rotation,
-      ``(1 - cos a)/a^2 a x v + (1 - sin a / a)/a^2 a x (a x v)``; the next is O(dtheta^3).
-      With the 1/2 term alone, an IMU turning at a constant rate w in a constant specific
-      force f (a gimbal move) integrates ``w^2 f_perp dt^3 / 6`` of velocity error per
-      sample: 1e-6 m/s^2 (0.1 micro-g) for 6 deg/s about an axis at 45 deg to gravity at
-      100 Hz. The third-order term cancels it.
-    - Coning ``1/12 dtheta_{k-1} x dtheta_k`` and sculling ``1/12 (dtheta_{k-1} x dv_k +
-      dv_{k-1} x dtheta_k)`` are exact for rates and specific forces linear in time over
-      the two intervals; for classical coning of frequency Omega the residual is
-      ``x^2 / 5`` of the coning rate (a^2 x^5 / 60 per update against a^2 x^3 / 12).
-    - ``n``-frame rotation ``exp(-[zeta x])`` from the midpoint ``w_in_n``: midpoint rule,
-      local error O(dt^3); ``|zeta| ~ 1e-6`` so the non-commutativity is negligible.
-    - ``(I - 1/2 [zeta x])`` refers the specific-force increment to the mid-interval ``n``
-      frame to first order in ``zeta``; the neglected ``zeta^2 / 8 ~ 1e-13`` is relative.
-    - Gravity and Coriolis at the extrapolated midpoint: local error O(dt^3), a second-order
-      method overall, as is the trapezoidal position update. The radii and ``cos L`` of the
-      position update come from the extrapolated midpoint latitude, which differs from the
-      true midpoint by O(dt^2 L'') - a relative change of the radii of e^2 times that.
-
-    The quaternion, not the DCM, is propagated: a product of unit quaternions is a unit
-    quaternion, so round-off only moves its norm, and dividing by the norm after every
-    update (a square root and four multiplications) restores it exactly without changing
-    the rotation represented. A propagated DCM would need a 3x3 product per update and a
-    separate re-orthonormalisation whose correction itself rotates the attitude slightly.
     """
-    n_samples = dtheta_m.shape[0]
-    h = state[HEIGHT]
-    gyro_bx = gyro_bias_increment[0]
-    gyro_by = gyro_bias_increment[1]
-    gyro_bz = gyro_bias_increment[2]
-    accel_bx = accel_bias_increment[0]
-    accel_by = accel_bias_increment[1]
-    accel_bz = accel_bias_increment[2]
-    G = gyro_matrix
-    M = accel_matrix
-
-    qx, qy, qz, qw = state[QX], state[QY], state[QZ], state[QW]
-    v_e, v_north = state[VE], state[VN]
-    lat, lon = state[LAT], state[LON]
-    thp0, thp1, thp2 = state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2]
-    tpp0, tpp1, tpp2 = (state[DTHETA_PREV2_X], state[DTHETA_PREV2_X + 1],
-                        state[DTHETA_PREV2_X + 2])
-    dvp0, dvp1, dvp2 = state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2]
-    delta_ve, delta_vn = state[DELTA_V_PREV_E], state[DELTA_V_PREV_E + 1]
-    delta_lat = state[DELTA_LAT_PREV]
+    height = state[HEIGHT]
+    q_m_n = (state[QX], state[QY], state[QZ], state[QW])
+    v_n = _triad_at(state, VE)
+    latitude, longitude = state[LAT], state[LON]
     lat_comp, lon_comp = state[LAT_COMP], state[LON_COMP]
+    dtheta_prev = _triad_at(state, DTHETA_PREV_X)
+    dtheta_prev2 = _triad_at(state, DTHETA_PREV2_X)
+    dv_prev = _triad_at(state, DV_PREV_X)
+    delta_v_prev = _triad_at(state, DELTA_V_PREV_E)
+    delta_lat_prev = state[DELTA_LAT_PREV]
     k = np.int64(state[SAMPLE])
     n_out = 0
-
-    for i in range(n_samples):
+    for i in range(dtheta_m.shape[0]):
         k += 1
-        c0 = gimbal_rate_change[i, 0]
-        c1 = gimbal_rate_change[i, 1]
-        c2 = gimbal_rate_change[i, 2]
         # The gimbal rate steps at t_{k-1}: restate the previous increments at the new
         # rate, so that the corrections extrapolate a motion smooth across t_{k-1}.
-        thp0 += c0
-        thp1 += c1
-        thp2 += c2
-        tpp0 += c0
-        tpp1 += c1
-        tpp2 += c2
-        # 1. Compensate the known errors: true = inv(I + K + A) (measured - bias dt).
-        x0 = dtheta_m[i, 0] - gyro_bx
-        x1 = dtheta_m[i, 1] - gyro_by
-        x2 = dtheta_m[i, 2] - gyro_bz
-        th0 = G[0, 0] * x0 + G[0, 1] * x1 + G[0, 2] * x2
-        th1 = G[1, 0] * x0 + G[1, 1] * x1 + G[1, 2] * x2
-        th2 = G[2, 0] * x0 + G[2, 1] * x1 + G[2, 2] * x2
-        x0 = dv_m[i, 0] - accel_bx
-        x1 = dv_m[i, 1] - accel_by
-        x2 = dv_m[i, 2] - accel_bz
-        dv0 = M[0, 0] * x0 + M[0, 1] * x1 + M[0, 2] * x2
-        dv1 = M[1, 0] * x0 + M[1, 1] * x1 + M[1, 2] * x2
-        dv2 = M[2, 0] * x0 + M[2, 1] * x1 + M[2, 2] * x2
-
-        # 2. Earth quantities at the midpoint of the interval, extrapolated from the last
-        #    change of latitude and velocity (the new state is not known yet).
-        lat_mid = lat + 0.5 * delta_lat
-        ve_mid = v_e + 0.5 * delta_ve
-        vn_mid = v_north + 0.5 * delta_vn
-        R_M, R_N = radii_kernel(lat_mid)
-        sin_lat = math.sin(lat_mid)
-        cos_lat = math.cos(lat_mid)
-        rm_h = R_M + h
-        rn_h = R_N + h
-        # w_ie_n = [0, Omega cos L, Omega sin L]; w_en_n = [-v_N/(R_M+h), v_E/(R_N+h),
-        # v_E tan L/(R_N+h)]: the rate of n relative to e as the vehicle moves.
-        wie1 = OMEGA_IE * cos_lat
-        wie2 = OMEGA_IE * sin_lat
-        wen0 = -vn_mid / rm_h
-        wen1 = ve_mid / rn_h
-        wen2 = ve_mid * sin_lat / (cos_lat * rn_h)
-        # zeta: rotation vector of n(k) relative to n(k-1), in n.
-        z0 = wen0 * dt
-        z1 = (wie1 + wen1) * dt
-        z2 = (wie2 + wen2) * dt
-
-        # 3. Velocity. Specific-force increment in m(k-1): raw + rotation (through second
-        #    order in dtheta) + sculling (previous-sample form).
-        r0 = th1 * dv2 - th2 * dv1
-        r1 = th2 * dv0 - th0 * dv2
-        r2 = th0 * dv1 - th1 * dv0
-        u0 = dv0 + 0.5 * r0 + (1.0 / 6.0) * (th1 * r2 - th2 * r1) + (1.0 / 12.0) * (
-            (thp1 * dv2 - thp2 * dv1) + (dvp1 * th2 - dvp2 * th1))
-        u1 = dv1 + 0.5 * r1 + (1.0 / 6.0) * (th2 * r0 - th0 * r2) + (1.0 / 12.0) * (
-            (thp2 * dv0 - thp0 * dv2) + (dvp2 * th0 - dvp0 * th2))
-        u2 = dv2 + 0.5 * r2 + (1.0 / 6.0) * (th0 * r1 - th1 * r0) + (1.0 / 12.0) * (
-            (thp0 * dv1 - thp1 * dv0) + (dvp0 * th1 - dvp1 * th0))
-        # In n(k-1) with C_m_n(k-1), then to the mid-interval n: (I - 1/2 [zeta x]).
-        f0, f1, f2 = _quat_rotate(qx, qy, qz, qw, u0, u1, u2)
-        sf_e = f0 - 0.5 * (z1 * f2 - z2 * f1)
-        sf_n = f1 - 0.5 * (z2 * f0 - z0 * f2)
-        # Coriolis -(2 w_ie_n + w_en_n) x v_mid with v_U = 0, horizontal components. Gravity
-        # g_n = [0, 0, -g] and the Up specific force act on the vertical channel only, which
-        # is not integrated (v_U = 0), so neither is evaluated.
-        c2 = 2.0 * wie2 + wen2
-        cor_e = c2 * vn_mid
-        cor_n = -c2 * ve_mid
-        v_e_new = v_e + sf_e + cor_e * dt
-        v_n_new = v_north + sf_n + cor_n * dt
-
-        # 4. Position: trapezoidal in velocity, radii at the midpoint latitude. The sums
-        #    are compensated (Kahan): a slow drift adds ~1e-16 rad a sample, below an ulp
-        #    of the latitude and longitude themselves, which plain summation would round
-        #    away (or round systematically) sample after sample.
-        delta_lat = 0.5 * (v_north + v_n_new) * dt / rm_h
-        delta_lon = 0.5 * (v_e + v_e_new) * dt / (rn_h * cos_lat)
-        y = delta_lat - lat_comp
-        t = lat + y
-        lat_comp = (t - lat) - y
-        lat = t
-        y = delta_lon - lon_comp
-        t = lon + y
-        lon_comp = (t - lon) - y
-        lon = t
-
-        # 5. Attitude. phi: rotation vector of m(k) relative to m(k-1), in m(k-1), with the
-        #    coning correction (previous-sample forms).
-        #    w x dtheta_k is the coning correction; the three-sample form needs two
-        #    previous samples (from the third sample of a run on).
-        if coning_samples == 3 and k >= 3:
-            w0 = (1.0 / 6.0) * thp0 - (1.0 / 24.0) * tpp0
-            w1 = (1.0 / 6.0) * thp1 - (1.0 / 24.0) * tpp1
-            w2 = (1.0 / 6.0) * thp2 - (1.0 / 24.0) * tpp2
-        else:
-            w0 = (1.0 / 12.0) * thp0
-            w1 = (1.0 / 12.0) * thp1
-            w2 = (1.0 / 12.0) * thp2
-        p0 = th0 + (w1 * th2 - w2 * th1)
-        p1 = th1 + (w2 * th0 - w0 * th2)
-        p2 = th2 + (w0 * th1 - w1 * th0)
-        mx, my, mz, mw = _quat_from_rotvec(p0, p1, p2)
-        # q for C_n(k-1)_n(k) = exp(-[zeta x]): n(k) is turned by +zeta from n(k-1).
-        nx, ny, nz, nw = _quat_from_rotvec(-z0, -z1, -z2)
-        # C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1): body side first.
-        qx, qy, qz, qw = _quat_multiply(qx, qy, qz, qw, mx, my, mz, mw)
-        qx, qy, qz, qw = _quat_multiply(nx, ny, nz, nw, qx, qy, qz, qw)
-        norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        qx /= norm
-        qy /= norm
-        qz /= norm
-        qw /= norm
-
-        # 6. Remember what the next sample's corrections and extrapolation need.
-        delta_ve = v_e_new - v_e
-        delta_vn = v_n_new - v_north
-        v_e, v_north = v_e_new, v_n_new
-        tpp0, tpp1, tpp2 = thp0, thp1, thp2
-        thp0, thp1, thp2 = th0, th1, th2
-        dvp0, dvp1, dvp2 = dv0, dv1, dv2
-
+        rate_step = _row(gimbal_rate_change, i)
+        dtheta_prev = _add(dtheta_prev, rate_step)
+        dtheta_prev2 = _add(dtheta_prev2, rate_step)
+        dtheta = compensate_increment(_row(dtheta_m, i), gyro_bias_increment, gyro_matrix)
+        dv = compensate_increment(_row(dv_m, i), accel_bias_increment, accel_matrix)
+        # Earth quantities at the interval midpoint, extrapolated from the last change of
+        # latitude and velocity (the new state is not known yet).
+        lat_mid = latitude + 0.5 * delta_lat_prev
+        v_mid = (v_n[0] + 0.5 * delta_v_prev[0], v_n[1] + 0.5 * delta_v_prev[1],
+                 v_n[2] + 0.5 * delta_v_prev[2])
+        w_ie_n, w_en_n, R_M_h, R_N_h, cos_lat = earth_and_transport_rate(lat_mid, height,
+                                                                         v_mid)
+        zeta = navigation_frame_rotation(w_ie_n, w_en_n, dt)
+        dv_sf_m = specific_force_increment(dtheta, dv, dtheta_prev, dv_prev)
+        v_new = velocity_update(v_n, v_mid, q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n, dt)
+        # Compensated sums: a slow drift adds ~1e-16 rad a sample, below an ulp of the
+        # latitude and longitude themselves, which plain summation would round away (or
+        # round systematically) sample after sample.
+        delta_lat, delta_lon = position_increment(v_n, v_new, R_M_h, R_N_h, cos_lat, dt)
+        latitude, lat_comp = _compensated_add(latitude, lat_comp, delta_lat)
+        longitude, lon_comp = _compensated_add(longitude, lon_comp, delta_lon)
+        # The three-sample form needs two previous samples (from the third sample on).
+        phi = coning_rotation_vector(dtheta, dtheta_prev, dtheta_prev2,
+                                     bool(coning_samples == 3 and k >= 3))
+        q_m_n = attitude_update(q_m_n, phi, zeta)
+        # What the next sample's corrections and extrapolation need.
+        delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
+        delta_lat_prev = delta_lat
+        v_n = v_new
+        dtheta_prev2, dtheta_prev, dv_prev = dtheta_prev, dtheta, dv
         if k % output_every == 0:
             out_sample[n_out] = k
-            out_q[n_out, 0] = qx
-            out_q[n_out, 1] = qy
-            out_q[n_out, 2] = qz
-            out_q[n_out, 3] = qw
-            out_v[n_out, 0] = v_e
-            out_v[n_out, 1] = v_north
-            out_v[n_out, 2] = 0.0
-            out_lat[n_out] = lat
-            out_lon[n_out] = lon
+            out_q[n_out, 0], out_q[n_out, 1], out_q[n_out, 2], out_q[n_out, 3] = q_m_n
+            out_v[n_out, 0], out_v[n_out, 1], out_v[n_out, 2] = v_n
+            out_lat[n_out] = latitude
+            out_lon[n_out] = longitude
             n_out += 1
 
-    state[QX], state[QY], state[QZ], state[QW] = qx, qy, qz, qw
-    state[VE], state[VN], state[VU] = v_e, v_north, 0.0
-    state[LAT], state[LON] = lat, lon
-    state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2] = thp0, thp1, thp2
-    state[DTHETA_PREV2_X], state[DTHETA_PREV2_X + 1], state[DTHETA_PREV2_X + 2] = (
-        tpp0, tpp1, tpp2)
-    state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2] = dvp0, dvp1, dvp2
-    state[DELTA_V_PREV_E], state[DELTA_V_PREV_E + 1] = delta_ve, delta_vn
-    state[DELTA_LAT_PREV] = delta_lat
+    state[QX], state[QY], state[QZ], state[QW] = q_m_n
+    state[VE], state[VN], state[VU] = v_n
+    state[LAT], state[LON] = latitude, longitude
+    state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2] = dtheta_prev
+    state[DTHETA_PREV2_X], state[DTHETA_PREV2_X + 1], state[DTHETA_PREV2_X + 2] = dtheta_prev2
+    state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2] = dv_prev
+    state[DELTA_V_PREV_E], state[DELTA_V_PREV_E + 1], state[DELTA_V_PREV_E + 2] = delta_v_prev
+    state[DELTA_LAT_PREV] = delta_lat_prev
     state[LAT_COMP], state[LON_COMP] = lat_comp, lon_comp
     state[SAMPLE] = float(k)
     return n_out
