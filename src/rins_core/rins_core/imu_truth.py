@@ -80,12 +80,13 @@ integrates the increments back.
 from collections.abc import Iterator
 from dataclasses import dataclass
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core._jit import jit
-from rins_core.earth import E2, OMEGA_IE, A, normal_gravity_kernel
+from rins_core.earth import E2, OMEGA_IE, normal_gravity_kernel, radii_kernel
 from rins_core.params import ConfigError
 from rins_core.trajectory import MERIDIAN_ARC_COEFFICIENTS, Scenario, rhumb_latitude_kernel
 from rins_core.turntable import GimbalProfile, Turntable, mounting_matrix
@@ -112,11 +113,120 @@ nodes for the default scenario at 100 Hz, as for the built-in schemes."""
 _SMALL_OFFSET = 1.0 / 32.0
 _MEDIUM_OFFSET = 0.25
 
-# sway parameter rows in the (5, 3) array handed to the kernel; columns heading, pitch, roll
-_AMP, _OMEGA, _PHASE, _MEAN, _PERIOD = 0, 1, 2, 3, 4
-# environment vector handed to the kernel
-(_ENV_LAT0, _ENV_H, _ENV_VE, _ENV_VN, _ENV_W, _ENV_F) = (0, 1, 2, 3, 4, 7)
-_ENV_SIZE = 10
+Vec3 = tuple[float, float, float]
+SinCosRate = tuple[float, float, float]
+"""``(sin x, cos x, dx/dt)`` of an angle ``x`` (a sway or gimbal angle) at one time."""
+
+
+class _GimbalAxis(NamedTuple):
+    """One gimbal of a :class:`~rins_core.turntable.GimbalProfile`, for the kernel."""
+
+    angle0: Array
+    """rad, the angle at each segment start (``angle0 + rate0 tau + acc tau^2 / 2``)"""
+    rate0: Array
+    """rad/s, the rate at each segment start"""
+    acc: Array
+    """rad/s^2, the acceleration in each segment"""
+    net: float
+    """rad, added to the angle by each repetition of the cycle"""
+
+
+class _Profile(NamedTuple):
+    """The gimbal profile: segment starts within the cycle and both gimbals."""
+
+    period: float
+    """s, the cycle"""
+    start: Array
+    """s, segment starts within the cycle (from 0)"""
+    outer: _GimbalAxis
+    inner: _GimbalAxis
+
+
+class _Segment(NamedTuple):
+    """One gimbal in one segment of one cycle: ``angle0 + rate0 tau + acc tau^2 / 2 + offset``."""
+
+    start: float
+    """s, the segment's start time ``c period + start[s]`` (``tau = t - start``)"""
+    angle0: float
+    """rad"""
+    rate0: float
+    """rad/s"""
+    acc: float
+    """rad/s^2"""
+    offset: float
+    """rad, the cycle's ``c net``"""
+
+
+class _SwayAxis(NamedTuple):
+    """One sway ``mean + amplitude sin(omega t + phase)`` (heading, pitch or roll)."""
+
+    amplitude: float
+    """rad"""
+    omega: float
+    """rad/s"""
+    phase: float
+    """rad"""
+    mean: float
+    """rad"""
+    period: float
+    """s, ``2 pi / omega``"""
+
+
+class _SwayTables(NamedTuple):
+    """Sines and cosines of the sway phases, precomputed; rows heading, pitch, roll."""
+
+    node_cm1: Array
+    """(3, nodes): ``cos(omega d_j) - 1`` for the node offsets ``d_j = x_j / (2 rate_hz)``"""
+    node_sin: Array
+    """(3, nodes): ``sin(omega d_j)``"""
+    block_sin: Array
+    """(3, BLOCK): ``sin(omega (r + 1/2) / rate_hz)``, the midpoints within a phase block"""
+    block_cos: Array
+    """(3, BLOCK): ``cos(omega (r + 1/2) / rate_hz)``"""
+
+
+class _Course(NamedTuple):
+    """The vehicle's course: start, constant velocity, and ``w_in_n``, ``f_n`` at the start."""
+
+    latitude: float
+    """rad, at ``t = 0``"""
+    height: float
+    """m"""
+    v_east: float
+    """m/s"""
+    v_north: float
+    """m/s; not 0: the latitude changes (a rhumb line, :func:`rhumb_latitude_kernel`)"""
+    w_in_n: Vec3
+    """rad/s, at the start latitude (the value throughout when ``v_north == 0``)"""
+    f_n: Vec3
+    """m/s^2, likewise"""
+
+
+class _Quadrature(NamedTuple):
+    """The Gauss-Legendre rule on ``[-1, 1]``."""
+
+    x: Array
+    w: Array
+
+
+class _TruthArrays(NamedTuple):
+    """Preallocated outputs of the kernel, one row per sample (see :class:`TruthChunk`)."""
+
+    t: Array
+    dtheta_m: Array
+    dv_m: Array
+    alpha: Array
+    beta: Array
+
+
+def _profile_arrays(profile: GimbalProfile) -> _Profile:
+    """The kernel's record of a gimbal profile (the same arrays)."""
+    p = profile
+    return _Profile(
+        period=float(p.period), start=p.start,
+        outer=_GimbalAxis(p.outer0, p.outer_rate0, p.outer_acc, float(p.net_outer)),
+        inner=_GimbalAxis(p.inner0, p.inner_rate0, p.inner_acc, float(p.net_inner)),
+    )
 
 
 class TruthError(ConfigError):
@@ -166,43 +276,62 @@ def _sincos_add(s0: float, c0: float, d: float) -> tuple[float, float]:
 
 
 @jit
-def _environment(latitude: float, height: float, v_e: float, v_n: float,
-                 env: Array) -> None:
-    """``w_in_n`` and ``f_n`` (minus ``dv_n/dt``, zero here) into ``env[4:10]``."""
+def _environment(latitude: float, height: float, v_e: float, v_n: float
+                 ) -> tuple[Vec3, Vec3]:
+    """``w_in_n`` (rad/s) and ``f_n`` (m/s^2, minus ``dv_n/dt``, zero here) at a point."""
     s = math.sin(latitude)
     c = math.cos(latitude)
-    w2 = 1.0 - E2 * s * s
-    # The radii exactly as rins_core.earth.radii_kernel computes them.
-    R_M = A * (1.0 - E2) / (w2 * math.sqrt(w2))
-    R_N = A / math.sqrt(w2)
+    R_M, R_N = radii_kernel(latitude)
     # Transport rate w_en_n = [-v_N/(R_M+h), v_E/(R_N+h), v_E tan L/(R_N+h)].
     wen_x = -v_n / (R_M + height)
     wen_y = v_e / (R_N + height)
     wen_z = v_e * s / (c * (R_N + height))
-    env[_ENV_W] = wen_x
-    env[_ENV_W + 1] = OMEGA_IE * c + wen_y
-    env[_ENV_W + 2] = OMEGA_IE * s + wen_z
+    w_in_n = (wen_x, OMEGA_IE * c + wen_y, OMEGA_IE * s + wen_z)
     # f_n = (2 w_ie_n + w_en_n) x v_n - g_n with v_n = [v_E, v_N, 0], g_n = [0, 0, -g].
-    wx = wen_x
     wy = 2.0 * OMEGA_IE * c + wen_y
     wz = 2.0 * OMEGA_IE * s + wen_z
-    env[_ENV_F] = -wz * v_n
-    env[_ENV_F + 1] = wz * v_e
-    env[_ENV_F + 2] = wx * v_n - wy * v_e + normal_gravity_kernel(latitude, height)
+    f_n = (-wz * v_n, wz * v_e,
+           wen_x * v_n - wy * v_e + normal_gravity_kernel(latitude, height))
+    return w_in_n, f_n
 
 
 @jit
-def _rates_b(
-    sps: float, cps: float, dps: float, sth: float, cth: float, dth: float,
-    sga: float, cga: float, dga: float, env: Array,
-) -> tuple[float, float, float, float, float, float]:
-    """``w_ib_b`` and ``f_b`` from sines, cosines and rates of the Euler angles."""
-    wx = env[_ENV_W]
-    wy = env[_ENV_W + 1]
-    wz = env[_ENV_W + 2]
-    fx = env[_ENV_F]
-    fy = env[_ENV_F + 1]
-    fz = env[_ENV_F + 2]
+def _course_environment(course: _Course, latitude: float) -> tuple[Vec3, Vec3]:
+    """``w_in_n`` and ``f_n`` of the course at ``latitude``."""
+    return _environment(latitude, course.height, course.v_east, course.v_north)
+
+
+@jit
+def _course_latitude(course: _Course, meridian_arc: Array, t: float) -> float:
+    """Latitude (rad) of the course at ``t`` (s)."""
+    return rhumb_latitude_kernel(course.latitude, course.height, course.v_north * t,
+                                 meridian_arc)
+
+
+@jit
+def _course_midpoint(course: _Course, meridian_arc: Array, t: float
+                     ) -> tuple[float, float, float]:
+    """Latitude (rad), its rate (rad/s) and acceleration (rad/s^2) of the course at ``t``."""
+    latitude = _course_latitude(course, meridian_arc, t)
+    R_M, _ = radii_kernel(latitude)
+    sin_lat = math.sin(latitude)
+    w2 = 1.0 - E2 * sin_lat * sin_lat
+    rate = course.v_north / (R_M + course.height)
+    # d2L/dt2 = -Ldot^2 R_M'/(R_M + h), R_M' = 3 R_M e^2 sin L cos L / w^2.
+    acceleration = (-rate * rate * 3.0 * R_M * E2 * sin_lat * math.cos(latitude)
+                    / (w2 * (R_M + course.height)))
+    return latitude, rate, acceleration
+
+
+@jit
+def _rates_b(heading: SinCosRate, pitch: SinCosRate, roll: SinCosRate, w_in_n: Vec3,
+             f_n: Vec3) -> tuple[Vec3, Vec3]:
+    """``w_ib_b`` and ``f_b`` from the Euler angles' sines, cosines and rates."""
+    sps, cps, dps = heading
+    sth, cth, dth = pitch
+    sga, cga, dga = roll
+    wx, wy, wz = w_in_n
+    fx, fy, fz = f_n
     # n -> heading-rotated: Rz(-psi); then add the heading rate about that z axis.
     ux = cps * wx + sps * wy
     uy = cps * wy - sps * wx
@@ -218,17 +347,19 @@ def _rates_b(
     hy = cth * gy + sth * gz
     hz = cth * gz - sth * gy
     # Ry(-gamma), then the roll rate about y: w_ib_b and f_b.
-    return (cga * vx - sga * vz, vy + dga, sga * vx + cga * vz,
-            cga * hx - sga * hz, hy, sga * hx + cga * hz)
+    return ((cga * vx - sga * vz, vy + dga, sga * vx + cga * vz),
+            (cga * hx - sga * hz, hy, sga * hx + cga * hz))
 
 
 @jit
-def _b_to_p(
-    bx: float, by: float, bz: float, ex: float, ey: float, ez: float,
-    sal: float, cal: float, dal: float, sbe: float, cbe: float, dbe: float,
-    cdl: float, sdl: float,
-) -> tuple[float, float, float, float, float, float]:
+def _b_to_p(w_b: Vec3, f_b: Vec3, outer: SinCosRate, inner: SinCosRate,
+            tilt: tuple[float, float]) -> tuple[Vec3, Vec3]:
     """``w_ip_p`` and ``f_p`` from ``w_ib_b``, ``f_b`` and the gimbal angles and rates."""
+    bx, by, bz = w_b
+    ex, ey, ez = f_b
+    sal, cal, dal = outer
+    sbe, cbe, dbe = inner
+    cdl, sdl = tilt
     # b -> outer gimbal: Rz(-alpha), then the outer rate about b's z axis.
     px = cal * bx + sal * by
     py = cal * by - sal * bx
@@ -241,40 +372,99 @@ def _b_to_p(
         px, pz = cdl * px + sdl * pz, cdl * pz - sdl * px
         qx, qz = cdl * qx + sdl * qz, cdl * qz - sdl * qx
     # Rx(-beta), then the inner rate about p's x axis: w_ip_p and f_p.
-    return (px + dbe, cbe * py + sbe * pz, cbe * pz - sbe * py,
-            qx, cbe * qy + sbe * qz, cbe * qz - sbe * qy)
+    return ((px + dbe, cbe * py + sbe * pz, cbe * pz - sbe * py),
+            (qx, cbe * qy + sbe * qz, cbe * qz - sbe * qy))
 
 
 @jit
-def _segment_end(c: int, s: int, period: float, start: Array) -> float:
-    if s + 1 < start.shape[0]:
-        return float(c * period + start[s + 1])
-    return (c + 1) * period
+def _node_rates(heading: SinCosRate, pitch: SinCosRate, roll: SinCosRate, w_in_n: Vec3,
+                f_n: Vec3, outer: SinCosRate, inner: SinCosRate, tilt: tuple[float, float],
+                to_p: bool) -> tuple[Vec3, Vec3]:
+    """
+    The integrands at one quadrature node: ``w_ip_p`` and ``f_p`` (``to_p``), else in ``b``.
+
+    Shared by both paths of the kernel; with both gimbals at rest the fast path rotates the
+    sums to ``p`` once instead (``to_p`` False).
+    """
+    w_b, f_b = _rates_b(heading, pitch, roll, w_in_n, f_n)
+    if not to_p:
+        return w_b, f_b
+    return _b_to_p(w_b, f_b, outer, inner, tilt)
 
 
 @jit
-def _gimbal(t: float, c: int, s: int, period: float, start: Array, angle0: Array,
-            rate0: Array, acc: Array, net: float) -> tuple[float, float]:
-    """Angle and rate of one gimbal at ``t`` in segment ``s`` of cycle ``c``."""
-    tau = t - (c * period + start[s])
-    return (angle0[s] + tau * (rate0[s] + 0.5 * acc[s] * tau) + c * net,
-            rate0[s] + acc[s] * tau)
+def _weighted_add(total: Vec3, weight: float, x: Vec3) -> Vec3:
+    """``total + weight x``."""
+    return (total[0] + weight * x[0], total[1] + weight * x[1], total[2] + weight * x[2])
 
 
 @jit
-def _profile_angles(
-    t: float, hint: int, period: float, start: Array, outer0: Array, outer_rate0: Array,
-    outer_acc: Array, net_outer: float, inner0: Array, inner_rate0: Array, inner_acc: Array,
-    net_inner: float,
-) -> tuple[float, float]:
+def _segment_end(c: int, s: int, profile: _Profile) -> float:
+    """End time (s) of segment ``s`` of cycle ``c``."""
+    if s + 1 < profile.start.shape[0]:
+        return float(c * profile.period + profile.start[s + 1])
+    return (c + 1) * profile.period
+
+
+@jit
+def _next_segment(c: int, s: int, profile: _Profile) -> tuple[int, int, float]:
+    """Cycle, index and end time (s) of the segment after segment ``s`` of cycle ``c``."""
+    s += 1
+    if s == profile.start.shape[0]:
+        s = 0
+        c += 1
+    return c, s, _segment_end(c, s, profile)
+
+
+@jit
+def _segment(profile: _Profile, axis: _GimbalAxis, c: int, s: int) -> _Segment:
+    """One gimbal's motion in segment ``s`` of cycle ``c``."""
+    return _Segment(c * profile.period + profile.start[s], axis.angle0[s], axis.rate0[s],
+                    axis.acc[s], c * axis.net)
+
+
+@jit
+def _segment_angle(segment: _Segment, tau: float) -> float:
+    """The gimbal angle (rad) ``tau`` seconds into the segment."""
+    return (segment.angle0 + tau * (segment.rate0 + 0.5 * segment.acc * tau)
+            + segment.offset)
+
+
+@jit
+def _gimbal_at(t: float, segment: _Segment) -> SinCosRate:
+    """The gimbal angle's sine, cosine and rate at ``t`` (s) within the segment."""
+    tau = t - segment.start
+    angle = _segment_angle(segment, tau)
+    return math.sin(angle), math.cos(angle), segment.rate0 + segment.acc * tau
+
+
+@jit
+def _resting(segment: _Segment) -> tuple[bool, SinCosRate]:
+    """Whether the gimbal rests in the segment, and then its angle's sine and cosine."""
+    if segment.rate0 == 0.0 and segment.acc == 0.0:
+        angle = segment.angle0 + segment.offset
+        return True, (math.sin(angle), math.cos(angle), 0.0)
+    return False, (0.0, 1.0, 0.0)
+
+
+@jit
+def _gimbal_offset(mid: SinCosRate, acc: float, d: float) -> SinCosRate:
+    """A turning gimbal ``d`` seconds from the midpoint, by angle addition from it."""
+    s, c = _sincos_add(mid[0], mid[1], d * (mid[2] + 0.5 * acc * d))
+    return s, c, mid[2] + acc * d
+
+
+@jit
+def _profile_angles(t: float, hint: int, profile: _Profile) -> tuple[float, float]:
     """
     Gimbal angles at ``t`` exactly as :func:`rins_core.turntable.gimbal_state` computes them.
 
     The same operations in the same order, so the bits agree; the segment search starts from
     ``hint`` (the integrator's current segment) instead of bisecting.
     """
-    cycle = math.floor(t / period)
-    tau = t - cycle * period
+    cycle = math.floor(t / profile.period)
+    tau = t - cycle * profile.period
+    start = profile.start
     n_seg = start.shape[0]
     k = min(max(hint, 0), n_seg - 1)
     # The last k with start[k] <= tau (0 if none): searchsorted(..., 'right') - 1, clipped.
@@ -283,9 +473,8 @@ def _profile_angles(
     while k > 0 and start[k] > tau:
         k -= 1
     dt = tau - start[k]
-    alpha = outer0[k] + dt * (outer_rate0[k] + 0.5 * outer_acc[k] * dt) + cycle * net_outer
-    beta = inner0[k] + dt * (inner_rate0[k] + 0.5 * inner_acc[k] * dt) + cycle * net_inner
-    return float(alpha), float(beta)
+    return (_segment_angle(_segment(profile, profile.outer, cycle, k), dt),
+            _segment_angle(_segment(profile, profile.inner, cycle, k), dt))
 
 
 @jit
@@ -309,269 +498,254 @@ def _block_time(q: int, rate_hz: float, period: float) -> float:
 
 
 @jit
-def _truth_kernel(
-    k0: int, k1: int, rate_hz: float,
-    period: float, start: Array, outer0: Array, outer_rate0: Array, outer_acc: Array,
-    inner0: Array, inner_rate0: Array, inner_acc: Array, net_outer: float, net_inner: float,
-    cos_delta: float, sin_delta: float,
-    sway: Array, node_x: Array, node_w: Array, sway_cm1: Array, sway_sn: Array,
-    table_sin: Array, table_cos: Array, env0: Array, arc: Array, C_p_m: Array,
-    t_out: Array, dtheta_out: Array, dv_out: Array, alpha_out: Array, beta_out: Array,
+def _block_phase(sway: _SwayAxis, q: int, rate_hz: float) -> tuple[float, float]:
+    """Sine and cosine of the sway's phase at the start of phase block ``q``."""
+    phase = sway.omega * _block_time(q, rate_hz, sway.period) + sway.phase
+    return math.sin(phase), math.cos(phase)
+
+
+@jit
+def _sway_midpoint(sway: _SwayAxis, table_sin: float, table_cos: float,
+                   block: tuple[float, float], mean: tuple[float, float]
+                   ) -> tuple[float, float, float, float]:
+    """
+    The sway at an interval midpoint: sine and cosine of its phase ``phi`` and of its angle.
+
+    From the phase block's ``block = (sin, cos)``, the table's entry for the position in the
+    block and ``mean = (sin, cos)`` of the mean angle.
+    """
+    if sway.amplitude == 0.0:
+        return 0.0, 1.0, mean[0], mean[1]
+    s_phi = block[0] * table_cos + block[1] * table_sin
+    c_phi = block[1] * table_cos - block[0] * table_sin
+    # sin/cos(mean + A sin phi) from the constant sin/cos(mean).
+    s_x, c_x = _sincos_add(mean[0], mean[1], sway.amplitude * s_phi)
+    return s_phi, c_phi, s_x, c_x
+
+
+@jit
+def _sway_offset(sway: _SwayAxis, cm1: float, sn: float,
+                 mid: tuple[float, float, float, float]) -> SinCosRate:
+    """
+    The sway angle at a node, by angle addition from the midpoint (:func:`_sway_midpoint`).
+
+    ``cm1``, ``sn``: ``cos(omega d) - 1`` and ``sin(omega d)`` of the node's offset ``d``.
+    """
+    s_phi, c_phi, s_x, c_x = mid
+    if sway.amplitude == 0.0:
+        return s_x, c_x, 0.0
+    # phase offset: sin(phi + e) - sin(phi), cos(phi + e)
+    ds = s_phi * cm1 + c_phi * sn
+    cp = c_phi + (c_phi * cm1 - s_phi * sn)
+    s, c = _sincos_add(s_x, c_x, sway.amplitude * ds)
+    return s, c, sway.amplitude * sway.omega * cp
+
+
+@jit
+def _sway_at(sway: _SwayAxis, t: float) -> SinCosRate:
+    """The sway angle's sine, cosine and rate at ``t`` (s), evaluated directly."""
+    phase = sway.omega * float(np.fmod(t, sway.period)) + sway.phase
+    x = sway.mean + sway.amplitude * math.sin(phase)
+    return math.sin(x), math.cos(x), sway.amplitude * sway.omega * math.cos(phase)
+
+
+@jit
+def _interval_in_pieces(
+    t_a: float, h: float, c: int, s: int, seg_end: float, profile: _Profile,
+    sways: tuple[_SwayAxis, _SwayAxis, _SwayAxis], course: _Course, meridian_arc: Array,
+    quadrature: _Quadrature, tilt: tuple[float, float],
+) -> tuple[Vec3, Vec3, int, int, float]:
+    """
+    Integrals of ``w_ip_p`` and ``f_p`` over ``(t_a, t_a + h]`` with breakpoints inside.
+
+    Piece by piece, every angle evaluated directly at every node. Returns the integrals and
+    the segment reached (cycle, index, end time).
+    """
+    tol = BREAKPOINT_TOLERANCE
+    moving = course.v_north != 0.0
+    heading, pitch, roll = sways
+    node_x = quadrature.x
+    node_w = quadrature.w
+    w_sum = (0.0, 0.0, 0.0)
+    f_sum = (0.0, 0.0, 0.0)
+    # Offsets u from t_a keep the pieces' lengths summing to exactly 1/rate_hz:
+    # T_end - t_a is exact (Sterbenz), where the absolute b - a would round.
+    u_a = 0.0
+    while True:
+        while seg_end - t_a <= u_a + tol:
+            c, s, seg_end = _next_segment(c, s, profile)
+        outer_segment = _segment(profile, profile.outer, c, s)
+        inner_segment = _segment(profile, profile.inner, c, s)
+        u_end = seg_end - t_a
+        u_b = u_end if u_end < h - tol else h
+        mid = 0.5 * (u_a + u_b)
+        piece = 0.5 * (u_b - u_a)
+        for node in range(node_x.shape[0]):
+            t = t_a + (mid + piece * node_x[node])
+            w_in_n, f_n = course.w_in_n, course.f_n
+            if moving:
+                w_in_n, f_n = _course_environment(course,
+                                                  _course_latitude(course, meridian_arc, t))
+            w_p, f_p = _node_rates(_sway_at(heading, t), _sway_at(pitch, t), _sway_at(roll, t),
+                                   w_in_n, f_n, _gimbal_at(t, outer_segment),
+                                   _gimbal_at(t, inner_segment), tilt, True)
+            weight = node_w[node] * piece
+            w_sum = _weighted_add(w_sum, weight, w_p)
+            f_sum = _weighted_add(f_sum, weight, f_p)
+        if u_b == h:
+            break
+        u_a = u_b
+    return w_sum, f_sum, c, s, seg_end
+
+
+@jit
+def _store_in_m(out: Array, row: int, C_p_m: Array, x_p: Vec3, scale: float) -> None:
+    """``out[row] = C_p_m (scale x_p)``: m is fixed to p, so the integral rotates as a whole."""
+    x = x_p[0] * scale
+    y = x_p[1] * scale
+    z = x_p[2] * scale
+    for i in range(3):
+        out[row, i] = C_p_m[i, 0] * x + C_p_m[i, 1] * y + C_p_m[i, 2] * z
+
+
+@jit
+def _integrate(
+    k0: int, k1: int, rate_hz: float, profile: _Profile, tilt: tuple[float, float],
+    sways: tuple[_SwayAxis, _SwayAxis, _SwayAxis], tables: _SwayTables,
+    quadrature: _Quadrature, course: _Course, meridian_arc: Array, C_p_m: Array,
+    out: _TruthArrays,
 ) -> None:
     """
-    True increments of samples ``k0 + 1 .. k1`` into preallocated ``(k1 - k0, ...)`` arrays.
+    True increments of samples ``k0 + 1 .. k1`` into the preallocated ``(k1 - k0, ...)`` arrays.
 
-    See the module docstring. ``sway`` is ``(5, 3)`` (amplitude, omega, phase, mean, period
-    for heading, pitch, roll); ``sway_cm1``/``sway_sn`` are ``cos(omega d_j) - 1`` and
-    ``sin(omega d_j)`` for the node offsets ``d_j = node_x[j] / (2 rate_hz)``;
-    ``table_sin/cos[i, r] = sin/cos(omega_i (r + 1/2) / rate_hz)``; ``env0`` holds the
-    position, velocity, ``w_in_n`` and ``f_n`` of a course with constant latitude.
+    See the module docstring: an interval without a profile breakpoint inside is one smooth
+    piece, others are integrated piece by piece (:func:`_interval_in_pieces`); both evaluate
+    the integrands by :func:`_node_rates`. ``tilt`` is ``(cos delta, sin delta)`` of the
+    gimbal axis non-orthogonality ``delta``, ``C_p_m`` the constant rotation of the IMU on
+    the inner gimbal, ``meridian_arc`` the coefficients of :func:`rhumb_latitude_kernel`.
     """
-    n_nodes = node_x.shape[0]
-    n_seg = start.shape[0]
     half = 0.5 / rate_hz
     tol = BREAKPOINT_TOLERANCE
-    lat0 = env0[_ENV_LAT0]
-    height = env0[_ENV_H]
-    v_e = env0[_ENV_VE]
-    v_n = env0[_ENV_VN]
-    moving = v_n != 0.0
-    env = env0.copy()
-    node_env = env0.copy()
-    base_s = np.zeros(3)
-    base_c = np.zeros(3)
-    sphi = np.zeros(3)
-    cphi = np.zeros(3)
-    sx = np.zeros(3)
-    cx = np.zeros(3)
-    node_s = np.zeros(3)
-    node_c = np.zeros(3)
-    node_d = np.zeros(3)
-    const_s = np.zeros(3)
-    const_c = np.zeros(3)
-    for i in range(3):
-        const_s[i] = math.sin(sway[_MEAN, i])
-        const_c[i] = math.cos(sway[_MEAN, i])
+    # Arrays taken out of the records once: a record's array read inside the loop would be
+    # reference-counted at every sample.
+    t_out, dtheta_out, dv_out, alpha_out, beta_out = out
+    node_x, node_w = quadrature
+    node_cm1, node_sin, block_sin, block_cos = tables
+    heading, pitch, roll = sways
+    mean = ((math.sin(heading.mean), math.cos(heading.mean)),
+            (math.sin(pitch.mean), math.cos(pitch.mean)),
+            (math.sin(roll.mean), math.cos(roll.mean)))
+    moving = course.v_north != 0.0
+    block = ((0.0, 1.0), (0.0, 1.0), (0.0, 1.0))
     q_cached = -1
     # Segment (cycle c, index s): the first whose end is beyond t_(k0) + tol. Start one cycle
     # early and advance, exactly as the sample loop advances, so chunking cannot matter.
     t_first = k0 / rate_hz
-    c = int(math.floor((t_first + tol) / period)) - 1
+    c = int(math.floor((t_first + tol) / profile.period)) - 1
     s = 0
     seg_c = -(2**62)
     seg_s = -1
-    outer_static = True
-    inner_static = True
-    sa = 0.0
-    ca = 1.0
-    sb = 0.0
-    cb = 1.0
-    seg_end = _segment_end(c, s, period, start)
+    outer_segment = _segment(profile, profile.outer, c, s)
+    inner_segment = _segment(profile, profile.inner, c, s)
+    outer_static, outer_rest = _resting(outer_segment)
+    inner_static, inner_rest = _resting(inner_segment)
+    seg_end = _segment_end(c, s, profile)
     t_a = t_first
     for k in range(k0 + 1, k1 + 1):
-        out = k - k0 - 1
+        row = k - k0 - 1
         t_b = k / rate_hz
         while seg_end <= t_a + tol:
-            s += 1
-            if s == n_seg:
-                s = 0
-                c += 1
-            seg_end = _segment_end(c, s, period, start)
-        acc_w0 = 0.0
-        acc_w1 = 0.0
-        acc_w2 = 0.0
-        acc_f0 = 0.0
-        acc_f1 = 0.0
-        acc_f2 = 0.0
+            c, s, seg_end = _next_segment(c, s, profile)
         if seg_end >= t_b - tol:
-            # Fast path: one smooth piece. Exact values at the midpoint, nodes by offsets.
+            # Fast path: one smooth piece. Exact values at the midpoint t_m (the sway phases
+            # from the block's base angle and the table, a resting gimbal's angle once per
+            # segment), the nodes t_m + x_j half by angle addition. It stays in this loop: a
+            # compiled function that takes arrays and loops pays reference counting per call.
             j = k - 1
             q = j // BLOCK
-            r = j - q * BLOCK
             if q != q_cached:
-                for i in range(3):
-                    phase = sway[_OMEGA, i] * _block_time(q, rate_hz, sway[_PERIOD, i]) \
-                        + sway[_PHASE, i]
-                    base_s[i] = math.sin(phase)
-                    base_c[i] = math.cos(phase)
+                block = (_block_phase(heading, q, rate_hz), _block_phase(pitch, q, rate_hz),
+                         _block_phase(roll, q, rate_hz))
                 q_cached = q
-            for i in range(3):
-                if sway[_AMP, i] == 0.0:
-                    sx[i] = const_s[i]
-                    cx[i] = const_c[i]
-                else:
-                    ts = table_sin[i, r]
-                    tc = table_cos[i, r]
-                    sphi[i] = base_s[i] * tc + base_c[i] * ts
-                    cphi[i] = base_c[i] * tc - base_s[i] * ts
-                    # sin/cos(mean + A sin phi) from the constant sin/cos(mean).
-                    sx[i], cx[i] = _sincos_add(const_s[i], const_c[i],
-                                               sway[_AMP, i] * sphi[i])
+            r = j - q * BLOCK
+            sway_mid = (
+                _sway_midpoint(heading, block_sin[0, r], block_cos[0, r], block[0], mean[0]),
+                _sway_midpoint(pitch, block_sin[1, r], block_cos[1, r], block[1], mean[1]),
+                _sway_midpoint(roll, block_sin[2, r], block_cos[2, r], block[2], mean[2]))
             if c != seg_c or s != seg_s:
                 seg_c = c
                 seg_s = s
-                outer_static = outer_rate0[s] == 0.0 and outer_acc[s] == 0.0
-                inner_static = inner_rate0[s] == 0.0 and inner_acc[s] == 0.0
-                if outer_static:
-                    a0 = outer0[s] + c * net_outer
-                    sa = math.sin(a0)
-                    ca = math.cos(a0)
-                if inner_static:
-                    b0 = inner0[s] + c * net_inner
-                    sb = math.sin(b0)
-                    cb = math.cos(b0)
+                outer_segment = _segment(profile, profile.outer, c, s)
+                inner_segment = _segment(profile, profile.inner, c, s)
+                outer_static, outer_rest = _resting(outer_segment)
+                inner_static, inner_rest = _resting(inner_segment)
             t_m = t_a + half
-            da_m = 0.0
-            db_m = 0.0
-            if not outer_static:
-                a_m, da_m = _gimbal(t_m, c, s, period, start, outer0, outer_rate0, outer_acc,
-                                    net_outer)
-                sa = math.sin(a_m)
-                ca = math.cos(a_m)
-            if not inner_static:
-                b_m, db_m = _gimbal(t_m, c, s, period, start, inner0, inner_rate0, inner_acc,
-                                    net_inner)
-                sb = math.sin(b_m)
-                cb = math.cos(b_m)
-            lat_m = lat0
-            lat_rate = 0.0
-            lat_acc = 0.0
-            if moving:
-                lat_m = rhumb_latitude_kernel(lat0, height, v_n * t_m, arc)
-                sl = math.sin(lat_m)
-                w2 = 1.0 - E2 * sl * sl
-                R_M = A * (1.0 - E2) / (w2 * math.sqrt(w2))
-                lat_rate = v_n / (R_M + height)
-                # d2L/dt2 = -Ldot^2 R_M'/(R_M + h), R_M' = 3 R_M e^2 sin L cos L / w^2.
-                lat_acc = (-lat_rate * lat_rate * 3.0 * R_M * E2 * sl * math.cos(lat_m)
-                           / (w2 * (R_M + height)))
+            outer_mid = outer_rest if outer_static else _gimbal_at(t_m, outer_segment)
+            inner_mid = inner_rest if inner_static else _gimbal_at(t_m, inner_segment)
+            lat_m, lat_rate, lat_acc = (_course_midpoint(course, meridian_arc, t_m) if moving
+                                        else (course.latitude, 0.0, 0.0))
             static = outer_static and inner_static
-            for jn in range(n_nodes):
-                d = node_x[jn] * half
-                for i in range(3):
-                    if sway[_AMP, i] == 0.0:
-                        node_s[i] = sx[i]
-                        node_c[i] = cx[i]
-                        node_d[i] = 0.0
-                    else:
-                        cm1 = sway_cm1[i, jn]
-                        sn = sway_sn[i, jn]
-                        # phase offset: sin(phi + e) - sin(phi), cos(phi + e)
-                        ds = sphi[i] * cm1 + cphi[i] * sn
-                        cp = cphi[i] + (cphi[i] * cm1 - sphi[i] * sn)
-                        node_d[i] = sway[_AMP, i] * sway[_OMEGA, i] * cp
-                        node_s[i], node_c[i] = _sincos_add(sx[i], cx[i], sway[_AMP, i] * ds)
-                if outer_static:
-                    sa_j = sa
-                    ca_j = ca
-                    da_j = 0.0
-                else:
-                    sa_j, ca_j = _sincos_add(sa, ca, d * (da_m + 0.5 * outer_acc[s] * d))
-                    da_j = da_m + outer_acc[s] * d
-                if inner_static:
-                    sb_j = sb
-                    cb_j = cb
-                    db_j = 0.0
-                else:
-                    sb_j, cb_j = _sincos_add(sb, cb, d * (db_m + 0.5 * inner_acc[s] * d))
-                    db_j = db_m + inner_acc[s] * d
+            w_sum = (0.0, 0.0, 0.0)
+            f_sum = (0.0, 0.0, 0.0)
+            for node in range(node_x.shape[0]):
+                d = node_x[node] * half
+                outer = (outer_mid if outer_static
+                         else _gimbal_offset(outer_mid, outer_segment.acc, d))
+                inner = (inner_mid if inner_static
+                         else _gimbal_offset(inner_mid, inner_segment.acc, d))
+                w_in_n, f_n = course.w_in_n, course.f_n
                 if moving:
-                    _environment(lat_m + d * (lat_rate + 0.5 * lat_acc * d), height, v_e, v_n,
-                                 node_env)
-                    e = node_env
-                else:
-                    e = env
-                w0, w1, w2_, f0, f1, f2 = _rates_b(
-                    node_s[0], node_c[0], node_d[0], node_s[1], node_c[1], node_d[1],
-                    node_s[2], node_c[2], node_d[2], e)
-                if not static:
-                    w0, w1, w2_, f0, f1, f2 = _b_to_p(w0, w1, w2_, f0, f1, f2, sa_j, ca_j,
-                                                      da_j, sb_j, cb_j, db_j, cos_delta,
-                                                      sin_delta)
-                wt = node_w[jn]
-                acc_w0 += wt * w0
-                acc_w1 += wt * w1
-                acc_w2 += wt * w2_
-                acc_f0 += wt * f0
-                acc_f1 += wt * f1
-                acc_f2 += wt * f2
+                    w_in_n, f_n = _course_environment(
+                        course, lat_m + d * (lat_rate + 0.5 * lat_acc * d))
+                w_p, f_p = _node_rates(
+                    _sway_offset(heading, node_cm1[0, node], node_sin[0, node], sway_mid[0]),
+                    _sway_offset(pitch, node_cm1[1, node], node_sin[1, node], sway_mid[1]),
+                    _sway_offset(roll, node_cm1[2, node], node_sin[2, node], sway_mid[2]),
+                    w_in_n, f_n, outer, inner, tilt, not static)
+                w_sum = _weighted_add(w_sum, node_w[node], w_p)
+                f_sum = _weighted_add(f_sum, node_w[node], f_p)
             if static:
                 # Gimbals at rest: b -> p is the same at every node, so rotate the sum once.
-                acc_w0, acc_w1, acc_w2, acc_f0, acc_f1, acc_f2 = _b_to_p(
-                    acc_w0, acc_w1, acc_w2, acc_f0, acc_f1, acc_f2, sa, ca, 0.0, sb, cb, 0.0,
-                    cos_delta, sin_delta)
+                w_sum, f_sum = _b_to_p(w_sum, f_sum, outer_mid, inner_mid, tilt)
             scale = half
         else:
-            # Slow path: breakpoints inside the interval. Integrate piece by piece with every
-            # angle evaluated directly at every node.
-            # Offsets u from t_a keep the pieces' lengths summing to exactly 1/rate_hz:
-            # T_end - t_a is exact (Sterbenz), where the absolute b - a would round.
-            h = 2.0 * half
-            u_a = 0.0
-            while True:
-                while seg_end - t_a <= u_a + tol:
-                    s += 1
-                    if s == n_seg:
-                        s = 0
-                        c += 1
-                    seg_end = _segment_end(c, s, period, start)
-                u_end = seg_end - t_a
-                u_b = u_end if u_end < h - tol else h
-                mid = 0.5 * (u_a + u_b)
-                piece = 0.5 * (u_b - u_a)
-                for jn in range(n_nodes):
-                    t = t_a + (mid + piece * node_x[jn])
-                    for i in range(3):
-                        phase = (sway[_OMEGA, i] * float(np.fmod(t, sway[_PERIOD, i]))
-                                 + sway[_PHASE, i])
-                        x = sway[_MEAN, i] + sway[_AMP, i] * math.sin(phase)
-                        node_s[i] = math.sin(x)
-                        node_c[i] = math.cos(x)
-                        node_d[i] = sway[_AMP, i] * sway[_OMEGA, i] * math.cos(phase)
-                    al, da_j = _gimbal(t, c, s, period, start, outer0, outer_rate0, outer_acc,
-                                       net_outer)
-                    be, db_j = _gimbal(t, c, s, period, start, inner0, inner_rate0, inner_acc,
-                                       net_inner)
-                    if moving:
-                        _environment(rhumb_latitude_kernel(lat0, height, v_n * t, arc),
-                                     height, v_e, v_n, node_env)
-                        e = node_env
-                    else:
-                        e = env
-                    w0, w1, w2_, f0, f1, f2 = _rates_b(
-                        node_s[0], node_c[0], node_d[0], node_s[1], node_c[1], node_d[1],
-                        node_s[2], node_c[2], node_d[2], e)
-                    w0, w1, w2_, f0, f1, f2 = _b_to_p(
-                        w0, w1, w2_, f0, f1, f2, math.sin(al), math.cos(al), da_j,
-                        math.sin(be), math.cos(be), db_j, cos_delta, sin_delta)
-                    wt = node_w[jn] * piece
-                    acc_w0 += wt * w0
-                    acc_w1 += wt * w1
-                    acc_w2 += wt * w2_
-                    acc_f0 += wt * f0
-                    acc_f1 += wt * f1
-                    acc_f2 += wt * f2
-                if u_b == h:
-                    break
-                u_a = u_b
+            # Slow path: breakpoints inside the interval.
+            w_sum, f_sum, c, s, seg_end = _interval_in_pieces(
+                t_a, 2.0 * half, c, s, seg_end, profile, sways, course, meridian_arc,
+                quadrature, tilt)
             scale = 1.0
-        # m is fixed to p: integral of C_p_m x = C_p_m integral of x.
-        acc_w0 *= scale
-        acc_w1 *= scale
-        acc_w2 *= scale
-        acc_f0 *= scale
-        acc_f1 *= scale
-        acc_f2 *= scale
-        for row in range(3):
-            dtheta_out[out, row] = (C_p_m[row, 0] * acc_w0 + C_p_m[row, 1] * acc_w1
-                                    + C_p_m[row, 2] * acc_w2)
-            dv_out[out, row] = (C_p_m[row, 0] * acc_f0 + C_p_m[row, 1] * acc_f1
-                                + C_p_m[row, 2] * acc_f2)
-        t_out[out] = t_b
-        alpha_out[out], beta_out[out] = _profile_angles(
-            t_b, s if t_b < seg_end else s + 1, period, start, outer0, outer_rate0,
-            outer_acc, net_outer, inner0, inner_rate0, inner_acc, net_inner)
+        _store_in_m(dtheta_out, row, C_p_m, w_sum, scale)
+        _store_in_m(dv_out, row, C_p_m, f_sum, scale)
+        t_out[row] = t_b
+        alpha_out[row], beta_out[row] = _profile_angles(
+            t_b, s if t_b < seg_end else s + 1, profile)
         t_a = t_b
+
+
+@jit
+def _truth_kernel(
+    k0: int, k1: int, rate_hz: float, profile: tuple[Any, ...], tilt: tuple[float, float],
+    sways: tuple[Any, ...], tables: tuple[Any, ...], quadrature: tuple[Any, ...],
+    course: tuple[Any, ...], meridian_arc: Array, C_p_m: Array, out: tuple[Any, ...],
+) -> None:
+    """
+    :func:`_integrate`, taking its records as plain tuples (:func:`_plain`).
+
+    numba types the arguments of every call: plain tuples of arrays and numbers in compiled
+    code, named tuples in Python, several times slower, which a live node would pay at every
+    sample. The fields are named again here, at no cost.
+    """
+    _integrate(
+        k0, k1, rate_hz,
+        _Profile(profile[0], profile[1], _GimbalAxis(*profile[2]), _GimbalAxis(*profile[3])),
+        tilt, (_SwayAxis(*sways[0]), _SwayAxis(*sways[1]), _SwayAxis(*sways[2])),
+        _SwayTables(*tables), _Quadrature(*quadrature), _Course(*course), meridian_arc, C_p_m,
+        _TruthArrays(*out))
+
+
+def _plain(record: tuple[Any, ...]) -> tuple[Any, ...]:
+    """A record (named tuples, nested) as plain tuples, for :func:`_truth_kernel`."""
+    return tuple(_plain(x) if isinstance(x, tuple) else x for x in record)
 
 
 def _gauss_legendre_coefficient(n: int) -> float:
@@ -689,29 +863,31 @@ class TruthGenerator:
     def _prepare(self) -> None:
         sc = self.scenario
         sways = (sc.heading, sc.pitch, sc.roll)
-        self._sway = np.array([[w.amplitude for w in sways], [w.omega for w in sways],
-                               [w.phase for w in sways], [w.mean for w in sways],
-                               [w.period for w in sways]])
+        omega = np.array([[sway.omega] for sway in sways])
         x, w = np.polynomial.legendre.leggauss(self.nodes)
-        self._node_x = np.ascontiguousarray(x)
-        self._node_w = np.ascontiguousarray(w)
-        offsets = self._node_x * (0.5 / self.rate_hz)
-        omega = self._sway[_OMEGA][:, None]
-        self._sway_cm1 = -2.0 * np.sin(0.5 * omega * offsets) ** 2
-        self._sway_sn = np.sin(omega * offsets)
+        quadrature = _Quadrature(np.ascontiguousarray(x), np.ascontiguousarray(w))
+        offsets = quadrature.x * (0.5 / self.rate_hz)
         mids = (np.arange(BLOCK) + 0.5) / self.rate_hz
-        self._table_sin = np.ascontiguousarray(np.sin(omega * mids))
-        self._table_cos = np.ascontiguousarray(np.cos(omega * mids))
-        env = np.zeros(_ENV_SIZE)
-        env[_ENV_LAT0] = sc.latitude
-        env[_ENV_H] = sc.height
-        env[_ENV_VE] = sc.velocity_east
-        env[_ENV_VN] = sc.velocity_north
-        _environment(sc.latitude, sc.height, sc.velocity_east, sc.velocity_north, env)
-        self._env = env
+        tables = _SwayTables(
+            node_cm1=-2.0 * np.sin(0.5 * omega * offsets) ** 2,
+            node_sin=np.sin(omega * offsets),
+            block_sin=np.ascontiguousarray(np.sin(omega * mids)),
+            block_cos=np.ascontiguousarray(np.cos(omega * mids)),
+        )
+        latitude, height = float(sc.latitude), float(sc.height)
+        v_east, v_north = float(sc.velocity_east), float(sc.velocity_north)
+        w_in_n, f_n = _environment(latitude, height, v_east, v_north)
+        course = _Course(latitude=latitude, height=height, v_east=v_east, v_north=v_north,
+                         w_in_n=w_in_n, f_n=f_n)
         delta = 0.0 if self.turntable is None else self.turntable.imperfections.nonorthogonality
-        self._cos_delta = math.cos(delta)
-        self._sin_delta = math.sin(delta)
+        tilt = (math.cos(delta), math.sin(delta))
+        sway_axes = tuple(
+            _SwayAxis(amplitude=float(sway.amplitude), omega=float(sway.omega),
+                      phase=float(sway.phase), mean=float(sway.mean), period=float(sway.period))
+            for sway in sways)
+        # As the kernel takes them (see _truth_kernel).
+        self._tilt, self._sways, self._tables, self._quadrature, self._course = _plain(
+            (tilt, sway_axes, tables, quadrature, course))
         self._C_p_m = np.ascontiguousarray(self.C_m_p.T)
 
     def sample_times(self, k0: int, k1: int) -> Array:
@@ -803,23 +979,15 @@ class TruthGenerator:
         return TruthChunk(t=chunk.t, dtheta_m=chunk.dtheta_m, dv_m=chunk.dv_m,
                           alpha=a[1:].copy(), beta=b[1:].copy())
 
-    def _run(self, k0: int, k1: int, p: GimbalProfile) -> TruthChunk:
+    def _run(self, k0: int, k1: int, profile: GimbalProfile) -> TruthChunk:
         n = k1 - k0
-        t = np.empty(n)
-        dtheta_m = np.empty((n, 3))
-        dv_m = np.empty((n, 3))
-        alpha = np.empty(n)
-        beta = np.empty(n)
-        _truth_kernel(
-            k0, k1, self.rate_hz,
-            p.period, p.start, p.outer0, p.outer_rate0, p.outer_acc,
-            p.inner0, p.inner_rate0, p.inner_acc, p.net_outer, p.net_inner,
-            self._cos_delta, self._sin_delta,
-            self._sway, self._node_x, self._node_w, self._sway_cm1, self._sway_sn,
-            self._table_sin, self._table_cos, self._env, MERIDIAN_ARC_COEFFICIENTS,
-            self._C_p_m, t, dtheta_m, dv_m, alpha, beta,
-        )
-        return TruthChunk(t=t, dtheta_m=dtheta_m, dv_m=dv_m, alpha=alpha, beta=beta)
+        out = _TruthArrays(t=np.empty(n), dtheta_m=np.empty((n, 3)), dv_m=np.empty((n, 3)),
+                           alpha=np.empty(n), beta=np.empty(n))
+        _truth_kernel(k0, k1, self.rate_hz, _plain(_profile_arrays(profile)), self._tilt,
+                      self._sways, self._tables, self._quadrature, self._course,
+                      MERIDIAN_ARC_COEFFICIENTS, self._C_p_m, tuple(out))
+        return TruthChunk(t=out.t, dtheta_m=out.dtheta_m, dv_m=out.dv_m, alpha=out.alpha,
+                          beta=out.beta)
 
     def chunks(self, n_samples: int, chunk_size: int = 100_000) -> Iterator[TruthChunk]:
         """
