@@ -21,3 +21,14 @@ def jit(function: F) -> F:
     call sites, and bit-identical results across runs are promised.
     """
     return cast(F, numba.njit(cache=True)(function))
+
+
+def jit_inline(function: F) -> F:
+    """
+    :func:`jit`, and inlined into every compiled caller by numba itself.
+
+    For a stage that LLVM's cost model would leave as a call in a per-sample loop. Only for
+    functions of numbers and tuples: an array argument would be reference-counted at every
+    inlined call.
+    """
+    return cast(F, numba.njit(cache=True, inline='always')(function))

@@ -100,7 +100,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core._jit import jit
+from rins_core._jit import jit, jit_inline
 from rins_core.earth import OMEGA_IE, radii_kernel
 from rins_core.imu_model import scale_installation_matrix
 from rins_core.params import ConfigError
@@ -392,9 +392,9 @@ def _row(a: Array, i: int) -> Vec3:
 
 
 @jit
-def _triad_at(state: Array, first: int) -> Vec3:
-    """The triad ``state[first:first + 3]`` of the flat state."""
-    return (state[first], state[first + 1], state[first + 2])
+def _triad_at(a: Array, first: int) -> Vec3:
+    """The triad ``a[first:first + 3]`` of a flat array (the state, a bias)."""
+    return (a[first], a[first + 1], a[first + 2])
 
 
 @jit
@@ -454,7 +454,7 @@ def _compensated_add(total: float, compensation: float, value: float) -> tuple[f
 
 
 @jit
-def compensate_increment(measured: Vec3, bias_increment: Array, inverse_matrix: Array
+def compensate_increment(measured: Vec3, bias_increment: Vec3, inverse_matrix: Array
                          ) -> Vec3:
     """
     Remove the known errors of one triad: ``true = inv(I + K + A) (measured - bias dt)``.
@@ -462,7 +462,7 @@ def compensate_increment(measured: Vec3, bias_increment: Array, inverse_matrix: 
     Parameters
     ----------
     measured : (3,) tuple, the measured increment in ``m`` (rad or m/s)
-    bias_increment : (3,) array, ``bias * dt`` in the same unit
+    bias_increment : (3,) tuple, ``bias * dt`` in the same unit
     inverse_matrix : (3, 3) array, ``inv(I + K + A)`` of the triad
 
     Returns
@@ -641,7 +641,7 @@ def coning_rotation_vector(dtheta: Vec3, dtheta_prev: Vec3, dtheta_prev2: Vec3,
     return _add(dtheta, _cross(w, dtheta))
 
 
-@jit
+@jit_inline
 def attitude_update(q_m_n: Quat, phi: Vec3, zeta: Vec3) -> Quat:
     """
     ``q_m_n`` at ``t_k``: ``C_m_n(k) = C_n(k-1)_n(k) C_m_n(k-1) C_m(k)_m(k-1)``, normalised.
@@ -719,6 +719,8 @@ def strapdown_kernel(
     delta_v_prev = _triad_at(state, DELTA_V_PREV_E)
     delta_lat_prev = state[DELTA_LAT_PREV]
     k = np.int64(state[SAMPLE])
+    gyro_bias = _triad_at(gyro_bias_increment, 0)
+    accel_bias = _triad_at(accel_bias_increment, 0)
     n_out = 0
     for i in range(dtheta_m.shape[0]):
         k += 1
@@ -727,8 +729,8 @@ def strapdown_kernel(
         rate_step = _row(gimbal_rate_change, i)
         dtheta_prev = _add(dtheta_prev, rate_step)
         dtheta_prev2 = _add(dtheta_prev2, rate_step)
-        dtheta = compensate_increment(_row(dtheta_m, i), gyro_bias_increment, gyro_matrix)
-        dv = compensate_increment(_row(dv_m, i), accel_bias_increment, accel_matrix)
+        dtheta = compensate_increment(_row(dtheta_m, i), gyro_bias, gyro_matrix)
+        dv = compensate_increment(_row(dv_m, i), accel_bias, accel_matrix)
         # Earth quantities at the interval midpoint, extrapolated from the last change of
         # latitude and velocity (the new state is not known yet).
         lat_mid = latitude + 0.5 * delta_lat_prev
