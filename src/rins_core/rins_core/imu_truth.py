@@ -324,56 +324,57 @@ def _course_midpoint(course: _Course, meridian_arc: Array, t: float
 
 
 @jit
+def _turn_x(s: float, c: float, v: Vec3) -> Vec3:
+    """``Rx(-x) v`` from ``s = sin x``, ``c = cos x``: ``v`` in the frame turned by ``x``."""
+    return v[0], c * v[1] + s * v[2], c * v[2] - s * v[1]
+
+
+@jit
+def _turn_y(s: float, c: float, v: Vec3) -> Vec3:
+    """``Ry(-y) v`` from ``s = sin y``, ``c = cos y``."""
+    return c * v[0] - s * v[2], v[1], s * v[0] + c * v[2]
+
+
+@jit
+def _turn_z(s: float, c: float, v: Vec3) -> Vec3:
+    """``Rz(-z) v`` from ``s = sin z``, ``c = cos z``."""
+    return c * v[0] + s * v[1], c * v[1] - s * v[0], v[2]
+
+
+@jit
 def _rates_b(heading: SinCosRate, pitch: SinCosRate, roll: SinCosRate, w_in_n: Vec3,
              f_n: Vec3) -> tuple[Vec3, Vec3]:
     """``w_ib_b`` and ``f_b`` from the Euler angles' sines, cosines and rates."""
     sps, cps, dps = heading
     sth, cth, dth = pitch
     sga, cga, dga = roll
-    wx, wy, wz = w_in_n
-    fx, fy, fz = f_n
-    # n -> heading-rotated: Rz(-psi); then add the heading rate about that z axis.
-    ux = cps * wx + sps * wy
-    uy = cps * wy - sps * wx
-    uz = wz + dps
-    gx = cps * fx + sps * fy
-    gy = cps * fy - sps * fx
-    gz = fz
-    # Rx(-theta), then the pitch rate about x.
-    vx = ux + dth
-    vy = cth * uy + sth * uz
-    vz = cth * uz - sth * uy
-    hx = gx
-    hy = cth * gy + sth * gz
-    hz = cth * gz - sth * gy
-    # Ry(-gamma), then the roll rate about y: w_ib_b and f_b.
-    return ((cga * vx - sga * vz, vy + dga, sga * vx + cga * vz),
-            (cga * hx - sga * hz, hy, sga * hx + cga * hz))
+    # n -> heading-rotated: Rz(-psi), then the heading rate about that z axis; Rx(-theta),
+    # then the pitch rate about x; Ry(-gamma), then the roll rate about y.
+    u = _turn_z(sps, cps, w_in_n)
+    v = _turn_x(sth, cth, (u[0], u[1], u[2] + dps))
+    w = _turn_y(sga, cga, (v[0] + dth, v[1], v[2]))
+    f_b = _turn_y(sga, cga, _turn_x(sth, cth, _turn_z(sps, cps, f_n)))
+    return (w[0], w[1] + dga, w[2]), f_b
 
 
 @jit
 def _b_to_p(w_b: Vec3, f_b: Vec3, outer: SinCosRate, inner: SinCosRate,
             tilt: tuple[float, float]) -> tuple[Vec3, Vec3]:
     """``w_ip_p`` and ``f_p`` from ``w_ib_b``, ``f_b`` and the gimbal angles and rates."""
-    bx, by, bz = w_b
-    ex, ey, ez = f_b
     sal, cal, dal = outer
     sbe, cbe, dbe = inner
     cdl, sdl = tilt
     # b -> outer gimbal: Rz(-alpha), then the outer rate about b's z axis.
-    px = cal * bx + sal * by
-    py = cal * by - sal * bx
-    pz = bz + dal
-    qx = cal * ex + sal * ey
-    qy = cal * ey - sal * ex
-    qz = ez
+    w = _turn_z(sal, cal, w_b)
+    w = (w[0], w[1], w[2] + dal)
+    f = _turn_z(sal, cal, f_b)
     # Axis tilt Ry(delta) (identity for an ideal turntable).
     if sdl != 0.0:
-        px, pz = cdl * px + sdl * pz, cdl * pz - sdl * px
-        qx, qz = cdl * qx + sdl * qz, cdl * qz - sdl * qx
+        w = _turn_y(-sdl, cdl, w)
+        f = _turn_y(-sdl, cdl, f)
     # Rx(-beta), then the inner rate about p's x axis: w_ip_p and f_p.
-    return ((px + dbe, cbe * py + sbe * pz, cbe * pz - sbe * py),
-            (qx, cbe * qy + sbe * qz, cbe * qz - sbe * qy))
+    w = _turn_x(sbe, cbe, w)
+    return (w[0] + dbe, w[1], w[2]), _turn_x(sbe, cbe, f)
 
 
 @jit
