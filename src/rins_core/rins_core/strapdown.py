@@ -366,8 +366,9 @@ class NavOutput:
 # Compiled stages of one update (Savage 1998; the shape of KF-GINS's insMech). Triads are
 # tuples ``(x, y, z)``, in ``m`` or E N U in ``n``; quaternions are tuples ``(x, y, z, w)``.
 # Each stage keeps the order of the floating-point operations of the equations as written,
-# which the bit-for-bit tests and studies rely on; small compiled functions are inlined into
-# the loop of :func:`strapdown_kernel` by LLVM.
+# which the bit-for-bit tests and studies rely on. The per-sample loop of strapdown_kernel
+# makes no calls: LLVM inlines the small stages, numba itself the attitude update (jit_inline),
+# which LLVM would leave as a call.
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
