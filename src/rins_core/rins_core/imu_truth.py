@@ -219,14 +219,13 @@ class _TruthArrays(NamedTuple):
     beta: Array
 
 
-def _profile_arrays(profile: GimbalProfile) -> _Profile:
-    """The kernel's record of a gimbal profile (the same arrays)."""
+def _profile_tuple(profile: GimbalProfile) -> tuple[Any, ...]:
+    """A gimbal profile as :func:`_truth_kernel` takes it: the fields of :class:`_Profile`."""
     p = profile
-    return _Profile(
-        period=float(p.period), start=p.start,
-        outer=_GimbalAxis(p.outer0, p.outer_rate0, p.outer_acc, float(p.net_outer)),
-        inner=_GimbalAxis(p.inner0, p.inner_rate0, p.inner_acc, float(p.net_inner)),
-    )
+    # Plain tuples built directly: converting named records with _plain at every call is
+    # measurable in the one-sample calls of a live node.
+    return (float(p.period), p.start, (p.outer0, p.outer_rate0, p.outer_acc, float(p.net_outer)),
+            (p.inner0, p.inner_rate0, p.inner_acc, float(p.net_inner)))
 
 
 class TruthError(ConfigError):
@@ -984,7 +983,7 @@ class TruthGenerator:
         n = k1 - k0
         out = _TruthArrays(t=np.empty(n), dtheta_m=np.empty((n, 3)), dv_m=np.empty((n, 3)),
                            alpha=np.empty(n), beta=np.empty(n))
-        _truth_kernel(k0, k1, self.rate_hz, _plain(_profile_arrays(profile)), self._tilt,
+        _truth_kernel(k0, k1, self.rate_hz, _profile_tuple(profile), self._tilt,
                       self._sways, self._tables, self._quadrature, self._course,
                       MERIDIAN_ARC_COEFFICIENTS, self._C_p_m, tuple(out))
         return TruthChunk(t=out.t, dtheta_m=out.dtheta_m, dv_m=out.dv_m, alpha=out.alpha,
