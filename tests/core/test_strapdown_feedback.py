@@ -9,6 +9,7 @@ from numpy.testing import assert_allclose
 import pytest
 
 from rins_core import earth, rotation
+from rins_core.ins_filter import interval_sums
 from rins_core.nav_errors import attitude_error
 from rins_core.strapdown import Calibration, NavState, Strapdown, StrapdownError, perturbed_state
 from rins_core.units import ARCSEC, DEG, DEG_PER_H, MICRO_G, PPM
@@ -18,6 +19,7 @@ LON0 = 114.23 * DEG
 RATE_HZ = 100.0
 TRUE = NavState(C_m_n=rotation.dcm_from_euler(30 * DEG, 2 * DEG, -3 * DEG),
                 v_n=[1.5, -0.5, 0.0], latitude=LAT0, longitude=LON0)
+TRUE_Q = rotation.quat_from_dcm(TRUE.C_m_n)
 
 
 def _increments(n, seed=1):
@@ -104,3 +106,40 @@ def test_correct_validation():
         nav.correct(attitude_error_n=[1.0, 2.0])
     with pytest.raises(StrapdownError, match='latitude_error'):
         nav.correct(latitude_error=float('nan'))
+
+
+@pytest.mark.parametrize('full', [True, False])
+def test_run_with_interval_sums_navigates_as_run_and_sums_as_interval_sums(full):
+    dtheta, dv = _increments(730)
+    plain = Strapdown(initial=TRUE, rate_hz=RATE_HZ)
+    summed = Strapdown(initial=TRUE, rate_hz=RATE_HZ)
+    every_sample = plain.run(dtheta, dv, output_every=1)
+    outs, epochs = [], []
+    for start, stop in ((0, 150), (150, 151), (151, 730)):  # intervals across calls
+        out, sums = summed.run_with_interval_sums(dtheta[start:stop], dv[start:stop],
+                                                  interval=100, full=full, output_every=10)
+        outs.append(out)
+        epochs.append(sums)
+    # The navigation is that of run(), bit for bit.
+    q = np.concatenate([o.q_m_n for o in outs])
+    assert np.array_equal(q, every_sample.q_m_n[9::10])
+    # The sums equal those of the attitudes after every sample (the same stage, the same
+    # numbers: no calibration, so the compensated increments are the measured ones).
+    assert [len(e) for e in epochs] == [1, 0, 6]
+    rows = np.concatenate([e.sums for e in epochs])
+    q_all = np.concatenate([TRUE_Q[None], every_sample.q_m_n])
+    for j in range(7):
+        s = slice(100 * j, 100 * (j + 1))
+        expected = interval_sums(q_all[100 * j:100 * (j + 1) + 1], dtheta[s], dv[s], 0.01)
+        flat = expected.flat()
+        if not full:
+            # Bias-only sums: integral C dt and the i = j specific-force entries.
+            mask = np.zeros(63, dtype=bool)
+            mask[:9] = True
+            mask[[36 + 9 * a + 4 * i for a in range(3) for i in range(3)]] = True
+            flat = np.where(mask, flat, 0.0)
+        assert np.array_equal(rows[j], flat), j
+    sample = np.concatenate([e.sample for e in epochs])
+    assert np.array_equal(sample, np.arange(100, 701, 100))
+    assert np.array_equal(np.concatenate([e.q_m_n for e in epochs]),
+                          every_sample.q_m_n[99::100])

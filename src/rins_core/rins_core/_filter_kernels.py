@@ -36,49 +36,80 @@ NAV_STATES = 7
 
 
 @jit
+def _dcm_row_major(q: tuple[float, float, float, float]
+                   ) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """Row-major ``C_m_n`` of the unit quaternion ``(x, y, z, w)``."""
+    x, y, z, w = q
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
+            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
+            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
+
+
+@jit
+def accumulate_interval_sums(acc: Array, q_prev: tuple[float, float, float, float],
+                             q_new: tuple[float, float, float, float],
+                             dtheta: tuple[float, float, float], dv: tuple[float, float, float],
+                             dt: float, full: bool) -> None:
+    """
+    Add one sample to the interval sums ``acc`` (the stage the strapdown kernel runs).
+
+    The sample's increments are referred to the mean of the attitudes at its two ends
+    (midpoint rule, second order as the strapdown).
+
+    Parameters
+    ----------
+    acc : (SUMS_SIZE,) array, updated in place
+    q_prev, q_new : ``q_m_n`` before and after the sample, ``(x, y, z, w)``
+    dtheta, dv : the sample's (compensated) increments in ``m``, rad and m/s
+    dt : float, s
+    full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
+        the specific-force sums (all that bias-only states need), the rest left as they are
+    """
+    C0 = _dcm_row_major(q_prev)
+    C1 = _dcm_row_major(q_new)
+    for a in range(3):
+        for i in range(3):
+            c = 0.5 * (C0[3 * a + i] + C1[3 * a + i])
+            acc[SUM_C + 3 * a + i] += c * dt
+            if full:
+                for j in range(3):
+                    acc[SUM_C_DTHETA + 9 * a + 3 * i + j] += c * dtheta[j]
+                    acc[SUM_C_DV + 9 * a + 3 * i + j] += c * dv[j]
+            else:
+                acc[SUM_C_DV + 9 * a + 4 * i] += c * dv[i]
+
+
+@jit
 def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array, dt: float,
                          position: int, interval: int, acc: Array, out: Array,
                          full: bool) -> int:
     """
-    Accumulate the interval sums over ``N`` samples; write a row per completed interval.
+    :func:`accumulate_interval_sums` over ``N`` samples of given attitudes.
 
     Parameters
     ----------
     q_start : (4,) array, ``q_m_n`` before the first sample
-    q : (N, 4) array, ``q_m_n`` after each sample (the strapdown's)
+    q : (N, 4) array, ``q_m_n`` after each sample
     dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s)
     dt : float, s
     position : int, samples of the current interval already in ``acc`` (0 .. interval-1)
     interval : int, samples per interval
     acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
     out : (E, SUMS_SIZE) array, the sums of each interval completed here
-    full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
-        the specific-force sums (all that bias-only states need), the rest left zero
+    full : bool, as :func:`accumulate_interval_sums`
 
     Returns
     -------
-    int, rows written. Each sample's increments are referred to the mean of the attitudes
-    at its two ends (midpoint rule).
+    int, rows written (completed intervals)
     """
     written = 0
-    p0, p1, p2, p3 = q_start[0], q_start[1], q_start[2], q_start[3]
-    C0 = np.empty(9)
-    C1 = np.empty(9)
-    _dcm(p0, p1, p2, p3, C0)
+    q_prev = (q_start[0], q_start[1], q_start[2], q_start[3])
     for k in range(q.shape[0]):
-        _dcm(q[k, 0], q[k, 1], q[k, 2], q[k, 3], C1)
-        for a in range(3):
-            for i in range(3):
-                c = 0.5 * (C0[3 * a + i] + C1[3 * a + i])
-                acc[SUM_C + 3 * a + i] += c * dt
-                if full:
-                    for j in range(3):
-                        acc[SUM_C_DTHETA + 9 * a + 3 * i + j] += c * dtheta_m[k, j]
-                        acc[SUM_C_DV + 9 * a + 3 * i + j] += c * dv_m[k, j]
-                else:
-                    acc[SUM_C_DV + 9 * a + 4 * i] += c * dv_m[k, i]
-        for m in range(9):
-            C0[m] = C1[m]
+        q_new = (q[k, 0], q[k, 1], q[k, 2], q[k, 3])
+        accumulate_interval_sums(acc, q_prev, q_new, (dtheta_m[k, 0], dtheta_m[k, 1],
+                                                      dtheta_m[k, 2]),
+                                 (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2]), dt, full)
+        q_prev = q_new
         position += 1
         if position == interval:
             for m in range(SUMS_SIZE):
@@ -87,20 +118,6 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
             written += 1
             position = 0
     return written
-
-
-@jit
-def _dcm(x: float, y: float, z: float, w: float, C: Array) -> None:
-    """Row-major ``C_m_n`` of the unit quaternion ``[x, y, z, w]``."""
-    C[0] = 1.0 - 2.0 * (y * y + z * z)
-    C[1] = 2.0 * (x * y - z * w)
-    C[2] = 2.0 * (x * z + y * w)
-    C[3] = 2.0 * (x * y + z * w)
-    C[4] = 1.0 - 2.0 * (x * x + z * z)
-    C[5] = 2.0 * (y * z - x * w)
-    C[6] = 2.0 * (x * z - y * w)
-    C[7] = 2.0 * (y * z + x * w)
-    C[8] = 1.0 - 2.0 * (x * x + y * y)
 
 
 @jit

@@ -37,12 +37,13 @@ covariance propagates.
 
 The filter's epochs are the ticks ``k = k_c + j N_f`` (``N_f`` samples per filter
 interval). The interval integrals of ``C_m_n`` and of the specific force
-(:class:`~rins_core.ins_filter.IntervalSums`) come from the strapdown's attitude at every
-sample of the interval, so the transition follows the IMU's turn inside the interval
-(6 deg a second on the turntable) instead of the attitudes at its ends. The strapdown runs
-once over each stretch between measurement epochs (a whole chunk in pure-inertial
-navigation), and the covariance is propagated over the stretch's intervals in one compiled
-call (split where a covariance is kept).
+(:class:`~rins_core.ins_filter.IntervalSums`) are accumulated inside the strapdown's loop
+from its attitude before and after every sample (:meth:`Strapdown.run_with_interval_sums`),
+so the transition follows the IMU's turn inside the interval (6 deg a second on the
+turntable) instead of the attitudes at its ends. The strapdown runs once over each stretch
+between measurement epochs (a whole chunk in pure-inertial navigation), and the covariance is
+propagated over the stretch's intervals in one compiled call (split where a covariance is
+kept).
 
 Increments go in with :meth:`FilterNavigator.run` in chunks of any length (one sample for
 a live node): every state is carried between calls, so chunking does not change the result.
@@ -56,7 +57,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core._filter_kernels import SUMS_SIZE, interval_sums_kernel
 from rins_core.coarse_alignment import CoarseAlignment
 from rins_core.earth import radii_kernel
 from rins_core.ins_filter import (
@@ -82,7 +82,14 @@ from rins_core.ins_filter import (
     velocity_b_measurement,
     velocity_n_measurement,
 )
-from rins_core.strapdown import Calibration, NavOutput, NavState, Strapdown, error_matrix
+from rins_core.strapdown import (
+    Calibration,
+    EpochSums,
+    NavOutput,
+    NavState,
+    Strapdown,
+    error_matrix,
+)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -434,10 +441,6 @@ class FilterNavigator:
         self._coarse: CoarseAlignment | None = None
         self._nav: Strapdown | None = None
         self._filter: ErrorStateFilter | None = None
-        # The running interval sums and the attitude before the next sample.
-        self._acc = np.zeros(SUMS_SIZE)
-        self._position_in_interval = 0
-        self._q_last = np.array([0.0, 0.0, 0.0, 1.0])
         self._full_sums = self.layout.needs_full_sums
         if settings.start == 'align':
             self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
@@ -505,7 +508,6 @@ class FilterNavigator:
         for block in self.layout.blocks:
             sigma[self.layout.index(block.name)] = block.sigma
         self._filter = ErrorStateFilter(self.layout, np.diag(sigma**2))
-        self._q_last = self._nav.q_m_n
 
     def _start_fine(self) -> None:
         assert self._coarse is not None
@@ -605,74 +607,66 @@ class FilterNavigator:
     def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int, *,
                  ends_at_measurement: bool) -> '_Output':
         """
-        Strapdown over the samples, the interval sums, the covariance time updates.
+        Strapdown over the samples, with the interval sums; the covariance time updates.
 
-        The strapdown runs over all of them in one call; the attitude after every sample
-        gives the interval sums, and the covariance is propagated over every interval that
-        ends here (in one compiled call between kept covariances).
+        The strapdown runs over all of them in one call and accumulates the interval sums
+        inside its loop (:meth:`Strapdown.run_with_interval_sums`); the covariance is then
+        propagated over every interval that ended (in one compiled call between kept
+        covariances).
         """
         assert self._nav is not None and self._filter is not None
         n = dtheta.shape[0]
-        out = self._nav.run(dtheta, dv, output_every=1, gimbal_rate_change=steps)
-        first = self._position_in_interval
-        E = (first + n) // self._interval
-        rows = np.empty((E, SUMS_SIZE))
-        written = interval_sums_kernel(self._q_last, out.q_m_n, dtheta, dv, self._dt, first,
-                                       self._interval, self._acc, rows, self._full_sums)
-        assert written == E
-        self._position_in_interval = (first + n) % self._interval
-        self._q_last = out.q_m_n[-1].copy()
-        # The strapdown counts from its own start k_c; k_abs counts from power-on.
-        k_abs = out.sample + self._k_coarse
-        ends = np.arange(E) * self._interval + (self._interval - first - 1)
-        if E:
-            self._time_updates(rows, ends, out, k_abs, ends_at_measurement)
-        # Outputs: samples k (from power-on) that are multiples of output_every, from k_a.
-        first_k = max(self._k + 1, self._k_align)
-        first_k += (-first_k) % output_every
-        keep = np.arange(first_k - (self._k + 1), n, output_every)
+        # The strapdown counts from its own start k_c; k counts from power-on. Its outputs
+        # fall on the multiples of output_every when k_c is one (as by default), else every
+        # sample is output and the multiples picked.
+        aligned = self._k_coarse % output_every == 0
+        out, epochs = self._nav.run_with_interval_sums(
+            dtheta, dv, interval=self._interval, full=self._full_sums,
+            output_every=output_every if aligned else 1, gimbal_rate_change=steps)
+        if len(epochs):
+            self._time_updates(epochs, ends_at_measurement)
         self._k += n
+        k_abs = out.sample + self._k_coarse
+        keep = (k_abs >= self._k_align) & (k_abs % output_every == 0)
         return _Output(k_abs[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
                        out.longitude[keep])
 
-    def _time_updates(self, rows: Array, ends: IntArray, out: NavOutput, k_abs: IntArray,
-                      ends_at_measurement: bool) -> None:
-        """Propagate ``P`` over the intervals ending at ``ends`` (indices into ``out``)."""
+    def _time_updates(self, epochs: EpochSums, ends_at_measurement: bool) -> None:
+        """Propagate ``P`` over the intervals of ``epochs``; record them."""
         assert self._filter is not None
         T = self._interval * self._dt
-        epoch = (k_abs[ends] - self._k_coarse) // self._interval
-        fine = k_abs[ends] <= self._k_align
+        k = epochs.sample + self._k_coarse
+        epoch = (k - self._k_coarse) // self._interval
+        fine = k <= self._k_align
         keep = fine | (epoch % self._cov_every == 0)
         # Split after each epoch that keeps its covariance.
         cuts = np.nonzero(keep)[0] + 1
         start = 0
         sigma_parts = []
-        P_index = np.full(len(ends), -1, dtype=np.int64)
-        for stop in [*cuts.tolist(), len(ends)]:
+        P_index = np.full(len(k), -1, dtype=np.int64)
+        for stop in [*cuts.tolist(), len(k)]:
             if stop <= start:
                 continue
-            idx = ends[start:stop]
             sigma_parts.append(self._filter.time_update(
-                rows[start:stop], duration=T, latitude=out.latitude[idx],
-                v_e=out.v_n[idx, 0], v_north=out.v_n[idx, 1], height=self._position[2],
-                noise=self._noise))
+                epochs.sums[start:stop], duration=T, latitude=epochs.latitude[start:stop],
+                v_e=epochs.v_n[start:stop, 0], v_north=epochs.v_n[start:stop, 1],
+                height=self._position[2], noise=self._noise))
             if keep[stop - 1]:
                 P_index[stop - 1] = len(self._records.P)
                 self._records.P.append(self._filter.P.copy())
             start = stop
-        k = k_abs[ends]
-        phase = np.where(k <= self._k_align, PHASE_FINE, PHASE_NAVIGATION)
+        phase = np.where(fine, PHASE_FINE, PHASE_NAVIGATION)
         # Records: every epoch of the alignment, the navigation's every record_every-th, and
         # a measurement epoch (restated after its feedback).
         rec = fine | (epoch % self._record_every == 0)
         rec[-1] |= ends_at_measurement
         cal = self._records.calibration_index(self._calibration)
-        sel = ends[rec]
         self._records.add(
             sample=k[rec].astype(np.int64), phase=phase[rec].astype(np.int64),
-            q_m_n=out.q_m_n[sel], v_n=out.v_n[sel, :2], latitude=out.latitude[sel],
-            longitude=out.longitude[sel], sigma=np.concatenate(sigma_parts)[rec],
-            P_index=P_index[rec], calibration_index=np.full(len(sel), cal, dtype=np.int64))
+            q_m_n=epochs.q_m_n[rec], v_n=epochs.v_n[rec], latitude=epochs.latitude[rec],
+            longitude=epochs.longitude[rec], sigma=np.concatenate(sigma_parts)[rec],
+            P_index=P_index[rec], calibration_index=np.full(int(rec.sum()), cal,
+                                                            dtype=np.int64))
 
     def _measurement_epoch(self, C_m_b: Array | None) -> None:
         """Measurements due now, the update, the feedback; the epoch's record restated."""
@@ -783,7 +777,6 @@ class FilterNavigator:
         if np.any(x[NAV_SIZE:]):
             self._calibration = _fed_back(self._calibration, self.layout, x)
             self._nav.set_calibration(self._calibration)
-        self._q_last = self._nav.q_m_n
         self._filter.reset()
 
 

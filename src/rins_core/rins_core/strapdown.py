@@ -100,6 +100,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core._filter_kernels import SUMS_SIZE, accumulate_interval_sums
 from rins_core._jit import jit, jit_inline
 from rins_core.earth import OMEGA_IE, radii_kernel
 from rins_core.imu_model import scale_installation_matrix
@@ -363,6 +364,33 @@ class NavOutput:
     def C_m_n(self) -> Array:
         """Attitude as direction cosine matrices, ``(M, 3, 3)``."""
         return dcm_from_quat(self.q_m_n)
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class EpochSums:
+    """
+    A Kalman filter's interval sums at the ``E`` interval ends of a run.
+
+    See :meth:`Strapdown.run_with_interval_sums`.
+
+    Attributes
+    ----------
+    sample : (E,) int array, the sample ``k`` that ends each interval (counted as in run)
+    sums : (E, SUMS_SIZE) array, the interval's sums (:mod:`rins_core._filter_kernels`)
+    q_m_n : (E, 4) array, attitude after sample ``k``
+    v_n : (E, 2) array, m/s, E N
+    latitude, longitude : (E,) arrays, rad
+    """
+
+    sample: IntArray
+    sums: Array
+    q_m_n: Array
+    v_n: Array
+    latitude: Array
+    longitude: Array
 
     def __len__(self) -> int:
         return int(self.sample.shape[0])
@@ -690,11 +718,19 @@ def strapdown_kernel(
     out_lon: Array,
     gimbal_rate_change: Array,
     coning_samples: int,
-) -> int:
+    sums_every: int,
+    sums_full: bool,
+    sums_acc: Array,
+    out_sums: Array,
+    out_epoch: Array,
+) -> tuple[int, int]:
     """
     Integrate ``N`` samples, updating ``state`` in place; record every ``output_every``-th.
 
-    One update per sample, the stages of the module docstring in turn.
+    One update per sample, the stages of the module docstring in turn; optionally (a Kalman
+    filter's time update) the interval sums of
+    :func:`rins_core._filter_kernels.accumulate_interval_sums`, written out every
+    ``sums_every`` samples with the state there.
 
     Parameters
     ----------
@@ -710,10 +746,17 @@ def strapdown_kernel(
     gimbal_rate_change : (N, 3) array, rad, the step of the gimbal rate in ``m`` at the
         start of each interval times ``dt`` (zero rows: no step); see the module docstring
     coning_samples : int, 2 or 3, the coning correction (:data:`CONING_SAMPLES`)
+    sums_every : int, 0: no interval sums; else the interval length in samples (an
+        interval ends after sample ``k`` with ``k % sums_every == 0``)
+    sums_full : bool, all sums or those of bias-only states
+    sums_acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
+    out_sums : (E, SUMS_SIZE) array, the sums of each interval completed
+    out_epoch : (E, 9) array, the state at each interval end: ``k``, ``q_m_n`` (4),
+        ``v_E``, ``v_N``, latitude, longitude
 
     Returns
     -------
-    int, the number of rows written
+    (int, int), the rows of the state outputs and of the interval sums written
     """
     height = state[HEIGHT]
     q_m_n = (state[QX], state[QY], state[QZ], state[QW])
@@ -729,6 +772,7 @@ def strapdown_kernel(
     gyro_bias = _triad_at(gyro_bias_increment, 0)
     accel_bias = _triad_at(accel_bias_increment, 0)
     n_out = 0
+    n_sums = 0
     for i in range(dtheta_m.shape[0]):
         k += 1
         # The gimbal rate steps at t_{k-1}: restate the previous increments at the new
@@ -757,7 +801,10 @@ def strapdown_kernel(
         # The three-sample form needs two previous samples (from the third sample on).
         phi = coning_rotation_vector(dtheta, dtheta_prev, dtheta_prev2,
                                      bool(coning_samples == 3 and k >= 3))
+        q_prev = q_m_n
         q_m_n = attitude_update(q_m_n, phi, zeta)
+        if sums_every > 0:
+            accumulate_interval_sums(sums_acc, q_prev, q_m_n, dtheta, dv, dt, sums_full)
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
@@ -770,6 +817,16 @@ def strapdown_kernel(
             out_lat[n_out] = latitude
             out_lon[n_out] = longitude
             n_out += 1
+        if sums_every > 0 and k % sums_every == 0:
+            for m in range(SUMS_SIZE):
+                out_sums[n_sums, m] = sums_acc[m]
+                sums_acc[m] = 0.0
+            out_epoch[n_sums, 0] = k
+            out_epoch[n_sums, 1], out_epoch[n_sums, 2] = q_m_n[0], q_m_n[1]
+            out_epoch[n_sums, 3], out_epoch[n_sums, 4] = q_m_n[2], q_m_n[3]
+            out_epoch[n_sums, 5], out_epoch[n_sums, 6] = v_n[0], v_n[1]
+            out_epoch[n_sums, 7], out_epoch[n_sums, 8] = latitude, longitude
+            n_sums += 1
 
     state[QX], state[QY], state[QZ], state[QW] = q_m_n
     state[VE], state[VN], state[VU] = v_n
@@ -781,7 +838,7 @@ def strapdown_kernel(
     state[DELTA_LAT_PREV] = delta_lat_prev
     state[LAT_COMP], state[LON_COMP] = lat_comp, lon_comp
     state[SAMPLE] = float(k)
-    return n_out
+    return n_out, n_sums
 
 
 def _increments(value: ArrayLike, name: str) -> Array:
@@ -828,6 +885,8 @@ class Strapdown:
         self._rate_hz = float(rate_hz)
         self._dt = 1.0 / self._rate_hz
         self.set_calibration(calibration if calibration is not None else Calibration())
+        # The running interval sums of run_with_interval_sums (untouched by run).
+        self._sums_acc = np.zeros(SUMS_SIZE)
         orthogonality = float(np.max(np.abs(initial.C_m_n @ initial.C_m_n.T - np.eye(3))))
         if orthogonality > 1e-9:
             raise StrapdownError(f'initial C_m_n: not orthonormal (max |C C^T - I| = '
@@ -968,6 +1027,43 @@ class Strapdown:
         -------
         NavOutput, the recorded states (possibly none)
         """
+        dtheta, dv, every, steps = self._inputs(dtheta_m, dv_m, output_every,
+                                                gimbal_rate_change)
+        out, _ = self._run(dtheta, dv, every, steps, 0, False)
+        return out
+
+    def run_with_interval_sums(
+        self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, interval: int, full: bool,
+        output_every: int = 1, gimbal_rate_change: ArrayLike | None = None,
+    ) -> tuple[NavOutput, 'EpochSums']:
+        """
+        :meth:`run`, accumulating a Kalman filter's interval sums in the same pass.
+
+        The sums (:mod:`rins_core._filter_kernels`: ``integral C_m_n dt`` and the rate and
+        specific-force terms, from the attitude before and after every sample and the
+        compensated increments) run across calls; an interval ends after every sample
+        ``k`` with ``k % interval == 0`` (counted as in :meth:`run`), and its sums and the
+        state there are returned. The navigation itself is that of :meth:`run`, bit for bit.
+
+        Parameters
+        ----------
+        dtheta_m, dv_m, output_every, gimbal_rate_change : as :meth:`run`
+        interval : int >= 1, samples per interval
+        full : bool, all sums; False: those that bias-only states need
+
+        Returns
+        -------
+        NavOutput, the recorded states; EpochSums, the intervals completed
+        """
+        dtheta, dv, every, steps = self._inputs(dtheta_m, dv_m, output_every,
+                                                gimbal_rate_change)
+        if isinstance(interval, bool) or not isinstance(interval, int | np.integer) \
+                or interval < 1:
+            raise StrapdownError(f'interval = {interval!r}: allowed: an integer >= 1')
+        return self._run(dtheta, dv, every, steps, int(interval), bool(full))
+
+    def _inputs(self, dtheta_m: ArrayLike, dv_m: ArrayLike, output_every: int,
+                gimbal_rate_change: ArrayLike | None) -> tuple[Array, Array, int, Array]:
         dtheta = _increments(dtheta_m, 'dtheta_m')
         dv = _increments(dv_m, 'dv_m')
         if dtheta.shape != dv.shape:
@@ -976,7 +1072,6 @@ class Strapdown:
         if isinstance(output_every, bool) or not isinstance(output_every, int | np.integer) \
                 or output_every < 1:
             raise StrapdownError(f'output_every = {output_every!r}: allowed: an integer >= 1')
-        every = int(output_every)
         n = dtheta.shape[0]
         if gimbal_rate_change is None:
             steps = np.zeros((n, 3))
@@ -985,6 +1080,11 @@ class Strapdown:
             if steps.shape != (n, 3):
                 raise StrapdownError(f'gimbal_rate_change: expected shape ({n}, 3), got '
                                      f'{steps.shape}')
+        return dtheta, dv, int(output_every), steps
+
+    def _run(self, dtheta: Array, dv: Array, every: int, steps: Array, sums_every: int,
+             sums_full: bool) -> tuple[NavOutput, 'EpochSums']:
+        n = dtheta.shape[0]
         k0 = self.sample
         m = (k0 + n) // every - k0 // every
         out_sample = np.empty(m, dtype=np.int64)
@@ -992,14 +1092,22 @@ class Strapdown:
         out_v = np.empty((m, 3))
         out_lat = np.empty(m)
         out_lon = np.empty(m)
-        written = strapdown_kernel(
+        e = (k0 + n) // sums_every - k0 // sums_every if sums_every else 0
+        out_sums = np.empty((e, SUMS_SIZE))
+        out_epoch = np.empty((e, 9))
+        written, sums_written = strapdown_kernel(
             self._state, self._gyro_matrix, self._gyro_bias_increment, self._accel_matrix,
             self._accel_bias_increment, self._dt, dtheta, dv, every,
             out_sample, out_q, out_v, out_lat, out_lon, steps, self._coning_samples,
+            sums_every, sums_full, self._sums_acc, out_sums, out_epoch,
         )
-        assert written == m
-        return NavOutput(
+        assert written == m and sums_written == e
+        nav = NavOutput(
             sample=out_sample, time=out_sample / self._rate_hz, q_m_n=out_q, v_n=out_v,
             latitude=out_lat, longitude=out_lon,
             height=np.full(m, self._state[HEIGHT]),
         )
+        sums = EpochSums(sample=out_epoch[:, 0].astype(np.int64), sums=out_sums,
+                         q_m_n=out_epoch[:, 1:5], v_n=out_epoch[:, 5:7],
+                         latitude=out_epoch[:, 7], longitude=out_epoch[:, 8])
+        return nav, sums
