@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats  # type: ignore[import-untyped]
 
 from rins_core.filter_nav import EpochRecords
 from rins_core.imu_model import ImuErrorModel
@@ -79,6 +78,10 @@ def chi2_band(dof: int, runs: int, confidence: float = 0.95) -> tuple[float, flo
 
     ``runs * mean`` is chi-square with ``runs * dof`` degrees of freedom.
     """
+    # Imported here: scipy.stats costs a second at start-up, which every batch run that
+    # imports this module for its filter track would otherwise pay.
+    from scipy import stats  # type: ignore[import-untyped]
+
     n = dof * runs
     lower = float(stats.chi2.ppf(0.5 * (1.0 - confidence), n)) / runs
     upper = float(stats.chi2.ppf(0.5 * (1.0 + confidence), n)) / runs
