@@ -290,3 +290,43 @@ def test_interval_sums_of_a_fixed_attitude():
     assert_allclose(sums.C_dtheta, np.einsum('ai,j->aij', C, dtheta.sum(axis=0)),
                     rtol=1e-13, atol=1e-18)
     assert sums.duration == pytest.approx(0.5)
+
+
+def test_grouped_time_updates_equal_the_epoch_by_epoch_ones():
+    layout = _full_layout()
+    rng = np.random.default_rng(11)
+    E = 37
+    rows = []
+    for _ in range(E):
+        q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((101, 3)) * 1e-3, axis=0)
+                                      + rng.standard_normal(3))
+        rows.append(interval_sums(q, rng.standard_normal((100, 3)) * 1e-3,
+                                  rng.standard_normal((100, 3)) * 1e-3 + [0, 0, 0.098],
+                                  DT).flat())
+    rows = np.array(rows)
+    lat = np.full(E, 0.53)
+    v = rng.standard_normal((E, 2))
+    noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]), accel_vrw=np.full(3, 1e-5))
+    P0 = np.diag(np.linspace(1.0, 3.0, layout.size) * 1e-9)
+    each = ErrorStateFilter(layout, P0)
+    sigma_each = each.time_update(rows, duration=1.0, latitude=lat, v_e=v[:, 0],
+                                  v_north=v[:, 1], height=5.0, noise=noise)
+    grouped = ErrorStateFilter(layout, P0)
+    apply = np.zeros(E, dtype=bool)
+    apply[[9, 19, 20, 36]] = True
+    # Split over two calls, the group running across them.
+    s1 = grouped.time_update(rows[:15], duration=1.0, latitude=lat[:15], v_e=v[:15, 0],
+                             v_north=v[:15, 1], height=5.0, noise=noise, apply=apply[:15])
+    s2 = grouped.time_update(rows[15:], duration=1.0, latitude=lat[15:], v_e=v[15:, 0],
+                             v_north=v[15:, 1], height=5.0, noise=noise, apply=apply[15:])
+    sigma = np.concatenate([s1, s2])
+    # The same products regrouped: round-off of 37 steps of O(n) sums.
+    assert_allclose(grouped.P, each.P, rtol=0.0, atol=1e-12 * np.max(np.abs(each.P)))
+    assert_allclose(sigma[apply], sigma_each[apply], rtol=1e-10)
+    assert np.all(np.isnan(sigma[~apply]))
+    with pytest.raises(FilterError, match='pending'):
+        pending = ErrorStateFilter(layout, P0)
+        pending.time_update(rows[:3], duration=1.0, latitude=lat[:3], v_e=v[:3, 0],
+                            v_north=v[:3, 1], height=5.0, noise=noise,
+                            apply=np.zeros(3, dtype=bool))
+        pending.update([0.0, 0.0], np.eye(2, layout.size, 3), np.eye(2))

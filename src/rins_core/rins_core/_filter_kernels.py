@@ -36,18 +36,22 @@ NAV_STATES = 7
 
 
 @jit
-def _dcm_row_major(q: tuple[float, float, float, float]
-                   ) -> tuple[float, float, float, float, float, float, float, float, float]:
-    """Row-major ``C_m_n`` of the unit quaternion ``(x, y, z, w)``."""
+def dcm_into(C: Array, q: tuple[float, float, float, float]) -> None:
+    """Write the row-major ``C_m_n`` of the unit quaternion ``(x, y, z, w)`` into ``C[:9]``."""
     x, y, z, w = q
-    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
-            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
-            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
+    C[0] = 1.0 - 2.0 * (y * y + z * z)
+    C[1] = 2.0 * (x * y - z * w)
+    C[2] = 2.0 * (x * z + y * w)
+    C[3] = 2.0 * (x * y + z * w)
+    C[4] = 1.0 - 2.0 * (x * x + z * z)
+    C[5] = 2.0 * (y * z - x * w)
+    C[6] = 2.0 * (x * z - y * w)
+    C[7] = 2.0 * (y * z + x * w)
+    C[8] = 1.0 - 2.0 * (x * x + y * y)
 
 
 @jit
-def accumulate_interval_sums(acc: Array, q_prev: tuple[float, float, float, float],
-                             q_new: tuple[float, float, float, float],
+def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, float, float],
                              dtheta: tuple[float, float, float], dv: tuple[float, float, float],
                              dt: float, full: bool) -> None:
     """
@@ -59,24 +63,38 @@ def accumulate_interval_sums(acc: Array, q_prev: tuple[float, float, float, floa
     Parameters
     ----------
     acc : (SUMS_SIZE,) array, updated in place
-    q_prev, q_new : ``q_m_n`` before and after the sample, ``(x, y, z, w)``
+    C : (2, 9) scratch array; row 0 holds ``C_m_n`` before the sample (row-major, from
+        :func:`dcm_into`) and is replaced by the one after it
+    q_new : ``q_m_n`` after the sample, ``(x, y, z, w)``
     dtheta, dv : the sample's (compensated) increments in ``m``, rad and m/s
     dt : float, s
     full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
         the specific-force sums (all that bias-only states need), the rest left as they are
     """
-    C0 = _dcm_row_major(q_prev)
-    C1 = _dcm_row_major(q_new)
-    for a in range(3):
-        for i in range(3):
-            c = 0.5 * (C0[3 * a + i] + C1[3 * a + i])
-            acc[SUM_C + 3 * a + i] += c * dt
-            if full:
-                for j in range(3):
-                    acc[SUM_C_DTHETA + 9 * a + 3 * i + j] += c * dtheta[j]
-                    acc[SUM_C_DV + 9 * a + 3 * i + j] += c * dv[j]
-            else:
-                acc[SUM_C_DV + 9 * a + 4 * i] += c * dv[i]
+    before = C[0]
+    mid = C[1]
+    dcm_into(mid, q_new)
+    for m in range(9):
+        after = mid[m]
+        mid[m] = 0.5 * (before[m] + after)
+        before[m] = after
+        acc[SUM_C + m] += mid[m] * dt
+    t0, t1, t2 = dtheta
+    v0, v1, v2 = dv
+    if full:
+        for m in range(9):
+            c = mid[m]
+            acc[SUM_C_DTHETA + 3 * m] += c * t0
+            acc[SUM_C_DTHETA + 3 * m + 1] += c * t1
+            acc[SUM_C_DTHETA + 3 * m + 2] += c * t2
+            acc[SUM_C_DV + 3 * m] += c * v0
+            acc[SUM_C_DV + 3 * m + 1] += c * v1
+            acc[SUM_C_DV + 3 * m + 2] += c * v2
+    else:
+        for a in range(3):
+            acc[SUM_C_DV + 9 * a] += mid[3 * a] * v0
+            acc[SUM_C_DV + 9 * a + 4] += mid[3 * a + 1] * v1
+            acc[SUM_C_DV + 9 * a + 8] += mid[3 * a + 2] * v2
 
 
 @jit
@@ -103,13 +121,12 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
     int, rows written (completed intervals)
     """
     written = 0
-    q_prev = (q_start[0], q_start[1], q_start[2], q_start[3])
+    C = np.empty((2, 9))
+    dcm_into(C[0], (q_start[0], q_start[1], q_start[2], q_start[3]))
     for k in range(q.shape[0]):
-        q_new = (q[k, 0], q[k, 1], q[k, 2], q[k, 3])
-        accumulate_interval_sums(acc, q_prev, q_new, (dtheta_m[k, 0], dtheta_m[k, 1],
-                                                      dtheta_m[k, 2]),
+        accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]),
+                                 (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2]),
                                  (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2]), dt, full)
-        q_prev = q_new
         position += 1
         if position == interval:
             for m in range(SUMS_SIZE):
@@ -327,3 +344,127 @@ def propagate_epochs_kernel(
         propagate_kernel(P, A, Q, T, work)
         for r in range(n):
             out_sigma[e, r] = math.sqrt(max(P[r, r], 0.0))
+
+
+@jit
+def _transition_rows(A: Array, Phi: Array) -> None:
+    """The navigation rows of ``Phi = I + A + A^2 / 2`` (the sensor rows of ``A`` are zero)."""
+    n = A.shape[0]
+    r = NAV_STATES
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(r):
+                acc += A[i, k] * A[k, j]
+            Phi[i, j] = A[i, j] + 0.5 * acc
+        Phi[i, i] += 1.0
+
+
+@jit
+def propagate_grouped_kernel(
+    P: Array, M: Array, Q_acc: Array, sums: Array, latitude: Array, v_e: Array,
+    v_north: Array, height: float, T: float, triad: IntArray, term_i: IntArray,
+    term_j: IntArray, gyro_arw: Array, accel_vrw: Array, apply: Array, out_sigma: Array,
+) -> None:
+    """
+    Time updates over ``E`` intervals with the covariance updated only where ``apply`` says.
+
+    For sensor-error states that are random constants (no random walk): between the epochs
+    that need ``P`` the transitions are multiplied into ``M`` (``M <- Phi M``, its sensor
+    rows stay ``[0 I]``) and the discretised noise into ``Q_acc`` (``Q_acc <- Phi Q_acc
+    Phi^T + Q_d``, which stays in the navigation block); at an applying epoch
+    ``P <- M P M^T + Q_acc`` and both restart. This is the recursion ``P <- Phi P Phi^T +
+    Q_d`` of :func:`propagate_kernel` regrouped (equal to round-off), at a fraction of its
+    cost: the product of two transitions costs about ``2 * 7^2 n`` multiplications, a
+    propagation of ``P`` about ``7 n^2``.
+
+    Parameters
+    ----------
+    P : (n, n) array, updated in place at the applying epochs
+    M : (NAV_STATES, n) array, the navigation rows of the transition accumulated since ``P``
+        was last updated (identity to start), carried between calls
+    Q_acc : (NAV_STATES, NAV_STATES) array, the noise accumulated likewise (zero to start)
+    sums, latitude, v_e, v_north, height, T, triad, term_i, term_j, gyro_arw, accel_vrw :
+        as :func:`propagate_epochs_kernel`
+    apply : (E,) array of 0/1, update ``P`` after this interval
+    out_sigma : (E, n) array, ``sqrt(diag P)`` after each applying interval (other rows
+        are left as they are)
+    """
+    n = P.shape[0]
+    r = NAV_STATES
+    A = np.zeros((n, n))
+    Q = np.zeros((n, n))
+    Phi = np.empty((r, n))
+    new_M = np.empty((r, n))
+    X = np.empty((r, r))
+    no_walk = np.zeros(n - r)
+    h = 0.5 * T
+    for e in range(sums.shape[0]):
+        error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
+                              term_i, term_j)
+        process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, no_walk)
+        _transition_rows(A, Phi)
+        # M <- Phi M: [Phi_nn M_nn, Phi_nn M_ns + Phi_ns].
+        for i in range(r):
+            for j in range(n):
+                acc = 0.0
+                for k in range(r):
+                    acc += Phi[i, k] * M[k, j]
+                new_M[i, j] = acc + (Phi[i, j] if j >= r else 0.0)
+        for i in range(r):
+            for j in range(n):
+                M[i, j] = new_M[i, j]
+        # Q_acc <- Phi_nn (Q_acc + Q T / 2) Phi_nn^T + Q T / 2.
+        for i in range(r):
+            for j in range(r):
+                acc = 0.0
+                for k in range(r):
+                    acc += Phi[i, k] * (Q_acc[k, j] + h * Q[k, j])
+                X[i, j] = acc
+        for i in range(r):
+            for j in range(i, r):
+                a = 0.0
+                b = 0.0
+                for k in range(r):
+                    a += X[i, k] * Phi[j, k]
+                    b += X[j, k] * Phi[i, k]
+                value = 0.5 * (a + b) + h * Q[i, j]
+                Q_acc[i, j] = value
+                Q_acc[j, i] = value
+        if apply[e]:
+            _apply_transition(P, M, Q_acc)
+            for i in range(r):
+                for j in range(n):
+                    M[i, j] = 1.0 if i == j else 0.0
+                for j in range(r):
+                    Q_acc[i, j] = 0.0
+            for i in range(n):
+                out_sigma[e, i] = math.sqrt(max(P[i, i], 0.0))
+
+
+@jit
+def _apply_transition(P: Array, M: Array, Q_acc: Array) -> None:
+    """``P <- M P M^T + Q_acc``, ``M = [[M_nn, M_ns], [0, I]]``, ``Q_acc`` in the nn block."""
+    n = P.shape[0]
+    r = NAV_STATES
+    PM = np.empty((r, n))
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += M[i, k] * P[k, j]
+            PM[i, j] = acc
+    for i in range(r):
+        for j in range(i, r):
+            a = 0.0
+            b = 0.0
+            for k in range(n):
+                a += PM[i, k] * M[j, k]
+                b += PM[j, k] * M[i, k]
+            value = 0.5 * (a + b) + Q_acc[i, j]
+            P[i, j] = value
+            P[j, i] = value
+    for i in range(r):
+        for j in range(r, n):
+            P[i, j] = PM[i, j]
+            P[j, i] = PM[i, j]

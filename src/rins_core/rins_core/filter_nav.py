@@ -639,6 +639,11 @@ class FilterNavigator:
         epoch = (k - self._k_coarse) // self._interval
         fine = k <= self._k_align
         keep = fine | (epoch % self._cov_every == 0)
+        # Records: every epoch of the alignment, the navigation's every record_every-th, and
+        # a measurement epoch (restated after its feedback). P is brought up to date there
+        # only (grouped time updates), and kept at some.
+        rec = fine | (epoch % self._record_every == 0)
+        rec[-1] |= ends_at_measurement
         # Split after each epoch that keeps its covariance.
         cuts = np.nonzero(keep)[0] + 1
         start = 0
@@ -650,16 +655,12 @@ class FilterNavigator:
             sigma_parts.append(self._filter.time_update(
                 epochs.sums[start:stop], duration=T, latitude=epochs.latitude[start:stop],
                 v_e=epochs.v_n[start:stop, 0], v_north=epochs.v_n[start:stop, 1],
-                height=self._position[2], noise=self._noise))
+                height=self._position[2], noise=self._noise, apply=rec[start:stop]))
             if keep[stop - 1]:
                 P_index[stop - 1] = len(self._records.P)
                 self._records.P.append(self._filter.P.copy())
             start = stop
         phase = np.where(fine, PHASE_FINE, PHASE_NAVIGATION)
-        # Records: every epoch of the alignment, the navigation's every record_every-th, and
-        # a measurement epoch (restated after its feedback).
-        rec = fine | (epoch % self._record_every == 0)
-        rec[-1] |= ends_at_measurement
         cal = self._records.calibration_index(self._calibration)
         self._records.add(
             sample=k[rec].astype(np.int64), phase=phase[rec].astype(np.int64),

@@ -86,6 +86,7 @@ from rins_core._filter_kernels import (
     interval_sums_kernel,
     process_noise_kernel,
     propagate_epochs_kernel,
+    propagate_grouped_kernel,
 )
 from rins_core.earth import radii_kernel
 from rins_core.params import ConfigError
@@ -452,6 +453,11 @@ class ErrorStateFilter:
         self.x = np.zeros(layout.size)
         self.P = np.ascontiguousarray(0.5 * (P + P.T))
         self._kernel = _kernel_layout(layout)
+        # Transition and noise accumulated since P was last brought up to date (grouped
+        # time updates, random-constant sensor states only).
+        self._M = np.eye(NAV_SIZE, layout.size)
+        self._Q_acc = np.zeros((NAV_SIZE, NAV_SIZE))
+        self._grouping = not np.any(self._kernel.random_walk)
 
     def predict(self, Phi: Array, Qd: Array) -> None:
         """Time update ``x = Phi x``, ``P = Phi P Phi^T + Q_d`` with a given transition."""
@@ -461,11 +467,16 @@ class ErrorStateFilter:
 
     def time_update(self, sums: ArrayLike, *, duration: float, latitude: ArrayLike,
                     v_e: ArrayLike, v_north: ArrayLike, height: float,
-                    noise: ProcessNoise) -> Array:
+                    noise: ProcessNoise, apply: ArrayLike | None = None) -> Array:
         """
         Covariance time updates over ``E`` consecutive intervals (compiled, one call).
 
-        The error state must be zero (closed loop: it is, between updates).
+        The error state must be zero (closed loop: it is, between updates). With ``apply``
+        (and sensor-error states without random walk) ``P`` itself is brought up to date
+        only after the intervals marked; in between the transitions and the noise are
+        accumulated (:func:`rins_core._filter_kernels.propagate_grouped_kernel`): the same
+        covariance to round-off at the marked epochs, for less work. A measurement update
+        needs ``P`` up to date (its epoch marked).
 
         Parameters
         ----------
@@ -475,18 +486,34 @@ class ErrorStateFilter:
         height : float, m
         noise : ProcessNoise
 
+        apply : (E,) bool array or None, the intervals after which ``P`` is needed (None:
+            all)
+
         Returns
         -------
-        (E, n) array, ``sqrt(diag P)`` after each interval
+        (E, n) array, ``sqrt(diag P)`` after each interval (NaN after those not applied)
         """
         if np.any(self.x):
             raise FilterError('time_update: the error state is not zero (feed it back first)')
         rows = np.ascontiguousarray(sums, dtype=np.float64).reshape(-1, SUMS_SIZE)
         E = rows.shape[0]
-        sigma = np.empty((E, self.layout.size))
+        sigma = np.full((E, self.layout.size), np.nan)
         if E == 0:
             return sigma
         k = self._kernel
+        if apply is not None and self._grouping:
+            mask = np.asarray(apply, dtype=np.float64).reshape(E)
+            propagate_grouped_kernel(
+                self.P, self._M, self._Q_acc, rows,
+                np.ascontiguousarray(latitude, dtype=np.float64).reshape(E),
+                np.ascontiguousarray(v_e, dtype=np.float64).reshape(E),
+                np.ascontiguousarray(v_north, dtype=np.float64).reshape(E), float(height),
+                float(duration), k.triad, k.term_i, k.term_j,
+                np.ascontiguousarray(noise.gyro_arw, dtype=np.float64),
+                np.ascontiguousarray(noise.accel_vrw, dtype=np.float64), mask, sigma)
+            return sigma
+        if not np.array_equal(self._M, np.eye(NAV_SIZE, self.layout.size)):
+            raise FilterError('time_update: grouped updates pending (apply the last one)')
         propagate_epochs_kernel(
             self.P, rows, np.ascontiguousarray(latitude, dtype=np.float64).reshape(E),
             np.ascontiguousarray(v_e, dtype=np.float64).reshape(E),
@@ -506,6 +533,8 @@ class ErrorStateFilter:
         H : (m, n) array
         R : (m, m) array, measurement noise covariance
         """
+        if not np.array_equal(self._M, np.eye(NAV_SIZE, self.layout.size)):
+            raise FilterError('update: grouped time updates pending (P is not up to date)')
         r = np.asarray(residual, dtype=np.float64).reshape(-1)
         Hm = np.asarray(H, dtype=np.float64)
         Rm = np.asarray(R, dtype=np.float64)

@@ -100,7 +100,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core._filter_kernels import SUMS_SIZE, accumulate_interval_sums
+from rins_core._filter_kernels import SUMS_SIZE, accumulate_interval_sums, dcm_into
 from rins_core._jit import jit, jit_inline
 from rins_core.earth import OMEGA_IE, radii_kernel
 from rins_core.imu_model import scale_installation_matrix
@@ -109,8 +109,6 @@ from rins_core.rotation import (
     dcm_from_quat,
     dcm_from_rotvec,
     quat_from_dcm,
-    quat_from_rotvec,
-    quat_multiply,
 )
 
 Array = NDArray[np.float64]
@@ -773,6 +771,10 @@ def strapdown_kernel(
     accel_bias = _triad_at(accel_bias_increment, 0)
     n_out = 0
     n_sums = 0
+    # The attitude before the next sample, and a scratch row, for the interval sums.
+    sums_C = np.empty((2, 9))
+    if sums_every > 0:
+        dcm_into(sums_C[0], q_m_n)
     for i in range(dtheta_m.shape[0]):
         k += 1
         # The gimbal rate steps at t_{k-1}: restate the previous increments at the new
@@ -801,10 +803,9 @@ def strapdown_kernel(
         # The three-sample form needs two previous samples (from the third sample on).
         phi = coning_rotation_vector(dtheta, dtheta_prev, dtheta_prev2,
                                      bool(coning_samples == 3 and k >= 3))
-        q_prev = q_m_n
         q_m_n = attitude_update(q_m_n, phi, zeta)
         if sums_every > 0:
-            accumulate_interval_sums(sums_acc, q_prev, q_m_n, dtheta, dv, dt, sums_full)
+            accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dt, sums_full)
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
@@ -976,8 +977,12 @@ class Strapdown:
         s = self._state
         # Zero errors leave every bit as it is (no renormalisation, no summation step).
         if np.any(phi):
-            q = quat_multiply(quat_from_rotvec(phi), s[Q])
-            s[Q] = q / np.linalg.norm(q)
+            # The kernel's stages on tuples: a few microseconds, at every filter update.
+            q = _quat_multiply(_quat_from_rotvec((float(phi[0]), float(phi[1]),
+                                                  float(phi[2]))),
+                               (float(s[QX]), float(s[QY]), float(s[QZ]), float(s[QW])))
+            norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            s[QX], s[QY], s[QZ], s[QW] = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
         s[VE] -= dv[0]
         s[VN] -= dv[1]
         # Through the compensated sums, so that their carried low-order parts stay valid.
