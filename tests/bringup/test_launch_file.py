@@ -19,7 +19,7 @@ from rclpy.node import Node
 
 from rins_bringup.cli_support import UsageError
 from rins_bringup.launcher import launch_overrides, node_command, override_params_file
-from rins_bringup.system import NODES, RECORDED_TOPICS
+from rins_bringup.system import NODES, RECORDED_TOPICS, Placement, layout, parse_instances
 from rins_ros.parameters import declare_and_validate
 
 REPO = Path(__file__).resolve().parents[2]
@@ -63,7 +63,8 @@ def _fake_launch(monkeypatch: pytest.MonkeyPatch, arguments: dict[str, str]) -> 
 
 
 def _actions(monkeypatch: pytest.MonkeyPatch, **arguments: str) -> list[Any]:
-    defaults = {'config': str(SHIPPED_CONFIG), 'rate': 'max', 'duration': '30', 'bag': ''}
+    defaults = {'config': str(SHIPPED_CONFIG), 'rate': 'max', 'duration': '30', 'bag': '',
+                'namespace': '', 'instances': ''}
     _fake_launch(monkeypatch, {**defaults, **arguments})
     namespace: dict[str, Any] = {}
     exec(compile(LAUNCH_FILE.read_text(), str(LAUNCH_FILE), 'exec'), namespace)
@@ -78,7 +79,7 @@ def test_launch_file_declares_the_arguments(monkeypatch: pytest.MonkeyPatch) -> 
     exec(compile(LAUNCH_FILE.read_text(), str(LAUNCH_FILE), 'exec'), namespace)
     entries = namespace['generate_launch_description']().args[0]
     declared = [e.args[0] for e in entries if type(e).__name__ == 'DeclareLaunchArgument']
-    assert declared == ['config', 'rate', 'duration', 'bag']
+    assert declared == ['config', 'rate', 'duration', 'bag', 'namespace', 'instances']
 
 
 def test_launch_file_starts_the_launchers_nodes_and_recorder(
@@ -89,6 +90,7 @@ def test_launch_file_starts_the_launchers_nodes_and_recorder(
     assert recorder.kwargs['package'] == 'rins_bringup'
     assert recorder.kwargs['executable'] == 'rins'
     assert recorder.kwargs['arguments'] == ['record', '--out', str(tmp_path / 'bag'),
+                                            '--progress-topic', '/imu/data_raw',
                                             '--topics', *RECORDED_TOPICS]
     started = [(n.kwargs['package'], n.kwargs['executable'], n.kwargs['name'])
                for n in nodes if n.kwargs['name'] != 'recorder']
@@ -125,7 +127,8 @@ def test_launch_file_checks_arguments_as_rins_launch_does(
 def test_launcher_command_line_passes_the_overrides_after_the_config(tmp_path: Path) -> None:
     turntable = next(n for n in NODES if n.name == 'turntable_node')
     override_file = tmp_path / 'o.yaml'
-    argv = node_command(turntable, config=Path('/tmp/x.yaml'), override_file=override_file)
+    argv = node_command(Placement(turntable), config=Path('/tmp/x.yaml'),
+                        override_file=override_file)
     assert argv[0].endswith('lib/rins_turntable/turntable_node')
     files = [argv[i + 1] for i, a in enumerate(argv) if a == '--params-file']
     assert files == ['/tmp/x.yaml', str(override_file)]
@@ -176,3 +179,25 @@ def test_a_users_node_section_cannot_defeat_the_launcher(tmp_path: Path) -> None
         probe.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_instances_share_one_time_source_each_in_its_namespace(
+        monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    actions = _actions(monkeypatch, instances='traditional,body_diagonal',
+                       bag=str(tmp_path / 'bag'))
+    nodes = {(n.kwargs.get('namespace', '/'), n.kwargs['name']): n for n in actions
+             if type(n).__name__ == 'Node'}
+    assert set(nodes) == {('/', 'recorder'), ('/', 'turntable_node'),
+                          ('/traditional', 'imu_sim_node'), ('/traditional', 'nav_node'),
+                          ('/body_diagonal', 'imu_sim_node'), ('/body_diagonal', 'nav_node')}
+    shared = [('turntable/joint_states', '/turntable/joint_states')]
+    assert nodes[('/traditional', 'nav_node')].kwargs['remappings'] == shared
+    recorded = nodes[('/', 'recorder')].kwargs['arguments']
+    assert '/traditional/imu/data_raw' in recorded and '/body_diagonal/nav/fix' in recorded
+    overrides = launch_overrides(rate=0.0, duration=30.0, with_recorder=True, system=layout(
+        instances=parse_instances('traditional,body_diagonal')))
+    assert overrides['turntable_node']['backpressure_consumers'] == (
+        'traditional/imu_sim_node,traditional/nav_node,body_diagonal/imu_sim_node,'
+        'body_diagonal/nav_node,recorder')
+    assert overrides['body_diagonal/nav_node'] == {
+        'use_sim_time': True, 'frame_prefix': 'body_diagonal', 'mount': 'body_diagonal'}

@@ -11,6 +11,10 @@
     mount_matrix: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     # C_m_p = Rz(h) Rx(p) Ry(r) from [h, p, r] in degrees, used when mount is custom_euler [deg]; default [0.0, 0.0, 0.0]
     mount_euler_deg: [0.0, 0.0, 0.0]
+    # prefix of every frame id the node publishes (ins_a gives ins_a/base_link, ins_a/imu_link; rins launch --namespace and --instances set it); empty: none; default ''
+    frame_prefix: ''
+    # publish the transforms of the frames the node knows on /tf and /tf_static; default true
+    publish_tf: true
     # geodetic latitude at t = 0 in degrees [deg]; default 30.58
     latitude_deg: 30.58
     # longitude at t = 0 in degrees [deg]; default 114.23
@@ -76,6 +80,8 @@ turntable_node:
     check_domain: true
     # wall seconds to wait, after the last sample, for the consumers to finish [s]; default 60.0
     finish_timeout_s: 60.0
+    # several IMUs on this turntable, each with its own frames: a comma list of prefix=mounting (traditional or body_diagonal), e.g. 'traditional=traditional,body_diagonal=body_diagonal'; the turntable publishes the transforms and the <prefix>/robot_description of each; empty: one, with frame_prefix and mount; default ''
+    tf_instances: ''
 
 imu_sim_node:
   ros__parameters:
@@ -132,3 +138,5 @@ nav_node:
     output_rate_hz: 1.0
     # subscribe /truth/odometry and /truth/fix and report the navigation errors (latitude, longitude, attitude) on /diagnostics; default false
     use_truth: false
+    # publish imu/data at the IMU rate: rates and specific force in base_link, with the navigated orientation, as INS drivers publish it; default true
+    publish_imu_data: true

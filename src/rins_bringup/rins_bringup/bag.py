@@ -74,8 +74,15 @@ def to_rosbags(msg: Any) -> Any:
 
 
 def serialize(msg: Any) -> bytes:
-    """CDR bytes of an rclpy message, exactly as they travel on the wire."""
+    """CDR bytes of an rclpy (or rosbags) message, exactly as they travel on the wire."""
+    if hasattr(msg, '__msgtype__'):  # already a rosbags message
+        return bytes(TYPESTORE.serialize_cdr(msg, msg.__msgtype__))
     return bytes(TYPESTORE.serialize_cdr(to_rosbags(msg), msgtype_of(msg)))
+
+
+def rosbags_message(msgtype: str, **fields: Any) -> Any:
+    """A message of the Jazzy type store (for types without an rclpy package here)."""
+    return TYPESTORE.types[msgtype](**fields)
 
 
 _KINDS = {'f8': np.dtype('<f8'), 'i4': np.dtype('<i4'), 'u4': np.dtype('<u4')}
@@ -84,7 +91,11 @@ _KINDS = {'f8': np.dtype('<f8'), 'i4': np.dtype('<i4'), 'u4': np.dtype('<u4')}
 def _set_field(msg: Any, path: str, value: Any) -> None:
     *parents, last = path.split('.')
     for part in parents:
-        msg = getattr(msg, part)
+        if part.endswith(']'):
+            name, index = part[:-1].split('[')
+            msg = getattr(msg, name)[int(index)]
+        else:
+            msg = getattr(msg, part)
     if last.endswith(']'):
         name, index = last[:-1].split('[')
         values = list(getattr(msg, name))
@@ -116,7 +127,7 @@ class CdrBatch:
                  fields: Mapping[str, tuple[str, str]]) -> None:
         self._fields = dict(fields)
         template = make_template()
-        self.msgtype = msgtype_of(template)
+        self.msgtype = getattr(template, '__msgtype__', None) or msgtype_of(template)
         base = serialize(template)
         self._template = np.frombuffer(base, dtype=np.uint8).copy()
         probe = make_template()

@@ -3,7 +3,10 @@ Write a batch run's outputs to a bag with the topics of the live system.
 
 The messages are the ones the live nodes publish (same builders in
 :mod:`rins_ros.ros_conversions`), serialised a chunk at a time by
-:class:`~rins_bringup.bag.CdrBatch`.
+:class:`~rins_bringup.bag.CdrBatch`. At the output rate the bag also holds ``/tf`` (the
+gimbal transforms from the encoder angles, and ``odom -> base_link`` from the navigation),
+and once ``/tf_static`` and ``robot_description`` (:mod:`rins_ros.turntable_model`), so a
+viewer shows the gimbals turn and the vehicle move.
 """
 
 from pathlib import Path
@@ -11,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from rins_bringup.bag import BagWriter, CdrBatch
+from rins_bringup.bag import BagWriter, CdrBatch, rosbags_message, serialize
 from rins_core.batch import OutputChunk
 from rins_core.rep103 import odometry_arrays
 from rins_core.units import DEG
@@ -22,7 +25,27 @@ from rins_ros.ros_conversions import (
     navsatfix_message,
     odometry_message,
 )
-from rins_ros.topics import IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY, TRUTH_FIX, TRUTH_ODOMETRY
+from rins_ros.topics import (
+    IMU_RAW,
+    JOINT_STATES,
+    NAV_FIX,
+    NAV_ODOMETRY,
+    ROBOT_DESCRIPTION,
+    TF,
+    TF_STATIC,
+    TRUTH_FIX,
+    TRUTH_ODOMETRY,
+)
+from rins_ros.turntable_model import (
+    BASE_LINK,
+    INNER_GIMBAL,
+    ODOM,
+    OUTER_GIMBAL,
+    TURNTABLE_BASE,
+    gimbal_transforms,
+    static_transforms,
+    urdf,
+)
 
 NAV_ODOMETRY_TOPIC = NAV_ODOMETRY.resolve()
 NAV_FIX_TOPIC = NAV_FIX.resolve()
@@ -31,7 +54,36 @@ TRUTH_FIX_TOPIC = TRUTH_FIX.resolve()
 JOINT_STATES_TOPIC = JOINT_STATES.resolve()
 IMU_TOPIC = IMU_RAW.resolve()
 TOPICS = {t.resolve(): t.msgtype
-          for t in (NAV_ODOMETRY, NAV_FIX, TRUTH_ODOMETRY, TRUTH_FIX, JOINT_STATES)}
+          for t in (NAV_ODOMETRY, NAV_FIX, TRUTH_ODOMETRY, TRUTH_FIX, JOINT_STATES, TF,
+                    TF_STATIC, ROBOT_DESCRIPTION)}
+
+_TF_EDGES = ((TURNTABLE_BASE, OUTER_GIMBAL), (OUTER_GIMBAL, INNER_GIMBAL), (ODOM, BASE_LINK))
+_TF_FIELDS = {
+    **{f'{part}{i}': (f'transforms[{i}].header.stamp.{part}', kind)
+       for i in range(3) for part, kind in (('sec', 'i4'), ('nanosec', 'u4'))},
+    **{f'q{i}{a}': (f'transforms[{i}].transform.rotation.{a}', 'f8')
+       for i in range(3) for a in ('x', 'y', 'z', 'w')},
+    **{f'p{a}': (f'transforms[2].transform.translation.{a}', 'f8') for a in ('x', 'y', 'z')},
+}
+
+
+def _tf_template(edges: tuple[tuple[str, str], ...]) -> object:
+    """A TFMessage of identity transforms along ``edges`` (rosbags types: tf2_msgs)."""
+    def stamped(parent: str, child: str) -> object:
+        return rosbags_message(
+            'geometry_msgs/msg/TransformStamped',
+            header=rosbags_message('std_msgs/msg/Header',
+                                   stamp=rosbags_message('builtin_interfaces/msg/Time', sec=0,
+                                                         nanosec=0), frame_id=parent),
+            child_frame_id=child,
+            transform=rosbags_message(
+                'geometry_msgs/msg/Transform',
+                translation=rosbags_message('geometry_msgs/msg/Vector3', x=0.0, y=0.0, z=0.0),
+                rotation=rosbags_message('geometry_msgs/msg/Quaternion', x=0.0, y=0.0, z=0.0,
+                                         w=1.0)))
+
+    return rosbags_message('tf2_msgs/msg/TFMessage',
+                           transforms=[stamped(parent, child) for parent, child in edges])
 
 _STAMP = {'sec': ('header.stamp.sec', 'i4'), 'nanosec': ('header.stamp.nanosec', 'u4')}
 _VEC = ('x', 'y', 'z')
@@ -89,12 +141,14 @@ class BatchBagSink:
     record_imu : also write /imu/data_raw, and /turntable/joint_states, at the full rate
         (from sample 0: what the live nodes publish, so ``rins nav`` can navigate the bag)
     imu_variances : per-sample (angular velocity, linear acceleration) variances (3 each)
+    C_m_p : (3, 3), the mounting: the fixed transform and the URDF of ``/tf_static`` and
+        ``robot_description``
     """
 
     def __init__(self, path: str | Path, *, period_ns: int,
                  origin: tuple[float, float, float], record_imu: bool = False,
                  imu_variances: tuple[list[float], list[float]] = ([0.0] * 3, [0.0] * 3),
-                 ) -> None:
+                 C_m_p: NDArray[np.float64] | None = None) -> None:
         self._period_ns = period_ns
         self._origin = origin
         self._record_imu = record_imu
@@ -113,6 +167,16 @@ class BatchBagSink:
                                    _FIX_FIELDS)
         self._joints = CdrBatch(lambda: joint_state_message(0, 0.0, 0.0, 0.0, 0.0),
                                 _JOINT_FIELDS)
+        self._tf = CdrBatch(lambda: _tf_template(_TF_EDGES), _TF_FIELDS)
+        mounting = np.eye(3) if C_m_p is None else np.asarray(C_m_p, dtype=np.float64)
+        fixed = static_transforms(mounting)
+        static = _tf_template(tuple((parent, child) for parent, child, _ in fixed))
+        for i, (_, _, q) in enumerate(fixed):
+            rotation = static.transforms[i].transform.rotation  # type: ignore[attr-defined]
+            rotation.x, rotation.y, rotation.z, rotation.w = (float(v) for v in q)
+        self._bag.write(TF_STATIC.resolve(), 0, serialize(static))
+        self._bag.write(ROBOT_DESCRIPTION.resolve(), 0, serialize(
+            rosbags_message(ROBOT_DESCRIPTION.msgtype, data=urdf(mounting))))
         if record_imu:
             self._bag.add_topic(IMU_TOPIC, IMU_RAW.msgtype)
             gyro_var, accel_var = imu_variances
@@ -148,9 +212,21 @@ class BatchBagSink:
             return
         stamp_ns, sec, nanosec = _stamps(out.sample, self._period_ns)
         n = len(stamp_ns)
-        self._bag.write_rows(NAV_ODOMETRY_TOPIC, stamp_ns, self._odometry(
-            self._nav_odometry, out, out.nav_latitude, out.nav_longitude, out.nav_height,
-            out.nav_C_b_n, out.nav_v_n, out.nav_w_nb_b, sec, nanosec))
+        nav_p, nav_q, nav_v, nav_w = odometry_arrays(
+            out.nav_latitude, out.nav_longitude, out.nav_height, out.nav_C_b_n, out.nav_v_n,
+            out.nav_w_nb_b, origin=self._origin)
+        self._bag.write_rows(NAV_ODOMETRY_TOPIC, stamp_ns, self._nav_odometry.serialize(
+            n, sec=sec, nanosec=nanosec,
+            px=nav_p[:, 0], py=nav_p[:, 1], pz=nav_p[:, 2], qx=nav_q[:, 0], qy=nav_q[:, 1],
+            qz=nav_q[:, 2], qw=nav_q[:, 3], vx=nav_v[:, 0], vy=nav_v[:, 1], vz=nav_v[:, 2],
+            wx=nav_w[:, 0], wy=nav_w[:, 1], wz=nav_w[:, 2]))
+        (_, _, q_outer), (_, _, q_inner) = gimbal_transforms(out.encoder_alpha, out.encoder_beta)
+        quaternions = {f'q{i}{a}': q[:, j] for i, q in enumerate((q_outer, q_inner, nav_q))
+                       for j, a in enumerate('xyzw')}
+        self._bag.write_rows(TF.resolve(), stamp_ns, self._tf.serialize(
+            n, **{f'{part}{i}': value for i in range(3)
+                  for part, value in (('sec', sec), ('nanosec', nanosec))},
+            **quaternions, px=nav_p[:, 0], py=nav_p[:, 1], pz=nav_p[:, 2]))
         self._bag.write_rows(NAV_FIX_TOPIC, stamp_ns, self._nav_fix.serialize(
             n, sec=sec, nanosec=nanosec, lat=out.nav_latitude / DEG,
             lon=out.nav_longitude / DEG, alt=out.nav_height))

@@ -15,7 +15,8 @@ messages (:mod:`rins_ros.node_main`).
 install, not in the venv that the rest of rins runs in.
 
 Arguments: ``config:=FILE``, ``rate:=1|N|max``, ``duration:=S``, ``bag:=DIR`` (empty: no
-recording).
+recording), ``namespace:=NS``, ``instances:=traditional,body_diagonal`` (as ``rins launch
+--namespace`` and ``--instances``).
 """
 
 import os
@@ -23,6 +24,7 @@ from pathlib import Path
 import tempfile
 from typing import Any
 
+from rins_bringup.cli_support import UsageError
 from rins_bringup.launcher import (
     FASTDDS_PROFILE,
     launch_overrides,
@@ -30,13 +32,15 @@ from rins_bringup.launcher import (
     override_params_file,
 )
 from rins_bringup.run_config import RunOptions, effective_parameters
-from rins_bringup.system import NODES, RECORDED_TOPICS
+from rins_bringup.system import LayoutError, layout, parse_instances
 
 ARGUMENTS = (
     ('config', '', 'params file for every node (the --params-file format)'),
     ('rate', '1', '1 (wall-paced), N (N times faster) or max'),
     ('duration', '60.0', 'simulated seconds to run'),
     ('bag', '', 'bag folder to record to (empty: no recording)'),
+    ('namespace', '', 'run the whole system under /NS, frames prefixed NS/'),
+    ('instances', '', 'several IMUs on one turntable, e.g. traditional,body_diagonal'),
 )
 
 
@@ -67,9 +71,15 @@ def launch_actions(context: Any) -> list[Any]:
     rate, duration = launch_settings(argument('rate'), argument('duration'))
     effective_parameters(config or None, RunOptions())
     bag = argument('bag')
+    try:
+        instances = argument('instances')
+        system = layout(namespace=argument('namespace'),
+                        instances=parse_instances(instances) if instances else ())
+    except LayoutError as exc:
+        raise UsageError(str(exc)) from exc
     folder = Path(tempfile.mkdtemp(prefix='rins_launch_'))
-    override_file = override_params_file(
-        launch_overrides(rate=rate, duration=duration, with_recorder=bool(bag)), folder)
+    override_file = override_params_file(launch_overrides(
+        rate=rate, duration=duration, with_recorder=bool(bag), system=system), folder)
     actions: list[Any] = []
     if not any(k in os.environ for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',
                                          'FASTDDS_DEFAULT_PROFILES_FILE')):
@@ -77,15 +87,19 @@ def launch_actions(context: Any) -> list[Any]:
                                               str(FASTDDS_PROFILE)))
     if bag:
         actions.append(Node(package='rins_bringup', executable='rins', name='recorder',
-                            arguments=['record', '--out', bag, '--topics', *RECORDED_TOPICS],
+                            arguments=['record', '--out', bag, '--progress-topic',
+                                       *system.progress_topics, '--topics', *system.recorded],
                             output='screen'))
     nodes = {}
-    for node in reversed(NODES):  # consumers before the time source
+    for placement in reversed(system.placements):  # consumers before the time source
+        node = placement.node
         parameters = ([Path(config)] if config else []) + [override_file]
-        nodes[node.name] = Node(package=node.package, executable=node.executable,
-                                name=node.name, parameters=parameters, output='screen')
-        actions.append(nodes[node.name])
+        nodes[placement.full_name] = Node(
+            package=node.package, executable=node.executable, name=node.name,
+            namespace='/' + placement.namespace, remappings=list(placement.remaps),
+            parameters=parameters, output='screen')
+        actions.append(nodes[placement.full_name])
     actions.append(RegisterEventHandler(OnProcessExit(
-        target_action=nodes['turntable_node'],
+        target_action=nodes[system.time_source.full_name],
         on_exit=[EmitEvent(event=Shutdown(reason='rins: the time source has finished'))])))
     return actions

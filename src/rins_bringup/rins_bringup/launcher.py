@@ -33,7 +33,7 @@ import time
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, parse_rate
 from rins_bringup.recorder import add_split_options, split_options
 from rins_bringup.run_config import RunOptions, effective_parameters
-from rins_bringup.system import NODES, RECORDED_TOPICS, NodeDescription
+from rins_bringup.system import NODES, Layout, LayoutError, Placement, layout, parse_instances
 
 STOP_TIMEOUT_S = 20.0
 
@@ -97,17 +97,22 @@ class Child:
     process: subprocess.Popen[bytes]
 
 
-def node_command(node: NodeDescription, *, config: Path | None,
+def node_command(placement: Placement, *, config: Path | None,
                  override_file: Path | None) -> list[str]:
     """
-    The command line of one node: the executable, the user's params file, the overrides.
+    The command line of one node: the executable, its place, the params files.
 
-    The overrides come as a second params file keyed by the node's full name: a later
-    params file wins over an earlier one, whereas ``-p`` (a ``/**`` entry) would lose to a
-    ``<node>:`` section of the user's file.
+    The launcher's parameters come as a second params file keyed by the node's full name: a
+    later params file wins over an earlier one, whereas ``-p`` (a ``/**`` entry) would lose
+    to a ``<node>:`` section of the user's file.
     """
+    node = placement.node
     argv = [str(resolve_executable(node.package, node.executable)), '--ros-args',
             '-r', f'__node:={node.name}']
+    if placement.namespace:
+        argv += ['-r', f'__ns:=/{placement.namespace}']
+    for source, target in placement.remaps:
+        argv += ['-r', f'{source}:={target}']
     if config is not None:
         argv += ['--params-file', str(config)]
     if override_file is not None:
@@ -157,25 +162,29 @@ def with_fastdds_profile(env: dict[str, str]) -> dict[str, str]:
     return env
 
 
-def launch_overrides(*, rate: float, duration: float, with_recorder: bool
-                     ) -> dict[str, dict[str, object]]:
+def launch_overrides(*, rate: float, duration: float, with_recorder: bool,
+                     system: Layout | None = None) -> dict[str, dict[str, object]]:
     """
-    The parameters the launcher sets per node, on top of the params file.
+    The parameters the launcher sets per node (by full name), on top of the params file.
 
     ``ros2 launch rins_bringup rins.launch.py`` sets the same (through
-    :mod:`rins_bringup.launch_description`). They are not in the shipped config: the
-    launcher owns them.
+    :mod:`rins_bringup.launch_description`). The pacing and back-pressure ones are not in
+    the shipped config: the launcher owns them.
     """
-    consumers = ['imu_sim_node', 'nav_node'] + (['recorder'] if with_recorder else [])
-    return {
-        'turntable_node': {
+    system = system or layout()
+    consumers = [p.full_name for p in system.consumers] + (
+        ['recorder'] if with_recorder else [])
+    overrides: dict[str, dict[str, object]] = {
+        system.time_source.full_name: {
             'real_time_factor': float(rate), 'duration_s': float(duration),
             'wait_for_subscribers': len(consumers),
             'backpressure_consumers': ','.join(consumers),
+            **system.time_source.parameters,
         },
-        'imu_sim_node': {'use_sim_time': True},
-        'nav_node': {'use_sim_time': True},
     }
+    for placement in system.consumers:
+        overrides[placement.full_name] = {'use_sim_time': True, **placement.parameters}
+    return overrides
 
 
 class Launcher:
@@ -183,7 +192,9 @@ class Launcher:
 
     def __init__(self, *, config: Path | None, rate: float, duration: float,
                  bag: Path | None, env: dict[str, str],
-                 recorder_options: list[str] | None = None) -> None:
+                 recorder_options: list[str] | None = None,
+                 system: Layout | None = None) -> None:
+        self.system = system or layout()
         self.config = config
         self.rate = rate
         self.duration = duration
@@ -198,15 +209,16 @@ class Launcher:
         """Recorder first (it must listen before anything is published), then the nodes."""
         if self.bag is not None:
             argv = [sys.executable, '-m', 'rins_bringup.cli', 'record', '--out', str(self.bag),
-                    *self.recorder_options, '--topics', *RECORDED_TOPICS]
+                    *self.recorder_options, '--progress-topic', *self.system.progress_topics,
+                    '--topics', *self.system.recorded]
             self._spawn('recorder', argv)
         overrides = launch_overrides(rate=self.rate, duration=self.duration,
-                                     with_recorder=self.bag is not None)
+                                     with_recorder=self.bag is not None, system=self.system)
         self._folder = tempfile.TemporaryDirectory(prefix='rins_launch_')
         override_file = override_params_file(overrides, Path(self._folder.name))
-        for node in reversed(NODES):  # consumers before the time source
-            self._spawn(node.name, node_command(node, config=self.config,
-                                                override_file=override_file))
+        for placement in reversed(self.system.placements):  # consumers before the time source
+            self._spawn(placement.full_name, node_command(placement, config=self.config,
+                                                          override_file=override_file))
 
     def _spawn(self, name: str, argv: list[str]) -> None:
         print(f'rins launch: starting {name}: {" ".join(argv)}', file=sys.stderr)
@@ -249,7 +261,8 @@ class Launcher:
     def watch(self) -> int:
         """Wait for the end of the run, a crash or a signal; stop everything; exit status."""
         status = 0
-        time_source = next(c for c in self.children if c.name == 'turntable_node')
+        time_source = next(c for c in self.children
+                           if c.name == self.system.time_source.full_name)
         while True:
             if self._stop_requested is not None:
                 print(f'rins launch: {signal.Signals(self._stop_requested).name}: stopping',
@@ -259,7 +272,7 @@ class Launcher:
             crashed = [c for c in self.children if c.process.poll() not in (None, 0)]
             if crashed:
                 for c in crashed:
-                    why = EXIT_MEANING.get((c.name, c.process.returncode), '')
+                    why = EXIT_MEANING.get((c.name.rsplit('/', 1)[-1], c.process.returncode), '')
                     print(f'rins launch: {c.name} exited with status {c.process.returncode}'
                           + (f' ({why})' if why else '') + '; stopping the system',
                           file=sys.stderr)
@@ -311,11 +324,22 @@ def launch_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bag', metavar='DIR', help='record every topic to this new bag')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID (default: the environment, else 0)')
+    parser.add_argument('--namespace', metavar='NS', default='',
+                        help='run the whole system under /NS, frames prefixed NS/')
+    parser.add_argument('--instances', metavar='LIST', default='',
+                        help='several IMUs on one turntable: e.g. traditional,body_diagonal '
+                        '(or a=traditional,b=body_diagonal): per instance an IMU simulator '
+                        'and a navigator under /<instance>, frames <instance>/...')
     add_split_options(parser)
 
 
 def launch_run(args: argparse.Namespace) -> int:
     rate, duration = launch_settings(args.rate, args.duration)
+    try:
+        system = layout(namespace=args.namespace,
+                        instances=parse_instances(args.instances) if args.instances else ())
+    except LayoutError as exc:
+        raise UsageError(str(exc)) from exc
     config = Path(args.config) if args.config else None
     # The same validation the nodes and the batch runner apply, before anything starts.
     effective_parameters(config, RunOptions())
@@ -339,7 +363,7 @@ def launch_run(args: argparse.Namespace) -> int:
                          + '; '.join(others) + '): stop it, or run with --domain-id N')
     env = with_fastdds_profile(dict(os.environ))
     launcher = Launcher(config=config, rate=rate, duration=duration, bag=bag, env=env,
-                        recorder_options=recorder_options)
+                        recorder_options=recorder_options, system=system)
     signal.signal(signal.SIGINT, launcher.request_stop)
     signal.signal(signal.SIGTERM, launcher.request_stop)
     launcher.start()

@@ -36,6 +36,7 @@ import time
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from rins_bringup.bag import RECORDER_CHUNK_BYTES, STORAGES, TYPESTORE, BagWriter, DiskSpaceError
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
@@ -45,6 +46,7 @@ from rins_ros.topics import (
     IMU_RAW,
     JOINT_STATES,
     LOSSLESS,
+    contract_topic,
     contract_type,
     message_class,
     recorded_topics,
@@ -58,20 +60,41 @@ FLUSH_PERIOD_S = 0.5
 _STAMP = struct.Struct('<iI')  # sec, nanosec right after the 4-byte CDR encapsulation
 
 
-def stamp_is_first_field(msgtype: str) -> bool:
-    """Whether a type begins with a Header or a Time (so the stamp sits at bytes 4..12)."""
+_STAMPED = ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
+
+
+def _first_field_type(msgtype: str) -> tuple[str | None, bool]:
+    """The type name of a message's first field, and whether it is a sequence of it."""
     fields = TYPESTORE.fielddefs[msgtype][1]
     if not fields:
-        return False
-    first = fields[0][1]
-    nested = first[1] if isinstance(first, tuple) and len(first) > 1 else None
-    name = nested[0] if isinstance(nested, tuple) else nested
-    return name in ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
+        return None, False
+    kind, detail = fields[0][1][0], fields[0][1][1]
+    if kind == 4 and isinstance(detail, tuple):  # a sequence: (element, bound)
+        element = detail[0]
+        name = element[1] if isinstance(element, tuple) else element
+        return (name[0] if isinstance(name, tuple) else name), True
+    return (detail[0] if isinstance(detail, tuple) else detail), False
 
 
-def stamp_of(data: bytes) -> int:
-    """Header stamp (ns) of a serialised message whose first field is a Header or Time."""
-    sec, nanosec = _STAMP.unpack_from(data, 4)
+def stamp_offset(msgtype: str) -> int | None:
+    """
+    Where a serialised message carries its stamp, or None if it has none.
+
+    At bytes 4..12 for a type that begins with a Header or a Time; at 8..16 for a sequence of
+    stamped messages (``tf2_msgs/TFMessage``: the first transform's), when not empty.
+    """
+    first, sequence = _first_field_type(msgtype)
+    if first in _STAMPED and not sequence:
+        return 4
+    if sequence and first is not None and first in TYPESTORE.fielddefs and \
+            _first_field_type(first) == ('std_msgs/msg/Header', False):
+        return 8
+    return None
+
+
+def stamp_of(data: bytes, offset: int = 4) -> int:
+    """The stamp (ns) of a serialised message at ``offset`` (see :func:`stamp_offset`)."""
+    sec, nanosec = _STAMP.unpack_from(data, offset)
     return sec * 1_000_000_000 + nanosec
 
 
@@ -84,12 +107,14 @@ class Recorder(Node):
     topics : topic names; types from the contract, else from the graph
     out : bag directory (must not exist)
     storage : 'mcap' or 'sqlite3'
-    progress_topic : report the stamps recorded on this topic on /rins/progress as
+    progress_topics : report on /rins/progress the stamp that these topics have all been
+        recorded up to (several: one per instance of the IMU), as
         ``recorder`` (the time source's back-pressure)
     """
 
     def __init__(self, topics: Sequence[str], out: str | Path, *, storage: str = 'mcap',
-                 progress_topic: str | None = IMU_RAW.resolve(), name: str = 'rins_recorder',
+                 progress_topics: Sequence[str] = (IMU_RAW.resolve(),),
+                 name: str = 'rins_recorder',
                  max_bag_size: int = 0, max_bag_duration_ns: int = 0,
                  min_free_bytes: int = 0, **kwargs: object) -> None:
         super().__init__(name, **kwargs)  # type: ignore[arg-type]
@@ -98,17 +123,18 @@ class Recorder(Node):
                               max_bag_duration_ns=max_bag_duration_ns,
                               chunk_bytes=RECORDER_CHUNK_BYTES, min_free_bytes=min_free_bytes)
         self.failure: str | None = None
+        self._newest = 0
         """Why the recorder stopped by itself (the disk filled), None while it records."""
         self._topics = list(dict.fromkeys(topics))
         self._types: dict[str, str] = {}
         self._subscribed: set[str] = set()
         self._subs: list[object] = []
         self._counts: dict[str, int] = {}
-        self._progress_topic = progress_topic
+        self._progress_stamps: dict[str, int] = {t: -1 for t in progress_topics}
         # Ready only once it also listens to the time source's topic, subscribed last.
         self._progress = ProgressReporter(
             self, 'recorder', ready_check=lambda: TIME_SOURCE_TOPIC in self._subscribed
-        ) if progress_topic else None
+        ) if progress_topics else None
         self._closed = False
         self._timer = self.create_timer(0.02, self._subscribe_pending)
         self._flush_timer = self.create_timer(FLUSH_PERIOD_S, self._flush)
@@ -131,11 +157,18 @@ class Recorder(Node):
     def _subscribe(self, topic: str, msgtype: str) -> None:
         self._types[topic] = msgtype
         self._bag.add_topic(topic, msgtype)
-        with_stamp = stamp_is_first_field(msgtype)
+        offset = stamp_offset(msgtype)
         self._counts[topic] = 0
 
-        def on_message(data: bytes, topic: str = topic, with_stamp: bool = with_stamp) -> None:
-            stamp = stamp_of(data) if with_stamp else self.get_clock().now().nanoseconds
+        def on_message(data: bytes, topic: str = topic, offset: int | None = offset) -> None:
+            # Bag time is the message's stamp; a message without one (robot_description, an
+            # empty TFMessage) gets the newest stamp recorded so far, so the bag stays in
+            # simulated time.
+            if offset is not None and len(data) >= offset + 8:
+                stamp = stamp_of(data, offset)
+                self._newest = max(self._newest, stamp)
+            else:
+                stamp = self._newest
             if not self._closed:
                 try:
                     self._bag.write(topic, stamp, data)
@@ -143,11 +176,20 @@ class Recorder(Node):
                     self._stop_recording(str(exc))
                     return
                 self._counts[topic] += 1
-                if self._progress is not None and topic == self._progress_topic:
-                    self._progress.report(stamp)
+                if self._progress is not None and topic in self._progress_stamps:
+                    self._progress_stamps[topic] = stamp
+                    self._progress.report(min(self._progress_stamps.values()))
 
+        # Latched topics (/tf_static, robot_description) are subscribed transient-local, so a
+        # message sent before the match still arrives.
+        known = contract_topic(topic)
+        qos = LOSSLESS
+        if known is not None and known.qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
+            qos = QoSProfile(depth=LOSSLESS.depth, reliability=LOSSLESS.reliability,
+                             history=LOSSLESS.history,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._subs.append(self.create_subscription(
-            message_class(msgtype), topic, on_message, LOSSLESS, raw=True))
+            message_class(msgtype), topic, on_message, qos, raw=True))
         self._subscribed.add(topic)
 
     def _subscribe_pending(self) -> None:
@@ -194,9 +236,10 @@ def record_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', required=True, metavar='DIR', help='bag directory to create')
     parser.add_argument('--storage', choices=STORAGES, default='mcap',
                         help='storage plugin (default mcap)')
-    parser.add_argument('--progress-topic', default=IMU_RAW.resolve(),
-                        help='report progress of this topic on /rins/progress for the time '
-                        "source's back-pressure ('' for none)")
+    parser.add_argument('--progress-topic', nargs='+', default=[IMU_RAW.resolve()],
+                        metavar='TOPIC',
+                        help='report how far these topics are recorded on /rins/progress, '
+                        "for the time source's back-pressure ('' for none)")
     add_split_options(parser)
 
 
@@ -235,7 +278,8 @@ def record_run(args: argparse.Namespace) -> int:
     writer_options = split_options(args)
     stop = init_without_signal_handlers(['rins', *getattr(args, 'ros_args', [])])
     recorder = Recorder(args.topics, out, storage=args.storage,
-                        progress_topic=args.progress_topic or None, **writer_options)
+                        progress_topics=[t for t in args.progress_topic if t],
+                        **writer_options)
     executor = SingleThreadedExecutor()
     executor.add_node(recorder)
     started = time.monotonic()

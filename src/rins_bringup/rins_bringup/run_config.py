@@ -14,8 +14,6 @@ from typing import Any
 from rins_bringup.params_file import WILDCARD, load_params_file
 from rins_core.batch import RunConfig
 from rins_core.config import (
-    IMU_SIM_PARAMS,
-    NAV_PARAMS,
     calibration_from_params,
     imu_errors_from_params,
     mounting_from_params,
@@ -25,13 +23,13 @@ from rins_core.config import (
 from rins_core.params import ConfigError, ParamSpec, validate_params
 from rins_core.schedule import check_sample_rate
 from rins_core.trajectory import scenario_from_params
-from rins_ros.live_params import TURNTABLE_NODE_PARAMS
+from rins_ros.live_params import IMU_SIM_NODE_PARAMS, NAV_NODE_PARAMS, TURNTABLE_NODE_PARAMS
 from rins_ros.scheme_files import load_scheme
 
 NODE_SPECS: dict[str, tuple[ParamSpec, ...]] = {
     'turntable_node': TURNTABLE_NODE_PARAMS,
-    'imu_sim_node': IMU_SIM_PARAMS,
-    'nav_node': NAV_PARAMS,
+    'imu_sim_node': IMU_SIM_NODE_PARAMS,
+    'nav_node': NAV_NODE_PARAMS,
 }
 
 
@@ -87,8 +85,8 @@ def effective_parameters(config: str | Path | None, options: RunOptions
     raw = node_sections(config)
     _override(raw['turntable_node'], 'scheme', options.scheme)
     _override(raw['turntable_node'], 'rate_hz', options.rate_hz)
-    _override(raw['imu_sim_node'], 'mount', options.mount)
-    _override(raw['nav_node'], 'mount', options.mount)
+    for node in ('turntable_node', 'imu_sim_node', 'nav_node'):
+        _override(raw[node], 'mount', options.mount)
     _override(raw['imu_sim_node'], 'errors', options.errors)
     _override(raw['imu_sim_node'], 'seed', options.seed)
     _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
@@ -107,10 +105,11 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
     """
     params = effective_parameters(config, options)
     tt, imu, nav = params['turntable_node'], params['imu_sim_node'], params['nav_node']
-    if imu['mount'] != nav['mount'] or imu['mount_matrix'] != nav['mount_matrix'] \
-            or imu['mount_euler_deg'] != nav['mount_euler_deg']:
-        raise ConfigError('imu_sim_node.mount and nav_node.mount differ; put the mounting in '
-                          f'the {WILDCARD} section so both nodes share it')
+    mounting = ('mount', 'mount_matrix', 'mount_euler_deg')
+    if any(imu[k] != nav[k] or imu[k] != tt[k] for k in mounting):
+        raise ConfigError('turntable_node, imu_sim_node and nav_node have different '
+                          f'mountings; put the mounting in the {WILDCARD} section so all '
+                          'share it')
     rate_hz = float(tt['rate_hz'])
     sample_period_ns(rate_hz, name='turntable_node.rate_hz')
     if options.hours is not None and not options.hours > 0:

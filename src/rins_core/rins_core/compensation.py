@@ -167,6 +167,32 @@ class GimbalRateSteps:
         return changes
 
 
+def vehicle_imu_b(
+    w_im_m: ArrayLike, f_m: ArrayLike, alpha: ArrayLike, beta: ArrayLike,
+    alpha_rate: ArrayLike, beta_rate: ArrayLike, C_m_p: ArrayLike,
+) -> tuple[Array, Array]:
+    """
+    What an IMU fixed to the vehicle would read: ``w_ib_b`` and ``f_b``, from the turning IMU.
+
+    ``w_im = w_ib + w_bp`` (the IMU is fixed to ``p``), so
+    ``w_ib_b = C_m_b w_im_m - C_p_b w_bp_p``; the specific force at the turntable's centre
+    (no lever arm) is ``f_b = C_m_b f_m``. Rates as in :func:`vehicle_rate_b` (those that
+    hold over the sample interval).
+
+    Returns
+    -------
+    w_ib_b : (..., 3) rad/s
+    f_b : (..., 3) m/s^2
+    """
+    C_pb = C_p_b(alpha, beta)
+    C_mb = C_pb @ np.asarray(C_m_p, dtype=np.float64)
+    w_bp = np.einsum('...ij,...j->...i', C_pb, w_bp_p(beta, alpha_rate, beta_rate))
+    w_ib_b: Array = np.einsum('...ij,...j->...i', C_mb, np.asarray(w_im_m,
+                                                                   dtype=np.float64)) - w_bp
+    f_b: Array = np.einsum('...ij,...j->...i', C_mb, np.asarray(f_m, dtype=np.float64))
+    return w_ib_b, f_b
+
+
 def vehicle_rate_b(
     w_im_m: ArrayLike, C_m_n: ArrayLike, w_in_n: ArrayLike, alpha: ArrayLike, beta: ArrayLike,
     alpha_rate: ArrayLike, beta_rate: ArrayLike, C_m_p: ArrayLike,

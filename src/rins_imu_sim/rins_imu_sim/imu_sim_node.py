@@ -23,7 +23,6 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
 from rins_core.config import (
-    IMU_SIM_PARAMS,
     NANOSECONDS_PER_SECOND,
     imu_errors_from_params,
     mounting_from_params,
@@ -35,9 +34,10 @@ from rins_core.params import ParamError
 from rins_core.rep103 import odometry_arrays
 from rins_core.trajectory import scenario_from_params
 from rins_core.units import DEG
+from rins_ros.live_params import IMU_SIM_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
-from rins_ros.progress import ProgressReporter
+from rins_ros.progress import ProgressReporter, full_name
 from rins_ros.ros_conversions import (
     IMU_FRAME,
     TRUTH_COVARIANCE_36,
@@ -58,6 +58,7 @@ from rins_ros.topics import (
     TRUTH_FIX,
     TRUTH_ODOMETRY,
 )
+from rins_ros.turntable_model import frame
 
 NODE_NAME = 'imu_sim_node'
 
@@ -84,7 +85,7 @@ class ImuSimNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__(NODE_NAME, **kwargs)  # type: ignore[arg-type]
-        params = declare_and_validate(self, IMU_SIM_PARAMS)
+        params = declare_and_validate(self, IMU_SIM_NODE_PARAMS)
         try:
             self._mount, self._C_m_p = mounting_from_params(params)
             self._scenario = scenario_from_params(params, section=NODE_NAME)
@@ -97,6 +98,7 @@ class ImuSimNode(Node):
             raise ParamError(text if text.startswith(NODE_NAME + '.')
                              else f'{NODE_NAME}.{text}') from exc
         self._selection = str(params['errors'])
+        self._frame_prefix = str(params['frame_prefix'])
         self._publish_increments = bool(params['publish_increments'])
         lat0, lon0, h0 = self._scenario.position(0.0)
         self._origin = (float(lat0), float(lon0), float(h0))
@@ -122,7 +124,7 @@ class ImuSimNode(Node):
             self._dtheta_pub = self.create_publisher(Vector3Stamped, IMU_DTHETA.name,
                                                      IMU_DTHETA.qos)
             self._dv_pub = self.create_publisher(Vector3Stamped, IMU_DV.name, IMU_DV.qos)
-        self._progress = ProgressReporter(self, self.get_name())
+        self._progress = ProgressReporter(self, full_name(self))
         self._reported_ns = -1
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
                                  JOINT_STATES.qos)
@@ -215,10 +217,11 @@ class ImuSimNode(Node):
         chunk = truth.increments_at_ticks(k - 1, [start[0], end[0]], [start[1], end[1]])
         dtheta, dv = injector.apply(chunk.dtheta_m, chunk.dv_m)
         self._imu_pub.publish(imu_message(stamp_ns, dtheta[0] / dt, dv[0] / dt,
-                                          self._gyro_var, self._accel_var))
+                                          self._gyro_var, self._accel_var,
+                                          frame_prefix=self._frame_prefix))
         if self._publish_increments:
-            self._dtheta_pub.publish(vector3_stamped(stamp_ns, dtheta[0]))
-            self._dv_pub.publish(vector3_stamped(stamp_ns, dv[0]))
+            self._dtheta_pub.publish(vector3_stamped(stamp_ns, dtheta[0], self._frame_prefix))
+            self._dv_pub.publish(vector3_stamped(stamp_ns, dv[0], self._frame_prefix))
         self._publish_truth(stamp_ns)
         self._samples += 1
         if stamp_ns >= self._next_diag_ns:
@@ -233,10 +236,12 @@ class ImuSimNode(Node):
         p, q, v, w = odometry_arrays(lat, lon, h, sc.C_b_n(t), sc.velocity_n(t), sc.w_nb_b(t),
                                      origin=self._origin)
         self._odom_pub.publish(odometry_message(stamp_ns, p[0], q[0], v[0], w[0],
-                                                TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36))
+                                                TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36,
+                                                frame_prefix=self._frame_prefix))
         self._fix_pub.publish(navsatfix_message(stamp_ns, float(lat[0] / DEG),
                                                 float(lon[0] / DEG), float(h[0]),
-                                                (0.0, 0.0, 0.0)))
+                                                (0.0, 0.0, 0.0),
+                                                frame_prefix=self._frame_prefix))
 
     def _status(self) -> dict[str, object]:
         return {
@@ -261,11 +266,11 @@ class ImuSimNode(Node):
         self._publish_diagnostics(max(stamp_ns, 0))
 
 
-def vector3_stamped(stamp_ns: int, vector: np.ndarray) -> Vector3Stamped:
+def vector3_stamped(stamp_ns: int, vector: np.ndarray, frame_prefix: str = '') -> Vector3Stamped:
     """An increment as ``geometry_msgs/Vector3Stamped`` in ``imu_link``."""
     msg = Vector3Stamped()
     msg.header.stamp = time_from_ns(stamp_ns)
-    msg.header.frame_id = IMU_FRAME
+    msg.header.frame_id = frame(frame_prefix, IMU_FRAME)
     msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in vector)
     return msg
 

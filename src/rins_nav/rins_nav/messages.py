@@ -8,16 +8,23 @@ tool builds byte-for-byte what the node publishes without ROS running.
 import copy
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import NavSatFix, NavSatStatus
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
+from rins_core.rep103 import C_BASELINK_B, ros_orientation_enu_flu, vector_b_to_base_link
 from rins_nav.navigator import Navigator, NavSolution, StreamIssue, degrees
 from rins_ros.ros_conversions import (
     diagnostic_array,
+    imu_data_message,
     navsatfix_message,
     odometry_message,
     time_from_ns,
+    transform_message,
 )
+from rins_ros.turntable_model import BASE_LINK, ODOM, frame
 
 DIAGNOSTIC_NAME = 'nav'
 OK = 0
@@ -26,20 +33,68 @@ ERROR = 2
 
 
 def solution_messages(
-    navigator: Navigator, solution: NavSolution
+    navigator: Navigator, solution: NavSolution, *, frame_prefix: str = '',
 ) -> list[tuple[int, Odometry, NavSatFix]]:
     """``/nav/odometry`` and ``/nav/fix`` of each output sample, with its stamp (ns)."""
+    solution = solution.outputs()
     if len(solution) == 0:
         return []
     position, orientation, linear, angular = navigator.odometry(solution)
     latitude_deg, longitude_deg = degrees(solution.latitude), degrees(solution.longitude)
     return [
         (int(stamp),
-         odometry_message(int(stamp), position[i], orientation[i], linear[i], angular[i]),
+         odometry_message(int(stamp), position[i], orientation[i], linear[i], angular[i],
+                          frame_prefix=frame_prefix),
          navsatfix_message(int(stamp), float(latitude_deg[i]), float(longitude_deg[i]),
-                           float(solution.height[i])))
+                           float(solution.height[i]), frame_prefix=frame_prefix))
         for i, stamp in enumerate(solution.stamp_ns.tolist())
     ]
+
+
+def imu_data_messages(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,
+                      linear_acceleration_covariance_m: ArrayLike, *, frame_prefix: str = ''
+                      ) -> list[Imu]:
+    """
+    ``imu/data`` of every sample of ``solution``: the IMU as a vehicle-fixed one would read it.
+
+    Rates and specific force in ``base_link`` (interval means), the orientation of
+    ``base_link`` in ENU from the navigation, and the covariances of ``imu/data_raw`` turned
+    from ``imu_link`` into ``base_link`` (``R S R^T`` with ``R = C_baselink_m``).
+    """
+    if len(solution) == 0:
+        return []
+    orientation = ros_orientation_enu_flu(solution.C_b_n)
+    w = vector_b_to_base_link(solution.w_ib_b)
+    a = vector_b_to_base_link(solution.f_b)
+    R = C_BASELINK_B.T @ solution.C_m_b
+
+    def rotate(covariance_m: ArrayLike) -> NDArray[np.float64]:
+        S = np.asarray(covariance_m, dtype=np.float64).reshape(3, 3)
+        rotated: NDArray[np.float64] = np.einsum('nij,jk,nlk->nil', R, S, R).reshape(-1, 9)
+        return rotated
+
+    w_cov = rotate(angular_velocity_covariance_m)
+    a_cov = rotate(linear_acceleration_covariance_m)
+    return [imu_data_message(int(stamp), orientation[i], w[i], a[i], w_cov[i], a_cov[i],
+                             frame_prefix=frame_prefix)
+            for i, stamp in enumerate(solution.stamp_ns.tolist())]
+
+
+def odom_transforms(navigator: Navigator, solution: NavSolution, *, frame_prefix: str = ''
+                    ) -> list[TransformStamped]:
+    """``odom -> base_link`` of each output sample: the navigated pose, for ``/tf``."""
+    solution = solution.outputs()
+    if len(solution) == 0:
+        return []
+    position, orientation, _, _ = navigator.odometry(solution)
+    parent, child = frame(frame_prefix, ODOM), frame(frame_prefix, BASE_LINK)
+    out = []
+    for i, stamp in enumerate(solution.stamp_ns.tolist()):
+        msg = transform_message(int(stamp), parent, child, orientation[i])
+        t = msg.transform.translation
+        t.x, t.y, t.z = (float(v) for v in position[i])
+        out.append(msg)
+    return out
 
 
 def no_fix_message(stamp_ns: int, last_fix: NavSatFix | None) -> NavSatFix:

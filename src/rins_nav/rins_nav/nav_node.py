@@ -10,33 +10,40 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
+from tf2_msgs.msg import TFMessage
 
-from rins_core.config import NAV_PARAMS, mounting_from_params
+from rins_core.config import mounting_from_params
 from rins_core.rep103 import C_b_n_from_ros_orientation, vector_base_link_to_b
 from rins_core.units import DEG
 from rins_nav.messages import (
     DIAGNOSTIC_NAME,
+    imu_data_messages,
     issue_diagnostic,
     no_fix_message,
+    odom_transforms,
     solution_messages,
     status_diagnostic,
 )
 from rins_nav.navigator import Navigator, TruthComparer, degrees, navigator_from_params
+from rins_ros.live_params import NAV_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
-from rins_ros.progress import ProgressReporter
+from rins_ros.progress import ProgressReporter, full_name
 from rins_ros.ros_conversions import (
     diagnostic_array,
     imu_vectors,
     joint_state_values,
     ns_from_time,
+    tf_message,
 )
 from rins_ros.topics import (
     DIAGNOSTICS,
+    IMU_DATA,
     IMU_RAW,
     JOINT_STATES,
     NAV_FIX,
     NAV_ODOMETRY,
+    TF,
     TRUTH_FIX,
     TRUTH_ODOMETRY,
 )
@@ -57,15 +64,24 @@ class NavNode(Node):
 
     def __init__(self, **kwargs: object) -> None:
         super().__init__('nav_node', **kwargs)  # type: ignore[arg-type]
-        params = declare_and_validate(self, NAV_PARAMS)
+        params = declare_and_validate(self, NAV_NODE_PARAMS)
         self._mount = mounting_from_params(params)[0]
-        self._navigator = navigator_from_params(params, section=self.get_name())
+        self._frame_prefix = str(params['frame_prefix'])
+        self._publish_imu_data = bool(params['publish_imu_data'])
+        self._navigator = navigator_from_params(params, section=self.get_name(),
+                                                every_sample=self._publish_imu_data)
+        # Covariances of imu/data_raw (constant: the noise model), turned into base_link.
+        self._imu_covariance = ([0.0] * 9, [0.0] * 9)
         self._published = 0
         self._last_fix: NavSatFix | None = None
         self._no_fix_sent = False
         self._odometry_pub = self.create_publisher(Odometry, NAV_ODOMETRY.name,
                                                    NAV_ODOMETRY.qos)
         self._fix_pub = self.create_publisher(NavSatFix, NAV_FIX.name, NAV_FIX.qos)
+        self._imu_data_pub = self.create_publisher(Imu, IMU_DATA.name, IMU_DATA.qos) \
+            if self._publish_imu_data else None
+        self._tf_pub = self.create_publisher(TFMessage, TF.name, TF.qos) \
+            if params['publish_tf'] else None
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
                                                DIAGNOSTICS.qos)
         # Every sample matters (a lost one ends the navigation): lossless inputs.
@@ -73,7 +89,7 @@ class NavNode(Node):
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
                                  JOINT_STATES.qos)
         # Back-pressure of the live system: tell the time source how far the navigation is.
-        self._progress = ProgressReporter(self, self.get_name())
+        self._progress = ProgressReporter(self, full_name(self))
         self._reported_ns = -1
         self._truth: TruthComparer | None = None
         if params['use_truth']:
@@ -92,6 +108,8 @@ class NavNode(Node):
 
     def _on_imu(self, msg: Imu) -> None:
         stamp_ns, w, a = imu_vectors(msg)
+        self._imu_covariance = (msg.angular_velocity_covariance,
+                                msg.linear_acceleration_covariance)
         self._navigator.add_imu(stamp_ns, w, a)
         self._advance(stamp_ns)
 
@@ -136,11 +154,20 @@ class NavNode(Node):
             else:
                 self.get_logger().warning(issue.text)
             self._diag_pub.publish(issue_diagnostic(stamp_ns, issue, nav.samples))
-        for _, odometry, fix in solution_messages(nav, solution):
+        if self._imu_data_pub is not None:
+            for imu in imu_data_messages(solution, *self._imu_covariance,
+                                         frame_prefix=self._frame_prefix):
+                self._imu_data_pub.publish(imu)
+        for _, odometry, fix in solution_messages(nav, solution,
+                                                  frame_prefix=self._frame_prefix):
             self._odometry_pub.publish(odometry)
             self._fix_pub.publish(fix)
             self._last_fix = fix
             self._published += 1
+        if self._tf_pub is not None:
+            transforms = odom_transforms(nav, solution, frame_prefix=self._frame_prefix)
+            if transforms:
+                self._tf_pub.publish(tf_message(transforms))
         if nav.halted and not self._no_fix_sent:
             # Consumers that only read /nav/fix must learn that the position is gone.
             self._no_fix_sent = True
@@ -154,11 +181,12 @@ class NavNode(Node):
         if self._truth is not None and len(solution):
             self._truth.add_solution(solution)
             self._publish_errors()
-        if len(solution):
-            self._diag_pub.publish(status_diagnostic(int(solution.stamp_ns[-1]), nav, {
+        outputs = solution.outputs()
+        if len(outputs):  # a status at the output rate, not per IMU sample
+            self._diag_pub.publish(status_diagnostic(int(outputs.stamp_ns[-1]), nav, {
                 'outputs': self._published,
-                'latitude_deg': float(degrees(solution.latitude[-1:])[0]),
-                'longitude_deg': float(degrees(solution.longitude[-1:])[0]),
+                'latitude_deg': float(degrees(outputs.latitude[-1:])[0]),
+                'longitude_deg': float(degrees(outputs.longitude[-1:])[0]),
             }))
 
 

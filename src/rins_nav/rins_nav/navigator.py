@@ -37,6 +37,7 @@ from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
     vehicle_attitude,
+    vehicle_imu_b,
     vehicle_rate_b,
 )
 from rins_core.config import calibration_from_params, mounting_from_params
@@ -108,6 +109,11 @@ class NavSolution:
     C_b_n : (M, 3, 3), vehicle attitude from the encoder angles at ``t_k``
     v_n : (M, 3) m/s, E N U
     w_nb_b : (M, 3) rad/s, vehicle rate (mean over the interval ending at ``t_k``)
+    output : (M,) bool, the samples at the output rate (all of them unless the navigator
+        returns every sample)
+    w_ib_b, f_b : (M, 3) rad/s and m/s^2, what an IMU fixed to the vehicle would read over
+        the interval (interval means), for ``imu/data``
+    C_m_b : (M, 3, 3), the IMU's axes in the vehicle frame (encoder angles at ``t_k``)
     """
 
     sample: IntArray
@@ -118,6 +124,16 @@ class NavSolution:
     C_b_n: Array
     v_n: Array
     w_nb_b: Array
+    output: NDArray[np.bool_]
+    w_ib_b: Array
+    f_b: Array
+    C_m_b: Array
+
+    def outputs(self) -> 'NavSolution':
+        """Only the samples at the output rate."""
+        keep = self.output
+        return NavSolution(**{name: getattr(self, name)[keep]
+                              for name in self.__dataclass_fields__})
 
     def __len__(self) -> int:
         return int(self.sample.shape[0])
@@ -142,10 +158,14 @@ class Navigator:
     C_m_p : (3, 3) array, IMU mounting
     calibration : Calibration or None, the known IMU errors to remove
     output_rate_hz : float, rate of the solutions (a whole fraction of the IMU rate)
+    every_sample : bool, return the solution of every sample (flagged ``output`` at the
+        output rate), e.g. for ``imu/data`` at the IMU rate
     """
 
     def __init__(self, *, scenario: Scenario, C_m_p: ArrayLike,
-                 calibration: Calibration | None, output_rate_hz: float) -> None:
+                 calibration: Calibration | None, output_rate_hz: float,
+                 every_sample: bool = False) -> None:
+        self._every_sample = every_sample
         self._scenario = scenario
         self._C_m_p = np.array(C_m_p, dtype=np.float64)
         self._calibration = calibration
@@ -334,8 +354,8 @@ class Navigator:
         joints = np.array([self._joints[s - period] for s in stamps] + [self._joints[stamps[-1]]])
         assert self._rate_steps is not None  # made with self._nav
         changes = self._rate_steps.changes(joints[:-1, 1], joints[:, 2:4])
-        nav = self._nav.run(dtheta_m, dv_m, output_every=self._every,
-                            gimbal_rate_change=changes)
+        nav = self._nav.run(dtheta_m, dv_m, output_every=1 if self._every_sample
+                            else self._every, gimbal_rate_change=changes)
         for s in stamps:  # keep the last one: the next sample's interval start
             del self._joints[s - period]
         self._next_k = k0 + n
@@ -358,13 +378,17 @@ class Navigator:
         C_m_n = nav.C_m_n
         w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
                                                                  nav.v_n)
-        w_nb_b = vehicle_rate_b(dtheta_m[index] * self._nav.rate_hz, C_m_n, w_in_n, alpha,
-                                beta, alpha_rate, beta_rate, self._C_m_p)
+        w_im_m = dtheta_m[index] * self._nav.rate_hz
+        w_nb_b = vehicle_rate_b(w_im_m, C_m_n, w_in_n, alpha, beta, alpha_rate, beta_rate,
+                                self._C_m_p)
+        w_ib_b, f_b = vehicle_imu_b(w_im_m, dv_m[index] * self._nav.rate_hz, alpha, beta,
+                                    alpha_rate, beta_rate, self._C_m_p)
         return NavSolution(
             sample=nav.sample, stamp_ns=self._t0 + nav.sample * period,
             latitude=nav.latitude, longitude=nav.longitude, height=nav.height,
             C_b_n=vehicle_attitude(C_m_n, alpha, beta, self._C_m_p), v_n=nav.v_n,
-            w_nb_b=w_nb_b,
+            w_nb_b=w_nb_b, output=nav.sample % self._every == 0, w_ib_b=w_ib_b, f_b=f_b,
+            C_m_b=C_p_b(alpha, beta) @ self._C_m_p,
         )
 
     def odometry(self, solution: NavSolution) -> tuple[Array, Array, Array, Array]:
@@ -376,13 +400,13 @@ class Navigator:
                                origin=self._origin)
 
 
-def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node'
-                          ) -> Navigator:
+def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node',
+                          every_sample: bool = False) -> Navigator:
     """The navigator of validated ``NAV_PARAMS``: one construction for nav_node and rins nav."""
     _, C_m_p = mounting_from_params(params)
     return Navigator(scenario=scenario_from_params(params, section=section), C_m_p=C_m_p,
                      calibration=calibration_from_params(params),
-                     output_rate_hz=float(params['output_rate_hz']))
+                     output_rate_hz=float(params['output_rate_hz']), every_sample=every_sample)
 
 
 def _first(nav: NavOutput, count: int) -> NavOutput:
@@ -397,7 +421,9 @@ def _empty_solution() -> NavSolution:
     return NavSolution(sample=np.zeros(0, dtype=np.int64), stamp_ns=np.zeros(0, dtype=np.int64),
                        latitude=zeros, longitude=zeros, height=zeros,
                        C_b_n=np.zeros((0, 3, 3)), v_n=np.zeros((0, 3)),
-                       w_nb_b=np.zeros((0, 3)))
+                       w_nb_b=np.zeros((0, 3)), output=np.zeros(0, dtype=bool),
+                       w_ib_b=np.zeros((0, 3)), f_b=np.zeros((0, 3)),
+                       C_m_b=np.zeros((0, 3, 3)))
 
 
 def degrees(angle: Array) -> Array:
@@ -439,7 +465,8 @@ class TruthComparer:
                                      np.asarray(v_n, dtype=np.float64)))
 
     def add_solution(self, solution: NavSolution) -> None:
-        """The navigator's solutions."""
+        """The navigator's solutions (those at the output rate)."""
+        solution = solution.outputs()
         for i, stamp in enumerate(solution.stamp_ns.tolist()):
             self._add(stamp, 'nav', (float(solution.latitude[i]),
                                      float(solution.longitude[i]), solution.C_b_n[i],

@@ -1,12 +1,12 @@
 """
-Parameters of the live system only: simulated-time pacing, back-pressure, start-up.
+Parameters of the live system only: pacing, back-pressure, start-up, frames and TF.
 
-They belong to the ROS side: a batch run has no clock to pace and no consumers to wait for.
-The turntable's physical parameters stay in :mod:`rins_core.config` (``TURNTABLE_PARAMS``),
-shared by both.
+They belong to the ROS side: a batch run has no clock to pace, no consumers to wait for and
+no transforms to publish. The physical parameters stay in :mod:`rins_core.config`, shared by
+both; each node's full set is the core's plus these (``*_NODE_PARAMS``).
 """
 
-from rins_core.config import TURNTABLE_PARAMS
+from rins_core.config import IMU_SIM_PARAMS, MOUNT_PARAMS, NAV_PARAMS, TURNTABLE_PARAMS
 from rins_core.params import ParamSpec
 
 TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
@@ -45,5 +45,32 @@ TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
               minimum=0.0),
 )
 
-TURNTABLE_NODE_PARAMS = TURNTABLE_PARAMS + TURNTABLE_LIVE_PARAMS
-"""turntable_node: the turntable (shared with batch runs) and its live-time behaviour."""
+FRAME_PREFIX = ParamSpec(
+    'frame_prefix', '', 'prefix of every frame id the node publishes (ins_a gives '
+    'ins_a/base_link, ins_a/imu_link; rins launch --namespace and --instances set it); '
+    'empty: none')
+PUBLISH_TF = ParamSpec('publish_tf', True,
+                       'publish the transforms of the frames the node knows on /tf and '
+                       '/tf_static')
+TF_INSTANCES = ParamSpec(
+    'tf_instances', '',
+    'several IMUs on this turntable, each with its own frames: a comma list of '
+    'prefix=mounting (traditional or body_diagonal), e.g. '
+    "'traditional=traditional,body_diagonal=body_diagonal'; the turntable publishes the "
+    'transforms and the <prefix>/robot_description of each; empty: one, with frame_prefix '
+    'and mount')
+PUBLISH_IMU_DATA = ParamSpec(
+    'publish_imu_data', True,
+    'publish imu/data at the IMU rate: rates and specific force in base_link, with the '
+    'navigated orientation, as INS drivers publish it')
+
+TURNTABLE_NODE_PARAMS = (TURNTABLE_PARAMS + MOUNT_PARAMS + TURNTABLE_LIVE_PARAMS
+                         + (FRAME_PREFIX, PUBLISH_TF, TF_INSTANCES))
+"""turntable_node: the turntable (shared with batch runs), the mounting (for the frames of
+the IMU), its live-time behaviour and its transforms."""
+
+IMU_SIM_NODE_PARAMS = IMU_SIM_PARAMS + (FRAME_PREFIX,)
+"""imu_sim_node: the core's IMU simulator parameters and the frame prefix."""
+
+NAV_NODE_PARAMS = NAV_PARAMS + (FRAME_PREFIX, PUBLISH_TF, PUBLISH_IMU_DATA)
+"""nav_node: the core's navigator parameters, the frame prefix and its outputs."""

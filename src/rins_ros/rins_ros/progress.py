@@ -29,6 +29,11 @@ READY_NS = -1_000_000_000
 """Reported stamp meaning "listening, nothing processed yet" (sec = -1)."""
 
 
+def full_name(node: Node) -> str:
+    """A node's name as consumers are named: with its namespace, without a leading slash."""
+    return node.get_fully_qualified_name().lstrip('/')
+
+
 class ProgressReporter:
     """
     Publishes ``name``'s progress (the stamp of the last sample it finished).

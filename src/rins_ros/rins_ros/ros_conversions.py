@@ -7,12 +7,17 @@ is sample ``k`` exactly.
 """
 
 from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, NavSatFix, NavSatStatus
+from std_msgs.msg import String
+
+from rins_ros.turntable_model import frame
 
 GIMBAL_JOINT_NAMES = ('outer', 'inner')
 NS = 1_000_000_000
@@ -132,6 +137,7 @@ def _format(value: object) -> str:
 def imu_message(
     stamp_ns: int, angular_velocity_m: Sequence[float], linear_acceleration_m: Sequence[float],
     angular_velocity_variance: Sequence[float], linear_acceleration_variance: Sequence[float],
+    *, frame_prefix: str = '',
 ) -> Imu:
     """
     ``/imu/data_raw``: interval-mean rates ``dtheta/dt`` (rad/s) and ``dv/dt`` (m/s^2) in ``m``.
@@ -141,7 +147,7 @@ def imu_message(
     """
     msg = Imu()
     msg.header.stamp = time_from_ns(stamp_ns)
-    msg.header.frame_id = IMU_FRAME
+    msg.header.frame_id = frame(frame_prefix, IMU_FRAME)
     msg.orientation_covariance = [-1.0] + [0.0] * 8
     w, a = angular_velocity_m, linear_acceleration_m
     msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = map(float, w)
@@ -150,6 +156,57 @@ def imu_message(
     msg.angular_velocity_covariance = _diagonal9(angular_velocity_variance)
     msg.linear_acceleration_covariance = _diagonal9(linear_acceleration_variance)
     return msg
+
+
+def imu_data_message(
+    stamp_ns: int, orientation_xyzw: Sequence[float], angular_velocity_body: Sequence[float],
+    linear_acceleration_body: Sequence[float], angular_velocity_covariance: Sequence[float],
+    linear_acceleration_covariance: Sequence[float],
+    orientation_covariance: Sequence[float] | None = None, *, frame_prefix: str = '',
+) -> Imu:
+    """
+    ``imu/data``: the IMU's rates and specific force in ``base_link``, with an orientation.
+
+    As INS drivers publish it: ``orientation`` is ``base_link`` in ENU, rates and specific
+    force are resolved in ``base_link``; covariances are full 3x3 (row-major). An orientation
+    covariance of all zeros means "known orientation, covariance unknown" (the message
+    definition's convention), used until a filter provides one.
+    """
+    msg = Imu()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = frame(frame_prefix, BODY_FRAME)
+    q, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+    q.x, q.y, q.z, q.w = map(float, orientation_xyzw)
+    w.x, w.y, w.z = map(float, angular_velocity_body)
+    a.x, a.y, a.z = map(float, linear_acceleration_body)
+    msg.orientation_covariance = [float(v) for v in (orientation_covariance or [0.0] * 9)]
+    msg.angular_velocity_covariance = [float(v) for v in angular_velocity_covariance]
+    msg.linear_acceleration_covariance = [float(v) for v in linear_acceleration_covariance]
+    return msg
+
+
+def transform_message(stamp_ns: int, parent: str, child: str,
+                      rotation_xyzw: Sequence[float]) -> TransformStamped:
+    """A rotation-only ``geometry_msgs/TransformStamped`` (the turntable has no offsets)."""
+    msg = TransformStamped()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = parent
+    msg.child_frame_id = child
+    r = msg.transform.rotation
+    r.x, r.y, r.z, r.w = map(float, rotation_xyzw)
+    return msg
+
+
+def tf_message(transforms: Sequence[TransformStamped]) -> Any:
+    """``tf2_msgs/TFMessage`` of the transforms (tf2_msgs is built into the venv)."""
+    from tf2_msgs.msg import TFMessage
+
+    return TFMessage(transforms=list(transforms))
+
+
+def string_message(text: str) -> String:
+    """``std_msgs/String`` (robot_description)."""
+    return String(data=text)
 
 
 def imu_vectors(msg: Imu) -> tuple[int, list[float], list[float]]:
@@ -162,7 +219,7 @@ def odometry_message(
     stamp_ns: int, position_enu: Sequence[float], orientation_xyzw: Sequence[float],
     linear_velocity_body: Sequence[float], angular_velocity_body: Sequence[float],
     pose_covariance: Sequence[float] | None = None,
-    twist_covariance: Sequence[float] | None = None,
+    twist_covariance: Sequence[float] | None = None, *, frame_prefix: str = '',
 ) -> Odometry:
     """
     Vehicle odometry: pose in the local ENU ``odom`` frame, twist in ``base_link``.
@@ -171,8 +228,8 @@ def odometry_message(
     """
     msg = Odometry()
     msg.header.stamp = time_from_ns(stamp_ns)
-    msg.header.frame_id = WORLD_FRAME
-    msg.child_frame_id = BODY_FRAME
+    msg.header.frame_id = frame(frame_prefix, WORLD_FRAME)
+    msg.child_frame_id = frame(frame_prefix, BODY_FRAME)
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     p.x, p.y, p.z = map(float, position_enu)
     q.x, q.y, q.z, q.w = map(float, orientation_xyzw)
@@ -186,7 +243,7 @@ def odometry_message(
 
 def navsatfix_message(
     stamp_ns: int, latitude_deg: float, longitude_deg: float, altitude_m: float,
-    position_variance_enu: Sequence[float] | None = None,
+    position_variance_enu: Sequence[float] | None = None, *, frame_prefix: str = '',
 ) -> NavSatFix:
     """
     Geodetic position (WGS-84, degrees, metres) as a NavSatFix.
@@ -196,7 +253,7 @@ def navsatfix_message(
     """
     msg = NavSatFix()
     msg.header.stamp = time_from_ns(stamp_ns)
-    msg.header.frame_id = BODY_FRAME
+    msg.header.frame_id = frame(frame_prefix, BODY_FRAME)
     msg.status.status = NavSatStatus.STATUS_FIX
     msg.status.service = 0  # not a GNSS receiver: no GNSS service flags apply
     msg.latitude = float(latitude_deg)

@@ -8,13 +8,17 @@ Names
     Data topics have relative names (``imu/data_raw``): they follow the node's namespace, so
     ``--ros-args -r __ns:=/ins_a`` moves a node and its topics together. ``/clock`` (one
     simulated time for every instance), ``/diagnostics`` (the ROS convention: one
-    aggregated topic, statuses told apart by name) and the back-pressure topic are
-    absolute.
+    aggregated topic, statuses told apart by name), ``/tf`` and ``/tf_static`` (tf2's:
+    frames are told apart by their prefix) and the back-pressure topic are absolute.
 QoS
     Data topics are reliable and keep everything until every reliable subscriber has it
     (:data:`LOSSLESS`): a lost sample ends the navigation. A reliable writer also serves
     best-effort readers (``SensorDataQoS``), which then simply get what the network
-    delivers and never slow the writer down.
+    delivers and never slow the writer down. ``/tf`` is reliable and keep-last (as tf2's
+    listeners subscribe; deep enough for a recorder within the back-pressure window, and a
+    viewer that stops reading never blocks the time source); ``/tf_static`` and
+    ``robot_description`` are transient-local (latched), as tf2 and robot_state_publisher
+    expect.
 """
 
 from dataclasses import dataclass
@@ -40,6 +44,15 @@ nothing, but keep-last: a status report must never block a node."""
 # topic has no key, so all consumers share one reader queue: it must hold more than the
 # reports that arrive between two takes, or one consumer's reports could always be
 # overwritten by the others' and it would look stuck.
+TF_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                    history=HistoryPolicy.KEEP_LAST)
+"""/tf: reliable keep-last, as tf2's TransformListener subscribes (depth 100 there)."""
+
+LATCHED_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""/tf_static and robot_description: the last message, kept for late subscribers."""
+
 PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -110,6 +123,15 @@ NAV_ODOMETRY = Topic('nav/odometry', 'nav_msgs/msg/Odometry', LOSSLESS,
                      'navigated vehicle pose in odom (ENU) and twist in base_link')
 NAV_FIX = Topic('nav/fix', 'sensor_msgs/msg/NavSatFix', LOSSLESS,
                 'navigated geodetic position')
+IMU_DATA = Topic('imu/data', 'sensor_msgs/msg/Imu', LOSSLESS,
+                 'IMU rates and specific force in base_link with the navigated orientation '
+                 '(as INS drivers publish)')
+TF = Topic('/tf', 'tf2_msgs/msg/TFMessage', TF_QOS,
+           'gimbal transforms (turntable, per joint state), odom -> base_link (nav)')
+TF_STATIC = Topic('/tf_static', 'tf2_msgs/msg/TFMessage', LATCHED_QOS,
+                  'fixed transforms: base_link -> turntable_base, the IMU mounting')
+ROBOT_DESCRIPTION = Topic('robot_description', 'std_msgs/msg/String', LATCHED_QOS,
+                          'URDF of the turntable with the IMU mounted')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS,
                     'status of every node: step, samples, stream issues, error figures')
 PROGRESS = Topic('/rins/progress', 'std_msgs/msg/Header', PROGRESS_QOS,
@@ -117,15 +139,18 @@ PROGRESS = Topic('/rins/progress', 'std_msgs/msg/Header', PROGRESS_QOS,
 
 CONTRACT: tuple[Topic, ...] = (
     CLOCK, JOINT_STATES, IMU_RAW, IMU_DTHETA, IMU_DV, TRUTH_ODOMETRY, TRUTH_FIX,
-    NAV_ODOMETRY, NAV_FIX, DIAGNOSTICS,
+    NAV_ODOMETRY, NAV_FIX, IMU_DATA, DIAGNOSTICS, TF, TF_STATIC, ROBOT_DESCRIPTION,
 )
 """Every topic of the contract (the back-pressure topic is the live system's own)."""
 
 RECORDED: tuple[Topic, ...] = (
     CLOCK, JOINT_STATES, IMU_RAW, TRUTH_ODOMETRY, TRUTH_FIX, NAV_ODOMETRY, NAV_FIX,
-    DIAGNOSTICS,
+    IMU_DATA, DIAGNOSTICS, TF, TF_STATIC, ROBOT_DESCRIPTION,
 )
 """What ``rins launch --bag`` records: the whole contract but the optional increments."""
+
+SHARED_BY_INSTANCES: tuple[Topic, ...] = (CLOCK, JOINT_STATES, DIAGNOSTICS, TF, TF_STATIC)
+"""Topics of the one time source (turntable) that every instance of ``--instances`` uses."""
 
 
 def recorded_topics(namespace: str = '/') -> tuple[str, ...]:
@@ -133,16 +158,30 @@ def recorded_topics(namespace: str = '/') -> tuple[str, ...]:
     return tuple(t.resolve(namespace) for t in RECORDED)
 
 
-def contract_type(name: str) -> str | None:
-    """
-    The type of an absolute topic name on the contract, in any namespace, or None.
+def instance_topics(instances: list[str]) -> tuple[str, ...]:
+    """What a bag of several instances records: the shared topics, then each instance's."""
+    names = [t.resolve() for t in SHARED_BY_INSTANCES]
+    for instance in instances:
+        names += [t.resolve(instance) for t in RECORDED if t not in SHARED_BY_INSTANCES]
+    return tuple(names)
 
-    ``/ins_a/imu/data_raw`` is ``sensor_msgs/msg/Imu`` like ``/imu/data_raw``.
+
+def contract_topic(name: str) -> Topic | None:
+    """
+    The contract's topic of an absolute topic name, in any namespace, or None.
+
+    ``/ins_a/imu/data_raw`` is :data:`IMU_RAW` like ``/imu/data_raw``.
     """
     for topic in CONTRACT:
         if topic.name.startswith('/'):
             if name == topic.name:
-                return topic.msgtype
+                return topic
         elif name == '/' + topic.name or name.endswith('/' + topic.name):
-            return topic.msgtype
+            return topic
     return None
+
+
+def contract_type(name: str) -> str | None:
+    """The type of an absolute topic name on the contract, in any namespace, or None."""
+    topic = contract_topic(name)
+    return topic.msgtype if topic is not None else None

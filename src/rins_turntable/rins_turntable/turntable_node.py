@@ -4,6 +4,11 @@ The turntable node: turns the IMU through a rotation scheme and publishes the gi
 In simulated time it is the time source: it publishes ``/clock`` and stamps joint state
 ``k`` with ``k * period`` exactly (integer nanoseconds, starting at 0).
 
+With ``publish_tf`` it also publishes the frames of the IMU on the gimbals
+(:mod:`rins_ros.turntable_model`): per joint state the two gimbal transforms on ``/tf``,
+stamped like it, the fixed ones (the base, the mounting) on ``/tf_static`` and the URDF on
+``robot_description``; with ``tf_instances`` one such tree per IMU, each under its prefix.
+
 Before it publishes anything it makes sure it is the only time source on its DDS domain
 (``check_domain``), and while it runs it watches its back-pressure consumers: one that makes
 no progress for ``stall_timeout_s`` is named on the log and ``/diagnostics``; after
@@ -11,21 +16,29 @@ no progress for ``stall_timeout_s`` is named on the log and ``/diagnostics``; af
 and the run ends instead of hanging.
 """
 
+from collections.abc import Mapping
 import time
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
+from numpy.typing import NDArray
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 
 from rins_core.config import (
+    mounting_from_params,
     sample_period_ns,
     seconds_from_ns,
     turntable_from_params,
 )
+from rins_core.params import ParamError
 from rins_core.schedule import check_sample_rate
+from rins_core.turntable import MOUNTINGS, mounting_matrix
 from rins_ros.graph_check import domain_id, time_sources
 from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.node_main import run_node
@@ -36,9 +49,13 @@ from rins_ros.ros_conversions import (
     clock_message,
     diagnostic_array,
     joint_state_message,
+    string_message,
+    tf_message,
+    transform_message,
 )
 from rins_ros.scheme_files import load_scheme
-from rins_ros.topics import CLOCK, DIAGNOSTICS, JOINT_STATES
+from rins_ros.topics import CLOCK, DIAGNOSTICS, JOINT_STATES, ROBOT_DESCRIPTION, TF, TF_STATIC
+from rins_ros.turntable_model import gimbal_transforms, static_transforms, urdf
 
 TICK_S = 0.01
 
@@ -58,9 +75,10 @@ class TurntableNode(Node):
     Virtual dual-axis turntable (rins_turntable).
 
     Publishes /turntable/joint_states (sensor_msgs/JointState: outer, inner; rad, rad/s) at
-    rate_hz in simulated time, /clock when publish_clock is true, and /diagnostics with the
-    scheme, step and cycle. Parameters: scheme, rate_hz, real_time_factor, duration_s, the
-    encoder and axis imperfections.
+    rate_hz in simulated time, /clock when publish_clock is true, /diagnostics with the
+    scheme, step and cycle, and with publish_tf /tf, /tf_static and robot_description.
+    Parameters: scheme, rate_hz, real_time_factor, duration_s, the encoder and axis
+    imperfections, the mounting, frame_prefix and tf_instances.
     """
 
     def __init__(self, **kwargs: object) -> None:
@@ -88,12 +106,16 @@ class TurntableNode(Node):
         self._reported_stalls: set[str] = set()
         self._finished_at: float | None = None
         self._next_k = 0
-        self._pending: list[tuple[int, JointState, int, int]] = []
+        self._pending: list[tuple[int, JointState, int, int, Any]] = []
+        self._tf_trees = tf_trees(params) if params['publish_tf'] else []
         self._joint_pub = self.create_publisher(JointState, JOINT_STATES.name,
                                                 JOINT_STATES.qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK.name, CLOCK.qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
                                                DIAGNOSTICS.qos)
+        if self._tf_trees:
+            self._tf_pub = self.create_publisher(TFMessage, TF.name, TF.qos)
+            self._publish_fixed_frames()
         self._progress = ProgressMonitor(
             self, str(params['backpressure_consumers']).replace(' ', '').split(','))
         self._wall_start: float | None = None
@@ -205,17 +227,39 @@ class TurntableNode(Node):
             self._next_k = last + 1
         self._publish_pending()
 
-    def _samples(self, first: int, last: int) -> list[tuple[int, JointState, int, int]]:
-        """Joint-state messages of samples ``first..last`` (encoder noise drawn once)."""
+    def _publish_fixed_frames(self) -> None:
+        """The latched parts: /tf_static of every tree and each tree's robot_description."""
+        static = [transform_message(0, parent, child, q)
+                  for prefix, C_m_p in self._tf_trees
+                  for parent, child, q in static_transforms(C_m_p, prefix)]
+        latched = self.create_publisher(TFMessage, TF_STATIC.name, TF_STATIC.qos)
+        latched.publish(tf_message(static))
+        self._latched = [latched]
+        for prefix, C_m_p in self._tf_trees:
+            # One tree: robot_description beside the node; several: one per instance.
+            name = ROBOT_DESCRIPTION.name if len(self._tf_trees) == 1 else \
+                f'/{prefix}/{ROBOT_DESCRIPTION.name}'
+            publisher = self.create_publisher(String, name, ROBOT_DESCRIPTION.qos)
+            publisher.publish(string_message(urdf(C_m_p)))
+            self._latched.append(publisher)
+
+    def _samples(self, first: int, last: int) -> list[tuple[int, JointState, int, int, Any]]:
+        """Joint-state (and TF) messages of samples ``first..last`` (encoder noise drawn once)."""
         k = np.arange(first, last + 1)
-        state = self._turntable.state(seconds_from_ns(k * self._period_ns))
+        stamps = k * self._period_ns
+        state = self._turntable.state(seconds_from_ns(stamps))
         alpha, beta = self._turntable.encoder_readings(state.alpha, state.beta, self._rng)
+        # The transforms use the encoder angles, as the joint states (and the navigator) do.
+        moving = [edge for prefix, _ in self._tf_trees
+                  for edge in gimbal_transforms(alpha, beta, prefix)]
         return [
-            (int(ki) * self._period_ns,
-             joint_state_message(int(ki) * self._period_ns, alpha[i], beta[i],
-                                 state.alpha_rate[i], state.beta_rate[i]),
-             int(state.step[i]), int(state.cycle[i]))
-            for i, ki in enumerate(k)
+            (int(stamp),
+             joint_state_message(int(stamp), alpha[i], beta[i], state.alpha_rate[i],
+                                 state.beta_rate[i]),
+             int(state.step[i]), int(state.cycle[i]),
+             tf_message([transform_message(int(stamp), parent, child, q[i])
+                         for parent, child, q in moving]) if moving else None)
+            for i, stamp in enumerate(stamps.tolist())
         ]
 
     def _publish_pending(self) -> None:
@@ -227,12 +271,14 @@ class TurntableNode(Node):
         callbacks), so nothing is ever dropped or reordered.
         """
         done = 0
-        for stamp_ns, msg, step, cycle in self._pending:
+        for stamp_ns, msg, step, cycle, transforms in self._pending:
             try:
                 self._joint_pub.publish(msg)
             except RCLError:
                 break
             done += 1
+            if transforms is not None:
+                self._tf_pub.publish(transforms)
             if self._publish_clock:
                 self._clock_pub.publish(clock_message(stamp_ns))
             if (stamp_ns // self._period_ns) % self._diag_every == 0:
@@ -241,6 +287,31 @@ class TurntableNode(Node):
                     'alpha_rad': msg.position[0], 'beta_rad': msg.position[1],
                 }))
         del self._pending[:done]
+
+
+def tf_trees(params: Mapping[str, Any]) -> list[tuple[str, NDArray[np.float64]]]:
+    """
+    The frame trees to publish: (frame prefix, C_m_p) per IMU on the turntable.
+
+    Raises
+    ------
+    ParamError
+        For a ``tf_instances`` entry that is not ``prefix=mounting`` with a named mounting.
+    """
+    text = str(params['tf_instances']).strip()
+    if not text:
+        return [(str(params['frame_prefix']), mounting_from_params(params)[1])]
+    trees = []
+    for item in text.split(','):
+        prefix, _, mount = item.strip().partition('=')
+        if not prefix.strip('/') or mount not in MOUNTINGS or any(
+                c in prefix for c in ' =,'):
+            raise ParamError(f'turntable_node.tf_instances = {text!r}: allowed: a comma list '
+                             'of prefix=mounting, mounting one of ' + ', '.join(MOUNTINGS))
+        trees.append((prefix.strip('/'), mounting_matrix(mount)))
+    if len({p for p, _ in trees}) != len(trees):
+        raise ParamError(f'turntable_node.tf_instances = {text!r}: a prefix is given twice')
+    return trees
 
 
 def main() -> None:
