@@ -15,6 +15,7 @@ import sys
 from rins_bringup.bag import BagError, BagWriter, bag_topics, read_bag, serialize
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
 from rins_bringup.run_config import RunOptions, effective_parameters
+from rins_core.turntable import MOUNTINGS
 from rins_nav.messages import (
     issue_diagnostic,
     no_fix_message,
@@ -25,8 +26,6 @@ from rins_nav.navigator import Navigator, navigator_from_params
 from rins_ros.ros_conversions import imu_vectors, joint_state_values
 from rins_ros.topics import DIAGNOSTICS, IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY
 
-INPUT_TYPES = {t.resolve(): t.msgtype for t in (IMU_RAW, JOINT_STATES)}
-OUTPUT_TYPES = {t.resolve(): t.msgtype for t in (NAV_ODOMETRY, NAV_FIX, DIAGNOSTICS)}
 STEP_EVERY = 1000
 """Messages read between navigation steps (the result does not depend on it)."""
 
@@ -42,9 +41,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', metavar='FILE',
                         help='params file; its nav_node section (and /**) configures the '
                         'navigator as --params-file does the node')
+    parser.add_argument('--namespace', metavar='NS', default='',
+                        help='navigate the instance under /NS (rins launch --namespace or '
+                        '--instances): its imu/data_raw, the joint states under /NS or the '
+                        'shared /turntable/joint_states; the outputs go under /NS too')
+    parser.add_argument('--mount', help='the IMU mounting of the recorded instance (default: '
+                        'the namespace when it names a mounting, as rins launch --instances '
+                        "names them, else the config's)")
 
 
-def _check_inputs(bag: Path, out: Path) -> None:
+def _streams(namespace: str, topics: dict[str, tuple[str, int]]) -> tuple[str, str]:
+    """The IMU and joint-state topics of an instance: (imu, joints)."""
+    ns = '/' + namespace.strip('/')
+    joints = JOINT_STATES.resolve(ns)
+    if joints not in topics:  # instances share the one time source's joint states
+        joints = JOINT_STATES.resolve()
+    return IMU_RAW.resolve(ns), joints
+
+
+def _check_inputs(bag: Path, out: Path, namespace: str) -> tuple[str, str]:
     if not bag.exists():
         raise UsageError(f'--bag {str(bag)!r}: not found')
     new_output_path(out, option='--out')
@@ -52,41 +67,52 @@ def _check_inputs(bag: Path, out: Path) -> None:
         topics = bag_topics(bag)
     except BagError as exc:
         raise UsageError(f'--bag {str(bag)!r}: {exc}') from exc
-    for topic, msgtype in INPUT_TYPES.items():
+    imu, joints = _streams(namespace, topics)
+    for topic, msgtype in ((imu, IMU_RAW.msgtype), (joints, JOINT_STATES.msgtype)):
         if topic not in topics or topics[topic][1] == 0:
             raise UsageError(f'--bag {str(bag)!r}: no {topic} messages (found: '
                              + (', '.join(sorted(topics)) or 'none') + ')')
         if topics[topic][0] != msgtype:
             raise UsageError(f'--bag {str(bag)!r}: {topic} is {topics[topic][0]}, expected '
                              f'{msgtype}')
+    return imu, joints
 
 
-def navigator_from_config(config: str | None) -> Navigator:
+def navigator_from_config(config: str | None, mount: str | None = None) -> Navigator:
     """The navigator of the ``nav_node`` parameters in ``config`` (defaults without one)."""
-    return navigator_from_params(effective_parameters(config, RunOptions())['nav_node'])
+    return navigator_from_params(effective_parameters(config, RunOptions(mount=mount))
+                                 ['nav_node'])
 
 
 def run(args: argparse.Namespace) -> int:
     """Navigate the bag; exit status 0, 1 if the navigation halted (the bag says where)."""
     bag, out = Path(args.bag), Path(args.out)
-    _check_inputs(bag, out)
-    navigator = navigator_from_config(args.config)
+    imu_topic, joint_topic = _check_inputs(bag, out, args.namespace)
+    ns = '/' + args.namespace.strip('/')
+    odometry_topic, fix_topic = NAV_ODOMETRY.resolve(ns), NAV_FIX.resolve(ns)
+    prefix = args.namespace.strip('/')
+    mount = args.mount or (args.namespace.strip('/') if args.namespace.strip('/') in MOUNTINGS
+                           else None)
+    navigator = navigator_from_config(args.config, mount)
     outputs = 0
     issues = 0
     last_stamp = 0
     last_fix = None
     halt_text = ''
     with BagWriter(out) as writer:
-        for topic, msgtype in OUTPUT_TYPES.items():
+        for topic, msgtype in ((odometry_topic, NAV_ODOMETRY.msgtype),
+                               (fix_topic, NAV_FIX.msgtype),
+                               (DIAGNOSTICS.resolve(), DIAGNOSTICS.msgtype)):
             writer.add_topic(topic, msgtype)
 
         def flush() -> None:
             nonlocal outputs, issues, last_fix, halt_text
             halted_before = navigator.halted
             solution = navigator.step()
-            for stamp, odometry, fix in solution_messages(navigator, solution):
-                writer.write(NAV_ODOMETRY.resolve(), stamp, serialize(odometry))
-                writer.write(NAV_FIX.resolve(), stamp, serialize(fix))
+            for stamp, odometry, fix in solution_messages(navigator, solution,
+                                                          frame_prefix=prefix):
+                writer.write(odometry_topic, stamp, serialize(odometry))
+                writer.write(fix_topic, stamp, serialize(fix))
                 last_fix = fix
                 outputs += 1
             for issue in navigator.take_issues():
@@ -101,11 +127,12 @@ def run(args: argparse.Namespace) -> int:
                     halt_text = halt_text or issue.text
             if navigator.halted and not halted_before:
                 done = navigator.done_ns or 0
-                writer.write(NAV_FIX.resolve(), done + 1, serialize(
+                writer.write(fix_topic, done + 1, serialize(
                     no_fix_message(done + 1, last_fix)))
 
-        for count, (topic, _, _, msg) in enumerate(read_bag(bag, list(INPUT_TYPES)), 1):
-            if topic == IMU_RAW.resolve():
+        for count, (topic, _, _, msg) in enumerate(read_bag(bag, [imu_topic, joint_topic]),
+                                                   1):
+            if topic == imu_topic:
                 last_stamp, w, a = imu_vectors(msg)
                 navigator.add_imu(last_stamp, w, a)
             else:

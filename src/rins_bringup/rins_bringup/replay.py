@@ -28,7 +28,7 @@ from rins_bringup.bag import BagError, bag_topics, read_raw
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, parse_rate
 from rins_ros.node_main import StopRequest, init_without_signal_handlers, wait_for_acknowledgements
 from rins_ros.ros_conversions import clock_message
-from rins_ros.topics import CLOCK, LOSSLESS, message_class
+from rins_ros.topics import CLOCK, LOSSLESS, SHARED_BY_INSTANCES, message_class
 
 
 class Replayer(Node):
@@ -93,6 +93,9 @@ def replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--loop', action='store_true', help='start again at the end')
     parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
                         help='start once every topic has N subscribers (default 0)')
+    parser.add_argument('--namespace', metavar='NS', default='',
+                        help='replay one instance of a multi-instance bag: the topics under '
+                        '/NS and the shared ones (/clock, /turntable/joint_states, /tf, ...)')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID to publish on (default: the environment, else 0)')
 
@@ -108,6 +111,14 @@ def replay_run(args: argparse.Namespace) -> int:
     if missing:
         raise UsageError(f'--topics: {missing} not in the bag; it has: '
                          + ', '.join(available))
+    if args.namespace:
+        prefix = '/' + args.namespace.strip('/') + '/'
+        shared = {t.resolve() for t in SHARED_BY_INSTANCES}
+        chosen = [t for t in (args.topics or available) if t.startswith(prefix) or t in shared]
+        if not any(t.startswith(prefix) for t in chosen):
+            raise UsageError(f'--namespace {args.namespace!r}: no topic under {prefix} in the '
+                             'bag; it has: ' + ', '.join(available))
+        args.topics = chosen
     if args.domain_id is not None:
         if not 0 <= args.domain_id <= 232:
             raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
