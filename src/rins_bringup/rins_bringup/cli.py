@@ -56,6 +56,7 @@ def _config_run(args: argparse.Namespace) -> int:
 def _commands() -> list[Command]:
     # One import per line: several commands are added independently.
     from rins_bringup import (
+        allan,
         analyze,
         batch_cli,
         bench,
@@ -88,6 +89,8 @@ def _commands() -> list[Command]:
          bench.bench_arguments, bench.bench_run),
         ('sweep: Monte Carlo and scheme sweeps as Dask tasks, with a Parquet results store',
          sweep.add_arguments, sweep.run),
+        ('allan: Allan deviation of a static or bag IMU record, noise fits, Kalibr imu.yaml',
+         allan.add_arguments, allan.run),
         ('config: print the default params file (every parameter, unit and default)',
          _config_arguments, _config_run),
         ('schemes: list the built-in rotation schemes or print one as YAML',
