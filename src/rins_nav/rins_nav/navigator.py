@@ -1,7 +1,7 @@
 """
 The navigation step shared by the nav node and ``rins nav``: pairing, checks, strapdown.
 
-No rclpy here: messages are reduced to numbers at the edges (``rins_ros.ros_conversions``)
+No rclpy node here: messages are reduced to numbers at the edges (``rins_ros.ros_conversions``)
 and fed in with :meth:`Navigator.add_imu` and :meth:`Navigator.add_joint_state`; the live
 node and the offline tool then call :meth:`Navigator.step` and publish or write what comes
 out, so both run exactly this code.
@@ -26,7 +26,9 @@ gap or an unpaired sample halts the navigation, since the increments of the miss
 interval are lost and every later state would be wrong.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -34,23 +36,27 @@ from numpy.typing import ArrayLike, NDArray
 from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
-    odometry_arrays,
     vehicle_attitude,
     vehicle_rate_b,
 )
+from rins_core.config import calibration_from_params, mounting_from_params
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.nav_errors import navigation_errors
+from rins_core.rep103 import odometry_arrays
 from rins_core.strapdown import Calibration, Strapdown
-from rins_core.trajectory import Scenario
+from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
 from rins_core.units import ARCSEC, DEG
+from rins_ros.topics import IMU_RAW, JOINT_STATES
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 NS_PER_S = 1_000_000_000
-IMU_TOPIC = '/imu/data_raw'
-JOINT_TOPIC = '/turntable/joint_states'
+IMU_TOPIC = IMU_RAW.resolve()
+"""The IMU stream, as named in stream issues."""
+JOINT_TOPIC = JOINT_STATES.resolve()
+"""The joint-state stream, as named in stream issues."""
 
 # Issue kinds; the halting ones end the navigation.
 GAP = 'gap'
@@ -350,6 +356,15 @@ class Navigator:
         return odometry_arrays(solution.latitude, solution.longitude, solution.height,
                                solution.C_b_n, solution.v_n, solution.w_nb_b,
                                origin=self._origin)
+
+
+def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node'
+                          ) -> Navigator:
+    """The navigator of validated ``NAV_PARAMS``: one construction for nav_node and rins nav."""
+    _, C_m_p = mounting_from_params(params)
+    return Navigator(scenario=scenario_from_params(params, section=section), C_m_p=C_m_p,
+                     calibration=calibration_from_params(params),
+                     output_rate_hz=float(params['output_rate_hz']))
 
 
 def _empty_solution() -> NavSolution:
