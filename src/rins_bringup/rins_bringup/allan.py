@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rins_bringup.bag import bag_topics, read_bag
+from rins_bringup.cli_support import UsageError, output_file, output_folder
 from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_core.allan import (
     FLICKER_FLOOR,
@@ -58,7 +59,6 @@ from rins_core.allan import (
     noise_exponents,
     static_error_record,
 )
-from rins_core.compensation import odometry_arrays
 from rins_core.config import (
     imu_errors_from_params,
     mounting_from_params,
@@ -67,18 +67,18 @@ from rins_core.config import (
 )
 from rins_core.imu_model import TRIADS, ImuErrorModel, Triad
 from rins_core.imu_truth import TruthGenerator
-from rins_core.params import ConfigError
+from rins_core.rep103 import odometry_arrays
 from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.units import DEG_PER_H, DEG_PER_SQRT_H, HOUR, MICRO_G
 from rins_ros.ros_conversions import imu_vectors, joint_state_values
+from rins_ros.topics import IMU_RAW, JOINT_STATES, TRUTH_ODOMETRY
 
 PROG = 'rins allan'
-EXIT_USAGE = 2
 Array = NDArray[np.float64]
 AXES = ('x', 'y', 'z')
-IMU_TOPIC = '/imu/data_raw'
-JOINT_TOPIC = '/turntable/joint_states'
-TRUTH_TOPIC = '/truth/odometry'
+IMU_TOPIC = IMU_RAW.resolve()
+JOINT_TOPIC = JOINT_STATES.resolve()
+TRUTH_TOPIC = TRUTH_ODOMETRY.resolve()
 
 TRUTH_CHECK_RAD = 1e-9
 """Largest difference (quaternion components, rad/s of rate) between the bag's truth and the
@@ -97,14 +97,13 @@ _UNITS: dict[Triad, dict[str, tuple[str, float]]] = {
 }
 _PLOT_UNIT: dict[Triad, tuple[str, float]] = {'gyro': ('deg/h', DEG_PER_H),
                                               'accel': ('micro-g', MICRO_G)}
+OUTPUTS = ('allan.png', 'imu.yaml', 'allan.json', 'allan.csv')
+"""What ``rins allan`` writes into ``--out``."""
+
 _GAUSS_MARKOV_KEYS: dict[Triad, tuple[str, float]] = {
     'gyro': ('gyro_gauss_markov_sigma_deg_per_h', DEG_PER_H),
     'accel': ('accel_gauss_markov_sigma_ug', MICRO_G)}
 TERMS = ('white_noise', 'bias_instability', 'random_walk')
-
-
-class UsageError(Exception):
-    """A bad option or input; reported with exit status 2 before any work."""
 
 
 @dataclass(frozen=True)
@@ -495,8 +494,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source.add_argument('--simulate-static', action='store_true',
                         help='simulate a static record (IMU at rest on a resting turntable, '
                         'with the configured errors) and analyse it')
-    parser.add_argument('--out', required=True, metavar='DIR',
-                        help='output folder: allan.png, imu.yaml, allan.json, allan.csv')
+    parser.add_argument('--out', metavar='DIR',
+                        help='output folder: allan.png, imu.yaml, allan.json, allan.csv '
+                        '(default: a new out/allan-<date>-<time>)')
     parser.add_argument('--config', metavar='FILE',
                         help='params file: imu_sim_node errors, scenario and mounting (and '
                         'turntable_node.rate_hz) of the simulated record or of the bag truth')
@@ -509,14 +509,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='also write the fitted figures as JSON to FILE')
 
 
-def _check(args: argparse.Namespace) -> None:
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f'--out {args.out!r}: exists and is not a folder')
-    if not out.parent.exists():
-        raise UsageError(f'--out {args.out!r}: the parent folder does not exist')
-    if args.summary_json and not Path(args.summary_json).parent.exists():
-        raise UsageError(f'--summary-json {args.summary_json!r}: folder does not exist')
+def _check(args: argparse.Namespace) -> Path:
+    """The output folder, after every option is checked."""
+    out = output_folder(args.out, 'allan', reserved=list(OUTPUTS))
+    if args.summary_json:
+        output_file(args.summary_json, option='--summary-json', suffixes=('.json',))
     if args.bag is not None:
         for name in ('seed', 'errors'):
             if getattr(args, name) is not None:
@@ -527,28 +524,29 @@ def _check(args: argparse.Namespace) -> None:
         raise UsageError(f'--hours {args.hours!r}: allowed: > 0')
     if args.seed is not None and args.seed < 0:
         raise UsageError(f'--seed {args.seed!r}: allowed: an integer >= 0')
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
-    """Make or read the record, analyse it, write the outputs; 0, or 2 for bad input."""
+    """
+    Make or read the record, analyse it, write the outputs; exit status 0.
+
+    Bad input raises :class:`~rins_bringup.cli_support.UsageError` or a
+    :class:`~rins_core.params.ConfigError` (reported by ``rins``) before anything is written.
+    """
+    out = _check(args)
     model: ImuErrorModel | None = None
-    try:
-        _check(args)
-        if args.simulate_static:
-            print(f'{PROG}: simulating a static record of {args.hours:g} h', file=sys.stderr)
-            record, model = simulate_static(args.config, hours=args.hours, seed=args.seed,
-                                            errors=args.errors)
-        else:
-            record = bag_record(Path(args.bag), args.config)
-        if record.gyro.shape[0] < 16:
-            raise UsageError(f'the record has {record.gyro.shape[0]} samples; allowed: >= 16')
-        print(f'{PROG}: {record.note}', file=sys.stderr)
-        results = analyse(record)
-    except (ConfigError, UsageError) as exc:
-        print(f'{PROG}: error: {exc}', file=sys.stderr)
-        return EXIT_USAGE
-    out = Path(args.out)
-    out.mkdir(exist_ok=True)
+    if args.simulate_static:
+        print(f'{PROG}: simulating a static record of {args.hours:g} h', file=sys.stderr)
+        record, model = simulate_static(args.config, hours=args.hours, seed=args.seed,
+                                        errors=args.errors)
+    else:
+        record = bag_record(Path(args.bag), args.config)
+    if record.gyro.shape[0] < 16:
+        raise UsageError(f'the record has {record.gyro.shape[0]} samples; allowed: >= 16')
+    print(f'{PROG}: {record.note}', file=sys.stderr)
+    results = analyse(record)
+    out.mkdir(parents=True, exist_ok=True)
     data = summary(record, results, model)
     text = json.dumps(data, indent=2) + '\n'
     (out / 'allan.json').write_text(text)
@@ -560,6 +558,6 @@ def run(args: argparse.Namespace) -> int:
     plot(results, out / 'allan.png', title=f'{PROG}: {hours:g} h at {record.rate_hz:g} Hz'
          + (', differenced against truth' if record.differenced else ', raw record'))
     print(format_table(record, results))
-    print(f'\nwritten: {out}/allan.png, imu.yaml, allan.json, allan.csv'
+    print(f'\nwritten: {out}/' + ', '.join(OUTPUTS)
           + (f', {args.summary_json}' if args.summary_json else ''))
     return 0
