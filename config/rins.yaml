@@ -113,6 +113,8 @@ imu_sim_node:
     seed: 1
     # which IMU errors are on: none, all, or a comma list of bias, random, scale_factor, installation (both triads) or gyro_bias, accel_random, ... (one triad); default 'all'
     errors: 'all'
+    # bias, scale factor and installation errors of the run: fixed (the configured values), signs (configured magnitudes, a random sign per axis and angle, from the seed) or gaussian (normal, the configured value as standard deviation); one of: fixed, signs, gaussian; default 'fixed'
+    error_draw: 'fixed'
     # also publish /imu/dtheta and /imu/dv (geometry_msgs/Vector3Stamped); default false
     publish_increments: false
 

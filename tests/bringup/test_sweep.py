@@ -12,7 +12,10 @@ import pyarrow.parquet as pq
 import pytest
 
 from rins_bringup import cli, sweep
+from rins_bringup.report import true_error_columns
 from rins_bringup.run_config import RunOptions
+from rins_core.imu_model import default_error_model, draw_errors
+from rins_core.units import DEG_PER_H
 
 HOURS = '0.02'  # 72 s: 72 output samples at 1 Hz, well under a second per run
 SEEDS = (1, 2, 3)
@@ -161,6 +164,34 @@ def test_failing_run_is_retried_recorded_and_the_sweep_goes_on(
     assert all(r['status'] == 'ok' for r in _rows(out))
 
 
+def test_error_draw_runs_are_new_runs_with_their_drawn_errors(
+        swept: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'store'
+    shutil.copytree(swept, out)
+    capsys.readouterr()
+    assert _sweep(out, '--error-draw', 'signs', seeds='1-2', mounts='traditional') == 0
+    captured = capsys.readouterr()
+    assert '2 runs, 0 already done' in captured.err
+    rows = [r for r in _rows(out) if r['error_draw'] == 'signs']
+    assert sorted(r['seed'] for r in rows) == [1, 2]
+    for r in rows:
+        drawn = draw_errors(default_error_model(seed=r['seed']), 'signs')
+        columns = true_error_columns(drawn)
+        assert {k: r[k] for k in columns} == columns  # the run's own draw, exactly
+        assert r['true_gyro_bias_x_deg_per_h'] == pytest.approx(
+            drawn.gyro.bias[0] / DEG_PER_H, rel=1e-15)
+    # The fixed rows keep the configured values and are not run again.
+    fixed = [r for r in _rows(out) if r['error_draw'] == 'fixed']
+    assert len(fixed) == len(MOUNTS) * len(SEEDS)
+    assert all(r['true_accel_installation_k32_arcsec'] == pytest.approx(10.0, rel=1e-15)
+               for r in fixed)
+    with (out / 'aggregate.csv').open() as stream:
+        groups = {(t['mount'], t['error_draw']) for t in csv.DictReader(stream)}
+    assert groups == {('traditional', 'fixed'), ('body_diagonal', 'fixed'),
+                      ('traditional', 'signs')}
+    assert 'error draw fixed, signs' in captured.out
+
+
 def test_aggregate_only_recomputes_without_running(swept: Path, tmp_path: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / 'store'
@@ -184,6 +215,7 @@ def test_aggregate_only_recomputes_without_running(swept: Path, tmp_path: Path,
     (['--hours', '0.0001'], 'at least one output period'),
     (['--rate-hz', '0'], 'rate_hz'),
     (['--errors', 'bogus'], 'errors'),
+    (['--error-draw', 'uniform'], "error_draw = 'uniform'"),
     (['--workers', '0'], '--workers'),
     (['--config', '/nonexistent.yaml'], '--config'),
 ])

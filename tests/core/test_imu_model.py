@@ -5,19 +5,26 @@ import math
 import numpy as np
 import pytest
 
+from rins_core.config import IMU_SIM_PARAMS, imu_errors_from_params
 from rins_core.imu_model import (
+    DRAW_SIZE,
+    DRAWN_TERMS,
+    ERROR_DRAWS,
     IMU_ERROR_PARAMS,
+    RANDOM_STREAMS,
     ImuErrorInjector,
     ImuErrorModel,
     ImuErrorModelError,
     TriadErrors,
     default_error_model,
+    deterministic_error_values,
+    draw_errors,
     error_model_from_params,
     imu_message_covariances,
     increment_noise_std,
     select_errors,
 )
-from rins_core.params import ParamError, defaults
+from rins_core.params import ParamError, defaults, validate_params
 from rins_core.units import ARCSEC, DEG_PER_H, DEG_PER_SQRT_H, MICRO_G, PPM
 
 RATE_HZ = 100.0
@@ -343,3 +350,151 @@ def test_imu_message_covariances() -> None:
     _, accel_cov = imu_message_covariances(quantised, RATE_HZ)
     # Difference of two remainders uniform over one LSB: LSB^2 / 6, over dt^2.
     np.testing.assert_allclose(np.diag(accel_cov), 1e-6 / 6 * RATE_HZ**2, rtol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------------
+# Error realizations (draw_errors, the error_draw parameter).
+
+DRAW_SEEDS = range(1, 501)
+
+
+def drawn_vector(model: ImuErrorModel) -> np.ndarray:
+    """The 24 drawn values of a model, in the draw's order (DRAWN_TERMS)."""
+    return np.concatenate([getattr(model.triad(t), term) for t, term, _ in DRAWN_TERMS])
+
+
+def table4_magnitudes() -> np.ndarray:
+    return drawn_vector(default_error_model())
+
+
+def test_fixed_draw_is_todays_model_bit_for_bit() -> None:
+    model = default_error_model(seed=3)
+    assert draw_errors(model, 'fixed') is model
+    # The params path of every run and of the live node: fixed (the default) is the model
+    # the parameters gave before error draws existed.
+    today = select_errors(error_model_from_params({'seed': 3}), 'all')
+    assert imu_errors_from_params(validate_params(IMU_SIM_PARAMS, {'seed': 3})) == today
+    # The noise streams keep their spawn keys, so their numbers are today's.
+    assert {k: v for k, v in RANDOM_STREAMS.items() if k != 'error_draw'} == {
+        'gyro_white_noise': 0, 'accel_white_noise': 1, 'gyro_bias_instability': 2,
+        'accel_bias_instability': 3}
+    dtheta, dv = true_increments(2000)
+    a = ImuErrorInjector(imu_errors_from_params(validate_params(IMU_SIM_PARAMS, {'seed': 3})),
+                         RATE_HZ).apply(dtheta, dv)
+    b = ImuErrorInjector(today, RATE_HZ).apply(dtheta, dv)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_signs_keep_the_magnitudes_and_are_balanced() -> None:
+    magnitudes = table4_magnitudes()
+    signs = np.array([drawn_vector(draw_errors(default_error_model(seed=s), 'signs'))
+                      / magnitudes for s in DRAW_SEEDS])
+    # The configured magnitude exactly, with a sign (|v| * 1.0 or * -1.0 is exact).
+    np.testing.assert_array_equal(np.abs(signs), 1.0)
+    n = signs.shape[0]
+    positive = np.sum(signs > 0, axis=0)
+    # Binomial(500, 1/2) per term: mean 250, std 11.2; 4 std (two-sided 6e-5 per term).
+    assert np.all(np.abs(positive - n / 2) <= 4.0 * math.sqrt(n) / 2.0), positive
+    total = np.sum(signs > 0)
+    assert abs(total - signs.size / 2) <= 4.0 * math.sqrt(signs.size) / 2.0
+    # Independent axes: all three gyro biases of one sign in 1/4 of the seeds (not in
+    # every run, as with the fixed errors); Binomial(500, 1/4): 125 +- 9.7, 4 std.
+    same = np.sum(np.all(signs[:, :3] > 0, axis=1) | np.all(signs[:, :3] < 0, axis=1))
+    assert abs(same - n / 4) <= 4.0 * math.sqrt(n * 0.25 * 0.75)
+
+
+def test_gaussian_draws_have_the_configured_standard_deviation() -> None:
+    from scipy import stats
+
+    sigma = table4_magnitudes()
+    z = np.array([drawn_vector(draw_errors(default_error_model(seed=s), 'gaussian')) / sigma
+                  for s in DRAW_SEEDS])
+    n = z.shape[0]
+    # Per term, (n - 1) s^2 / sigma^2 is chi-square with n - 1 degrees of freedom: inside
+    # its 1e-4 and 1 - 1e-4 quantiles (s / sigma within about [0.92, 1.08] for n = 500).
+    chi2 = (n - 1) * np.var(z, axis=0, ddof=1)
+    low, high = stats.chi2.ppf([1e-4, 1.0 - 1e-4], n - 1)
+    assert np.all((chi2 > low) & (chi2 < high)), np.sqrt(chi2 / (n - 1))
+    # Zero mean: within 4 standard errors (sigma / sqrt(n)).
+    assert np.all(np.abs(np.mean(z, axis=0)) <= 4.0 / math.sqrt(n))
+    # Terms are independent: sample correlations within 4 / sqrt(n) (their std 1/sqrt(n)).
+    r = np.corrcoef(z.T)[np.triu_indices(DRAW_SIZE, k=1)]
+    assert np.max(np.abs(r)) <= 4.0 / math.sqrt(n)
+
+
+def test_gaussian_and_signs_share_one_draw_per_seed() -> None:
+    model = ImuErrorModel(
+        gyro=TriadErrors(bias=[1e-8, 2e-8, 3e-8], scale_factor=[1e-6, 2e-6, 3e-6],
+                         installation=np.arange(1, 7) * ARCSEC),
+        accel=TriadErrors(bias=-1e-4, scale_factor=5e-6, installation=2 * ARCSEC), seed=9)
+    gaussian = drawn_vector(draw_errors(model, 'gaussian'))
+    signs = drawn_vector(draw_errors(model, 'signs'))
+    magnitudes = np.abs(drawn_vector(model))
+    # The configured value is each term's scale (per axis and angle, sign ignored).
+    np.testing.assert_array_equal(np.sign(gaussian), signs / magnitudes)
+    z = gaussian / magnitudes
+    again = drawn_vector(draw_errors(model, 'gaussian')) / magnitudes
+    np.testing.assert_array_equal(z, again)  # same seed, same draw
+    other = drawn_vector(draw_errors(ImuErrorModel(gyro=model.gyro, accel=model.accel,
+                                                   seed=10), 'gaussian')) / magnitudes
+    assert not np.any(z == other)
+
+
+def test_draw_leaves_noise_and_the_other_terms_alone() -> None:
+    model = ImuErrorModel(
+        gyro=default_error_model().gyro.replace(bias_instability=0.01 * DEG_PER_H),
+        accel=default_error_model().accel.replace(quantization=1e-6), seed=6)
+    for mode in ('signs', 'gaussian'):
+        drawn = draw_errors(model, mode)
+        for triad in ('gyro', 'accel'):
+            for term in ('white_noise', 'bias_instability', 'correlation_time',
+                         'quantization'):
+                np.testing.assert_array_equal(getattr(drawn.triad(triad), term),
+                                              getattr(model.triad(triad), term))
+        assert drawn.seed == model.seed
+    # Same seed in every mode: the noise is the same. Bias-only deterministic errors and
+    # white noise: the outputs differ by exactly the bias difference times dt (round-off of
+    # the sums, ~1e-19 on increments of 1e-3 rad and 0.1 m/s).
+    noisy = ImuErrorModel(gyro=TriadErrors(bias=1e-7, white_noise=1e-6),
+                          accel=TriadErrors(bias=1e-4, white_noise=1e-5), seed=2)
+    dtheta, dv = true_increments(5000)
+    fixed = ImuErrorInjector(noisy, RATE_HZ).apply(dtheta, dv)
+    for mode in ('signs', 'gaussian'):
+        drawn = draw_errors(noisy, mode)
+        out = ImuErrorInjector(drawn, RATE_HZ).apply(dtheta, dv)
+        for triad, a, b in zip(('gyro', 'accel'), out, fixed, strict=True):
+            shift = (drawn.triad(triad).bias - noisy.triad(triad).bias) * DT
+            np.testing.assert_allclose(a - b, np.broadcast_to(shift, a.shape), rtol=0,
+                                       atol=1e-17)
+
+
+def test_draw_does_not_depend_on_the_selection() -> None:
+    params = validate_params(IMU_SIM_PARAMS, {'error_draw': 'gaussian', 'seed': 4})
+    everything = imu_errors_from_params(params)
+    bias_only = imu_errors_from_params({**params, 'errors': 'gyro_bias,accel_installation'})
+    np.testing.assert_array_equal(bias_only.gyro.bias, everything.gyro.bias)
+    np.testing.assert_array_equal(bias_only.accel.installation, everything.accel.installation)
+    assert not bias_only.gyro.enabled('scale_factor')
+    assert not bias_only.gyro.enabled('white_noise')
+    assert np.all(everything.gyro.bias != default_error_model().gyro.bias)
+
+
+def test_error_draw_is_validated() -> None:
+    with pytest.raises(ImuErrorModelError, match="error_draw = 'sign'"):
+        draw_errors(default_error_model(), 'sign')
+    with pytest.raises(ParamError, match='error_draw'):
+        validate_params(IMU_SIM_PARAMS, {'error_draw': 'uniform'}, section='imu_sim_node')
+    assert ERROR_DRAWS == ('fixed', 'signs', 'gaussian')
+
+
+def test_deterministic_error_values_in_parameter_units() -> None:
+    values = {f'{name}_{unit}': v for name, unit, v in
+              deterministic_error_values(default_error_model())}
+    # The Table 4 parameters back, to the round-off of one multiply and divide.
+    for key in ('gyro_bias_deg_per_h', 'gyro_scale_factor_ppm', 'gyro_installation_arcsec',
+                'accel_bias_ug', 'accel_scale_factor_ppm', 'accel_installation_arcsec'):
+        spec = next(s for s in IMU_ERROR_PARAMS if s.name == key)
+        expected = spec.default[0]  # type: ignore[index]
+        np.testing.assert_allclose(values[key], expected, rtol=1e-15)
+        assert len(values[key]) == (6 if 'installation' in key else 3)

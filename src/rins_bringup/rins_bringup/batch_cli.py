@@ -136,7 +136,8 @@ def simulate_run(args: argparse.Namespace) -> int:
         output_file(args.summary_json, option='--summary-json', suffixes=('.json',))
     out.mkdir(parents=True, exist_ok=True)
     print(f'rins simulate: {config.label}, errors {args.errors or "all"}, seed {config.seed}, '
-          f'{config.duration_s / 3600:g} h at {config.rate_hz:g} Hz '
+          f'error draw {config.error_draw}, {config.duration_s / 3600:g} h at '
+          f'{config.rate_hz:g} Hz '
           f'({config.n_samples} samples)', file=sys.stderr)
     results = run_parallel({config.mount: config}, None if args.no_bag else out,
                            args.record_imu, label='simulate ')
@@ -172,14 +173,15 @@ def compare_run(args: argparse.Namespace) -> int:
     first = configs['traditional']
     hours = first.duration_s / 3600
     print(f'rins compare: {first.turntable.scheme.name}, traditional vs body-diagonal, '
-          f'errors {args.errors or "all"}, seed {first.seed}, {hours:g} h at '
-          f'{first.rate_hz:g} Hz, {len(MOUNTS)} runs in parallel', file=sys.stderr)
+          f'errors {args.errors or "all"}, seed {first.seed}, error draw {first.error_draw}, '
+          f'{hours:g} h at {first.rate_hz:g} Hz, {len(MOUNTS)} runs in parallel',
+          file=sys.stderr)
     results = run_parallel(configs, None if args.no_bag else out, args.record_imu,
                            label='compare ')
     summaries = {m: summary_dict(r) for m, r in results.items()}
     rows = comparison_rows(summaries['traditional'], summaries['body_diagonal'])
     title = (f'{first.turntable.scheme.name}, {hours:g} h at {first.rate_hz:g} Hz, errors '
-             f'{args.errors or "all"}, seed {first.seed}')
+             f'{args.errors or "all"}, seed {first.seed}, error draw {first.error_draw}')
     print(format_comparison(rows, title='rins compare: ' + title))
     (out / 'compare.csv').write_text(rows_to_csv(rows))
     write_json(out / 'compare.json', {'runs': summaries, 'comparison': rows})

@@ -16,6 +16,7 @@ from pathlib import Path
 import time
 
 from rins_bringup.run_config import RunOptions
+from rins_core.imu_model import ERROR_DRAWS
 
 EXIT_USAGE = 2
 """Exit status of every command for bad input (argparse's own)."""
@@ -152,6 +153,12 @@ def add_run_options(parser: argparse.ArgumentParser, *, scheme: bool = True,
     parser.add_argument('--errors', help='IMU errors: none, all, or a comma list of bias, '
                         'random, scale_factor, installation, gyro_bias, accel_random, ... '
                         '(default all)')
+    # Checked with the parameters (imu_sim_node.error_draw), as --errors is.
+    parser.add_argument('--error-draw', metavar='|'.join(ERROR_DRAWS),
+                        help='bias, scale factor and installation errors of each run: fixed '
+                        '(the configured values), signs (random sign per axis and angle) or '
+                        'gaussian (configured value as standard deviation), drawn from the '
+                        'seed (default fixed)')
     if seed:
         parser.add_argument('--seed', type=int, help='seed of every random process (default 1)')
     parser.add_argument('--hours', type=float, help='simulated hours (default 72)')

@@ -14,7 +14,30 @@ from typing import Any
 import numpy as np
 
 from rins_core.batch import RunResult
+from rins_core.imu_model import INSTALLATION_ORDER, ImuErrorModel, deterministic_error_values
 from rins_core.units import HOUR
+
+AXES = ('x', 'y', 'z')
+
+
+def true_error_columns(errors: ImuErrorModel) -> dict[str, float]:
+    """
+    The run's bias, scale factor and installation errors as scalar columns.
+
+    ``true_gyro_bias_x_deg_per_h``, ..., ``true_accel_installation_k32_arcsec``: the values
+    the IMU had (drawn when ``error_draw`` is not fixed; 0 for a term switched off).
+    """
+    columns = {}
+    for name, unit, values in deterministic_error_values(errors):
+        labels = INSTALLATION_ORDER if len(values) == len(INSTALLATION_ORDER) else AXES
+        for label, value in zip(labels, values, strict=True):
+            columns[f'true_{name}_{label}_{unit}'] = float(value)
+    return columns
+
+
+TRUE_ERROR_COLUMNS: tuple[str, ...] = tuple(true_error_columns(ImuErrorModel()))
+"""Names of :func:`true_error_columns`, in order (24: bias and scale factor per axis,
+installation per angle, both triads)."""
 
 
 def summary_dict(result: RunResult) -> dict[str, Any]:
@@ -28,6 +51,8 @@ def summary_dict(result: RunResult) -> dict[str, Any]:
         'seed': cfg.seed,
         'hours': cfg.duration_s / HOUR,
         'rate_hz': cfg.rate_hz,
+        'error_draw': cfg.error_draw,
+        **true_error_columns(cfg.errors),
         **figures,
         'velocity_error_rms_horizontal_mps': float(np.sqrt(np.mean(np.sum(v * v, axis=1)))),
         'samples': result.samples,

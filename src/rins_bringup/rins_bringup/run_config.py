@@ -41,6 +41,7 @@ class RunOptions:
     scheme: str | None = None
     mount: str | None = None
     errors: str | None = None
+    error_draw: str | None = None
     seed: int | None = None
     hours: float | None = None
     rate_hz: float | None = None
@@ -89,6 +90,7 @@ def effective_parameters(config: str | Path | None, options: RunOptions
     _override(raw['imu_sim_node'], 'mount', options.mount)
     _override(raw['nav_node'], 'mount', options.mount)
     _override(raw['imu_sim_node'], 'errors', options.errors)
+    _override(raw['imu_sim_node'], 'error_draw', options.error_draw)
     _override(raw['imu_sim_node'], 'seed', options.seed)
     _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
     return {node: dict(validate_params(NODE_SPECS[node], raw[node], section=node))
@@ -138,5 +140,6 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         calibration=calibration_from_params(nav),
         encoder_seed=int(tt['encoder_seed']),
         label=f'{scheme.name}/{mount}',
+        error_draw=str(imu['error_draw']),
     )
 

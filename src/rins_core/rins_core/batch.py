@@ -55,6 +55,7 @@ class RunConfig:
     output_every : int, record every this many samples
     calibration : Calibration or None, the known errors the navigator removes
     encoder_seed : int, seed of the encoder noise (as the turntable node's parameter)
+    error_draw : str, how ``errors`` was drawn (``imu_sim_node.error_draw``), for reports
     """
 
     scenario: Scenario
@@ -69,6 +70,7 @@ class RunConfig:
     calibration: Calibration | None = None
     encoder_seed: int = 0
     label: str = ''
+    error_draw: str = 'fixed'
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration_s) and self.duration_s > 0):

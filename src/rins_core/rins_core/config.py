@@ -14,8 +14,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core.imu_model import (
+    ERROR_DRAWS,
     IMU_ERROR_PARAMS,
     ImuErrorModel,
+    draw_errors,
     error_model_from_params,
     select_errors,
 )
@@ -162,6 +164,11 @@ IMU_SELECTION_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('errors', 'all', 'which IMU errors are on: none, all, or a comma list of bias, '
               'random, scale_factor, installation (both triads) or gyro_bias, accel_random, '
               '... (one triad)'),
+    ParamSpec('error_draw', 'fixed',
+              'bias, scale factor and installation errors of the run: fixed (the configured '
+              'values), signs (configured magnitudes, a random sign per axis and angle, from '
+              'the seed) or gaussian (normal, the configured value as standard deviation)',
+              choices=ERROR_DRAWS),
 )
 
 IMU_SIM_PARAMS: tuple[ParamSpec, ...] = (
@@ -182,5 +189,10 @@ known IMU errors to compensate, the output rate, and whether to compare with the
 
 
 def imu_errors_from_params(params: Mapping[str, Any]) -> ImuErrorModel:
-    """The IMU error model with the ``errors`` selection applied."""
-    return select_errors(error_model_from_params(params), str(params['errors']))
+    """
+    The IMU error model: drawn as ``error_draw`` says, then the ``errors`` selection applied.
+
+    Drawing before selecting gives a term the same value whichever others are on.
+    """
+    drawn = draw_errors(error_model_from_params(params), str(params['error_draw']))
+    return select_errors(drawn, str(params['errors']))

@@ -19,10 +19,20 @@ so that the running sum of the output stays within half an LSB of the running su
 input.
 
 Random numbers come from one :class:`numpy.random.Generator` per random process (gyro and
-accelerometer white noise, gyro and accelerometer bias instability), each on its own
-:class:`numpy.random.SeedSequence` child with a fixed spawn key (:data:`RANDOM_STREAMS`):
-turning one process on or off never changes another's numbers. Draws are sequential, so
-the same seed gives the same bits whatever the chunking.
+accelerometer white noise, gyro and accelerometer bias instability, and the draw of a run's
+deterministic errors), each on its own :class:`numpy.random.SeedSequence` child with a
+fixed spawn key (:data:`RANDOM_STREAMS`): turning one process on or off never changes
+another's numbers. Draws are sequential, so the same seed gives the same bits whatever the
+chunking.
+
+Error realizations (:func:`draw_errors`): the bias, scale factor and installation angles of
+both triads are ``fixed`` (the configured values, the default), or drawn from the seed:
+``signs`` keeps each configured magnitude with a random sign per axis and per angle,
+``gaussian`` draws each term from a normal distribution with the configured value as its
+standard deviation. One draw of :data:`DRAW_SIZE` standard normals from the
+``error_draw`` stream feeds both (``signs`` takes their signs), in the fixed order of
+:data:`DRAWN_TERMS`, so a seed's draw does not depend on which terms are switched on and
+its noise is the same in every mode.
 
 Parameters in human units (:data:`IMU_ERROR_PARAMS`) are converted to SI once, in
 :func:`error_model_from_params`.
@@ -65,6 +75,7 @@ RANDOM_STREAMS: dict[str, int] = {
     'accel_white_noise': 1,
     'gyro_bias_instability': 2,
     'accel_bias_instability': 3,
+    'error_draw': 4,
 }
 """Spawn key of each random process under the seed: fixed, so adding processes later never
 changes the numbers of the existing ones."""
@@ -272,6 +283,56 @@ def default_error_model(seed: int = 1) -> ImuErrorModel:
                           scale_factor=10.0 * PPM, installation=10.0 * ARCSEC),
         seed=seed,
     )
+
+
+ERROR_DRAWS = ('fixed', 'signs', 'gaussian')
+"""Modes of :func:`draw_errors`."""
+
+DRAWN_TERMS: tuple[tuple[Triad, str, int], ...] = tuple(
+    (triad, term, 6 if term == 'installation' else 3)
+    for triad in TRIADS for term in ('bias', 'scale_factor', 'installation'))
+"""The deterministic terms a run's errors are drawn for, in the order of the draw: (triad,
+term, size)."""
+
+DRAW_SIZE = sum(size for _, _, size in DRAWN_TERMS)
+"""Standard normals per draw (24: bias 3, scale factor 3, installation 6, both triads)."""
+
+
+def draw_errors(model: ImuErrorModel, mode: str) -> ImuErrorModel:
+    """
+    The run's deterministic errors drawn from its seed (see the module docstring).
+
+    Parameters
+    ----------
+    model : ImuErrorModel, the configured errors; their magnitudes set the draw's scale
+        (per axis and per angle) and ``model.seed`` its stream
+    mode : 'fixed' (``model`` itself), 'signs' (``|value|`` with a random sign) or
+        'gaussian' (``|value| z``, z standard normal)
+
+    Returns
+    -------
+    ImuErrorModel, with the drawn bias, scale factor and installation of both triads and
+    everything else (noise, bias instability, quantisation, seed) as in ``model``
+
+    Raises
+    ------
+    ImuErrorModelError
+        For an unknown mode.
+    """
+    if mode not in ERROR_DRAWS:
+        raise ImuErrorModelError(f'error_draw = {mode!r}: allowed: ' + ', '.join(ERROR_DRAWS))
+    if mode == 'fixed':
+        return model
+    z = random_generator(model.seed, 'error_draw').standard_normal(DRAW_SIZE)
+    factors = np.where(z >= 0.0, 1.0, -1.0) if mode == 'signs' else z
+    changes: dict[Triad, dict[str, ArrayLike]] = {'gyro': {}, 'accel': {}}
+    start = 0
+    for triad, term, size in DRAWN_TERMS:
+        magnitude = np.abs(getattr(model.triad(triad), term))
+        changes[triad][term] = magnitude * factors[start:start + size]
+        start += size
+    return ImuErrorModel(gyro=model.gyro.replace(**changes['gyro']),
+                         accel=model.accel.replace(**changes['accel']), seed=model.seed)
 
 
 def _selection_words() -> list[str]:
@@ -627,6 +688,25 @@ IMU_ERROR_PARAMS: tuple[ParamSpec, ...] = (
               minimum=0),
 )
 """IMU error parameters in human units; defaults are the paper's Table 4."""
+
+
+def deterministic_error_values(model: ImuErrorModel) -> list[tuple[str, str, list[float]]]:
+    """
+    The bias, scale factor and installation angles of both triads in their parameter units.
+
+    What a run's errors were, drawn or not, for its report: ``(name, unit, values)`` per
+    term in :data:`DRAWN_TERMS` order, e.g. ``('gyro_bias', 'deg_per_h', [x, y, z])`` or
+    ``('accel_installation', 'arcsec', [k12, k13, k21, k23, k31, k32])``; ``name + '_' +
+    unit`` is the term's key in :data:`IMU_ERROR_PARAMS`.
+    """
+    by_key = {(t.triad, t.attribute): t for t in _PARAM_TERMS}
+    result = []
+    for triad, term, _ in DRAWN_TERMS:
+        spec = by_key[(triad, term)]
+        name = f'{triad}_{term}'
+        values = (getattr(model.triad(triad), term) / spec.factor).tolist()
+        result.append((name, spec.key[len(name) + 1:], values))
+    return result
 
 
 def _expand(values: Sequence[float], size: int, key: str, prefix: str) -> list[float]:

@@ -17,12 +17,13 @@ AGGREGATE_FIGURES: tuple[tuple[str, str], ...] = (
     ('lon_error_final_nmi', 'longitude error at the end (signed)'),
     ('lon_error_max_abs_nmi', 'longitude error, largest magnitude'),
 )
-GROUP_COLUMNS = ('scheme', 'mount', 'errors', 'hours', 'rate_hz')
+GROUP_COLUMNS = ('scheme', 'mount', 'errors', 'error_draw', 'hours', 'rate_hz')
 STAT_COLUMNS = ('n', 'mean', 'std', 'p5', 'p50', 'p95')
 
 
 def group_key(row: Mapping[str, Any]) -> tuple[Any, ...]:
-    return tuple(row[c] for c in GROUP_COLUMNS)
+    # Rows stored before error draws existed have no error_draw: they were fixed.
+    return tuple(row.get(c, 'fixed') if c == 'error_draw' else row[c] for c in GROUP_COLUMNS)
 
 
 Rows = list[Mapping[str, Any]]
@@ -45,7 +46,7 @@ def _figure(row: Mapping[str, Any], name: str) -> float:
 
 def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
     """
-    Statistics over seeds per configuration (scheme, mount, errors, hours, rate).
+    Statistics over seeds per configuration (scheme, mount, errors, error draw, hours, rate).
 
     One row per configuration and figure of :data:`AGGREGATE_FIGURES`: ``n`` runs, mean,
     sample standard deviation (``ddof=1``; NaN for one run) and the 5th, 50th and 95th
@@ -65,7 +66,7 @@ def aggregate(rows: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
 
 def format_aggregate(table: Sequence[Mapping[str, Any]]) -> str:
     """The human aggregate table."""
-    lines = [f'{"scheme":10s} {"mount":14s} {"figure [nmi]":24s} {"n":>4s} '
+    lines = [f'{"scheme":10s} {"mount":14s} {"draw":8s} {"figure [nmi]":24s} {"n":>4s} '
              + ' '.join(f'{c:>9s}' for c in STAT_COLUMNS[1:])]
     previous = None
     for r in table:
@@ -74,7 +75,8 @@ def format_aggregate(table: Sequence[Mapping[str, Any]]) -> str:
             lines.append('')
         previous = group
         figure = r['figure'].replace('_error_', ' ').replace('_nmi', '')
-        lines.append(f'{Path(r["scheme"]).stem:10s} {r["mount"]:14s} {figure:24s} '
+        lines.append(f'{Path(r["scheme"]).stem:10s} {r["mount"]:14s} {r["error_draw"]:8s} '
+                     f'{figure:24s} '
                      f'{r["n"]:4d} ' + ' '.join(f'{r[c]:9.4f}' for c in STAT_COLUMNS[1:]))
     return '\n'.join(lines)
 
@@ -90,13 +92,15 @@ def write_aggregate_csv(path: Path, table: Sequence[Mapping[str, Any]]) -> None:
 
 
 def config_label(key: tuple[Any, ...], groups: Iterable[tuple[Any, ...]]) -> str:
-    """Scheme and mount, plus whichever of errors, hours, rate differ between groups."""
-    scheme, mount, errors, hours, rate = key
+    """Scheme and mount, plus whichever of errors, draw, hours, rate differ between groups."""
+    scheme, mount, errors, draw, hours, rate = key
     label = f'{Path(scheme).stem}\n{mount.replace("_", "-")}'
     others = list(groups)
     if len({g[2] for g in others}) > 1:
         label += f'\nerrors {errors}'
-    if len({(g[3], g[4]) for g in others}) > 1:
+    if len({g[3] for g in others}) > 1:
+        label += f'\ndraw {draw}'
+    if len({(g[4], g[5]) for g in others}) > 1:
         label += f'\n{hours:g} h, {rate:g} Hz'
     return label
 
@@ -106,9 +110,11 @@ def _title(rows: Sequence[Mapping[str, Any]]) -> str:
     seeds = sorted({r['seed'] for r in ok})
     hours = sorted({r['hours'] for r in ok})
     errors = sorted({r['errors'] for r in ok})
+    draws = sorted({group_key(r)[GROUP_COLUMNS.index('error_draw')] for r in ok})
     seed_text = f'seeds {seeds[0]}-{seeds[-1]}' if seeds else 'no runs'
     return (f'rins sweep: {len(ok)} runs, {seed_text}, '
-            f'{", ".join(f"{h:g}" for h in hours)} h, errors {", ".join(errors)}')
+            f'{", ".join(f"{h:g}" for h in hours)} h, errors {", ".join(errors)}, '
+            f'error draw {", ".join(draws)}')
 
 
 def write_aggregates(out: Path) -> int:

@@ -34,6 +34,7 @@ class RunSpec:
     scheme : str, the --schemes entry (built-in name or scheme file)
     mount : str
     errors : str, the effective ``imu_sim_node.errors``
+    error_draw : str, the effective ``imu_sim_node.error_draw``
     seed : int
     hours, rate_hz : float, effective duration and IMU rate
     config_sha256 : str, hash of the params file and scheme file ('' when neither)
@@ -43,6 +44,7 @@ class RunSpec:
     scheme: str
     mount: str
     errors: str
+    error_draw: str
     seed: int
     hours: float
     rate_hz: float
@@ -52,13 +54,21 @@ class RunSpec:
     def key(self) -> dict[str, Any]:
         """The fields that identify the run in the store."""
         return {'scheme': self.scheme, 'mount': self.mount, 'errors': self.errors,
-                'seed': self.seed, 'hours': self.hours, 'rate_hz': self.rate_hz,
-                'config_sha256': self.config_sha256}
+                'error_draw': self.error_draw, 'seed': self.seed, 'hours': self.hours,
+                'rate_hz': self.rate_hz, 'config_sha256': self.config_sha256}
 
     @property
     def run_id(self) -> str:
-        """A stable name of the key: 20 hex digits of its SHA-256."""
-        text = json.dumps(self.key(), sort_keys=True)
+        """
+        A stable name of the key: 20 hex digits of its SHA-256.
+
+        A fixed draw hashes the key without ``error_draw``, so that stores made before error
+        draws existed keep resuming.
+        """
+        key = self.key()
+        if key['error_draw'] == 'fixed':
+            del key['error_draw']
+        text = json.dumps(key, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
     @property
@@ -137,7 +147,8 @@ def plan_runs(args: argparse.Namespace) -> list[RunSpec]:
                     for s in seeds]
             except ConfigError as exc:
                 raise SweepError(f'{where}: {exc}') from None
-            runs.extend(RunSpec(scheme=scheme, mount=mount, errors=errors, seed=c.seed,
+            runs.extend(RunSpec(scheme=scheme, mount=mount, errors=errors,
+                                error_draw=c.error_draw, seed=c.seed,
                                 hours=c.duration_s / HOUR, rate_hz=c.rate_hz,
                                 config_sha256=sha, config=c) for c in configs)
     return runs

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from rins_bringup.batch_cli import MOUNTS
+from rins_bringup.report import TRUE_ERROR_COLUMNS
 from rins_bringup.sweep.task import AXES
 
 
@@ -20,10 +21,13 @@ def _schema() -> Any:
         *(f'{q}_error_{s}_arcsec' for q in ('heading', 'pitch', 'roll')
           for s in ('final', 'max', 'rms')),
         'velocity_error_rms_horizontal_mps', 'microseconds_per_sample',
+        # The run's bias, scale factor and installation errors (drawn or fixed).
+        *TRUE_ERROR_COLUMNS,
     ]
     return pa.schema([
         ('run_id', pa.string()), ('scheme', pa.string()), ('scheme_name', pa.string()),
-        ('mount', pa.string()), ('errors', pa.string()), ('seed', pa.int64()),
+        ('mount', pa.string()), ('errors', pa.string()), ('error_draw', pa.string()),
+        ('seed', pa.int64()),
         ('hours', pa.float64()), ('rate_hz', pa.float64()), ('config_sha256', pa.string()),
         ('status', pa.string()), ('error', pa.string()), ('attempts', pa.int64()),
         ('samples', pa.int64()), ('wall_s', pa.float64()), ('finished_at', pa.string()),
