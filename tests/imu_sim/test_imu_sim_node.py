@@ -130,7 +130,7 @@ def test_imu_samples_are_the_cores_increments_with_errors(context: Context) -> N
     names, remap = isolated_topics()
     node = ImuSimNode(context=context, cli_args=remap, parameter_overrides=[
         Parameter('mount', value='body_diagonal'), Parameter('publish_increments', value=True),
-        Parameter('seed', value=11)])
+        Parameter('seed', value=11), Parameter('error_draw', value='gaussian')])
     harness = Harness(context, node, joints, names)
     harness.run(n)
     harness.close()
@@ -142,12 +142,14 @@ def test_imu_samples_are_the_cores_increments_with_errors(context: Context) -> N
     assert all(m.header.frame_id == 'imu_link' for m in harness.imu)
     assert all(m.orientation_covariance[0] == -1.0 for m in harness.imu)
 
-    # The core, the same samples: truth from the joint-state angles, errors with the seed.
+    # The core, the same samples: truth from the joint-state angles, errors drawn from the
+    # seed as every batch run draws them.
     assert node.truth is not None
     truth = TruthGenerator(default_scenario(), None, 'body_diagonal', 100.0,
                            nodes=node.truth.nodes).increments_at_ticks(0, alpha, beta)
     values = defaults(IMU_SIM_PARAMS)
     values['seed'] = 11
+    values['error_draw'] = 'gaussian'
     injector = ImuErrorInjector(imu_errors_from_params(values), 100.0)
     dtheta, dv = injector.apply(truth.dtheta_m, truth.dv_m)
     dt = PERIOD_NS / 1e9
@@ -177,6 +179,7 @@ def test_imu_samples_are_the_cores_increments_with_errors(context: Context) -> N
     assert 30 <= len(diags) <= 50
     values = {kv.key: kv.value for kv in diags[-1].status[0].values}
     assert values['errors'] == 'all' and int(values['last_stamp_ns']) <= n * PERIOD_NS
+    assert values['error_draw'] == 'gaussian'
     assert int(values['samples']) >= n - 25
 
 

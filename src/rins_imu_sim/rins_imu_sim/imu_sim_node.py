@@ -97,6 +97,7 @@ class ImuSimNode(Node):
             raise ParamError(text if text.startswith(NODE_NAME + '.')
                              else f'{NODE_NAME}.{text}') from exc
         self._selection = str(params['errors'])
+        self._error_draw = str(params['error_draw'])
         self._publish_increments = bool(params['publish_increments'])
         lat0, lon0, h0 = self._scenario.position(0.0)
         self._origin = (float(lat0), float(lon0), float(h0))
@@ -127,7 +128,8 @@ class ImuSimNode(Node):
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
                                  JOINT_STATES.qos)
         self.get_logger().info(
-            f'mount {self._mount}, errors {self._selection}, seed {self._model.seed}; '
+            f'mount {self._mount}, errors {self._selection}, error draw {self._error_draw}, '
+            f'seed {self._model.seed}; '
             'waiting for /turntable/joint_states')
 
     @property
@@ -241,7 +243,8 @@ class ImuSimNode(Node):
     def _status(self) -> dict[str, object]:
         return {
             'samples': self._samples, 'last_stamp_ns': self._previous[0] if self._previous
-            else -1, 'errors': self._selection, 'mount': self._mount,
+            else -1, 'errors': self._selection, 'error_draw': self._error_draw,
+            'mount': self._mount,
             'seed': self._model.seed, 'period_ns': self._period_ns or 0,
             'anomalies': self._anomalies, 'last_anomaly': self._last_anomaly,
             'gimbal_rate_bound_exceeded': self._rate_bound_exceeded,
