@@ -85,7 +85,7 @@ TRUTH_CHECK_RAD = 1e-9
 configured scenario's: the bag stores doubles of the same formulas, so anything above
 round-off means another scenario."""
 
-# Report units per triad: (record unit per N, per B, per K), the keys and their unit words.
+# Per triad and term: the report key (its unit in the name) and the SI value of one such unit.
 _UNITS: dict[Triad, dict[str, tuple[str, float]]] = {
     'gyro': {'white_noise': ('gyro_arw_deg_per_sqrt_h', DEG_PER_SQRT_H),
              'bias_instability': ('gyro_bias_instability_deg_per_h', DEG_PER_H),
