@@ -9,6 +9,7 @@ import numpy as np
 
 from rins_bringup.plots import plot_envelopes, plot_final_errors
 from rins_bringup.sweep.store import read_rows, write_results_table
+from rins_core.imu_model import ERROR_DRAWS
 
 # Figures of the aggregate table: signed final errors and the magnitude of the largest.
 AGGREGATE_FIGURES: tuple[tuple[str, str], ...] = (
@@ -30,12 +31,17 @@ Rows = list[Mapping[str, Any]]
 
 
 def group_rows(rows: Iterable[Mapping[str, Any]]) -> dict[tuple[Any, ...], Rows]:
-    """The ``ok`` rows by configuration (:data:`GROUP_COLUMNS`)."""
+    """The ``ok`` rows by configuration (:data:`GROUP_COLUMNS`), draws in ERROR_DRAWS order."""
     groups: dict[tuple[Any, ...], Rows] = {}
     for row in rows:
         if row['status'] == 'ok':
             groups.setdefault(group_key(row), []).append(row)
-    return groups
+    draw = GROUP_COLUMNS.index('error_draw')
+    # The rows come by scheme and mount; within those, the draws in their usual order.
+    order = {key: i for i, key in enumerate(groups)}
+    first = {key[:draw]: order[key] for key in reversed(list(groups))}
+    return dict(sorted(groups.items(), key=lambda item: (
+        first[item[0][:draw]], ERROR_DRAWS.index(item[0][draw]), order[item[0]])))
 
 
 def _figure(row: Mapping[str, Any], name: str) -> float:
