@@ -116,7 +116,8 @@ def _title(rows: Sequence[Mapping[str, Any]]) -> str:
     seeds = sorted({r['seed'] for r in ok})
     hours = sorted({r['hours'] for r in ok})
     errors = sorted({r['errors'] for r in ok})
-    draws = sorted({group_key(r)[GROUP_COLUMNS.index('error_draw')] for r in ok})
+    draws = sorted({group_key(r)[GROUP_COLUMNS.index('error_draw')] for r in ok},
+                   key=ERROR_DRAWS.index)
     seed_text = f'seeds {seeds[0]}-{seeds[-1]}' if seeds else 'no runs'
     return (f'rins sweep: {len(ok)} runs, {seed_text}, '
             f'{", ".join(f"{h:g}" for h in hours)} h, errors {", ".join(errors)}, '
