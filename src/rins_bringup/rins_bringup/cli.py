@@ -6,7 +6,9 @@ explains each command. Bad input is reported here, once for every command: a com
 :class:`~rins_bringup.cli_support.UsageError` or a core
 :class:`~rins_core.params.ConfigError` before it starts any work, and ``main`` prints
 ``rins <command>: error: <message>``, exit status
-:data:`~rins_bringup.cli_support.EXIT_USAGE`.
+:data:`~rins_bringup.cli_support.EXIT_USAGE`. Work that started and failed (a
+:class:`~rins_bringup.cli_support.RunFailedError`, a non-finite navigation solution) ends
+with ``rins <command>: failed: <message>`` and :data:`~rins_bringup.cli_support.EXIT_FAILED`.
 
 Every command accepts the ROS arguments that ``ros2 run`` and launch_ros append
 (``--ros-args ... [--]``): they are taken out before the command's own options are parsed
@@ -18,7 +20,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 import sys
 
-from rins_bringup.cli_support import EXIT_USAGE, UsageError
+from rins_bringup.bag import BagError
+from rins_bringup.cli_support import EXIT_FAILED, EXIT_USAGE, RunFailedError, UsageError
+from rins_core.batch import NonFiniteError
 from rins_core.params import ConfigError
 from rins_core.schedule import BUILTIN_SCHEMES, builtin_scheme, builtin_scheme_yaml
 
@@ -68,6 +72,7 @@ def _commands() -> list[Command]:
     from rins_bringup import (
         allan,
         analyze,
+        bag_cli,
         batch_cli,
         bench,
         imu_plot,
@@ -91,6 +96,8 @@ def _commands() -> list[Command]:
          recorder.record_arguments, recorder.record_run),
         ('replay: publish a bag with its original timing and /clock',
          replay.replay_arguments, replay.replay_run),
+        ('bag: bag tools: info, and reindex for a bag whose writer died',
+         bag_cli.add_arguments, bag_cli.run),
         ('nav: navigate a bag of /imu/data_raw and /turntable/joint_states as the nav node',
          nav_offline.add_arguments, nav_offline.run),
         ('imu-plot: gyro and accelerometer outputs over minutes of a scheme, as a PNG',
@@ -167,6 +174,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, ConfigError) as exc:
         print(f'rins {args.command}: error: {exc}', file=sys.stderr)
         return EXIT_USAGE
+    except (RunFailedError, NonFiniteError, BagError) as exc:
+        print(f'rins {args.command}: failed: {exc}', file=sys.stderr)
+        return EXIT_FAILED
     return status
 
 

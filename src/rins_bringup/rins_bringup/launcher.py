@@ -13,6 +13,10 @@ it, the nodes get SIGINT, each stopping once its last messages are acknowledged,
 recorder, which writes what is still queued for it and closes the bag. On SIGINT or SIGTERM
 to the launcher every process gets SIGINT. A node that dies is reported by name; the
 launcher then stops the others, lets the recorder close the bag, and exits non-zero.
+
+A recorder that dies (killed, or stopped by a full disk) is reported by name too; the
+launcher stops the nodes, reindexes the bag (``rins bag reindex``: every complete chunk is
+kept), prints what it holds per topic and exits non-zero.
 """
 
 import argparse
@@ -23,13 +27,22 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
-from rins_bringup.cli_support import UsageError, new_output_path, parse_rate
+from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, parse_rate
+from rins_bringup.recorder import add_split_options, split_options
 from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_bringup.system import NODES, RECORDED_TOPICS, NodeDescription
 
 STOP_TIMEOUT_S = 20.0
+
+EXIT_MEANING = {
+    ('turntable_node', 2): 'a bad parameter, or another time source on the domain',
+    ('turntable_node', 3): 'a consumer stalled past stall_abort_s',
+    ('recorder', 1): 'it stopped recording, e.g. the disk filled; the bag is closed',
+}
+"""What a child's exit status says, for the launcher's report (details are in its log)."""
 FASTDDS_PROFILE = Path(__file__).with_name('data') / 'fastdds_profile.xml'
 """Fast DDS defaults for the launched processes: a 50 ms heartbeat (see the file)."""
 
@@ -56,6 +69,15 @@ def resolve_executable(package: str, executable: str) -> Path:
                       f'{sys.prefix}/lib/{package}; is the workspace built / installed?')
 
 
+def _is_stopped(pid: int) -> bool:
+    """Whether process ``pid`` is stopped by a signal (state T in /proc), as far as known."""
+    try:
+        stat = Path(f'/proc/{pid}/stat').read_text()
+    except OSError:
+        return False
+    return stat.rsplit(')', 1)[-1].split()[0] == 'T'
+
+
 PR_SET_PDEATHSIG = 1
 
 
@@ -76,15 +98,63 @@ class Child:
 
 
 def node_command(node: NodeDescription, *, config: Path | None,
-                 overrides: dict[str, object]) -> list[str]:
-    """The command line of one node: the executable, the params file, the overrides."""
+                 override_file: Path | None) -> list[str]:
+    """
+    The command line of one node: the executable, the user's params file, the overrides.
+
+    The overrides come as a second params file keyed by the node's full name: a later
+    params file wins over an earlier one, whereas ``-p`` (a ``/**`` entry) would lose to a
+    ``<node>:`` section of the user's file.
+    """
     argv = [str(resolve_executable(node.package, node.executable)), '--ros-args',
             '-r', f'__node:={node.name}']
     if config is not None:
         argv += ['--params-file', str(config)]
-    for key, value in overrides.items():
-        argv += ['-p', f'{key}:={_ros_arg(value)}']
+    if override_file is not None:
+        argv += ['--params-file', str(override_file)]
     return argv
+
+
+def launch_settings(rate: str, duration: str | float) -> tuple[float, float]:
+    """
+    The pacing and duration of a live run, checked: ``rins launch`` and the launch file.
+
+    Raises
+    ------
+    UsageError
+        Naming the option, its value and what is allowed.
+    """
+    rate_factor = parse_rate(str(rate))
+    try:
+        seconds = float(duration)
+    except ValueError:
+        seconds = math.nan
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise UsageError(f'--duration {duration!r}: allowed: a finite number > 0 s')
+    return rate_factor, seconds
+
+
+def override_params_file(overrides: dict[str, dict[str, object]], folder: Path) -> Path:
+    """The launcher's parameters as a params file, one section per node (full names)."""
+    import yaml
+
+    path = folder / 'rins_launch_overrides.yaml'
+    path.write_text(yaml.safe_dump({f'/{node}': {'ros__parameters': values}
+                                    for node, values in overrides.items()}, sort_keys=False))
+    return path
+
+
+def with_fastdds_profile(env: dict[str, str]) -> dict[str, str]:
+    """
+    ``env`` with rins' Fast DDS profile unless the user has set one.
+
+    Stopping nodes wait for their last messages to be acknowledged; with Fast DDS's default
+    3 s heartbeat that wait alone cost a second or more per node.
+    """
+    if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',
+                                  'FASTDDS_DEFAULT_PROFILES_FILE')):
+        env = {**env, 'FASTRTPS_DEFAULT_PROFILES_FILE': str(FASTDDS_PROFILE)}
+    return env
 
 
 def launch_overrides(*, rate: float, duration: float, with_recorder: bool
@@ -92,8 +162,9 @@ def launch_overrides(*, rate: float, duration: float, with_recorder: bool
     """
     The parameters the launcher sets per node, on top of the params file.
 
-    This function's source is copied verbatim into the generated ``rins.launch.py``, so
-    ``ros2 launch`` and ``rins launch`` set the same values.
+    ``ros2 launch rins_bringup rins.launch.py`` sets the same (through
+    :mod:`rins_bringup.launch_description`). They are not in the shipped config: the
+    launcher owns them.
     """
     consumers = ['imu_sim_node', 'nav_node'] + (['recorder'] if with_recorder else [])
     return {
@@ -107,25 +178,19 @@ def launch_overrides(*, rate: float, duration: float, with_recorder: bool
     }
 
 
-def _ros_arg(value: object) -> str:
-    """A parameter value as ``-p name:=value`` text (YAML, as ros2 run parses it)."""
-    if isinstance(value, bool):
-        return 'true' if value else 'false'
-    if isinstance(value, str):
-        return f"'{value}'"
-    return repr(value)
-
-
 class Launcher:
     """Starts, watches and stops the processes of one live run."""
 
     def __init__(self, *, config: Path | None, rate: float, duration: float,
-                 bag: Path | None, env: dict[str, str]) -> None:
+                 bag: Path | None, env: dict[str, str],
+                 recorder_options: list[str] | None = None) -> None:
         self.config = config
         self.rate = rate
         self.duration = duration
         self.bag = bag
         self.env = env
+        self.recorder_options = recorder_options or []
+        self._folder: tempfile.TemporaryDirectory[str] | None = None
         self.children: list[Child] = []
         self._stop_requested: int | None = None
 
@@ -133,13 +198,15 @@ class Launcher:
         """Recorder first (it must listen before anything is published), then the nodes."""
         if self.bag is not None:
             argv = [sys.executable, '-m', 'rins_bringup.cli', 'record', '--out', str(self.bag),
-                    '--topics', *RECORDED_TOPICS]
+                    *self.recorder_options, '--topics', *RECORDED_TOPICS]
             self._spawn('recorder', argv)
         overrides = launch_overrides(rate=self.rate, duration=self.duration,
                                      with_recorder=self.bag is not None)
+        self._folder = tempfile.TemporaryDirectory(prefix='rins_launch_')
+        override_file = override_params_file(overrides, Path(self._folder.name))
         for node in reversed(NODES):  # consumers before the time source
             self._spawn(node.name, node_command(node, config=self.config,
-                                                overrides=overrides.get(node.name, {})))
+                                                override_file=override_file))
 
     def _spawn(self, name: str, argv: list[str]) -> None:
         print(f'rins launch: starting {name}: {" ".join(argv)}', file=sys.stderr)
@@ -166,6 +233,11 @@ class Launcher:
                     child.process.send_signal(signal.SIGINT)
             deadline = time.monotonic() + STOP_TIMEOUT_S
             for child in group:
+                if _is_stopped(child.process.pid):
+                    # A stopped process (SIGSTOP) cannot act on SIGINT: waiting is useless.
+                    print(f'rins launch: {child.name} is stopped (SIGSTOP); killing it',
+                          file=sys.stderr)
+                    child.process.kill()
                 try:
                     child.process.wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
@@ -187,9 +259,11 @@ class Launcher:
             crashed = [c for c in self.children if c.process.poll() not in (None, 0)]
             if crashed:
                 for c in crashed:
-                    print(f'rins launch: {c.name} exited with status {c.process.returncode}',
+                    why = EXIT_MEANING.get((c.name, c.process.returncode), '')
+                    print(f'rins launch: {c.name} exited with status {c.process.returncode}'
+                          + (f' ({why})' if why else '') + '; stopping the system',
                           file=sys.stderr)
-                status = 1
+                status = EXIT_FAILED
                 break
             if time_source.process.poll() == 0:
                 print(f'rins launch: {self.duration:g} s simulated; stopping', file=sys.stderr)
@@ -202,8 +276,31 @@ class Launcher:
             for c in late:
                 print(f'rins launch: {c.name} exited with status {c.process.returncode}',
                       file=sys.stderr)
-            status = 1
+            status = EXIT_FAILED
+        if self._folder is not None:
+            self._folder.cleanup()
+        recorder = next((c for c in self.children if c.name == 'recorder'), None)
+        if recorder is not None and recorder.process.returncode not in (0, -signal.SIGINT,
+                                                                        128 + signal.SIGINT):
+            status = self._recover_bag() or EXIT_FAILED
         return status
+
+    def _recover_bag(self) -> int:
+        """After the recorder died: reindex the bag and say what it holds; the exit status."""
+        from rins_bringup.bag import BagError, reindex
+        from rins_bringup.bag_cli import format_report
+
+        assert self.bag is not None
+        print(f'rins launch: the recorder died; reindexing {self.bag}', file=sys.stderr)
+        try:
+            report = reindex(self.bag)
+        except BagError as exc:
+            print(f'rins launch: failed: the bag could not be recovered: {exc}',
+                  file=sys.stderr)
+            return EXIT_FAILED
+        print(f'rins launch: recovered {report.total} messages in {self.bag}:\n'
+              + format_report(report), file=sys.stderr)
+        return EXIT_FAILED
 
 
 def launch_arguments(parser: argparse.ArgumentParser) -> None:
@@ -214,30 +311,35 @@ def launch_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bag', metavar='DIR', help='record every topic to this new bag')
     parser.add_argument('--domain-id', type=int,
                         help='ROS_DOMAIN_ID (default: the environment, else 0)')
+    add_split_options(parser)
 
 
 def launch_run(args: argparse.Namespace) -> int:
-    rate = parse_rate(args.rate)
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise UsageError(f'--duration {args.duration!r}: allowed: a finite number > 0 s')
+    rate, duration = launch_settings(args.rate, args.duration)
     config = Path(args.config) if args.config else None
     # The same validation the nodes and the batch runner apply, before anything starts.
     effective_parameters(config, RunOptions())
     bag = new_output_path(args.bag, option='--bag') if args.bag else None
+    writer = split_options(args)
+    recorder_options = ['--max-bag-size', str(writer['max_bag_size']),
+                        '--max-bag-duration', repr(args.max_bag_duration),
+                        '--min-free-space', repr(args.min_free_space)]
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
     for node in NODES:
         resolve_executable(node.package, node.executable)
-    env = dict(os.environ)
-    env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    if not any(k in env for k in ('FASTRTPS_DEFAULT_PROFILES_FILE',
-                                  'FASTDDS_DEFAULT_PROFILES_FILE')):
-        # Stopping nodes wait for their last messages to be acknowledged; with Fast DDS's
-        # default 3 s heartbeat that wait alone cost a second or more per node.
-        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(FASTDDS_PROFILE)
     if args.domain_id is not None:
-        env['ROS_DOMAIN_ID'] = str(args.domain_id)
-    launcher = Launcher(config=config, rate=rate, duration=args.duration, bag=bag, env=env)
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    from rins_ros.graph_check import domain_id, running_system
+
+    others = running_system()
+    if others:
+        raise UsageError(f'ROS_DOMAIN_ID {domain_id()} is in use by another rins system ('
+                         + '; '.join(others) + '): stop it, or run with --domain-id N')
+    env = with_fastdds_profile(dict(os.environ))
+    launcher = Launcher(config=config, rate=rate, duration=duration, bag=bag, env=env,
+                        recorder_options=recorder_options)
     signal.signal(signal.SIGINT, launcher.request_stop)
     signal.signal(signal.SIGTERM, launcher.request_stop)
     launcher.start()

@@ -13,6 +13,7 @@ the rest in the replay's queue); Ctrl-C stops the replay at any point.
 """
 
 import argparse
+import os
 from pathlib import Path
 import sys
 import time
@@ -23,7 +24,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from rins_bringup.bag import bag_topics, read_raw
+from rins_bringup.bag import BagError, bag_topics, read_raw
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, parse_rate
 from rins_ros.node_main import StopRequest, init_without_signal_handlers, wait_for_acknowledgements
 from rins_ros.ros_conversions import clock_message
@@ -92,17 +93,25 @@ def replay_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--loop', action='store_true', help='start again at the end')
     parser.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
                         help='start once every topic has N subscribers (default 0)')
+    parser.add_argument('--domain-id', type=int,
+                        help='ROS_DOMAIN_ID to publish on (default: the environment, else 0)')
 
 
 def replay_run(args: argparse.Namespace) -> int:
     bag = Path(args.bag)
-    if not (bag / 'metadata.yaml').exists():
-        raise UsageError(f'BAG {str(bag)!r}: not a rosbag2 bag (no metadata.yaml)')
     rate = parse_rate(args.rate)
-    missing = sorted(set(args.topics or []) - set(bag_topics(bag)))
+    try:
+        available = bag_topics(bag)
+    except BagError as exc:
+        raise UsageError(f'BAG {str(bag)!r}: {exc}') from exc
+    missing = sorted(set(args.topics or []) - set(available))
     if missing:
         raise UsageError(f'--topics: {missing} not in the bag; it has: '
-                         + ', '.join(bag_topics(bag)))
+                         + ', '.join(available))
+    if args.domain_id is not None:
+        if not 0 <= args.domain_id <= 232:
+            raise UsageError(f'--domain-id {args.domain_id}: allowed: 0..232')
+        os.environ['ROS_DOMAIN_ID'] = str(args.domain_id)
     stop = init_without_signal_handlers(['rins', *getattr(args, 'ros_args', [])])
     node = Replayer(bag, args.topics)
     executor = SingleThreadedExecutor()
