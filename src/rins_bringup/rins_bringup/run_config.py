@@ -40,6 +40,7 @@ class RunOptions:
     scheme: str | None = None
     mount: str | None = None
     errors: str | None = None
+    error_draw: str | None = None
     seed: int | None = None
     hours: float | None = None
     rate_hz: float | None = None
@@ -88,6 +89,7 @@ def effective_parameters(config: str | Path | None, options: RunOptions
     for node in ('turntable_node', 'imu_sim_node', 'nav_node'):
         _override(raw[node], 'mount', options.mount)
     _override(raw['imu_sim_node'], 'errors', options.errors)
+    _override(raw['imu_sim_node'], 'error_draw', options.error_draw)
     _override(raw['imu_sim_node'], 'seed', options.seed)
     _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
     return {node: dict(validate_params(NODE_SPECS[node], raw[node], section=node))
@@ -139,5 +141,6 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         calibration=calibration_from_params(nav),
         encoder_seed=int(tt['encoder_seed']),
         label=f'{scheme.name}/{mount}',
+        error_draw=str(imu['error_draw']),
     )
 
