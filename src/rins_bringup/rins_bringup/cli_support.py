@@ -79,7 +79,9 @@ def check_budget(*, samples: int, output_bytes: int, folder: Path, workers: int,
     import shutil
 
     wall = samples * SECONDS_PER_SAMPLE / max(1, workers)
-    existing = folder if folder.exists() else folder.parent if str(folder.parent) else Path('.')
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
     free = shutil.disk_usage(existing).free
     text = (f'estimated {wall / 3600:.3g} h of wall time on {workers} worker(s) and '
             f'{output_bytes / 2**20:.4g} MiB of output ({free / 2**20:.0f} MiB free)')
@@ -156,8 +158,12 @@ def output_folder(given: str | None, command: str, *, reserved: list[str] = ()) 
         out = Path(given)
         if out.exists() and not out.is_dir():
             raise UsageError(f'--out {given!r} exists and is not a folder')
-        _writable_folder(out if out.is_dir() else (out.parent if str(out.parent)
-                                                   else Path('.')), f'--out {given!r}')
+        # A new --out may be nested (out/run1): the nearest folder that exists must be
+        # writable; the run creates the rest.
+        existing = out
+        while not existing.exists() and existing != existing.parent:
+            existing = existing.parent
+        _writable_folder(existing if str(existing) else Path('.'), f'--out {given!r}')
         for name in reserved:
             if (out / name).exists():
                 raise UsageError(f'--out {given!r}: {name} exists already; choose another '
