@@ -16,7 +16,7 @@ from rins_bringup import analyze
 from rins_core.schedule import SchemeError, builtin_scheme_yaml
 
 PI = math.pi
-# DESIGN's reference accuracy; JSON carries floats at full (repr) precision.
+# the design document's reference accuracy; JSON carries floats at full (repr) precision.
 REF = 1e-12
 
 

@@ -1,4 +1,4 @@
-"""Tests of rins_core.analysis: the error-modulation tables of DESIGN section 5.3."""
+"""Tests of rins_core.analysis: the error-modulation tables of docs/design.md section 5.3."""
 
 import math
 
@@ -27,7 +27,7 @@ from rins_core.turntable import (
 PI = math.pi
 MOUNTS = ('traditional', 'body_diagonal')
 # The quadrature error is ~1e-39 (see analysis._MAX_PANEL_SWEEP); what is left is round-off
-# of sums of O(10) terms of size O(pi): a few 1e-15. 1e-12 is DESIGN's reference accuracy.
+# of sums of O(10) terms of size O(pi): a few 1e-15. 1e-12 is the design's reference accuracy.
 REF = 1e-12
 
 # The paper's base axes of zha16's first eight turns; the last eight are reversed.
@@ -58,7 +58,7 @@ def _accelerated(scheme: Scheme, acceleration_deg_per_s2: float) -> Scheme:
     return scheme_from_yaml(repr(doc).replace("'", '"'))
 
 
-# DESIGN's reference entries ---------------------------------------------------------------
+# the design document's reference entries ---------------------------------------------
 
 @pytest.mark.parametrize('mount', MOUNTS)
 def test_scale_factor_after_step_2(mount: str) -> None:

@@ -40,7 +40,7 @@ def test_vehicle_attitude_inverts_the_chain(mounting):
 
 
 def test_vehicle_attitude_during_step_two():
-    # DESIGN's check: during zha16 step 2 (alpha = 180 deg, beta = w t), with traditional
+    # The design's check: during zha16 step 2 (alpha = 180 deg, beta = w t), with traditional
     # mounting C_m_b = [[-1,0,0],[0,-cos,sin],[0,sin,cos]]; a level vehicle heading North
     # then has C_m_n = C_m_b, and the compensation returns the identity.
     wt = 0.3

@@ -270,7 +270,7 @@ def test_nautical_miles_keep_north_and_east_apart():
         latitude_error=dlat, longitude_error=dlon, latitude=lat
     )
     R_M, R_N = _textbook_radii(lat)
-    # DESIGN section 4: dL R_M / 1852 and dlambda R_N cos L / 1852; a few ulps.
+    # docs/design.md section 4: dL R_M / 1852 and dlambda R_N cos L / 1852; a few ulps.
     assert_allclose(north, dlat * R_M / 1852.0, rtol=4e-15, atol=0)
     assert_allclose(east, dlon * R_N * np.cos(lat) / 1852.0, rtol=4e-15, atol=0)
     # A latitude error shows only in the North figure and vice versa (catches a swap).

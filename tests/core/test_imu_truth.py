@@ -79,7 +79,7 @@ def test_full_gimbal_revolution_integrates_to_two_pi() -> None:
 
 
 def reference_rates(sc: Scenario, tt: Turntable, C_m_p: Array) -> Callable[[float], Array]:
-    """w_im_m and f_m by DESIGN's matrix formulas, from the public truth of each module."""
+    """w_im_m and f_m by the design's matrix formulas, from the public truth of each module."""
     def rates(t: float) -> Array:
         C_b_n = sc.C_b_n(t)
         C_m_b = tt.C_p_b(t) @ C_m_p
@@ -344,7 +344,7 @@ def test_joint_state_angles_reproduce_the_ideal_profile() -> None:
 def test_joint_state_increments_match_brute_force_with_constant_gimbal_rate() -> None:
     # Irregular angles (each interval its own rate, both gimbals at once, rates up to the
     # assumed bound) on a swaying vehicle: the kernel's piecewise-linear gimbals against
-    # an adaptive integral of DESIGN's matrix formulas with the same linear gimbals.
+    # an adaptive integral of the design document's matrix formulas with the same linear gimbals.
     rng = np.random.default_rng(7)
     sc = default_scenario()
     k0, n = 4321, 12

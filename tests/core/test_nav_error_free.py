@@ -1,5 +1,5 @@
 """
-Error-free end to end (DESIGN section 5, step 2): the Table 4 ship on a zha16 turntable,
+Error-free end to end (docs/design.md section 5, step 2): the Table 4 ship on a zha16 turntable,
 every sensor error off, through the batch pipeline the product runs (truth generator,
 error injector set to none, strapdown with the gimbal rate steps, rotation compensation).
 

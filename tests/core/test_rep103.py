@@ -42,7 +42,7 @@ def test_heading_north_is_ros_yaw_plus_half_pi():
 
 
 def test_heading_west_is_ros_yaw_pi():
-    # DESIGN heading +90 deg is counter-clockwise from North seen from above: West.
+    # Heading +90 deg is counter-clockwise from North seen from above: West.
     C_b_n = rotation.dcm_from_euler(math.pi / 2, 0.0, 0.0)
     assert_allclose(C_b_n[:, 1], [-1.0, 0.0, 0.0], rtol=0, atol=4 * EPS)
     q = rep103.ros_orientation_enu_flu(C_b_n)
@@ -54,7 +54,7 @@ def test_heading_west_is_ros_yaw_pi():
 def test_nose_up_is_negative_ros_pitch():
     theta = 10.0 * DEG
     C_b_n = rotation.dcm_from_euler(0.0, theta, 0.0)
-    # Geometry first: positive DESIGN pitch raises the forward axis b_y (nose up).
+    # Geometry first: positive pitch raises the forward axis b_y (nose up).
     assert C_b_n[2, 1] == pytest.approx(math.sin(theta), abs=4 * EPS)
     C_bl_n = rotation.dcm_from_quat(rep103.ros_orientation_enu_flu(C_b_n))
     forward_up = C_bl_n[2, 0]
@@ -69,7 +69,7 @@ def test_nose_up_is_negative_ros_pitch():
 
 def test_right_side_down_is_positive_ros_roll():
     gamma = 7.0 * DEG
-    # DESIGN roll is about the forward axis b_y: Ry(gamma) tilts the up axis to the right
+    # Roll is about the forward axis b_y: Ry(gamma) tilts the up axis to the right
     # (+b_x), i.e. the right side goes down. REP-103 roll about x (forward) with
     # Rx(r) [0, 0, 1] = [0, -sin r, cos r] tilts up towards -y (right): the same sense.
     C_b_n = rotation.dcm_from_euler(0.0, 0.0, gamma)

@@ -70,7 +70,7 @@ def test_axis_rotations_closed_forms():
     a = rng.uniform(-np.pi, np.pi, size=50)
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)
-    # DESIGN section 1, written out independently; the same cos and sin values, so exact.
+    # docs/design.md section 1, written out independently; the same cos and sin values, so exact.
     Rx = np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
     Ry = np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
     Rz = np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)

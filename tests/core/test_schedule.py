@@ -15,7 +15,7 @@ from rins_core.schedule import (
 )
 from rins_core.units import DEG
 
-# DESIGN section 2: (step, gimbal, start_deg, end_deg); alpha is the outer gimbal, beta the
+# docs/design.md section 2: (step, gimbal, start_deg, end_deg); alpha is the outer gimbal, beta the
 # inner one.
 ZHA16_TABLE = [
     (1, 'alpha', 0, 180), (2, 'beta', 0, 180), (3, 'beta', 180, 0), (4, 'alpha', 180, 0),

@@ -32,7 +32,7 @@ def test_default_scenario_is_table4() -> None:
     assert (sc.pitch.amplitude, sc.pitch.period) == (5.0 * DEG, 12.0)
     assert (sc.heading.amplitude, sc.heading.period) == (0.5 * DEG, 8.0)
     t = np.array([0.75, 1.75, 3.0])
-    # DESIGN's closed forms: pitch 5 deg sin(pi t / 6), heading 0.5 deg sin(pi t / 4).
+    # the design document's closed forms: pitch 5 deg sin(pi t / 6), heading 0.5 deg sin(pi t / 4).
     # Tolerance: a few ulps of angles below 0.1 rad.
     np.testing.assert_allclose(sc.pitch.angle(t), 5 * DEG * np.sin(np.pi * t / 6), atol=1e-17)
     np.testing.assert_allclose(sc.heading.angle(t), 0.5 * DEG * np.sin(np.pi * t / 4),

@@ -25,7 +25,7 @@ ROUND_OFF = 1e-12
 RATE = 6.0 * DEG
 SAMPLE_RATE_HZ = 100
 
-# DESIGN section 2, zha16 in gimbal angles (deg): (alpha, beta) at the start and end of each
+# docs/design.md 2.3, zha16 in gimbal angles (deg): (alpha, beta) at the start and end of each
 # step's turn.
 ZHA16_START_END = [
     ((0, 0), (180, 0)), ((180, 0), (180, 180)), ((180, 180), (180, 0)), ((180, 0), (0, 0)),
@@ -95,8 +95,8 @@ def test_step_2_matrix_of_design() -> None:
                        np.stack([zero, s, c], -1)], -2)
     actual = turntable.C_p_b(60.0 + wt / RATE)
     np.testing.assert_allclose(actual, design, atol=ROUND_OFF)
-    # DESIGN's printed matrix is Rz(pi) @ Rx(+wt); the opposite inner-angle sign would
-    # put -sin where DESIGN has +sin, so the check does pin the convention.
+    # the design document's printed matrix is Rz(pi) @ Rx(+wt); the opposite inner-angle sign would
+    # put -sin where docs/design.md has +sin, so the check does pin the convention.
     np.testing.assert_allclose(rz(math.pi) @ rx(wt), design, atol=ROUND_OFF)
     assert not np.allclose(rz(math.pi) @ rx(-wt[1:]), design[1:], atol=1e-6)
 

@@ -1,5 +1,5 @@
 """
-``rins analyze``: per-step error-modulation tables of a rotation scheme (DESIGN section 5.3).
+``rins analyze``: per-step error-modulation tables of a rotation scheme (design section 5.3).
 
 For equal errors ``k`` on every gyro axis, with the vehicle level and still and no Earth
 rate, prints the attitude error (E, N, U) and the step-end velocity error (E, N) after each

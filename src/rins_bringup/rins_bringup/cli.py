@@ -88,7 +88,7 @@ def _commands() -> list[Command]:
          batch_cli.compare_arguments, batch_cli.compare_run),
         ('simulate: one batch run: truth, IMU errors, navigation, error figures and a bag',
          batch_cli.simulate_arguments, batch_cli.simulate_run),
-        ('analyze: error-modulation tables of a scheme (DESIGN 5.3), per step, with a plot',
+        ('analyze: error-modulation tables of a scheme (design 5.3), per step, with a plot',
          analyze.add_arguments, analyze.run),
         ('launch: the live system: turntable, IMU simulator, navigator and recorder processes',
          launcher.launch_arguments, launcher.launch_run),

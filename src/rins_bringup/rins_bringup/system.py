@@ -41,7 +41,7 @@ NODES: tuple[NodeDescription, ...] = (
 )
 
 RECORDED_TOPICS: tuple[str, ...] = recorded_topics()
-"""What ``rins launch --bag`` records: everything on the topic contract (DESIGN 6)."""
+"""What ``rins launch --bag`` records: everything on the topic contract (docs/design.md 6)."""
 
 
 class LayoutError(ValueError):

@@ -5,7 +5,7 @@ No ROS, no message types, no file I/O: numpy (and scipy where it helps) only, so
 function here is testable in isolation and shared by the live nodes, the batch runner and
 the tests alike.
 
-Conventions (DESIGN.md section 1)
+Conventions (docs/design.md section 1)
 ---------------------------------
 Frames
     ``i`` inertial (ECI); ``e`` Earth-fixed (ECEF, WGS-84); ``n`` local level East-North-Up;

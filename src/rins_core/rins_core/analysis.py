@@ -1,5 +1,5 @@
 """
-Error-modulation analysis of a rotation scheme (DESIGN section 5.3).
+Error-modulation analysis of a rotation scheme (docs/design.md section 5.3).
 
 The vehicle is held level and still (``C_b_n = I``) and the Earth's rate is ignored, so the
 only rotation the gyros see is the turntable's, ``w_im_m = C_m_p^T w_bp_p``. A gyro error
@@ -17,10 +17,11 @@ Sign convention
 ``phi`` is the small rotation, in ``n``, from the true attitude to the computed one:
 ``C_m_n_computed = (I + [phi x]) C_m_n_true``. A gyro reading ``(1 + k)`` times the true
 rate about Up makes the computed heading run ahead, so ``phi_U = +k * angle``. This is the
-sign of the paper's and DESIGN's rate ``C_p_b C_m_p (K + A) C_m_p^T w_bp_p`` and the one that
-reproduces DESIGN's reference entries. The psi-angle convention of Titterton & Weston and
-Groves, ``C_computed = (I - [phi x]) C_true``, has ``phi_dot = -C_m_n delta_w_im_m`` and
-every attitude entry of this module with the opposite sign.
+sign of the paper's and the design document's rate ``C_p_b C_m_p (K + A) C_m_p^T w_bp_p``
+and the one that reproduces the design document's reference entries. The psi-angle
+convention of Titterton & Weston and Groves, ``C_computed = (I - [phi x]) C_true``, has
+``phi_dot = -C_m_n delta_w_im_m`` and every attitude entry of this module with the opposite
+sign.
 
 The velocity error uses the step-end simplification of Wei, Zha & Chang 2022: the attitude
 error after step ``i`` acts on gravity for one step time ``t_r``, so in units of
@@ -229,7 +230,7 @@ def analyze_scheme(
 
     References
     ----------
-    Wei, Zha & Chang 2022, section 3; DESIGN section 5.3 for the reference entries.
+    Wei, Zha & Chang 2022, section 3; docs/design.md section 5.3 for the reference entries.
     """
     if error not in ERROR_KINDS:
         raise AnalysisError(f'error = {error!r}: allowed: ' + ', '.join(ERROR_KINDS))

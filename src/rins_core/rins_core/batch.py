@@ -166,7 +166,7 @@ class RunResult:
 def initial_state(config: RunConfig, encoder_alpha0: float, encoder_beta0: float
                   ) -> NavState:
     """
-    The state the navigator starts from (DESIGN section 4).
+    The state the navigator starts from (docs/design.md section 4).
 
     The true vehicle state at ``t = 0`` through the gimbals as the encoders read them (ideal
     axes), exactly as the live navigator derives it from the first joint state.

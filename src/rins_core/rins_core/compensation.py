@@ -51,7 +51,7 @@ def initial_state_from_truth(
     scenario: Scenario, *, C_p_b: ArrayLike, C_m_p: ArrayLike, t: float = 0.0
 ) -> NavState:
     """
-    The true navigation state at ``t``: the navigator starts from it (DESIGN section 4).
+    The true navigation state at ``t``: the navigator starts from it (docs/design.md section 4).
 
     ``C_m_n = C_b_n(t) @ C_p_b @ C_m_p`` with the scenario's vehicle attitude; velocity and
     position are the scenario's. The batch runner passes the true ``C_p_b`` of the
@@ -80,7 +80,7 @@ def vehicle_euler(
     C_m_n: ArrayLike, alpha: ArrayLike, beta: ArrayLike, C_m_p: ArrayLike
 ) -> tuple[Array, Array, Array]:
     """
-    Vehicle heading, pitch and roll (rad) in DESIGN's convention, from the IMU attitude.
+    Vehicle heading, pitch and roll (rad) in the design's convention, from the IMU attitude.
 
     See :func:`vehicle_attitude` and :func:`rins_core.rotation.euler_from_dcm`.
     """

@@ -172,7 +172,7 @@ def nautical_miles_of_position_error(
     *, latitude_error: ArrayLike, longitude_error: ArrayLike, latitude: ArrayLike
 ) -> tuple[Array, Array]:
     """
-    Latitude and longitude errors as distances in nautical miles (DESIGN section 4).
+    Latitude and longitude errors as distances in nautical miles (docs/design.md section 4).
 
     ``dL * R_M / 1852`` and ``dlambda * R_N cos L / 1852``.
 

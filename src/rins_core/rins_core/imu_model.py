@@ -1,7 +1,7 @@
 """
 IMU error model: what a real gyro and accelerometer triad adds to the true increments.
 
-Per triad, in increment form over a sample interval ``dt`` (DESIGN section 3)::
+Per triad, in increment form over a sample interval ``dt`` (docs/design.md section 3)::
 
     measured = (I + K + A) @ true + bias dt + b_GM dt + noise,   then quantised
 
@@ -270,7 +270,7 @@ class ImuErrorModel:
 
 def default_error_model(seed: int = 1) -> ImuErrorModel:
     """
-    The paper's Table 4 errors (DESIGN section 3), the same on every axis.
+    The paper's Table 4 errors (docs/design.md section 3), the same on every axis.
 
     Gyro: bias 0.001 deg/h, angle random walk 0.0003 deg/sqrt(h), scale factor 5 ppm,
     installation 5 arcsec. Accelerometer: bias 10 micro-g, white noise 1 micro-g/sqrt(Hz),
@@ -593,7 +593,7 @@ def increment_noise_std(model: ImuErrorModel, rate_hz: float) -> tuple[Array, Ar
 
 def imu_message_covariances(model: ImuErrorModel, rate_hz: float) -> tuple[Array, Array]:
     """
-    Noise covariances of the rates of a ROS ``sensor_msgs/Imu`` message (DESIGN section 6).
+    Noise covariances of the rates of a ROS ``sensor_msgs/Imu`` message (docs/design.md section 6).
 
     The message carries ``dtheta / dt`` and ``dv / dt``, so the rate covariance is
     ``(std of the increment / dt)^2`` of the white noise, plus the quantisation noise: with

@@ -5,7 +5,7 @@ The rates and specific force of the vehicle and the turntable are analytic; each
 interval is integrated by Gauss-Legendre quadrature.
 
 The IMU sits on the inner gimbal: ``C_m_n = C_b_n @ C_p_b @ C_m_p``. Its true outputs, in
-``m`` (DESIGN section 3), are::
+``m`` (docs/design.md section 3), are::
 
     w_im_m = C_n_m (w_ie_n + w_en_n) + C_b_m w_nb_b + C_p_m w_bp_p
     f_m    = C_n_m f_n,   f_n = dv_n/dt + (2 w_ie_n + w_en_n) x v_n - g_n

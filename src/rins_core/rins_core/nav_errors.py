@@ -1,5 +1,5 @@
 """
-Error figures of a navigation solution against the truth (DESIGN section 4).
+Error figures of a navigation solution against the truth (docs/design.md section 4).
 
 Every error is navigation minus truth at the same output times:
 
@@ -7,7 +7,7 @@ Every error is navigation minus truth at the same output times:
   ``C_b_n_nav @ C_b_n_true.T = exp(-[phi x]) ~ I - [phi x]``: the computed frame is the
   true ``n`` turned by ``+phi`` (the phi-angle convention of Titterton & Weston and Yan;
   ``phi_dot = -w_in_n x phi + ...``). A level vehicle then has ``heading_error ~ -phi_U``;
-- heading, pitch and roll differences in DESIGN's Euler convention, wrapped to
+- heading, pitch and roll differences in the design document's Euler convention, wrapped to
   ``[-pi, pi]``;
 - velocity ``v_n_nav - v_n_true`` (m/s, E N U);
 - latitude and longitude as distances, ``dL R_M / 1852`` and ``dlambda R_N cos L / 1852``

@@ -36,9 +36,9 @@ def ros_orientation_enu_flu(C_b_n: ArrayLike) -> Array:
     """
     REP-103 orientation of ``base_link`` (x forward, y left, z up) in ENU.
 
-    ``C_baselink_n = C_b_n @ C_BASELINK_B``. A vehicle heading North (DESIGN heading 0)
-    has ROS yaw +pi/2; nose up (positive DESIGN pitch) is negative ROS pitch, since ROS
-    pitch turns about the left axis and turns the forward axis down.
+    ``C_baselink_n = C_b_n @ C_BASELINK_B``. A vehicle heading North (heading 0,
+    docs/design.md 1.4) has ROS yaw +pi/2; nose up (positive pitch) is negative ROS pitch,
+    since ROS pitch turns about the left axis and turns the forward axis down.
 
     Parameters
     ----------

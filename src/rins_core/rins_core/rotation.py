@@ -1,7 +1,7 @@
 """
 Rotations: direction cosine matrices, quaternions, rotation vectors, Euler angles.
 
-Quaternions are ``[x, y, z, w]``; Euler angles follow DESIGN:
+Quaternions are ``[x, y, z, w]``; Euler angles follow docs/design.md section 1.4:
 ``C_b_n = Rz(psi) @ Rx(theta) @ Ry(gamma)``.
 
 Every function is vectorised over leading axes: vectors are ``(..., 3)``, matrices
@@ -96,7 +96,7 @@ def rz(angle: ArrayLike) -> Array:
 
 def dcm_from_euler(heading: ArrayLike, pitch: ArrayLike, roll: ArrayLike) -> Array:
     """
-    Vehicle attitude ``C_b_n = Rz(heading) @ Rx(pitch) @ Ry(roll)`` (DESIGN section 1).
+    Vehicle attitude ``C_b_n = Rz(heading) @ Rx(pitch) @ Ry(roll)`` (docs/design.md section 1).
 
     Parameters
     ----------

@@ -217,7 +217,7 @@ def scheme_from_yaml(text: str, *, source: str = 'scheme') -> Scheme:
 
 
 def _zha16_moves() -> list[dict[str, Any]]:
-    # DESIGN section 2 table, in gimbal angle changes (deg).
+    # docs/design.md section 2 table, in gimbal angle changes (deg).
     first_half = [('outer', 180), ('inner', 180), ('inner', -180), ('outer', -180),
                   ('inner', -180), ('outer', 180), ('outer', -180), ('inner', 180)]
     second_half = [(g, -a) for g, a in first_half]

@@ -4,7 +4,7 @@ Strapdown navigation in ``n`` (ENU): IMU attitude ``C_m_n``, velocity, latitude,
 The navigator integrates the IMU's own attitude ``C_m_n``, its Earth-referenced velocity
 ``v_n``, latitude and longitude from the increments of the IMU.
 
-The height is held at the reference (DESIGN section 4: a marine INS; the vertical channel
+The height is held at the reference (docs/design.md section 4: a marine INS; the vertical channel
 is unstable and the paper ignores it). The vertical channel is simply not integrated: after
 every update ``v_U = 0`` and ``h = h_ref``, and the horizontal equations see ``v_U = 0``.
 In ENU the normal gravity ``g_n = [0, 0, -g]`` has an Up component only, so with the
@@ -36,7 +36,7 @@ With the increments ``dtheta_k``, ``dv_k`` over ``(t_{k-1}, t_k]`` in ``m`` and
    ``v_avg = (v_{k-1} + v_k) / 2`` and the radii and ``cos L`` at ``L_mid``
    (:func:`position_increment`, summed with compensation).
 5. Attitude: ``phi_k = dtheta_k + 1/12 dtheta_{k-1} x dtheta_k`` (two-sample coning
-   correction, previous-sample form; DESIGN section 4) or, by default,
+   correction, previous-sample form; docs/design.md section 4) or, by default,
    ``phi_k = dtheta_k + (1/6 dtheta_{k-1} - 1/24 dtheta_{k-2}) x dtheta_k`` (three-sample,
    see below) is the rotation vector of ``m(k)`` relative to ``m(k-1)``
    (:func:`coning_rotation_vector`);
@@ -68,7 +68,7 @@ Gimbal rate steps
 -----------------
 The previous-sample coning and sculling terms estimate the motion inside an interval from
 the previous one, assuming rates and specific force smooth across ``t_{k-1}``. An ideal
-turntable (DESIGN's default profile) jumps from rest to 6 deg/s exactly at a sample tick;
+turntable (the design's default profile) jumps from rest to 6 deg/s exactly at a sample tick;
 there the estimate is wrong by ``1/12 w_sway x w_gimbal dt^2`` (4e-8 rad, 0.009 arcsec, at
 100 Hz for the Table 4 sway) and ``1/12 f x w_gimbal dt^2`` (8e-6 m/s) at every start and
 stop, which do not cancel: 4e-3 nmi after 2 h of zha16 with no sensor errors.
@@ -805,7 +805,7 @@ class Strapdown:
     calibration : Calibration or None
         Known IMU errors removed before integration; None: none.
     coning : 'three_sample' (default) or 'two_sample'
-        The coning correction (module docstring): DESIGN's two-sample form, or the
+        The coning correction (module docstring): the design document's two-sample form, or the
         three-sample form exact to one order more.
     """
 

@@ -1,7 +1,7 @@
 """
 Vehicle scenario: analytic truth of attitude, angular rate, position and velocity.
 
-The vehicle sways sinusoidally in heading, pitch and roll (DESIGN section 3, the paper's
+The vehicle sways sinusoidally in heading, pitch and roll (docs/design.md section 3, the paper's
 Table 4) and is either moored (the default) or sails a straight constant-velocity course.
 
 Attitude
@@ -391,7 +391,7 @@ class Scenario:
     """
     The vehicle's motion: position, sway in heading, pitch and roll, constant ENU velocity.
 
-    Defaults are the paper's Table 4 (DESIGN section 3): moored at 30.58 deg N,
+    Defaults are the paper's Table 4 (docs/design.md section 3): moored at 30.58 deg N,
     114.23 deg E, height 0; roll 3 deg sin(2 pi t / 7), pitch 5 deg sin(pi t / 6), heading
     0.5 deg sin(pi t / 4).
 
@@ -488,7 +488,7 @@ class Scenario:
 
 
 def default_scenario() -> Scenario:
-    """The paper's Table 4 scenario (DESIGN section 3): moored, swaying."""
+    """The paper's Table 4 scenario (docs/design.md section 3): moored, swaying."""
     return Scenario()
 
 
@@ -523,7 +523,7 @@ SCENARIO_PARAMS: tuple[ParamSpec, ...] = (
               'constant North velocity in metres per second (0 with east: moored)', 'm/s',
               minimum=-1000.0, maximum=1000.0),
 )
-"""Scenario parameters in human units (DESIGN section 3 defaults, the paper's Table 4)."""
+"""Scenario parameters in human units (docs/design.md section 3 defaults, the paper's Table 4)."""
 
 
 def _number(p: Mapping[str, ParamValue], key: str) -> float:

@@ -5,7 +5,7 @@ A scheme is compiled into a piecewise-quadratic gimbal profile giving the gimbal
 rates at any time; the IMU mounting ``C_m_p`` and the optional imperfections of a real
 turntable complete the model.
 
-Geometry (DESIGN section 2): the outer gimbal ``alpha`` turns about ``b``'s z axis, the
+Geometry (docs/design.md section 2): the outer gimbal ``alpha`` turns about ``b``'s z axis, the
 inner gimbal ``beta`` about the outer gimbal's x axis, ``C_p_b = Rz(alpha) @ Rx(beta)``.
 With a non-orthogonality ``delta`` the inner axis is tilted by ``delta`` out of the plane
 perpendicular to the outer axis, towards +z: ``C_p_b = Rz(alpha) @ Ry(-delta) @ Rx(beta)``.
@@ -36,7 +36,7 @@ BODY_DIAGONAL_C_M_P = np.array(
         [SQRT6 / 6, SQRT6 / 6, SQRT6 / 3],
     ]
 )
-"""DESIGN's body-diagonal mounting: p's x axis (the inner gimbal axis) is the IMU cube's
+"""The design's body-diagonal mounting: p's x axis (the inner gimbal axis) is the IMU cube's
 body diagonal [1, 1, -1]/sqrt(3) in ``m``, at 54.7 deg to every sensitive axis."""
 
 MOUNTINGS: dict[str, Array] = {'traditional': np.eye(3), 'body_diagonal': BODY_DIAGONAL_C_M_P}
@@ -57,7 +57,7 @@ def mounting_matrix(spec: str | Sequence[Any] | Array, *, name: str = 'mount') -
     Parameters
     ----------
     spec : str, 3 numbers or 3x3 numbers
-        ``'traditional'`` (identity), ``'body_diagonal'`` (DESIGN's matrix), a 3x3 matrix
+        ``'traditional'`` (identity), ``'body_diagonal'`` (the design's matrix), a 3x3 matrix
         ``C_m_p`` (rows), or an Euler triple ``[heading_deg, pitch_deg, roll_deg]`` giving
         ``C_m_p = Rz(heading) @ Rx(pitch) @ Ry(roll)``.
     name : str, parameter name for error messages

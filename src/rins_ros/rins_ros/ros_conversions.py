@@ -23,7 +23,7 @@ GIMBAL_JOINT_NAMES = ('outer', 'inner')
 NS = 1_000_000_000
 
 IMU_FRAME = 'imu_link'
-"""Frame of /imu/data_raw: the installation frame ``m`` of DESIGN."""
+"""Frame of /imu/data_raw: the installation frame ``m`` (docs/design.md section 1.1)."""
 
 WORLD_FRAME = 'odom'
 """Local ENU frame of /nav/odometry and /truth/odometry, origin at the start point
