@@ -70,8 +70,8 @@ phase: an angle error up to ``a h^2 / 8`` inside the interval (2e-7 rad for 1 de
 100 Hz), hence ``dv`` errs by up to ``g h a h^2 / 8`` (2e-8 m/s, 2e-7 relative) and
 ``dtheta`` by that angle error times the rates it rotates (the vehicle's sway, up to
 0.1 rad/s), ``a h^2 / 8 |w_ib_b| h`` (2e-10 rad); the increment of the turning gimbal's
-own angle stays exact, since the ends are the true angles. (Measured on a 1 deg/s^2 scheme
-under the default sway: 1.2e-8 m/s and 9e-11 rad at most.)
+own angle stays exact, since the ends are the true angles (measured: docs/design.md section
+3.5).
 
 This is analytic kinematics plus quadrature, independent of the strapdown algorithm that
 integrates the increments back.

@@ -58,11 +58,11 @@ for the first term and misses the second, ``1/24 w x w'' dt^4`` per sample. On a
 that term does not average out: turning at ``W`` about the vertical, the sway rate seen in
 ``m`` turns too, ``w x w''`` holds ``2 W^2 w'_sway``, and when the moves start at the same
 sway phase (zha16's outer moves all start at multiples of 60 s, so at one phase of the
-Table 4 pitch sway, period 12 s) every move leaves the same 8e-11 rad about East, like a
-gyro drift of 1.4e-7 deg/h: 3e-5 nmi of latitude error after 2 h at 100 Hz with no sensor error.
-Fitting the quadratic through the previous two increments,
+Table 4 pitch sway, period 12 s) every move leaves the same error about East, like a small
+gyro drift. Fitting the quadratic through the previous two increments,
 ``(1/6 dtheta_{k-1} - 1/24 dtheta_{k-2}) x dtheta_k`` is exact for both terms (for
-linear rates it equals the two-sample form); the same 2 h stay within 5e-7 nmi.
+linear rates it equals the two-sample form). What each form costs on an error-free run is
+measured in docs/design.md section 4.2.
 
 Gimbal rate steps
 -----------------
@@ -71,7 +71,7 @@ the previous one, assuming rates and specific force smooth across ``t_{k-1}``. A
 turntable (the design's default profile) jumps from rest to 6 deg/s exactly at a sample tick;
 there the estimate is wrong by ``1/12 w_sway x w_gimbal dt^2`` (4e-8 rad, 0.009 arcsec, at
 100 Hz for the Table 4 sway) and ``1/12 f x w_gimbal dt^2`` (8e-6 m/s) at every start and
-stop, which do not cancel: 4e-3 nmi after 2 h of zha16 with no sensor errors.
+stop, which do not cancel (docs/design.md section 4.4 has the measured cost).
 
 The navigation computer knows the steps: it reads the gimbal rates, which change by
 ``dw`` (in ``m``) at ``t_{k-1}``. The caller passes ``c = dw dt`` as ``gimbal_rate_change``
@@ -83,10 +83,9 @@ extrapolate from them (zero rows of ``c`` change nothing).
 That is the first-order part of the restatement. The rest is the turn of ``m`` inside the
 previous intervals at the changed rate, which tilts the vehicle's rate and the specific
 force seen in ``m`` by about ``c x w dt / 2`` and ``c x f dt / 2``; its share of the
-corrections is some 1e-14 rad (and 4e-9 m/s) per step. Measured on the 2 h error-free
-zha16 run: without the restatement 4.2e-3 nmi; with ``c`` 2.8e-5 nmi with two-sample
-coning and 4.7e-7 nmi with three-sample coning. Restating those second-order terms as well
-did not improve either figure (it moved them by +10 and +3 percent), so they are left out.
+corrections is some 1e-14 rad (and 4e-9 m/s) per step. Restating those second-order terms
+as well did not improve the error-free runs (docs/design.md section 4.4), so they are left
+out.
 
 References
 ----------
