@@ -108,3 +108,14 @@ def test_urdf_joints_match_the_joint_state_names() -> None:
 def test_frame_prefix() -> None:
     assert model.frame('', 'imu_link') == 'imu_link'
     assert model.frame('/traditional/', 'imu_link') == 'traditional/imu_link'
+
+
+@pytest.mark.parametrize('mount', MOUNTS)
+def test_installed_urdf_is_the_generated_one(mount: str) -> None:
+    # After changing the model: .venv/bin/python -c "from rins_ros.turntable_model import
+    # urdf; ..." writes src/rins_bringup/urdf/rins_turntable_<mount>.urdf (see this test).
+    from pathlib import Path
+
+    path = (Path(__file__).resolve().parents[2] / 'src' / 'rins_bringup' / 'urdf'
+            / f'rins_turntable_{mount}.urdf')
+    assert path.read_text() == model.urdf(mounting_matrix(mount), name=f'rins_turntable_{mount}')
