@@ -11,6 +11,10 @@
     mount_matrix: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     # C_m_p = Rz(h) Rx(p) Ry(r) from [h, p, r] in degrees, used when mount is custom_euler [deg]; default [0.0, 0.0, 0.0]
     mount_euler_deg: [0.0, 0.0, 0.0]
+    # prefix of every frame id the node publishes (ins_a gives ins_a/base_link, ins_a/imu_link; rins launch --namespace and --instances set it); empty: none; default ''
+    frame_prefix: ''
+    # publish the transforms of the frames the node knows on /tf and /tf_static; default true
+    publish_tf: true
     # geodetic latitude at t = 0 in degrees [deg]; default 30.58
     latitude_deg: 30.58
     # longitude at t = 0 in degrees [deg]; default 114.23
@@ -76,6 +80,8 @@ turntable_node:
     check_domain: true
     # wall seconds to wait, after the last sample, for the consumers to finish [s]; default 60.0
     finish_timeout_s: 60.0
+    # several IMUs on this turntable, each with its own frames: a comma list of prefix=mounting (traditional or body_diagonal), e.g. 'traditional=traditional,body_diagonal=body_diagonal'; the turntable publishes the transforms and the <prefix>/robot_description of each; empty: one, with frame_prefix and mount; default ''
+    tf_instances: ''
 
 imu_sim_node:
   ros__parameters:
@@ -111,6 +117,8 @@ imu_sim_node:
     seed: 1
     # which IMU errors are on: none, all, or a comma list of bias, random, scale_factor, installation (both triads) or gyro_bias, accel_random, ... (one triad); default 'all'
     errors: 'all'
+    # bias, scale factor and installation errors of the run: fixed (the configured values), signs (configured magnitudes, a random sign per axis and angle, from the seed) or gaussian (normal, the configured value as standard deviation); one of: fixed, signs, gaussian; default 'fixed'
+    error_draw: 'fixed'
     # also publish /imu/dtheta and /imu/dv (geometry_msgs/Vector3Stamped); default false
     publish_increments: false
 
@@ -186,3 +194,5 @@ nav_node:
     aiding_velocity_b_period_s: 0.0
     # noise of a vehicle-frame velocity measurement, each component [m/s]; default 0.05
     aiding_velocity_b_sigma_mps: 0.05
+    # publish imu/data at the IMU rate: rates and specific force in base_link, with the navigated orientation, as INS drivers publish it; default true
+    publish_imu_data: true

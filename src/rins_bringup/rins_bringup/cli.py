@@ -72,6 +72,7 @@ def _commands() -> list[Command]:
     from rins_bringup import (
         align_cli,
         align_study,
+        allan,
         analyze,
         bag_cli,
         batch_cli,
@@ -94,7 +95,7 @@ def _commands() -> list[Command]:
         ('align-study: Monte Carlo studies of the alignment and the filter: accuracy, NEES, '
          'bias observability, 72 h from own alignment, aided consistency, cost',
          align_study.study_arguments, align_study.study_run),
-        ('analyze: error-modulation tables of a scheme (DESIGN 5.3), per step, with a plot',
+        ('analyze: error-modulation tables of a scheme (design 5.3), per step, with a plot',
          analyze.add_arguments, analyze.run),
         ('launch: the live system: turntable, IMU simulator, navigator and recorder processes',
          launcher.launch_arguments, launcher.launch_run),
@@ -112,6 +113,8 @@ def _commands() -> list[Command]:
          bench.bench_arguments, bench.bench_run),
         ('sweep: Monte Carlo and scheme sweeps as Dask tasks, with a Parquet results store',
          sweep.add_arguments, sweep.run),
+        ('allan: Allan deviation of a static or bag IMU record, noise fits, Kalibr imu.yaml',
+         allan.add_arguments, allan.run),
         ('config: print the default params file (every parameter, unit and default)',
          _config_arguments, _config_run),
         ('schemes: list the built-in rotation schemes or print one as YAML',

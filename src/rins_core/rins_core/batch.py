@@ -64,6 +64,7 @@ class RunConfig:
     encoder_seed : int, seed of the encoder noise (as the turntable node's parameter)
     nav_filter : FilterSettings or None, the Kalman filter (and, with ``start='align'``,
         the self-alignment before the navigation); None: the plain strapdown from the truth
+    error_draw : str, how ``errors`` was drawn (``imu_sim_node.error_draw``), for reports
     """
 
     scenario: Scenario
@@ -79,6 +80,7 @@ class RunConfig:
     encoder_seed: int = 0
     label: str = ''
     nav_filter: FilterSettings | None = None
+    error_draw: str = 'fixed'
 
     def __post_init__(self) -> None:
         # An alignment-only run (rins align) navigates for no time after it.
@@ -193,7 +195,7 @@ class RunResult:
 def initial_state(config: RunConfig, encoder_alpha0: float, encoder_beta0: float
                   ) -> NavState:
     """
-    The state the navigator starts from (DESIGN section 4).
+    The state the navigator starts from (docs/design.md section 4).
 
     The true vehicle state at ``t = 0`` through the gimbals as the encoders read them (ideal
     axes), exactly as the live navigator derives it from the first joint state.
