@@ -26,6 +26,12 @@ cost
     of processes in turn; the median ratio.
 
 Runs go to ``--jobs`` worker processes. Tables are printed and written to ``study.json``.
+
+``--error-draw signs|gaussian`` draws each seed's errors (issue 15). The filter models the
+accelerometer installation by its symmetric part (the accelerometers define ``m``), so a
+drawn antisymmetric part, a rotation of the accelerometer triad, is not in its state: the
+true error state computed in ``m`` then differs from what the filter can estimate and the NEES
+is not a consistency measure for such draws.
 """
 
 import argparse
@@ -100,11 +106,13 @@ class StudyJob:
     hours: float
     fix_period_s: float = 0.0
     fix_sigma_m: float = 5.0
+    error_draw: str | None = None
 
 
 def _config(job: StudyJob, *, alignment_only: bool) -> RunConfig:
     options = RunOptions(mount=job.mount, errors=job.errors, seed=job.seed,
-                         align_minutes=job.align_minutes, hours=job.hours, start=job.start)
+                         align_minutes=job.align_minutes, hours=job.hours, start=job.start,
+                         error_draw=job.error_draw)
     cfg = (alignment_config(job.config, options) if alignment_only
            else build_run_config(job.config, options))
     if job.turntable == 'static':
@@ -186,6 +194,8 @@ def alignment_tables(results: list[dict[str, Any]], minutes: float
             if not group:
                 continue
             for t in (round(end / 3.0), end):
+                if not np.any(group[0]['time'] == t):
+                    continue  # a third of the alignment still inside the coarse one
                 idx = [int(np.nonzero(r['time'] == t)[0][-1]) for r in group]
                 heading = np.array([r['heading'][i] for r, i in zip(group, idx, strict=True)])
                 level = np.array([r['level'][i] for r, i in zip(group, idx, strict=True)])
@@ -466,6 +476,8 @@ def cost_figures(hours: float, config: str | None, pairs: int, align_minutes: fl
 def study_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', metavar='FILE', help='params file (as rins simulate)')
     parser.add_argument('--errors', help='IMU errors (default all: Table 4)')
+    parser.add_argument('--error-draw', help='fixed (default: the Table 4 values on every '
+                        'seed), signs or gaussian (drawn per seed), as rins simulate')
     parser.add_argument('--parts', default=','.join(PARTS),
                         help='comma list of ' + ', '.join(PARTS) + ' (default all)')
     parser.add_argument('--seeds', type=int, default=20, help='seeds 1..N (default 20)')
@@ -504,18 +516,20 @@ def study_run(args: argparse.Namespace) -> int:
     # Validate the configuration once before any work.
     probe = StudyJob('alignment', 'traditional', 'zha16', 1, 'align', args.config,
                      args.errors, args.align_minutes, args.hours,
-                     fix_period_s=args.fix_period_s, fix_sigma_m=args.fix_sigma_m)
+                     fix_period_s=args.fix_period_s, fix_sigma_m=args.fix_sigma_m,
+                     error_draw=args.error_draw)
     _config(probe, alignment_only=False)
     out = output_folder(args.out, 'align-study', reserved=['study.json'])
     out.mkdir(parents=True, exist_ok=True)
     seeds = range(1, args.seeds + 1)
-    report: dict[str, Any] = {'errors': args.errors or 'all', 'seeds': args.seeds,
+    report: dict[str, Any] = {'errors': args.errors or 'all',
+                              'error_draw': args.error_draw or 'fixed', 'seeds': args.seeds,
                               'align_minutes': args.align_minutes, 'hours': args.hours}
 
     def job(part: str, mount: str, table: str, seed: int, start: str = 'align',
             **kw: Any) -> StudyJob:
         return StudyJob(part, mount, table, seed, start, args.config, args.errors,
-                        args.align_minutes, args.hours, **kw)
+                        args.align_minutes, args.hours, error_draw=args.error_draw, **kw)
 
     if 'alignment' in parts:
         jobs = [job('alignment', m, t, s) for m in MOUNTS for t in TURNTABLES for s in seeds]
