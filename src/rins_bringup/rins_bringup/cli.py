@@ -77,6 +77,7 @@ def _commands() -> list[Command]:
         bag_cli,
         batch_cli,
         bench,
+        calibrate_cli,
         imu_plot,
         launcher,
         nav_offline,
@@ -95,6 +96,9 @@ def _commands() -> list[Command]:
         ('align-study: Monte Carlo studies of the alignment and the filter: accuracy, NEES, '
          'bias observability, 72 h from own alignment, aided consistency, cost',
          align_study.study_arguments, align_study.study_run),
+        ('calibrate: system-level self-calibration on the turntable with the Kalman filter: '
+         'estimates, sigmas, a calibration params file, sigma PNG; --study the Monte Carlo',
+         calibrate_cli.calibrate_arguments, calibrate_cli.calibrate_run),
         ('analyze: error-modulation tables of a scheme (design 5.3), per step, with a plot',
          analyze.add_arguments, analyze.run),
         ('launch: the live system: turntable, IMU simulator, navigator and recorder processes',

@@ -13,7 +13,9 @@ the measurement is right and its consistency can be judged:
 - ``mooring_position``, ``position``: true latitude and longitude, North and East noise in
   metres converted with the radii at the true latitude (the mooring's survey error is
   white here: a constant offset is not modelled);
-- ``velocity_n``: true ``[v_E, v_N]``; ``velocity_b``: ``C_n_b v_n`` of the true attitude.
+- ``velocity_n``: true ``[v_E, v_N]``; ``velocity_b``: ``C_n_b v_n`` of the true attitude;
+- ``zero_vertical_velocity``: ``[0]`` (the scenario holds its height), the residual motion
+  as white noise like the horizontal zero velocity.
 
 Every kind draws from its own :class:`numpy.random.SeedSequence` stream under the run's
 seed (spawn keys :data:`AIDING_STREAMS`, far from the IMU's), so switching one aiding on or
@@ -32,6 +34,7 @@ from rins_core.filter_nav import (
     VELOCITY_B,
     VELOCITY_N,
     ZERO_VELOCITY,
+    ZERO_VERTICAL_VELOCITY,
     FilterSettings,
 )
 from rins_core.ins_filter import FilterError
@@ -45,6 +48,7 @@ AIDING_STREAMS: dict[str, int] = {
     POSITION_FIX: 102,
     VELOCITY_N: 103,
     VELOCITY_B: 104,
+    ZERO_VERTICAL_VELOCITY: 105,
 }
 """Spawn key of each measurement's noise stream under the run's seed."""
 
@@ -67,6 +71,7 @@ class SimulatedAiding:
         self._rate_hz = float(rate_hz)
         self._sigma = {ZERO_VELOCITY: settings.zero_velocity_sigma,
                        MOORING_POSITION: settings.mooring_position_sigma,
+                       ZERO_VERTICAL_VELOCITY: settings.vertical_velocity_sigma,
                        **{a.kind: a.sigma for a in settings.aiding}}
         self._rng = {kind: np.random.default_rng(np.random.SeedSequence(int(seed),
                                                                         spawn_key=(key,)))
@@ -82,6 +87,10 @@ class SimulatedAiding:
         sc = self._scenario
         if kind == ZERO_VELOCITY:
             result: Array = rng.standard_normal(2) * sigma
+            return result
+        if kind == ZERO_VERTICAL_VELOCITY:
+            # The scenario holds its height: the true vertical velocity is zero.
+            result = rng.standard_normal(1) * sigma
             return result
         if kind in (MOORING_POSITION, POSITION_FIX):
             lat, lon, h = (float(x) for x in sc.position(t))

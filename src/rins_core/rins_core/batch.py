@@ -246,6 +246,11 @@ class BatchRun:
         self._k = 0
 
     @property
+    def filter_navigator(self) -> FilterNavigator | None:
+        """The filter navigator of a run with ``nav_filter`` (its calibration, its filter)."""
+        return self._filter_nav
+
+    @property
     def samples_done(self) -> int:
         """Samples integrated so far."""
         return self._k

@@ -57,8 +57,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core._filter_kernels import SUM_C_DV
 from rins_core.coarse_alignment import CoarseAlignment
-from rins_core.earth import radii_kernel
+from rins_core.earth import OMEGA_IE, normal_gravity, radii_kernel, radii_of_curvature
 from rins_core.ins_filter import (
     ACCEL,
     DLAT,
@@ -68,6 +69,7 @@ from rins_core.ins_filter import (
     GYRO,
     NAV_SIZE,
     PHI,
+    VERTICAL_VELOCITY,
     ErrorStateFilter,
     FilterError,
     ProcessNoise,
@@ -81,6 +83,8 @@ from rins_core.ins_filter import (
     scale_factor_block,
     velocity_b_measurement,
     velocity_n_measurement,
+    vertical_velocity_block,
+    vertical_velocity_rows,
 )
 from rins_core.strapdown import (
     Calibration,
@@ -107,8 +111,9 @@ MOORING_POSITION = 'mooring_position'
 POSITION_FIX = 'position'
 VELOCITY_N = 'velocity_n'
 VELOCITY_B = 'velocity_b'
+ZERO_VERTICAL_VELOCITY = 'zero_vertical_velocity'
 AIDING_KINDS = (POSITION_FIX, VELOCITY_N, VELOCITY_B)
-MEASUREMENT_KINDS = (ZERO_VELOCITY, MOORING_POSITION) + AIDING_KINDS
+MEASUREMENT_KINDS = (ZERO_VELOCITY, MOORING_POSITION, ZERO_VERTICAL_VELOCITY) + AIDING_KINDS
 
 
 @dataclass(frozen=True)
@@ -192,6 +197,12 @@ class FilterSettings:
     zero_velocity_sigma : float, m/s, noise of the zero-velocity measurement at mooring
     mooring_position_sigma : float, m, noise of the known-position measurement (also the
         position prior after coarse alignment)
+    vertical_measurement : bool, also integrate the vertical channel beside the held one and
+        measure its velocity against zero at every epoch of the fine alignment, with the
+        state of :func:`~rins_core.ins_filter.vertical_velocity_block`: what makes the
+        accelerometer scale factors observable (calibration)
+    vertical_velocity_sigma : float, m/s, noise of that measurement (the vehicle's vertical
+        residual motion, white), also the prior of the vertical velocity state
     aiding : tuple of Aiding, the navigation-phase measurements
     covariance_every_s : float, s, period of the full covariance kept in the records of
         the navigation phase (every epoch during alignment)
@@ -221,6 +232,8 @@ class FilterSettings:
     initial_velocity_sigma: float = 0.1
     zero_velocity_sigma: float = 0.01
     mooring_position_sigma: float = 1.0
+    vertical_measurement: bool = False
+    vertical_velocity_sigma: float = 0.01
     aiding: tuple[Aiding, ...] = ()
     covariance_every_s: float = 60.0
     record_every_s: float = 10.0
@@ -239,7 +252,7 @@ class FilterSettings:
             value.setflags(write=False)
             object.__setattr__(self, key, value)
         for key in ('filter_rate_hz', 'zero_velocity_sigma', 'mooring_position_sigma',
-                    'covariance_every_s', 'record_every_s'):
+                    'covariance_every_s', 'record_every_s', 'vertical_velocity_sigma'):
             value = getattr(self, key)
             if not (math.isfinite(value) and value > 0.0):
                 raise FilterError(f'{key} = {value!r}: allowed: > 0')
@@ -306,6 +319,9 @@ class FilterSettings:
             # triads together is not observable from velocity and position measurements.
             blocks += [installation_block(GYRO, self.gyro_installation_sigma),
                        nonorthogonality_block(ACCEL, self.accel_installation_sigma)]
+        if self.vertical_measurement:
+            blocks.append(vertical_velocity_block(
+                self.vertical_velocity_sigma, float(np.sqrt(np.mean(self.accel_vrw**2)))))
         return StateLayout(blocks)
 
 
@@ -442,6 +458,12 @@ class FilterNavigator:
         self._nav: Strapdown | None = None
         self._filter: ErrorStateFilter | None = None
         self._full_sums = self.layout.needs_full_sums
+        # The vertical channel integrated beside the held one (vertical_measurement): its
+        # velocity and G, the sum of vertical_velocity_rows (1 at the vertical velocity state).
+        self._v_up = 0.0
+        self._G = np.zeros(self.layout.size)
+        if settings.vertical_measurement:
+            self._G[self.layout.index(VERTICAL_VELOCITY)] = 1.0
         if settings.start == 'align':
             self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
                                            calibration=calibration)
@@ -625,6 +647,8 @@ class FilterNavigator:
             output_every=output_every if aligned else 1, gimbal_rate_change=steps)
         if len(epochs):
             self._time_updates(epochs, ends_at_measurement)
+            if self.settings.vertical_measurement:
+                self._integrate_vertical(epochs)
         self._k += n
         k_abs = out.sample + self._k_coarse
         keep = (k_abs >= self._k_align) & (k_abs % output_every == 0)
@@ -716,6 +740,8 @@ class FilterNavigator:
     def _due(self) -> list[str]:
         epoch = (self._k - self._k_coarse) // self._interval
         if self._phase == PHASE_FINE:
+            if self.settings.vertical_measurement:
+                return [ZERO_VELOCITY, MOORING_POSITION, ZERO_VERTICAL_VELOCITY]
             return [ZERO_VELOCITY, MOORING_POSITION]
         return [kind for kind in AIDING_KINDS
                 if kind in self._aiding_every and epoch % self._aiding_every[kind] == 0]
@@ -749,6 +775,10 @@ class FilterNavigator:
                 rows.append(position_measurement(n))
                 noises.append(np.diagonal(position_noise(sigma, sigma, latitude=lat,
                                                          height=h)))
+            elif kind == ZERO_VERTICAL_VELOCITY:
+                residuals.append(np.array([self._v_up - value[0]]))
+                rows.append(self._G[None, :].copy())
+                noises.append(np.array([self.settings.vertical_velocity_sigma**2]))
             else:
                 if C_m_b is None:
                     raise FilterError('velocity_b aiding needs C_m_b (the encoder attitude)')
@@ -768,10 +798,37 @@ class FilterNavigator:
             start = stop
         return nis
 
+    def _integrate_vertical(self, epochs: EpochSums) -> None:
+        """
+        The vertical channel over the intervals of ``epochs`` that end in the fine alignment.
+
+        Its acceleration ``f_U - g + a_cor_U`` (specific force from the interval sums, normal
+        gravity and Coriolis ``-(2 w_ie + w_en) x v`` at the navigation state, slow terms)
+        integrated into the vertical velocity, and the intervals' rows into ``G``.
+        """
+        k = epochs.sample + self._k_coarse
+        fine = k <= self._k_align
+        if not np.any(fine):
+            return
+        sums = epochs.sums[fine]
+        T = self._interval * self._dt
+        h = self._position[2]
+        lat = epochs.latitude[fine]
+        v_e, v_north = epochs.v_n[fine, 0], epochs.v_n[fine, 1]
+        R_M, R_N = radii_of_curvature(lat)
+        coriolis_up = v_north**2 / (R_M + h) + (2.0 * OMEGA_IE * np.cos(lat)
+                                               + v_e / (R_N + h)) * v_e
+        f_up = sums[:, SUM_C_DV + 18] + sums[:, SUM_C_DV + 22] + sums[:, SUM_C_DV + 26]
+        self._v_up += float(np.sum(f_up + (coriolis_up - normal_gravity(lat, h)) * T))
+        self._G += np.sum(vertical_velocity_rows(self.layout, sums), axis=0)
+
     def _feedback(self) -> None:
         """Remove the estimated errors from the strapdown, then zero the error state."""
         assert self._filter is not None and self._nav is not None
         x = self._filter.x
+        if self.settings.vertical_measurement:
+            # The vertical velocity as if the new known errors had been removed all along.
+            self._v_up -= float(self._G @ x)
         self._nav.correct(attitude_error_n=x[PHI],
                           velocity_error_n=np.array([x[DV_E], x[DV_N], 0.0]),
                           latitude_error=float(x[DLAT]), longitude_error=float(x[DLON]))

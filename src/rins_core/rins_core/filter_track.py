@@ -16,6 +16,7 @@ the average is chi-square with ``N n`` (Bar-Shalom, Li & Kirubarajan 2001, secti
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,7 +37,9 @@ def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
     """
     True values of the layout's sensor-error states (module docstring), in state order.
 
-    A state acting through several pairs (``k_ij = k_ji``) has their mean as true value.
+    A state acting through several pairs (``k_ij = k_ji``) has their mean as true value; a
+    state acting through none (the vertical velocity error) is not a sensor error and has
+    none here (NaN).
 
     Returns
     -------
@@ -59,15 +62,24 @@ def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
             total = 0.0
             for i, j in term:
                 total += float(e[i]) if j is None else float(E[i, j])
-            values.append(total / len(term))
+            values.append(total / len(term) if term else math.nan)
     return np.array(values)
 
 
 def nees(error: ArrayLike, P: ArrayLike) -> float:
-    """``e^T P^-1 e`` (by a solve); NaN for a singular ``P`` (e.g. an exactly known state)."""
+    """
+    ``e^T P^-1 e`` (by a solve); NaN for a singular ``P`` (e.g. an exactly known state).
+
+    States whose true error is unknown (NaN) are left out: the NEES of the others, with their
+    marginal covariance.
+    """
     e = np.asarray(error, dtype=np.float64)
+    C = np.asarray(P, dtype=np.float64)
+    known = np.isfinite(e)
+    if not np.all(known):
+        e, C = e[known], C[np.ix_(known, known)]
     try:
-        return float(e @ np.linalg.solve(np.asarray(P, dtype=np.float64), e))
+        return float(e @ np.linalg.solve(C, e))
     except np.linalg.LinAlgError:
         return float('nan')
 

@@ -128,7 +128,9 @@ class StateBlock:
     ``delta_w_m[i] = x`` is a bias, ``delta_w_m[i] = x w_m[i]`` a scale-factor error,
     ``x w_m[j]`` (``j != i``) the installation angle ``k_ij`` of
     :func:`rins_core.strapdown.error_matrix`, and a state with the pairs ``(i, j)`` and
-    ``(j, i)`` a symmetric (non-orthogonality) pair ``k_ij = k_ji``.
+    ``(j, i)`` a symmetric (non-orthogonality) pair ``k_ij = k_ji``. A state with no pairs
+    enters no sensor: it is carried by measurements only (the vertical velocity error of
+    :func:`vertical_velocity_block`).
 
     Attributes
     ----------
@@ -160,9 +162,9 @@ class StateBlock:
             value.setflags(write=False)
             object.__setattr__(self, key, value)
         for term in self.terms:
-            if not 1 <= len(term) <= MAX_PAIRS or any(
+            if not len(term) <= MAX_PAIRS or any(
                     i not in (0, 1, 2) or j not in (None, 0, 1, 2) for i, j in term):
-                raise FilterError(f'block {self.name}: term {term}: allowed: 1 to {MAX_PAIRS} '
+                raise FilterError(f'block {self.name}: term {term}: allowed: 0 to {MAX_PAIRS} '
                                   'pairs (i, j) of axes 0-2 (j None for a bias)')
 
     @property
@@ -210,6 +212,31 @@ def nonorthogonality_block(triad: str, sigma: ArrayLike) -> StateBlock:
     """
     return StateBlock(f'{triad}_nonorthogonality', triad, NONORTHOGONALITY_TERMS,
                       np.asarray(sigma, dtype=np.float64) / math.sqrt(2.0), np.zeros(1))
+
+
+VERTICAL_VELOCITY = 'vertical_velocity'
+"""Name of the vertical velocity block (:func:`vertical_velocity_block`)."""
+
+
+def vertical_velocity_block(sigma: float, random_walk: float) -> StateBlock:
+    """
+    The vertical velocity error not explained by the sensor-error states (one state, m/s).
+
+    The strapdown holds the vertical channel; the filter navigator integrates the vertical
+    specific force beside it (:class:`rins_core.filter_nav.FilterNavigator`), and the error
+    of that vertical velocity is ``sum_s G_s x_s + w`` with ``G_s`` the integral since the
+    start of the vertical channel of each accelerometer state's vertical effect
+    (:func:`vertical_velocity_rows`) and ``w`` this state: its start value and the
+    accelerometers' white noise along Up integrated (a random walk). It enters no sensor (no
+    pairs), so its row of ``F`` is zero; only the vertical zero-velocity measurement sees it.
+
+    Parameters
+    ----------
+    sigma : float, m/s, prior (the vehicle's vertical velocity at the start)
+    random_walk : float, (m/s)/sqrt(s), the accelerometer noise density along Up
+    """
+    return StateBlock(VERTICAL_VELOCITY, ACCEL, ((),), np.array([sigma]),
+                      np.array([random_walk]))
 
 
 class StateLayout:
@@ -602,3 +629,43 @@ def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike) -> A
     H[:, PHI] = -C_n_b @ skew(np.asarray(v_n, dtype=np.float64))
     H[:, DV] = C_n_b[:, :2]
     return H
+
+
+def vertical_velocity_rows(layout: StateLayout, sums: ArrayLike) -> Array:
+    """
+    Each interval's vertical velocity error per unit of each state (``E`` intervals).
+
+    The Up row of ``dv' = C_m_n delta_f_m`` integrated over the interval: per accelerometer
+    state with pairs ``(i, j)``, ``integral C_m_n[U, i] dt`` (bias) or ``integral
+    C_m_n[U, i] f_m[j] dt``; 0 for the navigation and gyro states and for the
+    :data:`VERTICAL_VELOCITY` state (which enters the measurement once, not per interval).
+    The attitude term ``(f_n x
+    phi)_U`` is left out: the specific force of a vehicle at rest is vertical, so it is
+    second order in the level error (0.05 micro-g at 60 arcsec). So is the gravity error of a
+    position error (5e-8 (m/s^2) per metre North). The sum of these rows over the intervals
+    since the vertical channel started is ``G`` of :func:`vertical_velocity_block`: it is what
+    ties the accelerometer scale factors to gravity, whose common part scales the measured
+    gravity and no horizontal measurement sees.
+
+    Parameters
+    ----------
+    layout : StateLayout
+    sums : (E, SUMS_SIZE) array, the intervals' sums (:meth:`IntervalSums.flat`)
+
+    Returns
+    -------
+    (E, n) array
+    """
+    rows = np.ascontiguousarray(sums, dtype=np.float64).reshape(-1, SUMS_SIZE)
+    out = np.zeros((rows.shape[0], layout.size))
+    up = 2
+    for block in layout.blocks:
+        if block.triad != ACCEL:
+            continue
+        start = layout.index(block.name).start
+        for m, term in enumerate(block.terms):
+            for i, j in term:
+                column = (SUM_C + 3 * up + i if j is None
+                          else SUM_C_DV + 9 * up + 3 * i + j)
+                out[:, start + m] += rows[:, column]
+    return out

@@ -224,7 +224,25 @@ def _zha16_moves() -> list[dict[str, Any]]:
     return [{'gimbal': g, 'angle_deg': a} for g, a in first_half + second_half]
 
 
+def _calib6_moves() -> list[dict[str, Any]]:
+    # Ten turns of the outer gimbal about the vertical one way and ten back, then the inner
+    # gimbal on by an eighth of a turn past a whole one (45 deg steps of the vertical through
+    # the IMU), twice: docs/design.md 9.1.
+    stage = [{'gimbal': 'outer', 'angle_deg': 3600.0},
+             {'gimbal': 'outer', 'angle_deg': -3600.0},
+             {'gimbal': 'inner', 'angle_deg': 405.0}]
+    return stage + stage
+
+
 BUILTIN_SCHEMES: dict[str, dict[str, Any]] = {
+    'calib6': {
+        'name': 'calib6',
+        'description': 'Calibration scheme of rins calibrate: ten outer turns about the '
+                       'vertical one way and ten back, the inner gimbal on by 405 deg, twice; '
+                       '6 deg/s, 30 s rests, 2715 s cycle (the inner gimbal turns on).',
+        'defaults': {'rate_deg_per_s': 6.0, 'rest_s': 30.0},
+        'moves': _calib6_moves(),
+    },
     'zha16': {
         'name': 'zha16',
         'description': '16-step dual-axis scheme of Zha, Chang & He 2020: 180 deg turns at '
