@@ -234,12 +234,18 @@ class CalibrationResult:
     terms : dict key -> TermResult, in the order of :data:`TERMS`
     track : FilterTrack, the filter's epochs against the truth
     sigma_history : dict key -> (E, 3 or 6) array, every epoch's sigma in the key's units
+    covariance : (n, n) array, the filter's final covariance (SI, state order)
+    state_error : (n,) array, the estimation error of each sensor-error state (SI: estimate
+        minus truth of the term value it is), NaN for the others (navigation, vertical
+        velocity); with ``covariance`` the NEES of the calibration
     """
 
     calibration: Calibration
     terms: dict[str, TermResult]
     track: FilterTrack
     sigma_history: dict[str, Array]
+    covariance: Array
+    state_error: Array
 
 
 def run_calibration(config: RunConfig, hours: float = DEFAULT_HOURS, *,
@@ -270,8 +276,19 @@ def run_calibration(config: RunConfig, hours: float = DEFAULT_HOURS, *,
     calibration = navigator.calibration
     terms = {t.key: TermResult(estimate=term_values(calibration, t),
                                sigma=history[t.key][-1], truth=truth[t.key]) for t in TERMS}
+    layout = navigator.layout
+    state_error = np.full(layout.size, np.nan)
+    for t in TERMS:
+        error = terms[t.key].error
+        assert error is not None
+        for value, index in zip(error, term_state_columns(layout)[t.key], strict=True):
+            if index >= NAV_SIZE:
+                state_error[index] = value * t.unit
+    kalman = navigator.kalman
+    assert kalman is not None
     return CalibrationResult(calibration=calibration, terms=terms, track=track,
-                             sigma_history=history)
+                             sigma_history=history, covariance=kalman.P.copy(),
+                             state_error=state_error)
 
 
 def calibration_parameters(calibration: Calibration) -> dict[str, list[float]]:

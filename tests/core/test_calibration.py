@@ -1,0 +1,171 @@
+"""
+Tests for rins_core.calibration and the vertical measurement it needs: the frame of the
+true terms (a closed form and the invariant it stands for), the vertical rows against their
+closed form, the state map, what the vertical measurement makes observable, and the
+consistency of the calibration's estimates over seeds (NEES against chi-square).
+"""
+
+import dataclasses
+
+import numpy as np
+from numpy.testing import assert_allclose
+import pytest
+from scipy import stats
+
+from rins_bringup.run_config import RunOptions, build_run_config
+from rins_core.batch import BatchRun
+from rins_core.calibration import (
+    INSTALLATION_PAIRS,
+    TERMS,
+    calibration_config,
+    calibration_parameters,
+    run_calibration,
+    term_state_columns,
+    true_terms,
+)
+from rins_core.filter_track import nees
+from rins_core.imu_model import ImuErrorModel, TriadErrors
+from rins_core.ins_filter import (
+    ACCEL,
+    NAV_SIZE,
+    VERTICAL_VELOCITY,
+    StateLayout,
+    bias_block,
+    interval_sums,
+    nonorthogonality_block,
+    scale_factor_block,
+    vertical_velocity_block,
+    vertical_velocity_rows,
+)
+from rins_core.rotation import dcm_from_euler, quat_from_dcm
+from rins_core.strapdown import Calibration, error_matrix
+from rins_core.units import ARCSEC, DEG, PPM
+
+RNG = np.random.default_rng(7)
+
+
+def _errors(gyro_installation, accel_installation):
+    return ImuErrorModel(gyro=TriadErrors(installation=gyro_installation),
+                         accel=TriadErrors(installation=accel_installation))
+
+
+def _antisymmetric(W):
+    return np.array([W[i, j] for i, j in INSTALLATION_PAIRS])
+
+
+def test_true_terms_symmetric_accelerometers_are_their_own_frame():
+    k_g = RNG.normal(0.0, 5.0, 6)
+    s = RNG.normal(0.0, 10.0, 3)
+    k_a = np.array([s[0], s[1], s[0], s[2], s[1], s[2]])  # k12 = k21, k13 = k31, k23 = k32
+    truth = true_terms(_errors(k_g * ARCSEC, k_a * ARCSEC))
+    # Only the division by ARCSEC rounds.
+    assert_allclose(truth['gyro_installation_arcsec'], k_g, rtol=1e-12)
+    assert_allclose(truth['accel_installation_arcsec'], k_a, rtol=1e-12)
+
+
+def test_true_terms_leave_one_common_rotation_of_both_triads():
+    # Drawn installations: compensated with the true terms, both triads keep the same small
+    # rotation W (a mounting error) up to second order in the angles.
+    k_g = RNG.normal(0.0, 5.0, 6) * ARCSEC
+    k_a = RNG.normal(0.0, 10.0, 6) * ARCSEC
+    sf_g, sf_a = RNG.normal(0.0, 5.0, 3) * PPM, RNG.normal(0.0, 10.0, 3) * PPM
+    errors = ImuErrorModel(gyro=TriadErrors(scale_factor=sf_g, installation=k_g),
+                           accel=TriadErrors(scale_factor=sf_a, installation=k_a))
+    truth = true_terms(errors)
+    A = error_matrix(np.zeros(3), k_a) - np.eye(3)
+    W = 0.5 * (A - A.T)
+    residual = {}
+    for triad, sf in (('gyro', sf_g), ('accel', sf_a)):
+        M_true = error_matrix(sf, getattr(errors, triad).installation)
+        M_cal = error_matrix(truth[f'{triad}_scale_factor_ppm'] * PPM,
+                             truth[f'{triad}_installation_arcsec'] * ARCSEC)
+        residual[triad] = np.linalg.inv(M_cal) @ M_true - np.eye(3)
+    # Second order: (30 arcsec)^2 = 2e-8 rad bounds the products of two drawn angles.
+    assert_allclose(residual['accel'], W, atol=2e-8)
+    assert_allclose(residual['gyro'], W, atol=2e-8)
+    assert np.max(np.abs(W)) > 1e-6  # the draw has a rotation worth the test (> 0.2 arcsec)
+    assert_allclose(_antisymmetric(W), _antisymmetric(residual['gyro']), atol=2e-8)
+
+
+def test_vertical_velocity_rows_closed_form():
+    # A still IMU at a tilted attitude for one interval: the Up effect of each accelerometer
+    # state is C_m_n[U, i] T (bias), C_m_n[U, i] f_i T (scale), and the pair's sum.
+    C_m_n = dcm_from_euler(0.4, 0.3, -0.2)
+    g, dt, n = 9.79, 0.01, 100
+    f_m = C_m_n.T @ np.array([0.0, 0.0, g])
+    q = np.tile(quat_from_dcm(C_m_n), (n + 1, 1))
+    sums = interval_sums(q, np.zeros((n, 3)), np.tile(f_m * dt, (n, 1)), dt).flat()
+    layout = StateLayout([bias_block(ACCEL, 1.0), scale_factor_block(ACCEL, 1.0),
+                          nonorthogonality_block(ACCEL, 1.0), vertical_velocity_block(0.01, 0.0)])
+    row = vertical_velocity_rows(layout, sums)[0]
+    T = n * dt
+    up = C_m_n[2]
+    expected = np.concatenate([
+        up * T, up * f_m * T,
+        [(up[i] * f_m[j] + up[j] * f_m[i]) * T for i, j in ((0, 1), (0, 2), (1, 2))], [0.0]])
+    assert_allclose(row[:NAV_SIZE], 0.0, atol=0.0)
+    assert_allclose(row[NAV_SIZE:], expected, rtol=1e-12, atol=1e-15)
+
+
+def test_every_calibrated_value_has_a_state():
+    layout = calibration_config(_config('traditional', 1), 0.1).nav_filter.layout()
+    columns = term_state_columns(layout)
+    assert all(c >= NAV_SIZE for key in columns for c in columns[key])
+    accel = columns['accel_installation_arcsec']
+    assert accel[0] == accel[2] and accel[1] == accel[4] and accel[3] == accel[5]
+    assert layout.has(VERTICAL_VELOCITY)
+
+
+def _config(mount, seed, draw='gaussian'):
+    return build_run_config(None, RunOptions(mount=mount, seed=seed, error_draw=draw,
+                                             start='align', scheme='calib6',
+                                             hours=1.0 / 3600.0))
+
+
+def _final_sigma(config, block):
+    run = BatchRun(config)
+    for _ in run.chunks():
+        pass
+    navigator = run.filter_navigator
+    return np.sqrt(np.diag(navigator.kalman.P))[navigator.layout.index(block)]
+
+
+def test_vertical_measurement_makes_the_vertical_scale_factors_observable():
+    # Traditional mounting: z and y of m go through the vertical (z up for the first 21 min,
+    # then 45 deg on), x never (the inner axis). Without the vertical measurement only the
+    # horizontal part of their effect at the tilted positions shows them.
+    hours = 0.75
+    config = calibration_config(_config('traditional', 1, 'fixed'), hours)
+    prior = config.nav_filter.accel_scale_factor_sigma
+    with_vertical = _final_sigma(config, 'accel_scale') / prior
+    without = _final_sigma(dataclasses.replace(config, nav_filter=dataclasses.replace(
+        config.nav_filter, vertical_measurement=False)), 'accel_scale') / prior
+    # Measured (share of the prior): y, z 0.37 with and 0.87 without; x 0.999 both.
+    assert np.all(with_vertical[1:] < 0.5) and np.all(without[1:] > 0.8)
+    assert with_vertical[0] > 0.99 and without[0] > 0.99
+
+
+@pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
+def test_calibration_is_consistent_over_seeds(mount):
+    # Gaussian draws are the filter's priors (the gyro angles widened by the accelerometers'
+    # rotation): the NEES of the 21 sensor-error states summed over the seeds is chi-square.
+    seeds = (1, 2, 3, 4)
+    total = 0.0
+    dof = 0
+    for seed in seeds:
+        result = run_calibration(_config(mount, seed), 0.25)
+        e = result.state_error
+        total += nees(e, result.covariance)
+        dof += int(np.sum(np.isfinite(e)))
+    assert dof == 21 * len(seeds)
+    low, high = stats.chi2.ppf([0.005, 0.995], dof)
+    assert low < total < high, (total, low, high)
+
+
+def test_calibration_parameters_are_the_calibration_in_param_units():
+    cal = Calibration(gyro_bias=np.array([1.0, 2.0, 3.0]) * 1e-3 * DEG / 3600.0,
+                      accel_scale_factor=np.array([1.0, -2.0, 3.0]) * PPM)
+    params = calibration_parameters(cal)
+    assert set(params) == {t.param for t in TERMS}
+    assert_allclose(params['calibrated_gyro_bias_deg_per_h'], [1e-3, 2e-3, 3e-3], rtol=1e-12)
+    assert_allclose(params['calibrated_accel_scale_factor_ppm'], [1.0, -2.0, 3.0], rtol=1e-12)
