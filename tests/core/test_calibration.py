@@ -131,18 +131,19 @@ def _final_sigma(config, block):
 
 
 def test_vertical_measurement_makes_the_vertical_scale_factors_observable():
-    # Traditional mounting: z and y of m go through the vertical (z up for the first 21 min,
-    # then 45 deg on), x never (the inner axis). Without the vertical measurement only the
-    # horizontal part of their effect at the tilted positions shows them.
+    # Traditional mounting: z and y of m go through the vertical (z up for the first 12 min,
+    # then the inner gimbal turns), x never (the inner axis). Without the vertical
+    # measurement only the horizontal part of their effect at tilted positions shows them.
     hours = 0.75
     config = calibration_config(_config('traditional', 1, 'fixed'), hours)
     prior = config.nav_filter.accel_scale_factor_sigma
     with_vertical = _final_sigma(config, 'accel_scale') / prior
     without = _final_sigma(dataclasses.replace(config, nav_filter=dataclasses.replace(
         config.nav_filter, vertical_measurement=False)), 'accel_scale') / prior
-    # Measured (share of the prior): y, z 0.37 with and 0.87 without; x 0.999 both.
-    assert np.all(with_vertical[1:] < 0.5) and np.all(without[1:] > 0.8)
-    assert with_vertical[0] > 0.99 and without[0] > 0.99
+    # Measured (share of the prior): y, z 0.16 and 0.07 with, 0.82 and 0.81 without; x 0.993
+    # both.
+    assert np.all(with_vertical[1:] < 0.25) and np.all(without[1:] > 0.7)
+    assert with_vertical[0] > 0.98 and without[0] > 0.98
 
 
 @pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])

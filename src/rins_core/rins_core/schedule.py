@@ -225,22 +225,26 @@ def _zha16_moves() -> list[dict[str, Any]]:
 
 
 def _calib6_moves() -> list[dict[str, Any]]:
-    # Ten turns of the outer gimbal about the vertical one way and ten back, then the inner
-    # gimbal on by an eighth of a turn past a whole one (45 deg steps of the vertical through
-    # the IMU), twice: docs/design.md 9.1.
-    stage = [{'gimbal': 'outer', 'angle_deg': 3600.0},
-             {'gimbal': 'outer', 'angle_deg': -3600.0},
-             {'gimbal': 'inner', 'angle_deg': 405.0}]
-    return stage + stage
+    # Fifteen turns of the outer gimbal about the vertical one way and fifteen back, then the
+    # inner gimbal on by three turns and an eighth (the vertical through the IMU in 45 deg
+    # steps), and the same with the inner gimbal back by three turns less an eighth:
+    # docs/design.md 9.1.
+    def stage(inner_deg: float) -> list[dict[str, Any]]:
+        return [{'gimbal': 'outer', 'angle_deg': 5400.0},
+                {'gimbal': 'outer', 'angle_deg': -5400.0},
+                {'gimbal': 'inner', 'angle_deg': inner_deg}]
+
+    return stage(1125.0) + stage(-1035.0)
 
 
 BUILTIN_SCHEMES: dict[str, dict[str, Any]] = {
     'calib6': {
         'name': 'calib6',
-        'description': 'Calibration scheme of rins calibrate: ten outer turns about the '
-                       'vertical one way and ten back, the inner gimbal on by 405 deg, twice; '
-                       '6 deg/s, 30 s rests, 2715 s cycle (the inner gimbal turns on).',
-        'defaults': {'rate_deg_per_s': 6.0, 'rest_s': 30.0},
+        'description': 'Calibration scheme of rins calibrate: 15 outer turns about the '
+                       'vertical one way and 15 back, the inner gimbal on by 1125 deg; the '
+                       'same with the inner gimbal back by 1035 deg; 18 deg/s, 30 s rests, '
+                       '1500 s cycle.',
+        'defaults': {'rate_deg_per_s': 18.0, 'rest_s': 30.0},
         'moves': _calib6_moves(),
     },
     'zha16': {
