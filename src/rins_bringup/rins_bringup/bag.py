@@ -17,6 +17,7 @@ interrupted still leaves a readable bag with everything written before.
 """
 
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 import os
 from pathlib import Path
@@ -166,6 +167,15 @@ class DiskSpaceError(BagError):
     """Free space fell below the writer's limit: the bag was closed cleanly before it."""
 
 
+class BagWriteError(BagError):
+    """
+    The file system refused a write (full, read-only, an I/O error).
+
+    The bag is left as it was written so far; :func:`reindex` makes every complete chunk of
+    it readable.
+    """
+
+
 DEFAULT_MIN_FREE_BYTES = 64 * 2**20
 """Free space below which a writer closes its bag (a closed bag needs little more)."""
 
@@ -229,8 +239,12 @@ def _write_metadata(path: Path, metadata: Mapping[str, Any]) -> None:
     import yaml
 
     tmp = path / 'metadata.yaml.tmp'
-    tmp.write_text(yaml.safe_dump(dict(metadata), sort_keys=False), encoding='utf-8')
-    os.replace(tmp, path / 'metadata.yaml')
+    try:
+        tmp.write_text(yaml.safe_dump(dict(metadata), sort_keys=False), encoding='utf-8')
+        os.replace(tmp, path / 'metadata.yaml')
+    except OSError:
+        tmp.unlink(missing_ok=True)  # no truncated file left behind
+        raise
 
 
 class BagWriter:
@@ -281,14 +295,18 @@ class BagWriter:
             self.path.mkdir()
         except FileExistsError:
             raise BagError(f'{self.path}: exists already; allowed: a new path') from None
+        except OSError as exc:
+            raise BagError(f'{self.path}: cannot create the bag: {exc.strerror or exc}'
+                           ) from exc
         if storage == 'sqlite3':
             # A database survives a killed writer by itself; rosbags writes it.
             shutil.rmtree(self.path)
             self._sqlite = Writer(self.path, version=9, storage_plugin=StoragePlugin.SQLITE3)
             self._sqlite.open()
         else:
-            self._open_file()
-            self._check_space()
+            with self._writing():
+                self._open_file()
+                self._check_space()
 
     @property
     def counts(self) -> dict[str, int]:
@@ -353,6 +371,22 @@ class BagWriter:
             self._open_file()
             self._check_space()
 
+    @contextmanager
+    def _writing(self) -> Iterator[None]:
+        """Turn a write the file system refused into a :class:`BagWriteError`."""
+        try:
+            yield
+        except OSError as exc:
+            # Nothing more can be written (a summary neither): leave the file as it is.
+            self._closed = True
+            if self._mcap is not None:
+                self._mcap.abandon()
+                self._mcap = None
+            raise BagWriteError(
+                f'{self.path}: writing failed ({exc.strerror or exc}) after '
+                f'{sum(self._counts.values())} messages; the bag is left unfinished: '
+                f'rins bag reindex {self.path} recovers every complete chunk') from exc
+
     def write(self, topic: str, stamp_ns: int, data: bytes | memoryview) -> None:
         """Write one serialised message with bag time ``stamp_ns``."""
         stamp_ns = int(stamp_ns)
@@ -361,11 +395,14 @@ class BagWriter:
             self._counts[topic] += 1
             return
         assert self._mcap is not None
-        chunks = self._mcap.chunk_count
-        self._mcap.write(self._topics[topic][0], stamp_ns, data)
-        if self._mcap.chunk_count != chunks:
-            self._check_space()
-        self._after_write(1, topic, stamp_ns, stamp_ns)
+        with self._writing():
+            chunks = self._mcap.chunk_count
+            self._mcap.write(self._topics[topic][0], stamp_ns, data)
+            wrote_chunk = self._mcap.chunk_count != chunks
+            # Counted before the space check, so that a bag it closes lists it too.
+            self._after_write(1, topic, stamp_ns, stamp_ns)
+            if wrote_chunk:
+                self._check_space()
 
     def write_rows(self, topic: str, stamps_ns: Sequence[int] | NDArray[np.int64],
                    rows: NDArray[np.uint8]) -> None:
@@ -378,15 +415,18 @@ class BagWriter:
                 self.write(topic, stamp, row.data)
             return
         assert self._mcap is not None
-        self._mcap.write_rows(self._topics[topic][0], stamps, np.ascontiguousarray(rows))
-        self._check_space()
-        self._after_write(int(stamps.size), topic, int(stamps.min()), int(stamps.max()))
+        with self._writing():
+            self._mcap.write_rows(self._topics[topic][0], stamps, np.ascontiguousarray(rows))
+            # Counted before the space check, so that a bag it closes lists them too.
+            self._after_write(int(stamps.size), topic, int(stamps.min()), int(stamps.max()))
+            self._check_space()
 
     def flush(self) -> None:
         """Hand everything written so far to the operating system (closes the MCAP chunk)."""
         if self._mcap is not None:
-            self._mcap.flush()
-            self._check_space()
+            with self._writing():
+                self._mcap.flush()
+                self._check_space()
 
     def _check_space(self) -> None:
         if not self._min_free:
@@ -395,8 +435,8 @@ class BagWriter:
         if free < self._min_free:
             self.close()
             raise DiskSpaceError(
-                f'{self.path}: {free / 2**20:.1f} MiB free on its file system, below the '
-                f'{self._min_free / 2**20:.0f} MiB limit: the bag is closed with '
+                f'{self.path}: {free / 2**20:.4g} MiB free on its file system, below the '
+                f'{self._min_free / 2**20:.4g} MiB limit: the bag is closed with '
                 f'{sum(self._counts.values())} messages')
 
     def _close_file(self) -> None:
@@ -419,7 +459,8 @@ class BagWriter:
         if self._sqlite is not None:
             self._sqlite.close()
         elif self._mcap is not None:
-            self._close_file()
+            with self._writing():
+                self._close_file()
 
     def __enter__(self) -> 'BagWriter':
         return self
@@ -479,6 +520,9 @@ def reindex(path: str | Path) -> ReindexReport:
             recovery = recover(file)
         except McapError as exc:
             raise BagError(str(exc)) from exc
+        except OSError as exc:  # e.g. still no room for the rebuilt summary
+            raise BagError(f'{file}: cannot repair it: {exc.strerror or exc}; free some space '
+                           'and run rins bag reindex again') from exc
         report_files.append((file.name, sum(recovery.messages.values()),
                              recovery.dropped_bytes, recovery.complete))
     # Counts, types and time spans from the repaired files, read back as readers will.
@@ -499,7 +543,11 @@ def reindex(path: str | Path) -> ReindexReport:
                           meta.end_time - 1 if count else 0))
         finally:
             reader.close()
-    _write_metadata(path, bag_metadata(storage='mcap', files=spans, topics=topics))
+    try:
+        _write_metadata(path, bag_metadata(storage='mcap', files=spans, topics=topics))
+    except OSError as exc:
+        raise BagError(f'{path}: cannot write metadata.yaml: {exc.strerror or exc}; free some '
+                       'space and run rins bag reindex again') from exc
     return ReindexReport(report_files, topics)
 
 

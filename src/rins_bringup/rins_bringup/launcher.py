@@ -39,7 +39,7 @@ STOP_TIMEOUT_S = 20.0
 EXIT_MEANING = {
     ('turntable_node', 2): 'a bad parameter, or another time source on the domain',
     ('turntable_node', 3): 'a consumer stalled past stall_abort_s',
-    ('recorder', 1): 'it stopped recording, e.g. the disk filled; the bag is closed',
+    ('recorder', 1): 'it stopped recording, e.g. the disk filled',
 }
 """What a child's exit status says, for the launcher's report (details are in its log)."""
 FASTDDS_PROFILE = Path(__file__).with_name('data') / 'fastdds_profile.xml'
@@ -245,7 +245,7 @@ class Launcher:
         from rins_bringup.bag_cli import format_report
 
         assert self.bag is not None
-        print(f'rins launch: the recorder died; reindexing {self.bag}', file=sys.stderr)
+        print(f'rins launch: the recorder stopped early; reindexing {self.bag}', file=sys.stderr)
         try:
             report = reindex(self.bag)
         except BagError as exc:

@@ -369,7 +369,10 @@ class McapFileWriter:
         """Close the file as it is (what a crash leaves), for :func:`recover` to repair."""
         if not self._closed:
             self._closed = True
-            self._file.close()
+            try:
+                self._file.close()
+            except OSError:
+                pass  # what the buffer held is lost, as in a crash; recover() cuts it
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,9 @@ Faults: what is written goes to the operating system chunk by chunk, at least ev
 and ``rins bag reindex`` recovers the rest; ``--max-bag-size`` / ``--max-bag-duration``
 split the bag into files, so a fault costs at most the last one. When the free space of the
 bag's file system falls below ``--min-free-space`` the recorder closes the bag cleanly and
-exits with status 1 and a message saying so.
+exits with status 1 and a message saying so; a write the file system refuses all the same
+(the guard off, or the disk filled by someone else between two checks) stops it the same
+way, the bag left for ``rins bag reindex``.
 """
 
 import argparse
@@ -36,7 +38,7 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-from rins_bringup.bag import RECORDER_CHUNK_BYTES, STORAGES, TYPESTORE, BagWriter, DiskSpaceError
+from rins_bringup.bag import RECORDER_CHUNK_BYTES, STORAGES, TYPESTORE, BagError, BagWriter
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
 from rins_ros.node_main import init_without_signal_handlers, spin_until_stopped
 from rins_ros.progress import ProgressReporter
@@ -145,7 +147,7 @@ class Recorder(Node):
             if not self._closed:
                 try:
                     self._bag.write(topic, stamp, data)
-                except DiskSpaceError as exc:  # the writer has closed the bag
+                except BagError as exc:  # the disk filled: the writer has given up the bag
                     self._stop_recording(str(exc))
                     return
                 self._counts[topic] += 1
@@ -179,7 +181,7 @@ class Recorder(Node):
             return
         try:
             self._bag.flush()
-        except DiskSpaceError as exc:
+        except BagError as exc:
             self._stop_recording(str(exc))
 
     def _stop_recording(self, why: str) -> None:
@@ -213,7 +215,10 @@ class Recorder(Node):
         """Close the bag (index, metadata): safe to call twice."""
         if not self._closed:
             self._closed = True
-            self._bag.close()
+            try:
+                self._bag.close()
+            except BagError as exc:  # the disk filled while closing: the bag is unfinished
+                self._stop_recording(str(exc))
 
 
 def record_arguments(parser: argparse.ArgumentParser) -> None:
