@@ -28,6 +28,10 @@ STARTUP_GRACE_S = 60.0
 READY_NS = -1_000_000_000
 """Reported stamp meaning "listening, nothing processed yet" (sec = -1)."""
 
+FIRST_SAMPLE_NS = 0
+"""Stamp of the time source's first sample (joint state 0). It only starts a consumer: the
+first one it computes is the next, when it may still be loading or compiling its kernels."""
+
 
 class ProgressReporter:
     """
@@ -123,14 +127,16 @@ class ProgressMonitor:
         """
         Consumers behind ``published_ns`` quiet for over ``timeout_s`` (wall): quiet time.
 
-        Before its first sample a consumer gets :data:`STARTUP_GRACE_S` more: it may be
-        compiling its kernels (numba, on a first run without a cache).
+        Until it has finished a sample after :data:`FIRST_SAMPLE_NS` a consumer gets
+        :data:`STARTUP_GRACE_S` more: it may be compiling its kernels (numba, on a first run
+        without a cache), or loading them from the cache on a busy machine.
         """
         now = time.monotonic()
         quiet = {c: now - self._moved[c] for c in self.consumers
                  if c in self._moved and self._done[c] < published_ns}
         return {c: q for c, q in quiet.items()
-                if q > timeout_s + (STARTUP_GRACE_S if self._done[c] <= READY_NS else 0.0)}
+                if q > timeout_s + (STARTUP_GRACE_S if self._done[c] <= FIRST_SAMPLE_NS
+                                    else 0.0)}
 
     def lagging(self) -> dict[str, int]:
         """Each consumer's last reported stamp (-1: nothing yet), for messages."""
