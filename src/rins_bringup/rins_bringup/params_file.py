@@ -63,9 +63,12 @@ def load_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     """Parse the params file at ``path``; see :func:`parse_params_document`."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding='utf-8')
     except OSError as exc:
         raise ConfigError(f'--config = {str(path)!r}: cannot read: {exc}') from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f'--config = {str(path)!r}: not a UTF-8 text file ({exc.reason} at '
+                          f'byte {exc.start}); allowed: a params YAML file') from exc
     try:
         doc = load_yaml(text)
     except yaml.YAMLError as exc:
