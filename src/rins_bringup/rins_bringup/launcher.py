@@ -31,7 +31,7 @@ import time
 
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, parse_rate
 from rins_bringup.recorder import add_split_options, split_options
-from rins_bringup.run_config import RunOptions, effective_parameters
+from rins_bringup.run_config import check_live_config
 from rins_bringup.system import NODES, RECORDED_TOPICS, NodeDescription
 
 STOP_TIMEOUT_S = 20.0
@@ -274,7 +274,7 @@ def launch_run(args: argparse.Namespace) -> int:
         raise UsageError(f'--duration {args.duration!r}: allowed: a finite number > 0 s')
     config = Path(args.config) if args.config else None
     # The same validation the nodes and the batch runner apply, before anything starts.
-    effective_parameters(config, RunOptions())
+    check_live_config(config)
     bag = new_output_path(args.bag, option='--bag') if args.bag else None
     writer = split_options(args)
     recorder_options = ['--max-bag-size', str(writer['max_bag_size']),

@@ -96,6 +96,35 @@ def effective_parameters(config: str | Path | None, options: RunOptions
             for node in NODE_SPECS}
 
 
+def check_live_config(config: str | Path | None) -> dict[str, dict[str, Any]]:
+    """
+    Validate a live run's params file as the nodes will, before any of them starts.
+
+    Beyond the parameters themselves, what each node builds from them at start-up: the
+    turntable's scheme (its file, and every move long enough for the sample rate), the
+    mounting, the scenario, the IMU errors and the calibration.
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter, its value and what is allowed.
+    """
+    params = effective_parameters(config, RunOptions())
+    tt, imu, nav = params['turntable_node'], params['imu_sim_node'], params['nav_node']
+    rate_hz = float(tt['rate_hz'])
+    sample_period_ns(rate_hz, name='turntable_node.rate_hz')
+    scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
+    check_sample_rate(scheme, rate_hz, name='turntable_node.scheme')
+    turntable_from_params(tt, scheme)
+    for section in (imu, nav):
+        mounting_from_params(section)
+    scenario_from_params(imu, section='imu_sim_node')
+    scenario_from_params(nav, section='nav_node')
+    imu_errors_from_params(imu)
+    calibration_from_params(nav)
+    return params
+
+
 def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfig:
     """
     Validate everything and build the run's configuration.
