@@ -17,7 +17,6 @@ and handed to the commands that start ROS nodes (``args.ros_args``).
 
 import argparse
 from collections.abc import Callable, Sequence
-from pathlib import Path
 import sys
 
 from rins_bringup.bag import BagError
@@ -57,11 +56,13 @@ def _config_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _config_run(args: argparse.Namespace) -> int:
+    from rins_bringup.cli_support import output_file, write_text_atomic
     from rins_bringup.config_file import render_default_config
 
+    out = output_file(args.write, option='--write') if args.write else None
     text = render_default_config()
-    if args.write:
-        Path(args.write).write_text(text)
+    if out is not None:
+        write_text_atomic(out, text)
     else:
         print(text, end='')
     return 0
