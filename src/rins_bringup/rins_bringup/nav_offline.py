@@ -109,7 +109,11 @@ def run(args: argparse.Namespace) -> int:
                 last_stamp, w, a = imu_vectors(msg)
                 navigator.add_imu(last_stamp, w, a)
             else:
-                values = joint_state_values(msg)
+                try:
+                    values = joint_state_values(msg)
+                except ValueError as exc:  # dropped, as the node drops it: a gap follows
+                    print(f'rins nav: {exc}; message dropped', file=sys.stderr)
+                    continue
                 last_stamp = values[0]
                 navigator.add_joint_state(*values)
             if count % STEP_EVERY == 0:

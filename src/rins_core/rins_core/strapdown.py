@@ -727,6 +727,11 @@ class Strapdown:
         return self._state[Q].copy()
 
     @property
+    def finite(self) -> bool:
+        """Whether every number of the navigation state is finite (once not, none will be)."""
+        return bool(np.all(np.isfinite(self._state)))
+
+    @property
     def state(self) -> NavState:
         """Current navigation state (after sample :attr:`sample`)."""
         s = self._state

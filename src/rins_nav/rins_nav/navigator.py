@@ -19,14 +19,18 @@ second the sample period. IMU sample ``k`` (stamp ``t_0 + k * period``, the inte
   attitude from the encoder angles at ``t_k`` and the vehicle rate from the IMU rate and
   the gimbal rates at ``t_k``, exactly as :meth:`rins_core.batch.BatchRun.advance`.
 
-A gap, a duplicate or an out-of-order stamp on either stream, or an IMU sample without its
-joint state, is reported as a :class:`StreamIssue` naming the stamps, never repaired: a
-duplicate or out-of-order message is dropped (the sample it repeats is in already), and a
-gap or an unpaired sample halts the navigation, since the increments of the missing
-interval are lost and every later state would be wrong.
+A gap, a duplicate or an out-of-order stamp on either stream, an IMU sample without its
+joint state, or a message with a non-finite value, is reported as a :class:`StreamIssue`
+naming the stamps, never repaired: a duplicate or out-of-order message is dropped (the
+sample it repeats is in already), and a gap, an unpaired or a non-finite sample halts the
+navigation, since the increments of the missing interval are lost and every later state
+would be wrong. The samples before it are integrated first, however the input is batched
+(one message at a time in the node, a thousand in ``rins nav``), so both halt at the same
+sample.
 """
 
 from collections.abc import Mapping
+import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,7 +47,7 @@ from rins_core.config import calibration_from_params, mounting_from_params
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.nav_errors import navigation_errors
 from rins_core.rep103 import odometry_arrays
-from rins_core.strapdown import Calibration, NavOutput, Strapdown
+from rins_core.strapdown import Calibration, Strapdown
 from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
 from rins_core.units import ARCSEC, DEG
@@ -51,6 +55,8 @@ from rins_ros.topics import IMU_RAW, JOINT_STATES
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+_Issue = tuple[str, str, tuple[int, ...], str]
+"""A stream issue not yet reported: kind, topic, stamps, text."""
 
 NS_PER_S = 1_000_000_000
 IMU_TOPIC = IMU_RAW.resolve()
@@ -161,6 +167,9 @@ class Navigator:
         self._origin: tuple[float, float, float] | None = None
         self._next_k = 1
         self._issues: list[StreamIssue] = []
+        self._non_finite: dict[int, str] = {}
+        """Stamps of messages with a non-finite value, and their topic: the navigation halts
+        there."""
         self.halted = False
         self.messages = 0
         """Messages fed (either stream), dropped ones included."""
@@ -232,6 +241,11 @@ class Navigator:
         stamp_ns = int(stamp_ns)
         if not self._accept(JOINT_TOPIC, stamp_ns):
             return
+        if not np.all(np.isfinite([alpha, beta, alpha_rate, beta_rate])):
+            if self._t0 is None:  # nothing to start from, nothing integrated to keep
+                self._report(*self._non_finite_issue(JOINT_TOPIC, stamp_ns))
+                return
+            self._non_finite[stamp_ns] = JOINT_TOPIC
         if self._t0 is None:
             self._start(stamp_ns, float(alpha), float(beta))
         elif self._period_ns is None:
@@ -252,7 +266,15 @@ class Navigator:
             return
         w = [float(x) for x in np.asarray(angular_velocity_m, dtype=np.float64).reshape(3)]
         a = [float(x) for x in np.asarray(linear_acceleration_m, dtype=np.float64).reshape(3)]
+        if not np.all(np.isfinite(w + a)):
+            self._non_finite[stamp_ns] = IMU_TOPIC
         self._imu[stamp_ns] = (w, a)
+
+    @staticmethod
+    def _non_finite_issue(topic: str, stamp_ns: int) -> _Issue:
+        return (NON_FINITE, topic, (stamp_ns,),
+                f'{topic}: non-finite value in the message at {stamp_ns} ns; the sample '
+                'cannot be integrated')
 
     def _start(self, t0: int, alpha: float, beta: float) -> None:
         """The true state at the first joint state, with its encoder angles (ideal axes)."""
@@ -284,14 +306,21 @@ class Navigator:
                               calibration=self._calibration)
         self._rate_steps = GimbalRateSteps(self._C_m_p, rate_hz)
 
-    def _ready(self) -> int:
-        """How many samples from ``next_k`` on are paired; reports gaps and strays."""
+    def _ready(self) -> tuple[int, _Issue | None]:
+        """
+        How many samples from ``next_k`` on can be integrated, and what stops them.
+
+        Returns the count of paired samples before the first halting issue (a gap, an
+        unpaired or a non-finite sample), and that issue (None while none is found).
+        """
         if self.halted or self._period_ns is None or self._t0 is None:
-            return 0
+            return 0, None
         period = self._period_ns
         n = 0
         while True:
             stamp = self._t0 + (self._next_k + n) * period
+            if stamp in self._non_finite:
+                return n, self._non_finite_issue(self._non_finite[stamp], stamp)
             have_imu, have_joint = stamp in self._imu, stamp in self._joints
             if have_imu and have_joint:
                 n += 1
@@ -303,31 +332,68 @@ class Navigator:
                 if stray:
                     what = ('IMU sample without its joint state' if topic == IMU_TOPIC
                             else 'joint state off the IMU sample grid')
-                    grid = self._t0 + (stray[0] - self._t0) // period * period
-                    self._report(UNPAIRED, topic, (stray[0], grid, grid + period),
-                                 f'{topic}: {what}: stamp {stray[0]} ns between samples '
-                                 f'{grid} and {grid + period} ns')
-                    return 0
+                    first = min(stray)
+                    grid = self._t0 + (first - self._t0) // period * period
+                    # Only the paired samples before it: the node, fed one message at a
+                    # time, has integrated those when it arrives.
+                    before = min(n, max(0, (grid - self._t0) // period - self._next_k + 1))
+                    return before, (UNPAIRED, topic, (first, grid, grid + period),
+                                    f'{topic}: {what}: stamp {first} ns between samples '
+                                    f'{grid} and {grid + period} ns')
                 last = self._last_stamp[topic]
                 if not have and last is not None and last > stamp:
                     # The first message after the hole (later ones may be in as well when
                     # the input is read in batches, as rins nav does).
                     after = min((s for s in pending if s > stamp), default=last)
-                    self._report(GAP, topic, (previous, stamp, after),
-                                 f'{topic}: gap: no message at {stamp} ns (after {previous} '
-                                 f'ns, next received {after} ns)')
-                    return 0
-            return n
+                    return n, (GAP, topic, (previous, stamp, after),
+                               f'{topic}: gap: no message at {stamp} ns (after {previous} '
+                               f'ns, next received {after} ns)')
+            return n, None
 
     def step(self) -> NavSolution:
         """Integrate every paired sample not yet integrated; the solutions at output samples."""
-        n = self._ready()
+        n, stop = self._ready()
+        solution = self._integrate(n)
+        if stop is not None and not self.halted:
+            self._report(*stop)
+        return solution
+
+    def _integrate(self, n: int) -> NavSolution:
+        """Integrate the next ``n`` paired samples, up to one that makes the state non-finite."""
         if n == 0 or self._nav is None or self._t0 is None or self._period_ns is None:
             return _empty_solution()
+        if n == 1:
+            solution = self._run(1, halt=True)
+            assert solution is not None
+            return solution
+        saved = copy.deepcopy(self._nav)
+        solution = self._run(n, halt=False)
+        if solution is not None:
+            return solution
+        # Non-finite somewhere in the chunk: again one sample at a time, as the node steps,
+        # so that it halts at the same sample and names the same stamp.
+        self._nav = saved
+        parts = []
+        while n and not self.halted:
+            part = self._run(1, halt=True)
+            assert part is not None
+            parts.append(part)
+            n -= 1
+        return _concatenate(parts)
+
+    def _run(self, n: int, *, halt: bool) -> NavSolution | None:
+        """
+        Integrate the next ``n`` samples; the solutions at the output samples among them.
+
+        When the state becomes non-finite: with ``halt`` (one sample only) the navigation
+        halts before that sample; without, None is returned and the inputs are left in
+        place (the strapdown state is spoiled: the caller restores it).
+        """
+        assert self._nav is not None and self._t0 is not None and self._period_ns is not None
         period, k0 = self._period_ns, self._next_k
         stamps = [self._t0 + k * period for k in range(k0, k0 + n)]
         dt = period / NS_PER_S
-        imu = [self._imu.pop(s) for s in stamps]
+        imu = [self._imu[s] for s in stamps]
         dtheta_m = np.array([w for w, _ in imu]) * dt
         dv_m = np.array([a for _, a in imu]) * dt
         # Joint states at t_{k-1} .. t_{k+n-1}: they give the gimbal rate steps.
@@ -336,19 +402,23 @@ class Navigator:
         changes = self._rate_steps.changes(joints[:-1, 1], joints[:, 2:4])
         nav = self._nav.run(dtheta_m, dv_m, output_every=self._every,
                             gimbal_rate_change=changes)
-        for s in stamps:  # keep the last one: the next sample's interval start
+        finite = self._nav.finite and all(bool(np.all(np.isfinite(a))) for a in (
+            nav.latitude, nav.longitude, nav.v_n, nav.q_m_n))
+        if not finite and not halt:
+            return None
+        for s in stamps:  # keep the last joint state: the next sample's interval start
+            del self._imu[s]
             del self._joints[s - period]
         self._next_k = k0 + n
-        finite = np.isfinite(nav.latitude) & np.all(np.isfinite(nav.v_n), axis=1) & np.all(
-            np.isfinite(nav.q_m_n), axis=1)
-        if not (np.all(finite) and np.all(np.isfinite(self._nav.q_m_n))):
-            # Once NaN, always NaN: keep the finite solutions before it, then halt.
-            good = int(np.argmin(finite)) if not np.all(finite) else len(finite)
-            self._report(NON_FINITE, IMU_TOPIC, (stamps[0], stamps[-1]),
-                         f'the navigation solution became non-finite between stamps '
-                         f'{stamps[0]} and {stamps[-1]} ns; the inputs are beyond what '
-                         'the navigator can integrate')
-            nav = _first(nav, good)
+        if not finite:
+            assert n == 1
+            # Once NaN, always NaN: the sample that made it is not counted as integrated.
+            self._next_k = k0
+            self._report(NON_FINITE, IMU_TOPIC, (stamps[0],),
+                         f'the navigation solution became non-finite at the sample stamped '
+                         f'{stamps[0]} ns; the inputs are beyond what the navigator can '
+                         'integrate')
+            return _empty_solution()
         index = nav.sample - k0
         at_end = joints[1:][index]  # joint states at t_k of the output samples
         alpha, beta, alpha_rate, beta_rate = (at_end[:, i] for i in range(4))
@@ -382,11 +452,12 @@ def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node
                      output_rate_hz=float(params['output_rate_hz']))
 
 
-def _first(nav: NavOutput, count: int) -> NavOutput:
-    """The first ``count`` states of a strapdown output."""
-    return NavOutput(sample=nav.sample[:count], time=nav.time[:count], q_m_n=nav.q_m_n[:count],
-                     v_n=nav.v_n[:count], latitude=nav.latitude[:count],
-                     longitude=nav.longitude[:count], height=nav.height[:count])
+def _concatenate(parts: list[NavSolution]) -> NavSolution:
+    """The solutions of consecutive steps as one."""
+    if not parts:
+        return _empty_solution()
+    return NavSolution(**{name: np.concatenate([getattr(p, name) for p in parts])
+                          for name in NavSolution.__dataclass_fields__})
 
 
 def _empty_solution() -> NavSolution:
