@@ -26,7 +26,7 @@ from rins_core.config import (
     turntable_from_params,
 )
 from rins_core.schedule import check_sample_rate
-from rins_ros.graph_check import domain_id, time_sources
+from rins_ros.graph_check import DISCOVERY_S, domain_id, time_sources
 from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
@@ -48,9 +48,9 @@ EXIT_DOMAIN_TAKEN = 2
 EXIT_STALLED = 3
 """Exit status when a back-pressure consumer stalled past ``stall_abort_s``."""
 
-GRAPH_SETTLE_S = 1.0
+GRAPH_SETTLE_S = DISCOVERY_S
 """Wall seconds after start-up before the first sample, so the domain check has seen the
-graph (participants on one host discover each other well within this)."""
+graph (it looks again on every tick until the first sample)."""
 
 
 class TurntableNode(Node):
