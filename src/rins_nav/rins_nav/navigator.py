@@ -44,7 +44,7 @@ from rins_core.compensation import (
     vehicle_imu_b,
     vehicle_rate_b,
 )
-from rins_core.config import calibration_from_params, mounting_from_params
+from rins_core.config import calibration_from_params, mounting_from_params, require_no_filter
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.nav_errors import navigation_errors
 from rins_core.rep103 import odometry_arrays
@@ -473,6 +473,7 @@ class Navigator:
 def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node',
                           every_sample: bool = False) -> Navigator:
     """The navigator of validated ``NAV_PARAMS``: one construction for nav_node and rins nav."""
+    require_no_filter(params, where=f'{section} (the live node, and rins nav on bags)')
     _, C_m_p = mounting_from_params(params)
     return Navigator(scenario=scenario_from_params(params, section=section), C_m_p=C_m_p,
                      calibration=calibration_from_params(params),
