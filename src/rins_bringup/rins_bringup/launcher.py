@@ -32,7 +32,7 @@ import time
 
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, parse_rate
 from rins_bringup.recorder import add_split_options, split_options
-from rins_bringup.run_config import RunOptions, effective_parameters
+from rins_bringup.run_config import check_live_config
 from rins_bringup.system import NODES, Layout, LayoutError, Placement, layout, parse_instances
 
 STOP_TIMEOUT_S = 20.0
@@ -40,7 +40,7 @@ STOP_TIMEOUT_S = 20.0
 EXIT_MEANING = {
     ('turntable_node', 2): 'a bad parameter, or another time source on the domain',
     ('turntable_node', 3): 'a consumer stalled past stall_abort_s',
-    ('recorder', 1): 'it stopped recording, e.g. the disk filled; the bag is closed',
+    ('recorder', 1): 'it stopped recording, e.g. the disk filled',
 }
 """What a child's exit status says, for the launcher's report (details are in its log)."""
 FASTDDS_PROFILE = Path(__file__).with_name('data') / 'fastdds_profile.xml'
@@ -304,7 +304,7 @@ class Launcher:
         from rins_bringup.bag_cli import format_report
 
         assert self.bag is not None
-        print(f'rins launch: the recorder died; reindexing {self.bag}', file=sys.stderr)
+        print(f'rins launch: the recorder stopped early; reindexing {self.bag}', file=sys.stderr)
         try:
             report = reindex(self.bag)
         except BagError as exc:
@@ -342,7 +342,7 @@ def launch_run(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from exc
     config = Path(args.config) if args.config else None
     # The same validation the nodes and the batch runner apply, before anything starts.
-    effective_parameters(config, RunOptions())
+    check_live_config(config)
     bag = new_output_path(args.bag, option='--bag') if args.bag else None
     writer = split_options(args)
     recorder_options = ['--max-bag-size', str(writer['max_bag_size']),

@@ -921,6 +921,11 @@ class Strapdown:
         return self._state[Q].copy()
 
     @property
+    def finite(self) -> bool:
+        """Whether every number of the navigation state is finite (once not, none will be)."""
+        return bool(np.all(np.isfinite(self._state)))
+
+    @property
     def v_n(self) -> Array:
         """Current velocity ``v_n`` (m/s, E N U; a copy)."""
         return self._state[V].copy()
