@@ -56,8 +56,8 @@ def test_calibrate_writes_the_calibration_file_summary_and_plot(tmp_path, capsys
 def test_calibrate_study_tables(tmp_path, capsys):
     out = tmp_path / 'study'
     assert main(['calibrate', '--study', '--seeds', '2', '--nav-seeds', '1', '--hours', HOURS,
-                 '--nav-hours', '0.01', '--jobs', '1', '--error-draw', 'gaussian', '--out',
-                 str(out)]) == 0
+                 '--nav-hours', '0.01', '--nav-align-minutes', '3', '--jobs', '1',
+                 '--error-draw', 'gaussian', '--out', str(out)]) == 0
     data = json.loads((out / 'study.json').read_text())
     assert data['seeds'] == [1, 2]
     rows = data['terms']

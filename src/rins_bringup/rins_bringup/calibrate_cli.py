@@ -17,10 +17,13 @@ error, and writes into ``--out``:
 ``--study``: the Monte Carlo of the calibration over ``--seeds`` and both mountings (per
 term: the spread of the truth, the estimation error's 50th and 95th percentiles of its
 absolute value, the filter's sigma and its ratio to the error RMS), then, for the first
-``--nav-seeds`` of them, ``--nav-hours`` of navigation (the zha16 comparison from the true
-state) without and with the calibration: with all errors (noise on) and with the
-deterministic ones only (``bias,scale_factor,installation``). Tables printed and written
-to ``study.json``.
+``--nav-seeds`` of them, ``--nav-hours`` of navigation on zha16 after the navigator's own
+alignment (``--nav-align-minutes``) without and with the calibration: with all errors (noise
+on) and with the deterministic ones only (``bias,scale_factor,installation``). Not from the
+true state: the calibration leaves both triads rotated by the accelerometers' unobservable
+rotation (:mod:`rins_core.calibration`), so the true attitude of ``m`` is an initial
+attitude error of that size for a calibrated navigator, while its own alignment finds the
+frame it navigates in. Tables printed and written to ``study.json``.
 """
 
 import argparse
@@ -83,6 +86,8 @@ def calibrate_arguments(parser: argparse.ArgumentParser) -> None:
                         'none)')
     parser.add_argument('--nav-hours', type=float, default=72.0,
                         help='navigation hours of the study (default 72)')
+    parser.add_argument('--nav-align-minutes', type=float, default=30.0,
+                        help='alignment before the navigation of the study (default 30)')
     parser.add_argument('--jobs', type=int, default=os.cpu_count() or 1,
                         help='worker processes of the study (default: the cores)')
 
@@ -250,9 +255,11 @@ def _navigation(args: argparse.Namespace, job: _Job, result: CalibrationResult
     """Final and largest position error (nmi) without and with the calibration."""
     figures: dict[str, dict[str, float]] = {}
     for errors in ('all', DETERMINISTIC_ERRORS):
+        # From the own alignment: a calibrated IMU navigates in its accelerometers' frame
+        # (rins_core.calibration), which the true m attitude of a start from the truth is not.
         options = RunOptions(mount=job.mount, errors=errors, error_draw=args.error_draw,
                              seed=job.seed, rate_hz=args.rate_hz, hours=args.nav_hours,
-                             start='truth')
+                             start='align', align_minutes=args.nav_align_minutes)
         base = build_run_config(args.config, options)
         for label, calibration in (('uncalibrated', base.calibration),
                                    ('calibrated', result.calibration)):
@@ -370,8 +377,8 @@ def _study(args: argparse.Namespace) -> int:
           '(units of each key; error = estimate - truth):')
     print(format_term_table(terms))
     if navigation:
-        print(f'\nnavigation, {args.nav_hours:g} h from the truth, without and with the '
-              'calibration:')
+        print(f'\nnavigation, {args.nav_hours:g} h after a {args.nav_align_minutes:g} min '
+              'alignment, without and with the calibration:')
         print(format_navigation_table(navigation))
     wall = time.perf_counter() - start
     print(f'\nwall {wall:.0f} s, load average {os.getloadavg()[0]:.1f}', file=sys.stderr)
