@@ -2,8 +2,9 @@
 System-level self-calibration on the turntable: the Kalman filter over a calibration scheme.
 
 The calibration is the navigator's fine alignment made long (``hours`` from power-on) on a
-scheme that turns every sensor axis through the vertical and about the vertical
-(``calib6``, :data:`CALIBRATION_SCHEME`), with the full sensor-error state (biases, scale
+scheme of many one-way turns about the vertical and about the horizontal inner axis
+(``calib6``, :data:`CALIBRATION_SCHEME`; docs/design.md 9.2 for what it can and cannot
+see), with the full sensor-error state (biases, scale
 factors, the six gyro installation angles, the three symmetric accelerometer ones) and,
 beside the zero horizontal velocity and the known position, the vertical velocity measured
 against zero (:attr:`~rins_core.filter_nav.FilterSettings.vertical_measurement`): the held
