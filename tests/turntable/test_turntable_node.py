@@ -30,11 +30,13 @@ def context() -> Iterator[Context]:
     rclpy.try_shutdown(context=ctx)
 
 
-def spin_until(executor: SingleThreadedExecutor, done: object, timeout_s: float) -> None:
+def spin_until(executor: SingleThreadedExecutor, done: object, timeout_s: float,
+               progress: object = None) -> None:
     deadline = time.monotonic() + timeout_s
     while not done() and time.monotonic() < deadline:  # type: ignore[operator]
         executor.spin_once(timeout_sec=0.05)
-    assert done(), f'condition not met within {timeout_s} s'  # type: ignore[operator]
+    got = f': {progress()}' if progress is not None else ''  # type: ignore[operator]
+    assert done(), f'condition not met within {timeout_s} s{got}'  # type: ignore[operator]
 
 
 def test_publishes_core_kinematics_at_its_stamps(context: Context) -> None:
@@ -52,7 +54,8 @@ def test_publishes_core_kinematics_at_its_stamps(context: Context) -> None:
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(listener)
     executor.add_node(node)
-    spin_until(executor, lambda: len(joints) >= n_wanted, timeout_s=120.0)
+    spin_until(executor, lambda: len(joints) >= n_wanted, timeout_s=120.0,
+               progress=lambda: f'{len(joints)} joint states, {len(clocks)} clocks')
     executor.shutdown()
 
     stamps_ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in joints])

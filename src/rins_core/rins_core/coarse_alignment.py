@@ -41,7 +41,7 @@ sculling compensation ``dv_k + 1/2 dtheta_k x dv_k + 1/12 (dtheta_{k-1} x dv_k +
 dv_{k-1} x dtheta_k)`` in ``m(k-1)``: the gimbals turn 0.06 deg a sample at 6 deg/s, and
 without the rotation term the velocity sum would tilt by a few arcsec per move. This needs
 only a few tenths of a degree of heading (the fine alignment takes over), so the forms of
-DESIGN section 4 are ample.
+docs/design.md section 4 are ample.
 
 Accuracy: the level error is set by the accelerometer errors (about ``bias / g``); the
 heading error by the error of the gravity turn, ``Omega cos L t`` (0.43 deg after 120 s at
@@ -111,8 +111,8 @@ def _inertial_kernel(state: Array, dtheta_m: Array, dv_m: Array, epoch_every: in
     int, rows of ``out_v`` written
 
     The quaternion algebra is written out here rather than taken from the strapdown
-    kernel's private helpers, which issue 12 restructures; this needs only the forms of
-    DESIGN section 4 to tenths of a degree.
+    kernel's private helpers, which are not a public API; this needs only the forms of
+    docs/design.md section 4 to tenths of a degree.
     """
     qx, qy, qz, qw = state[0], state[1], state[2], state[3]
     vx, vy, vz = state[4], state[5], state[6]

@@ -274,7 +274,7 @@ NAV_FILTER_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('aiding_velocity_b_sigma_mps', 0.05, 'noise of a vehicle-frame velocity '
               'measurement, each component', 'm/s', minimum=1e-9),
 )
-"""The navigator's start, alignment and Kalman filter (DESIGN section 4; issue 14)."""
+"""The navigator's start, alignment and Kalman filter (docs/design.md section 8)."""
 
 NAV_PARAMS: tuple[ParamSpec, ...] = (
     MOUNT_PARAMS + SCENARIO_PARAMS + CALIBRATION_PARAMS + NAV_OUTPUT_PARAMS

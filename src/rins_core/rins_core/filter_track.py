@@ -99,8 +99,8 @@ class FilterTrack:
     phase : (E,) int, PHASE_FINE or PHASE_NAVIGATION
     sigma : (E, n) array, the filter's standard deviations (SI, state order)
     error : (E, n) array, the true error state (what the filter should have estimated)
-    heading_error : (E,) array, rad, vehicle heading (navigation minus truth, DESIGN's
-        Euler heading)
+    heading_error : (E,) array, rad, vehicle heading (navigation minus truth, the Euler
+        heading of docs/design.md 1.4)
     nees : (E,) array, full-state NEES where the covariance was kept, else NaN
     nees_attitude : (E,) array, NEES of the attitude block alone (3 dof), NaN likewise
     labels : tuple of str, state labels
