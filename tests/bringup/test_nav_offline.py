@@ -7,6 +7,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from sensor_msgs.msg import NavSatFix
 
 from rins_bringup.bag import BagWriter, bag_topics, read_bag
 
@@ -69,3 +70,42 @@ def test_bad_input_exits_2_before_work(recorded: Path, tmp_path: Path) -> None:
     lacking = nav('--bag', str(tmp_path / 'joints_only'), '--out', str(tmp_path / 'b'))
     assert lacking.returncode == 2 and 'no /imu/data_raw messages' in lacking.stderr
     assert not (tmp_path / 'a').exists() and not (tmp_path / 'b').exists()
+
+
+def test_nav_with_alignment_equals_the_batch_run(tmp_path: Path) -> None:
+    """``rins nav --start align`` on a bag of ``rins simulate --start align``: same solution."""
+    run = tmp_path / 'run'
+    subprocess.run([RINS, 'simulate', '--record-imu', '--hours', '0.01', '--mount',
+                    'body_diagonal', '--start', 'align', '--align-minutes', '3', '--out',
+                    str(run)], check=True, capture_output=True)
+    config = tmp_path / 'nav.yaml'
+    config.write_text('nav_node:\n  ros__parameters:\n    mount: body_diagonal\n')
+    out = tmp_path / 'nav'
+    done = subprocess.run([RINS, 'nav', '--bag', str(run / 'bag'), '--out', str(out),
+                           '--config', str(config), '--start', 'align', '--align-minutes',
+                           '3'], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    # 3 min of alignment, then 36 s of navigation at 1 Hz (the alignment's end included).
+    assert '21600 samples, 37 solutions, 0 issues (ok)' in done.stderr
+    ours, theirs = odometry_rows(out), odometry_rows(run / 'bag')
+    np.testing.assert_array_equal(ours[:, 0], theirs[:, 0])
+    # As for start truth above, the inputs differ by ~1 ulp (rate * dt). The alignment's
+    # heading is ill-conditioned: the batch's own filter navigator fed increments 1 ulp off
+    # moves by 1.0e-10 rad of heading and 2.5e-10 m/s (measured; tests/nav/
+    # test_navigator_filter.py), hence 1 um, 1e-9 (quaternion), 1e-9 m/s, 1e-13 rad/s.
+    tolerance = np.array([1e-6] * 3 + [1e-9] * 4 + [1e-9] * 3 + [1e-13] * 3)
+    worst = np.max(np.abs(ours[:, 1:] - theirs[:, 1:]), axis=0)
+    assert np.all(worst < tolerance), worst
+    fixes = [m for _, _, _, m in read_bag(out, ['/nav/fix'])]
+    # NO_FIX at each output second of the alignment (1 .. 179 s), then fixes with the
+    # covariance from the filter.
+    aligning = [f for f in fixes if f.status.status == f.status.STATUS_NO_FIX]
+    assert len(aligning) == 179
+    assert {f.position_covariance_type for f in aligning} == {NavSatFix.COVARIANCE_TYPE_UNKNOWN}
+    navigating = fixes[len(aligning):]
+    assert len(navigating) == 37 and all(f.status.status == f.status.STATUS_FIX
+                                         for f in navigating)
+    assert {f.position_covariance_type for f in navigating} == {NavSatFix.COVARIANCE_TYPE_KNOWN}
+    odometry = [m for _, _, _, m in read_bag(out, ['/nav/odometry'])]
+    assert all(min(m.pose.covariance[i * 7] for i in range(6)) > 0.0 for m in odometry)
+    assert all(min(m.twist.covariance[i * 7] for i in range(6)) > 0.0 for m in odometry)

@@ -194,5 +194,11 @@ nav_node:
     aiding_velocity_b_period_s: 0.0
     # noise of a vehicle-frame velocity measurement, each component [m/s]; default 0.05
     aiding_velocity_b_sigma_mps: 0.05
+    # seed of the simulated noise of the measurements the navigator makes itself (start: align: zero velocity and the known mooring position at every filter epoch of the fine alignment; the aiding_*_period_s ones): a batch run draws them from imu_sim_node.seed, so the same value reproduces it; default 1
+    measurement_seed: 1
+    # standard deviation published for the held height (the vertical channel is not navigated) in the /nav/odometry pose and /nav/fix covariances [m]; default 1.0
+    held_height_sigma_m: 1.0
+    # standard deviation published for the held (zero) vertical velocity in the /nav/odometry twist covariance [m/s]; default 0.01
+    held_vertical_velocity_sigma_mps: 0.01
     # publish imu/data at the IMU rate: rates and specific force in base_link, with the navigated orientation, as INS drivers publish it; default true
     publish_imu_data: true

@@ -21,9 +21,10 @@ from rins_nav.messages import (
     no_fix_message,
     solution_messages,
     status_diagnostic,
+    waiting_fix_messages,
 )
 from rins_nav.navigator import Navigator, navigator_from_params
-from rins_ros.ros_conversions import imu_vectors, joint_state_values
+from rins_ros.ros_conversions import imu_vectors, joint_state_values, ns_from_time
 from rins_ros.topics import DIAGNOSTICS, IMU_RAW, JOINT_STATES, NAV_FIX, NAV_ODOMETRY
 
 STEP_EVERY = 1000
@@ -45,6 +46,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='navigate the instance under /NS (rins launch --namespace or '
                         '--instances): its imu/data_raw, the joint states under /NS or the '
                         'shared /turntable/joint_states; the outputs go under /NS too')
+    parser.add_argument('--start', choices=('truth', 'align'),
+                        help='start from the true state, or align first at mooring (the '
+                        "filter: covariances on the outputs); default: the config's "
+                        'nav_node.start')
+    parser.add_argument('--align-minutes', type=float,
+                        help='alignment time from the first joint state with --start align '
+                        "(default: the config's nav_node.align_duration_s)")
     parser.add_argument('--mount', help='the IMU mounting of the recorded instance (default: '
                         'the namespace when it names a mounting, as rins launch --instances '
                         "names them, else the config's)")
@@ -78,10 +86,12 @@ def _check_inputs(bag: Path, out: Path, namespace: str) -> tuple[str, str]:
     return imu, joints
 
 
-def navigator_from_config(config: str | None, mount: str | None = None) -> Navigator:
+def navigator_from_config(config: str | None, mount: str | None = None, *,
+                          start: str | None = None,
+                          align_minutes: float | None = None) -> Navigator:
     """The navigator of the ``nav_node`` parameters in ``config`` (defaults without one)."""
-    return navigator_from_params(effective_parameters(config, RunOptions(mount=mount))
-                                 ['nav_node'])
+    options = RunOptions(mount=mount, start=start, align_minutes=align_minutes)
+    return navigator_from_params(effective_parameters(config, options)['nav_node'])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
     prefix = args.namespace.strip('/')
     mount = args.mount or (args.namespace.strip('/') if args.namespace.strip('/') in MOUNTINGS
                            else None)
-    navigator = navigator_from_config(args.config, mount)
+    navigator = navigator_from_config(args.config, mount, start=args.start,
+                                      align_minutes=args.align_minutes)
     outputs = 0
     issues = 0
     last_stamp = 0
@@ -109,6 +120,10 @@ def run(args: argparse.Namespace) -> int:
             nonlocal outputs, issues, last_fix, halt_text
             halted_before = navigator.halted
             solution = navigator.step()
+            # Aligning: STATUS_NO_FIX at the output samples, no odometry yet.
+            for fix in waiting_fix_messages(navigator, navigator.take_waiting(),
+                                            frame_prefix=prefix):
+                writer.write(fix_topic, ns_from_time(fix.header.stamp), serialize(fix))
             for stamp, odometry, fix in solution_messages(navigator, solution,
                                                           frame_prefix=prefix):
                 writer.write(odometry_topic, stamp, serialize(odometry))

@@ -59,12 +59,15 @@ class SimulatedAiding:
     settings : FilterSettings, the noise of each measurement (what the filter assumes)
     rate_hz : float, IMU sample rate (sample ``k`` is at ``k / rate_hz``)
     seed : int, the run's seed
+    t0 : float, s, scenario time of sample 0 (a live navigator starts at its first joint
+        state's stamp)
     """
 
     def __init__(self, scenario: Scenario, settings: FilterSettings, rate_hz: float,
-                 seed: int) -> None:
+                 seed: int, *, t0: float = 0.0) -> None:
         self._scenario = scenario
         self._rate_hz = float(rate_hz)
+        self._t0 = float(t0)
         self._sigma = {ZERO_VELOCITY: settings.zero_velocity_sigma,
                        MOORING_POSITION: settings.mooring_position_sigma,
                        **{a.kind: a.sigma for a in settings.aiding}}
@@ -78,7 +81,7 @@ class SimulatedAiding:
             raise FilterError(f'measurement {kind!r}: no noise configured for it')
         sigma = self._sigma[kind]
         rng = self._rng[kind]
-        t = k / self._rate_hz
+        t = self._t0 + k / self._rate_hz
         sc = self._scenario
         if kind == ZERO_VELOCITY:
             result: Array = rng.standard_normal(2) * sigma

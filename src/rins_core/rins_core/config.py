@@ -343,24 +343,6 @@ def filter_settings_from_params(params: Mapping[str, Any]) -> FilterSettings | N
     )
 
 
-def require_no_filter(params: Mapping[str, Any], *, where: str) -> None:
-    """
-    Refuse ``start: align`` and ``filter_enabled`` where the filter is not wired yet.
-
-    The live nav node and ``rins nav`` navigate from the truth only for now (the filter runs
-    in the batch runs); a parameter they cannot honour stops them instead of being ignored.
-
-    Raises
-    ------
-    ParamError
-    """
-    if params['start'] != 'truth' or params['filter_enabled']:
-        raise ParamError(f'nav_node.start = {params["start"]!r}, filter_enabled = '
-                         f'{params["filter_enabled"]!r}: {where} runs no filter yet; allowed: '
-                         'start: truth without filter_enabled (the batch commands rins '
-                         'simulate / rins align run the filter)')
-
-
 def imu_errors_from_params(params: Mapping[str, Any]) -> ImuErrorModel:
     """
     The IMU error model: drawn as ``error_draw`` says, then the ``errors`` selection applied.

@@ -35,20 +35,54 @@ ERROR = 2
 def solution_messages(
     navigator: Navigator, solution: NavSolution, *, frame_prefix: str = '',
 ) -> list[tuple[int, Odometry, NavSatFix]]:
-    """``/nav/odometry`` and ``/nav/fix`` of each output sample, with its stamp (ns)."""
+    """
+    ``/nav/odometry`` and ``/nav/fix`` of each output sample, with its stamp (ns).
+
+    With the filter the covariances are the solution's (the filter's P in the messages'
+    frames, :func:`rins_core.nav_covariance.ros_covariances`) and the fix's type KNOWN;
+    without, they are marked unknown (a free-running INS has no covariance of its own).
+    """
     solution = solution.outputs()
     if len(solution) == 0:
         return []
     position, orientation, linear, angular = navigator.odometry(solution)
     latitude_deg, longitude_deg = degrees(solution.latitude), degrees(solution.longitude)
-    return [
-        (int(stamp),
-         odometry_message(int(stamp), position[i], orientation[i], linear[i], angular[i],
-                          frame_prefix=frame_prefix),
-         navsatfix_message(int(stamp), float(latitude_deg[i]), float(longitude_deg[i]),
-                           float(solution.height[i]), frame_prefix=frame_prefix))
-        for i, stamp in enumerate(solution.stamp_ns.tolist())
-    ]
+    out = []
+    for i, stamp in enumerate(solution.stamp_ns.tolist()):
+        known = bool(np.all(np.isfinite(solution.pose_covariance[i])))
+        pose = solution.pose_covariance[i].reshape(-1).tolist() if known else None
+        twist = solution.twist_covariance[i].reshape(-1).tolist() if known else None
+        fix = solution.fix_covariance[i].reshape(-1).tolist() if known else None
+        out.append((
+            int(stamp),
+            odometry_message(int(stamp), position[i], orientation[i], linear[i], angular[i],
+                             pose, twist, frame_prefix=frame_prefix),
+            navsatfix_message(int(stamp), float(latitude_deg[i]), float(longitude_deg[i]),
+                              float(solution.height[i]), frame_prefix=frame_prefix,
+                              position_covariance_enu=fix)))
+    return out
+
+
+def waiting_fix_messages(navigator: Navigator, stamps_ns: list[int], *,
+                         frame_prefix: str = '') -> list[NavSatFix]:
+    """
+    ``/nav/fix`` at the output samples of the alignment: STATUS_NO_FIX, covariance unknown.
+
+    The position is the known mooring position the alignment uses (the ``odom`` origin), so
+    that a consumer sees where the system is, but no fix to take.
+    """
+    if not stamps_ns:
+        return []
+    origin = navigator.origin
+    assert origin is not None  # the first joint state is in
+    latitude_deg, longitude_deg = degrees(np.array(origin[:2]))
+    out = []
+    for stamp in stamps_ns:
+        msg = navsatfix_message(int(stamp), float(latitude_deg), float(longitude_deg),
+                                origin[2], frame_prefix=frame_prefix)
+        msg.status.status = NavSatStatus.STATUS_NO_FIX
+        out.append(msg)
+    return out
 
 
 def imu_data_messages(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,
@@ -123,12 +157,21 @@ def issue_diagnostic(stamp_ns: int, issue: StreamIssue, samples: int) -> Diagnos
 
 def status_diagnostic(stamp_ns: int, navigator: Navigator,
                       values: dict[str, object]) -> DiagnosticArray:
-    """``/diagnostics`` status: samples integrated, halted or not, and ``values``."""
+    """
+    ``/diagnostics`` status: samples integrated, halted or not, and ``values``.
+
+    With the filter also the alignment phase (coarse, fine, navigation) and the estimated
+    biases with their sigma (:meth:`Navigator.filter_status`); the message says
+    ``aligning`` until the solutions begin.
+    """
+    filter_status = navigator.filter_status()
+    message = 'halted' if navigator.halted else 'ok'
+    if not navigator.halted and 'phase' in filter_status and not navigator.aligned:
+        message = f'aligning ({filter_status["phase"]})'
     return diagnostic_array(
         stamp_ns, DIAGNOSTIC_NAME,
-        {'samples': navigator.samples, 'halted': navigator.halted, **values},
-        level=ERROR if navigator.halted else OK,
-        message='halted' if navigator.halted else 'ok')
+        {'samples': navigator.samples, 'halted': navigator.halted, **filter_status, **values},
+        level=ERROR if navigator.halted else OK, message=message)
 
 
 assert DiagnosticStatus.ERROR == bytes([ERROR]) and DiagnosticStatus.WARN == bytes([WARN])

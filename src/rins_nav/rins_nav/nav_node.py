@@ -23,6 +23,7 @@ from rins_nav.messages import (
     odom_transforms,
     solution_messages,
     status_diagnostic,
+    waiting_fix_messages,
 )
 from rins_nav.navigator import Navigator, TruthComparer, degrees, navigator_from_params
 from rins_ros.live_params import NAV_NODE_PARAMS
@@ -59,7 +60,9 @@ class NavNode(Node):
     output_rate_hz and /diagnostics (status, samples, every stream issue, and with use_truth
     the errors against /truth/fix and /truth/odometry). Parameters: the mounting, the
     scenario (its true state at the first joint state starts the navigation), the known IMU
-    errors (calibrated_*), output_rate_hz and use_truth.
+    errors (calibrated_*), output_rate_hz and use_truth; start (truth or align), the
+    alignment and the filter (covariances on /nav/odometry and /nav/fix, alignment phase and
+    biases on /diagnostics, /nav/fix STATUS_NO_FIX while aligning).
     """
 
     def __init__(self, **kwargs: object) -> None:
@@ -164,6 +167,9 @@ class NavNode(Node):
             self._fix_pub.publish(fix)
             self._last_fix = fix
             self._published += 1
+        waiting = nav.take_waiting()
+        for fix in waiting_fix_messages(nav, waiting, frame_prefix=self._frame_prefix):
+            self._fix_pub.publish(fix)  # aligning: STATUS_NO_FIX, no odometry yet
         if self._tf_pub is not None:
             transforms = odom_transforms(nav, solution, frame_prefix=self._frame_prefix)
             if transforms:
@@ -188,6 +194,9 @@ class NavNode(Node):
                 'latitude_deg': float(degrees(outputs.latitude[-1:])[0]),
                 'longitude_deg': float(degrees(outputs.longitude[-1:])[0]),
             }))
+        elif waiting:
+            self._diag_pub.publish(status_diagnostic(waiting[-1], nav,
+                                                     {'outputs': self._published}))
 
 
 def main() -> None:

@@ -19,6 +19,19 @@ second the sample period. IMU sample ``k`` (stamp ``t_0 + k * period``, the inte
   attitude from the encoder angles at ``t_k`` and the vehicle rate from the IMU rate and
   the gimbal rates at ``t_k``, exactly as :meth:`rins_core.batch.BatchRun.advance`.
 
+With the Kalman filter (``start: align``, or ``start: truth`` with ``filter_enabled``) the
+strapdown is :class:`rins_core.filter_nav.FilterNavigator`'s, fed the same increments,
+gimbal rate steps and encoder attitudes as a batch run, so the solution is the batch one:
+with ``start: align`` it begins with the coarse and fine alignment from the first joint
+state (power-on) and yields solutions from the end of the alignment on; the output samples
+before it are listed (:meth:`Navigator.take_waiting`) so that the node can say "no fix
+yet". Its mooring measurements (zero velocity, the known position) and any periodic
+aiding of the parameters are simulated from the scenario as the batch run does
+(:class:`rins_core.aiding.SimulatedAiding`, seeded with ``measurement_seed``). The filter
+keeps the covariance of every epoch here (the batch run only every ``record_every_s``: the
+same state, P to round-off), and each solution carries the covariance of the last epoch at
+or before it, in the frames of the messages (:func:`rins_core.nav_covariance.ros_covariances`).
+
 A gap, a duplicate or an out-of-order stamp on either stream, an IMU sample without its
 joint state, or a message with a non-finite value, is reported as a :class:`StreamIssue`
 naming the stamps, never repaired: a duplicate or out-of-order message is dropped (the
@@ -31,12 +44,13 @@ sample.
 
 from collections.abc import Mapping
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core.aiding import SimulatedAiding
 from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
@@ -44,14 +58,28 @@ from rins_core.compensation import (
     vehicle_imu_b,
     vehicle_rate_b,
 )
-from rins_core.config import calibration_from_params, mounting_from_params, require_no_filter
+from rins_core.config import (
+    calibration_from_params,
+    filter_settings_from_params,
+    mounting_from_params,
+)
 from rins_core.earth import earth_rate_n, transport_rate_n
+from rins_core.filter_nav import (
+    PHASE_NAMES,
+    PHASE_NAVIGATION,
+    VELOCITY_B,
+    FilterNavigator,
+    FilterSettings,
+)
+from rins_core.ins_filter import ACCEL, GYRO, FilterError
+from rins_core.nav_covariance import ros_covariances
 from rins_core.nav_errors import navigation_errors
+from rins_core.params import ConfigError
 from rins_core.rep103 import odometry_arrays
 from rins_core.strapdown import Calibration, Strapdown
 from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
-from rins_core.units import ARCSEC, DEG
+from rins_core.units import ARCSEC, DEG, DEG_PER_H, MICRO_G
 from rins_ros.topics import IMU_RAW, JOINT_STATES
 
 Array = NDArray[np.float64]
@@ -120,6 +148,11 @@ class NavSolution:
     w_ib_b, f_b : (M, 3) rad/s and m/s^2, what an IMU fixed to the vehicle would read over
         the interval (interval means), for ``imu/data``
     C_m_b : (M, 3, 3), the IMU's axes in the vehicle frame (encoder angles at ``t_k``)
+    pose_covariance, twist_covariance : (M, 6, 6), of ``/nav/odometry`` (odom ENU; base_link)
+    fix_covariance : (M, 3, 3), m^2, ENU, of ``/nav/fix``; the three NaN without a filter
+        and at samples off the output rate
+    P : (M, n, n), the filter's covariance they come from (``n = 0`` without a filter)
+    P_sample : (M,) int, the filter epoch of ``P`` (-1 without a filter)
     """
 
     sample: IntArray
@@ -134,6 +167,11 @@ class NavSolution:
     w_ib_b: Array
     f_b: Array
     C_m_b: Array
+    pose_covariance: Array
+    twist_covariance: Array
+    fix_covariance: Array
+    P: Array
+    P_sample: IntArray
 
     def outputs(self) -> 'NavSolution':
         """Only the samples at the output rate."""
@@ -166,12 +204,27 @@ class Navigator:
     output_rate_hz : float, rate of the solutions (a whole fraction of the IMU rate)
     every_sample : bool, return the solution of every sample (flagged ``output`` at the
         output rate), e.g. for ``imu/data`` at the IMU rate
+    filter_settings : FilterSettings or None, the Kalman filter (and the alignment with
+        ``start='align'``); None: the plain strapdown from the truth
+    measurement_seed : int, seed of the simulated mooring and periodic aiding measurements
+    held_height_sigma, held_vertical_velocity_sigma : m and m/s, published for the held
+        vertical channel
     """
 
     def __init__(self, *, scenario: Scenario, C_m_p: ArrayLike,
                  calibration: Calibration | None, output_rate_hz: float,
-                 every_sample: bool = False) -> None:
+                 every_sample: bool = False, filter_settings: FilterSettings | None = None,
+                 measurement_seed: int = 1, held_height_sigma: float = 1.0,
+                 held_vertical_velocity_sigma: float = 0.01) -> None:
         self._every_sample = every_sample
+        self._settings = filter_settings
+        self._measurement_seed = int(measurement_seed)
+        self._held_sigma = (float(held_height_sigma), float(held_vertical_velocity_sigma))
+        self._n_states = 0 if filter_settings is None else filter_settings.layout().size
+        self._filter: FilterNavigator | None = None
+        self._last_P = np.full((self._n_states, self._n_states), np.nan)
+        self._last_P_sample = -1
+        self._waiting: list[int] = []
         self._scenario = scenario
         self._C_m_p = np.array(C_m_p, dtype=np.float64)
         self._calibration = calibration
@@ -182,7 +235,8 @@ class Navigator:
         self._t0: int | None = None
         self._period_ns: int | None = None
         self._every = 1
-        self._nav: Strapdown | None = None
+        self._nav: Strapdown | FilterNavigator | None = None
+        self._rate_hz = 0.0
         self._rate_steps: GimbalRateSteps | None = None
         self._origin: tuple[float, float, float] | None = None
         self._next_k = 1
@@ -215,6 +269,48 @@ class Navigator:
     def origin(self) -> tuple[float, float, float] | None:
         """(latitude rad, longitude rad, height m) of the start: the ``odom`` origin."""
         return self._origin
+
+    @property
+    def filter(self) -> FilterNavigator | None:
+        """The filter navigator (None without a filter, or before the sample rate is known)."""
+        return self._filter
+
+    @property
+    def aligned(self) -> bool:
+        """True once solutions are produced (always without ``start: align``)."""
+        return self._filter is None or self._filter.phase == PHASE_NAVIGATION
+
+    def take_waiting(self) -> list[int]:
+        """The stamps (ns) of the output samples aligned through since the last call."""
+        waiting, self._waiting = self._waiting, []
+        return waiting
+
+    def filter_status(self) -> dict[str, object]:
+        """
+        For ``/diagnostics``: the alignment phase and the estimated biases with their sigma.
+
+        The biases are the strapdown's known ones (the calibration given plus the filter's
+        estimates fed back), gyro in deg/h and accelerometer in micro-g, x y z of ``m``; the
+        sigma from the covariance of the last filter epoch. Empty without a filter.
+        """
+        settings = self._settings
+        if settings is None:
+            return {}
+        nav = self._filter
+        if nav is None:
+            return {'phase': PHASE_NAMES[0] if settings.start == 'align' else
+                    PHASE_NAMES[PHASE_NAVIGATION]}
+        status: dict[str, object] = {'phase': PHASE_NAMES[nav.phase],
+                                     'align_end_s': nav.align_end_sample / self._rate_hz}
+        if nav.kalman is None:
+            return status
+        sigma = np.sqrt(np.diagonal(self._last_P))
+        for triad, unit, scale in ((GYRO, 'deg_per_h', DEG_PER_H), (ACCEL, 'ug', MICRO_G)):
+            bias = np.asarray(getattr(nav.calibration, f'{triad}_bias')) / scale
+            status[f'{triad}_bias_{unit}'] = [float(b) for b in bias]
+            block = nav.layout.index(f'{triad}_bias')
+            status[f'{triad}_bias_sigma_{unit}'] = [float(x) / scale for x in sigma[block]]
+        return status
 
     def take_issues(self) -> list[StreamIssue]:
         """The issues found since the last call."""
@@ -321,9 +417,36 @@ class Navigator:
                          f'{rate_hz:g} Hz (joint states {t0} and {t0 + period_ns} ns) is not '
                          'a whole multiple of it')
             return
+        if self._settings is not None:
+            # Every epoch recorded with its covariance: the published one is never older
+            # than a filter interval (and the state is the batch run's).
+            interval_s = 1.0 / self._settings.filter_rate_hz
+            settings = replace(self._settings, record_every_s=interval_s,
+                               covariance_every_s=interval_s)
+            try:
+                settings.schedule(rate_hz)
+            except FilterError as exc:
+                t0 = self._t0 or 0
+                self._report(BAD_RATE, JOINT_TOPIC, (t0, t0 + period_ns),
+                             f'{exc} (the sample rate of joint states {t0} and '
+                             f'{t0 + period_ns} ns)')
+                return
         self._every = every
-        self._nav = Strapdown(initial=self._initial, rate_hz=rate_hz,
-                              calibration=self._calibration)
+        self._rate_hz = rate_hz
+        if self._settings is None:
+            self._nav = Strapdown(
+                initial=self._initial, rate_hz=rate_hz, calibration=self._calibration)
+        else:
+            assert self._origin is not None and self._t0 is not None
+            latitude, longitude, height = self._origin
+            self._filter = FilterNavigator(
+                settings=settings, rate_hz=rate_hz, latitude=latitude, longitude=longitude,
+                height=height, calibration=self._calibration,
+                aiding_source=SimulatedAiding(self._scenario, settings, rate_hz,
+                                              self._measurement_seed,
+                                              t0=self._t0 / NS_PER_S),
+                initial=self._initial)
+            self._nav = self._filter
         self._rate_steps = GimbalRateSteps(self._C_m_p, rate_hz)
 
     def _ready(self) -> tuple[int, _Issue | None]:
@@ -381,25 +504,28 @@ class Navigator:
     def _integrate(self, n: int) -> NavSolution:
         """Integrate the next ``n`` paired samples, up to one that makes the state non-finite."""
         if n == 0 or self._nav is None or self._t0 is None or self._period_ns is None:
-            return _empty_solution()
+            return _empty_solution(self._n_states)
         if n == 1:
             solution = self._run(1, halt=True)
             assert solution is not None
             return solution
-        saved = copy.deepcopy(self._nav)
+        saved = copy.deepcopy((self._nav, self._last_P, self._last_P_sample, self._waiting))
         solution = self._run(n, halt=False)
         if solution is not None:
             return solution
         # Non-finite somewhere in the chunk: again one sample at a time, as the node steps,
         # so that it halts at the same sample and names the same stamp.
-        self._nav = saved
+        self._nav, self._last_P, self._last_P_sample, self._waiting = saved
+        if self._filter is not None:
+            assert isinstance(self._nav, FilterNavigator)
+            self._filter = self._nav
         parts = []
         while n and not self.halted:
             part = self._run(1, halt=True)
             assert part is not None
             parts.append(part)
             n -= 1
-        return _concatenate(parts)
+        return _concatenate(parts, self._n_states)
 
     def _run(self, n: int, *, halt: bool) -> NavSolution | None:
         """
@@ -420,9 +546,23 @@ class Navigator:
         joints = np.array([self._joints[s - period] for s in stamps] + [self._joints[stamps[-1]]])
         assert self._rate_steps is not None  # made with self._nav
         changes = self._rate_steps.changes(joints[:-1, 1], joints[:, 2:4])
-        nav = self._nav.run(dtheta_m, dv_m, output_every=1 if self._every_sample
-                            else self._every, gimbal_rate_change=changes)
-        finite = self._nav.finite and all(bool(np.all(np.isfinite(a))) for a in (
+        output_every = 1 if self._every_sample else self._every
+        records = None
+        if isinstance(self._nav, FilterNavigator):
+            settings = self._nav.settings
+            C_m_b = (C_p_b(joints[1:, 0], joints[1:, 1]) @ self._C_m_p
+                     if any(a.kind == VELOCITY_B for a in settings.aiding) else None)
+            nav = self._nav.run(dtheta_m, dv_m, output_every=output_every,
+                                gimbal_rate_change=changes, C_m_b=C_m_b)
+            records = self._nav.take_records()
+            strapdown, kalman = self._nav.strapdown, self._nav.kalman
+            state_finite = ((strapdown is None or strapdown.finite)
+                            and (kalman is None or bool(np.all(np.isfinite(kalman.P)))))
+        else:
+            nav = self._nav.run(dtheta_m, dv_m, output_every=output_every,
+                                gimbal_rate_change=changes)
+            state_finite = self._nav.finite
+        finite = state_finite and all(bool(np.all(np.isfinite(a))) for a in (
             nav.latitude, nav.longitude, nav.v_n, nav.q_m_n))
         if not finite and not halt:
             return None
@@ -438,7 +578,11 @@ class Navigator:
                          f'the navigation solution became non-finite at the sample stamped '
                          f'{stamps[0]} ns; the inputs are beyond what the navigator can '
                          'integrate')
-            return _empty_solution()
+            return _empty_solution(self._n_states)
+        if isinstance(self._nav, FilterNavigator):
+            k_align = self._nav.align_end_sample
+            self._waiting += [self._t0 + k * period for k in range(k0, k0 + n)
+                              if k < k_align and k % self._every == 0]
         index = nav.sample - k0
         at_end = joints[1:][index]  # joint states at t_k of the output samples
         alpha, beta = at_end[:, 0], at_end[:, 1]
@@ -448,17 +592,50 @@ class Navigator:
         C_m_n = nav.C_m_n
         w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
                                                                  nav.v_n)
-        w_im_m = dtheta_m[index] * self._nav.rate_hz
+        w_im_m = dtheta_m[index] * self._rate_hz
         w_nb_b = vehicle_rate_b(w_im_m, C_m_n, w_in_n, alpha, beta, alpha_rate, beta_rate,
                                 self._C_m_p)
-        w_ib_b, f_b = vehicle_imu_b(w_im_m, dv_m[index] * self._nav.rate_hz, alpha, beta,
+        w_ib_b, f_b = vehicle_imu_b(w_im_m, dv_m[index] * self._rate_hz, alpha, beta,
                                     alpha_rate, beta_rate, self._C_m_p)
+        C_b_n = vehicle_attitude(C_m_n, alpha, beta, self._C_m_p)
+        C_m_b_out = C_p_b(alpha, beta) @ self._C_m_p
+        output = nav.sample % self._every == 0
+        M, n_states = len(nav.sample), self._n_states
+        covariances = [np.full((M, 6, 6), np.nan), np.full((M, 6, 6), np.nan),
+                       np.full((M, 3, 3), np.nan)]
+        P = np.zeros((M, n_states, n_states))
+        P_sample = np.full(M, -1, dtype=np.int64)
+        if records is not None:
+            assert self._filter is not None and self._settings is not None
+            # The covariance of the last filter epoch at or before each solution (every
+            # epoch is recorded with its P here, see _set_period).
+            for i in range(M):
+                k = int(nav.sample[i])
+                last = int(np.searchsorted(records.sample, k, side='right')) - 1
+                if last >= 0:
+                    P[i] = records.P[records.P_index[last]]
+                    P_sample[i] = records.sample[last]
+                else:
+                    P[i], P_sample[i] = self._last_P, self._last_P_sample
+                if output[i]:
+                    for out, value in zip(covariances, ros_covariances(
+                            P[i], self._filter.layout, latitude=float(nav.latitude[i]),
+                            height=float(nav.height[i]), origin=self._origin,
+                            C_b_n=C_b_n[i], v_n=nav.v_n[i], C_m_b=C_m_b_out[i],
+                            w_im_m=w_im_m[i], gyro_arw=self._settings.gyro_arw,
+                            dt=1.0 / self._rate_hz, height_sigma=self._held_sigma[0],
+                            vertical_velocity_sigma=self._held_sigma[1]), strict=True):
+                        out[i] = value
+            if len(records):
+                self._last_P = records.P[records.P_index[-1]]
+                self._last_P_sample = int(records.sample[-1])
         return NavSolution(
             sample=nav.sample, stamp_ns=self._t0 + nav.sample * period,
             latitude=nav.latitude, longitude=nav.longitude, height=nav.height,
-            C_b_n=vehicle_attitude(C_m_n, alpha, beta, self._C_m_p), v_n=nav.v_n,
-            w_nb_b=w_nb_b, output=nav.sample % self._every == 0, w_ib_b=w_ib_b, f_b=f_b,
-            C_m_b=C_p_b(alpha, beta) @ self._C_m_p,
+            C_b_n=C_b_n, v_n=nav.v_n, w_nb_b=w_nb_b, output=output, w_ib_b=w_ib_b, f_b=f_b,
+            C_m_b=C_m_b_out, pose_covariance=covariances[0],
+            twist_covariance=covariances[1], fix_covariance=covariances[2], P=P,
+            P_sample=P_sample,
         )
 
     def odometry(self, solution: NavSolution) -> tuple[Array, Array, Array, Array]:
@@ -472,30 +649,48 @@ class Navigator:
 
 def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node',
                           every_sample: bool = False) -> Navigator:
-    """The navigator of validated ``NAV_PARAMS``: one construction for nav_node and rins nav."""
-    require_no_filter(params, where=f'{section} (the live node, and rins nav on bags)')
+    """
+    The navigator of validated ``NAV_NODE_PARAMS``: one construction for nav_node and rins nav.
+
+    Raises
+    ------
+    ConfigError
+        For filter settings that do not fit together, naming the parameter.
+    """
     _, C_m_p = mounting_from_params(params)
+    try:
+        settings = filter_settings_from_params(params)
+    except ConfigError as exc:
+        raise ConfigError(f'{section}.{exc}') from exc
     return Navigator(scenario=scenario_from_params(params, section=section), C_m_p=C_m_p,
                      calibration=calibration_from_params(params),
-                     output_rate_hz=float(params['output_rate_hz']), every_sample=every_sample)
+                     output_rate_hz=float(params['output_rate_hz']), every_sample=every_sample,
+                     filter_settings=settings,
+                     measurement_seed=int(params['measurement_seed']),
+                     held_height_sigma=float(params['held_height_sigma_m']),
+                     held_vertical_velocity_sigma=float(
+                         params['held_vertical_velocity_sigma_mps']))
 
 
-def _concatenate(parts: list[NavSolution]) -> NavSolution:
+def _concatenate(parts: list[NavSolution], n_states: int) -> NavSolution:
     """The solutions of consecutive steps as one."""
     if not parts:
-        return _empty_solution()
+        return _empty_solution(n_states)
     return NavSolution(**{name: np.concatenate([getattr(p, name) for p in parts])
                           for name in NavSolution.__dataclass_fields__})
 
 
-def _empty_solution() -> NavSolution:
+def _empty_solution(n_states: int) -> NavSolution:
     zeros = np.zeros(0)
     return NavSolution(sample=np.zeros(0, dtype=np.int64), stamp_ns=np.zeros(0, dtype=np.int64),
                        latitude=zeros, longitude=zeros, height=zeros,
                        C_b_n=np.zeros((0, 3, 3)), v_n=np.zeros((0, 3)),
                        w_nb_b=np.zeros((0, 3)), output=np.zeros(0, dtype=bool),
                        w_ib_b=np.zeros((0, 3)), f_b=np.zeros((0, 3)),
-                       C_m_b=np.zeros((0, 3, 3)))
+                       C_m_b=np.zeros((0, 3, 3)), pose_covariance=np.zeros((0, 6, 6)),
+                       twist_covariance=np.zeros((0, 6, 6)), fix_covariance=np.zeros((0, 3, 3)),
+                       P=np.zeros((0, n_states, n_states)),
+                       P_sample=np.zeros(0, dtype=np.int64))
 
 
 def degrees(angle: Array) -> Array:

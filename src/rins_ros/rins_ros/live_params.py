@@ -72,5 +72,23 @@ the IMU), its live-time behaviour and its transforms."""
 IMU_SIM_NODE_PARAMS = IMU_SIM_PARAMS + (FRAME_PREFIX,)
 """imu_sim_node: the core's IMU simulator parameters and the frame prefix."""
 
-NAV_NODE_PARAMS = NAV_PARAMS + (FRAME_PREFIX, PUBLISH_TF, PUBLISH_IMU_DATA)
-"""nav_node: the core's navigator parameters, the frame prefix and its outputs."""
+NAV_LIVE_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('measurement_seed', 1,
+              'seed of the simulated noise of the measurements the navigator makes itself '
+              '(start: align: zero velocity and the known mooring position at every filter '
+              'epoch of the fine alignment; the aiding_*_period_s ones): a batch run draws '
+              'them from imu_sim_node.seed, so the same value reproduces it', minimum=0),
+    ParamSpec('held_height_sigma_m', 1.0,
+              'standard deviation published for the held height (the vertical channel is '
+              'not navigated) in the /nav/odometry pose and /nav/fix covariances', 'm',
+              minimum=1e-6),
+    ParamSpec('held_vertical_velocity_sigma_mps', 0.01,
+              'standard deviation published for the held (zero) vertical velocity in the '
+              '/nav/odometry twist covariance', 'm/s', minimum=1e-9),
+)
+"""nav_node with the filter: what only the live navigator needs (its own measurement noise,
+the held vertical channel's standard deviations in the published covariances)."""
+
+NAV_NODE_PARAMS = NAV_PARAMS + NAV_LIVE_PARAMS + (FRAME_PREFIX, PUBLISH_TF, PUBLISH_IMU_DATA)
+"""nav_node: the core's navigator parameters, the live filter's, the frame prefix and its
+outputs."""

@@ -244,12 +244,15 @@ def odometry_message(
 def navsatfix_message(
     stamp_ns: int, latitude_deg: float, longitude_deg: float, altitude_m: float,
     position_variance_enu: Sequence[float] | None = None, *, frame_prefix: str = '',
+    position_covariance_enu: Sequence[float] | None = None,
 ) -> NavSatFix:
     """
     Geodetic position (WGS-84, degrees, metres) as a NavSatFix.
 
     A finite altitude and STATUS_FIX, as robot_localization's navsat_transform requires.
-    Covariance type unknown unless given (diagonal E, N, U variances in m^2).
+    Covariance type unknown unless given: diagonal E, N, U variances in m^2
+    (``position_variance_enu``, DIAGONAL_KNOWN) or the full ENU matrix, 9 values row-major
+    (``position_covariance_enu``, KNOWN).
     """
     msg = NavSatFix()
     msg.header.stamp = time_from_ns(stamp_ns)
@@ -259,7 +262,10 @@ def navsatfix_message(
     msg.latitude = float(latitude_deg)
     msg.longitude = float(longitude_deg)
     msg.altitude = float(altitude_m)
-    if position_variance_enu is None:
+    if position_covariance_enu is not None:
+        msg.position_covariance = [float(v) for v in position_covariance_enu]
+        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+    elif position_variance_enu is None:
         msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
     else:
         msg.position_covariance = _diagonal9(position_variance_enu)
