@@ -20,7 +20,7 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import Imu, JointState, NavSatFix
+from sensor_msgs.msg import Imu, JointState, NavSatFix, NavSatStatus
 
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core.batch import BatchRun, OutputChunk, RunConfig
@@ -119,8 +119,8 @@ def spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool],
 class Harness:
     """The nav node, a feeder publishing the inputs and a listener of its outputs."""
 
-    def __init__(self, context: Context) -> None:
-        self.node = NavNode(context=context, parameter_overrides=NODE_PARAMETERS)
+    def __init__(self, context: Context, parameters: list[Parameter] | None = None) -> None:
+        self.node = NavNode(context=context, parameter_overrides=parameters or NODE_PARAMETERS)
         self.feeder = Node('feeder', context=context)
         self.joint_pub = self.feeder.create_publisher(JointState, '/turntable/joint_states',
                                                       LOSSLESS)
@@ -271,3 +271,67 @@ def test_bad_parameter_is_rejected_naming_it(context: Context) -> None:
         NavNode(context=context, parameter_overrides=[Parameter('output_rate_hz', value=0.0)])
     with pytest.raises(ParamError, match=r'nav_node\.mount = .sideways'):
         NavNode(context=context, parameter_overrides=[Parameter('mount', value='sideways')])
+
+
+ALIGN_PARAMETERS = [
+    Parameter('mount', value='body_diagonal'),
+    Parameter('output_rate_hz', value=OUTPUT_RATE_HZ),
+    Parameter('start', value='align'),
+    Parameter('coarse_align_duration_s', value=8.0),
+    Parameter('align_duration_s', value=12.0),
+]
+"""A short alignment (8 s coarse, 4 s fine), then 8 s of navigation: every phase over DDS."""
+
+
+def test_solution_with_alignment_equals_the_batch_runs(context: Context) -> None:
+    config = build_run_config(None, RunOptions(mount='body_diagonal', hours=8.0 / 3600.0,
+                                               output_rate_hz=OUTPUT_RATE_HZ, start='align'))
+    assert config.nav_filter is not None
+    config = dataclasses.replace(config, nav_filter=dataclasses.replace(
+        config.nav_filter, coarse_align_duration_s=8.0, align_duration_s=12.0))
+    chunks = list(BatchRun(config, keep_imu=True).chunks(700))
+    harness = Harness(context, ALIGN_PARAMETERS)
+    harness.feed(input_messages(config, chunks))
+    n_out = int(8.0 * OUTPUT_RATE_HZ) + 1  # the alignment's end included
+    n_waiting = int(12.0 * OUTPUT_RATE_HZ) - 1
+
+    def all_out() -> bool:
+        return len(harness.odometry) >= n_out and len(harness.fixes) >= n_out + n_waiting
+
+    spin_until(harness.executor, all_out, 10.0)
+    harness.close()
+    assert harness.node.navigator.samples == config.n_samples
+    odometry = harness.odometry
+    assert len(odometry) == n_out
+    sample = np.concatenate([c.sample for c in chunks])
+    stamps = np.array([ns_from_time(m.header.stamp) for m in odometry])
+    np.testing.assert_array_equal(stamps, sample * PERIOD_NS)
+    C = np.concatenate([c.nav_C_b_n for c in chunks])
+    q = np.array([[m.pose.pose.orientation.x, m.pose.pose.orientation.y,
+                   m.pose.pose.orientation.z, m.pose.pose.orientation.w] for m in odometry])
+    # Round-off only (the increments are rate * dt): the alignment's heading is
+    # ill-conditioned, a 1-ulp change of the increments moves it by ~1e-10 rad
+    # (tests/nav/test_navigator_filter.py), hence 1e-9 rad.
+    difference = rotvec_from_dcm(C_b_n_from_ros_orientation(q) @ np.swapaxes(C, -1, -2))
+    assert np.max(np.linalg.norm(difference, axis=-1)) < 1e-9
+    latitude = np.concatenate([c.nav_latitude for c in chunks])
+    fixes = harness.fixes
+    waiting = fixes[:n_waiting]
+    assert {f.status.status for f in waiting} == {NavSatStatus.STATUS_NO_FIX}
+    assert {f.position_covariance_type for f in waiting} == {NavSatFix.COVARIANCE_TYPE_UNKNOWN}
+    aligned = fixes[n_waiting:]
+    assert {f.status.status for f in aligned} == {NavSatStatus.STATUS_FIX}
+    assert {f.position_covariance_type for f in aligned} == {NavSatFix.COVARIANCE_TYPE_KNOWN}
+    # 1e-15 rad: a few ulp of the latitude, the heading's round-off does not reach it.
+    np.testing.assert_allclose(np.radians([f.latitude for f in aligned]), latitude, rtol=0.0,
+                               atol=1e-15)
+    for m in odometry:
+        assert min(m.pose.covariance[i * 7] for i in range(6)) > 0.0
+        assert min(m.twist.covariance[i * 7] for i in range(6)) > 0.0
+    status = [{kv.key: kv.value for kv in d.status[0].values} for d in harness.diagnostics
+              if d.status[0].name == 'nav']
+    phases = [s['phase'] for s in status]
+    assert phases[0] == 'coarse' and 'fine' in phases and phases[-1] == 'navigation'
+    assert 'gyro_bias_sigma_deg_per_h' in status[-1] and 'accel_bias_ug' in status[-1]
+    messages = [d.status[0].message for d in harness.diagnostics if d.status[0].name == 'nav']
+    assert messages[0] == 'aligning (coarse)' and messages[-1] == 'ok'
