@@ -3,15 +3,18 @@ The navigator with the Kalman filter (start: align), without ROS: the batch run'
 and the covariances of the messages from the filter's P.
 """
 
+import dataclasses
 from functools import cache
 
 import numpy as np
 import pytest
 
 from rins_bringup.run_config import RunOptions, build_run_config, effective_parameters
+from rins_core.aiding import SimulatedAiding
 from rins_core.batch import BatchRun, OutputChunk, RunConfig
 from rins_core.compensation import vehicle_rate_b
 from rins_core.earth import earth_rate_n, radii_of_curvature, transport_rate_n
+from rins_core.filter_nav import POSITION_FIX, Aiding
 from rins_core.ins_filter import DLAT, DLON, PHI
 from rins_core.nav_covariance import error_maps, gyro_error_map
 from rins_core.params import ConfigError
@@ -32,20 +35,47 @@ def options(seed: int = 1, error_draw: str = 'fixed') -> RunOptions:
                       align_minutes=ALIGN_MINUTES, seed=seed, error_draw=error_draw)
 
 
+FIX_PERIOD_S = 10.0
+FIX_SIGMA_M = 5.0
+
+
 @cache
-def batch(seed: int = 1, error_draw: str = 'fixed') -> tuple[RunConfig, tuple[OutputChunk, ...]]:
-    """A batch run that aligns, then navigates a minute; every sample's inputs kept."""
-    run = BatchRun(build_run_config(None, options(seed, error_draw)), keep_imu=True)
+def batch(seed: int = 1, error_draw: str = 'fixed', fixes: bool = False
+          ) -> tuple[RunConfig, tuple[OutputChunk, ...]]:
+    """
+    A batch run that aligns, then navigates a minute; every sample's inputs kept.
+
+    With ``fixes``, a position fix every FIX_PERIOD_S after the alignment (configured).
+    """
+    config = build_run_config(None, options(seed, error_draw))
+    if fixes:
+        assert config.nav_filter is not None
+        config = dataclasses.replace(config, nav_filter=dataclasses.replace(
+            config.nav_filter, aiding=(Aiding(POSITION_FIX, FIX_PERIOD_S, FIX_SIGMA_M),)))
+    run = BatchRun(config, keep_imu=True)
     return run.config, tuple(run.chunks(7000))
 
 
-def navigate(seed: int = 1, error_draw: str = 'fixed', **overrides: object
+def navigate(seed: int = 1, error_draw: str = 'fixed', fixes: bool = False
              ) -> tuple[Navigator, list[NavSolution], list[int]]:
-    """The batch run's inputs through the navigator, in steps of ~1000 messages."""
-    config, chunks = batch(seed, error_draw)
+    """
+    The batch run's inputs through the navigator, in steps of ~1000 messages.
+
+    With ``fixes`` the batch's configured fixes come in through :meth:`Navigator.add_aiding`
+    (as from the aiding topic), half a second before their epoch, with the same values.
+    """
+    config, chunks = batch(seed, error_draw, fixes)
     params = effective_parameters(None, options(seed, error_draw))['nav_node']
-    params.update(measurement_seed=seed, **overrides)
+    params.update(measurement_seed=seed)
     nav = navigator_from_params(params)
+    fix_source = None
+    if fixes:
+        assert config.nav_filter is not None
+        fix_source = SimulatedAiding(config.scenario, config.nav_filter, config.rate_hz,
+                                     config.seed)
+    fix_every = int(FIX_PERIOD_S * config.rate_hz)
+    k_align = int(ALIGN_MINUTES * 60 * config.rate_hz)
+    coarse_end = int(120 * config.rate_hz)
     solutions, waiting = [], []
     for out in chunks:
         assert out.joint_sample is not None and out.imu_sample is not None
@@ -55,6 +85,11 @@ def navigate(seed: int = 1, error_draw: str = 'fixed', **overrides: object
             out.joint_beta_rate, strict=True), strict=True))
         imu = dict(zip(out.imu_sample.tolist(), range(len(out.imu_sample)), strict=True))
         for k in sorted(joints):
+            due = k + 50  # the fix of epoch k + 50 arrives now
+            if fix_source is not None and due > k_align and (due - coarse_end) % fix_every == 0:
+                value = fix_source(POSITION_FIX, due)
+                assert nav.add_aiding(POSITION_FIX, due * PERIOD_NS, value,
+                                      [FIX_SIGMA_M, FIX_SIGMA_M]) == due * PERIOD_NS
             if k in imu:
                 j = imu[k]
                 nav.add_imu(k * PERIOD_NS, out.imu_dtheta_m[j] * config.rate_hz,
@@ -268,3 +303,46 @@ def test_published_pose_error_is_consistent_with_its_covariance() -> None:
     # here: 53.5, 1.34 per degree of freedom).
     lower, upper = stats.chi2.ppf([0.005, 0.995], dof)
     assert lower < total < upper, (total, lower, upper)
+
+
+def test_fixes_from_a_topic_are_the_configured_ones() -> None:
+    """
+    Fixes given with add_aiding (as the aiding/fix topic does) equal the batch's configured
+    ones: same epochs, same values and noise, the same solution to round-off.
+    """
+    config, chunks = batch(fixes=True)
+    nav, solutions, _ = navigate(fixes=True)
+    solution = concatenate(solutions).outputs()
+    expected = int(HOURS * 3600 / FIX_PERIOD_S)  # 6 fixes after the alignment
+    assert nav.aiding_received == nav.aiding_queued == nav.aiding_applied == expected
+    sample = np.concatenate([c.sample for c in chunks])
+    np.testing.assert_array_equal(solution.sample, sample)
+    # The tolerances of the first test (the same round-off of the increments); a fix missed
+    # or applied an epoch late moves the position by ~0.1 m (~1e-8 rad), far outside them.
+    np.testing.assert_allclose(solution.latitude, np.concatenate(
+        [c.nav_latitude for c in chunks]), rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(solution.longitude, np.concatenate(
+        [c.nav_longitude for c in chunks]), rtol=0.0, atol=1e-12)
+    # The fixes reach the covariance: from the first fix on, the latitude variance is below
+    # the unaided run's at the same samples (5 m fixes against a sigma of ~0.1 to 1 m: a
+    # small but strict decrease).
+    _, unaided, _ = navigate()
+    P_aided = solution.P[:, DLAT, DLAT]
+    P_unaided = concatenate(unaided).outputs().P[:, DLAT, DLAT]
+    first = int(np.argmax(solution.sample == 120 * 100 + 7 * int(FIX_PERIOD_S * config.rate_hz)))
+    assert first > 0
+    assert np.all(P_aided[first:] < P_unaided[first:])
+    np.testing.assert_array_equal(P_aided[:first], P_unaided[:first])
+
+
+def test_aiding_during_the_alignment_is_not_used() -> None:
+    nav, _, _ = navigate()
+    assert nav.origin is not None and nav.period_ns is not None
+    # After the run: a fix stamped in the alignment goes to the next epoch to come, which is
+    # in the navigation, so it is queued; before the first joint state nothing is.
+    assert nav.add_aiding(POSITION_FIX, 10 * PERIOD_NS, list(nav.origin[:2]),
+                          [5.0, 5.0]) is not None
+    fresh = navigator_from_params(effective_parameters(None, options())['nav_node'])
+    assert fresh.add_aiding(POSITION_FIX, 0, [0.5, 2.0], [5.0, 5.0]) is None
+    with pytest.raises(ConfigError, match='sigma'):
+        nav.add_aiding(POSITION_FIX, 10 * PERIOD_NS, list(nav.origin[:2]), [5.0, 0.0])

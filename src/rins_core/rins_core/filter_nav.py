@@ -47,6 +47,13 @@ kept).
 
 Increments go in with :meth:`FilterNavigator.run` in chunks of any length (one sample for
 a live node): every state is carried between calls, so chunking does not change the result.
+
+External measurements (a live node's aiding topics) go in with
+:meth:`FilterNavigator.add_measurement`, each with its own value and noise: it is applied at
+the first filter epoch at or after its sample that is still to come (a measurement that
+arrives after its epoch was processed waits for the next one), in the navigation phase only
+(the alignment has its mooring measurements). Several measurements of one kind due at the
+same epoch are applied in turn in the same update (independent noises).
 """
 
 from collections.abc import Callable, Sequence
@@ -442,6 +449,8 @@ class FilterNavigator:
         self._nav: Strapdown | None = None
         self._filter: ErrorStateFilter | None = None
         self._full_sums = self.layout.needs_full_sums
+        self._external: list[tuple[int, str, Array, Array]] = []
+        """Queued external measurements: (epoch sample, kind, value, sigma), by epoch."""
         if settings.start == 'align':
             self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
                                            calibration=calibration)
@@ -493,6 +502,44 @@ class FilterNavigator:
     def kalman(self) -> ErrorStateFilter | None:
         """The error-state filter (None during coarse alignment)."""
         return self._filter
+
+    def add_measurement(self, kind: str, sample: int, value: ArrayLike,
+                        sigma: ArrayLike) -> int | None:
+        """
+        Queue an external measurement taken at sample ``sample`` (module docstring).
+
+        Parameters
+        ----------
+        kind : 'position', 'velocity_n' or 'velocity_b'
+        sample : int, the sample (from power-on) the measurement is valid at
+        value : as :data:`AidingSource` gives it: ``[latitude, longitude]`` (rad), ``[v_E,
+            v_N]`` (m/s) or ``v_b`` (3,) (m/s)
+        sigma : its noise per component: ``[north, east]`` (m), ``[east, north]`` (m/s) or
+            ``b`` x y z (m/s)
+
+        Returns
+        -------
+        int or None, the epoch (sample) it will be applied at; None when it falls in the
+        alignment (not used)
+        """
+        if kind not in AIDING_KINDS:
+            raise FilterError(f'measurement {kind!r}: allowed: ' + ', '.join(AIDING_KINDS))
+        size = 3 if kind == VELOCITY_B else 2
+        v = np.asarray(value, dtype=np.float64).reshape(-1)
+        sd = np.asarray(sigma, dtype=np.float64).reshape(-1)
+        if v.shape != (size,) or sd.shape != (size,) or not np.all(np.isfinite(v)) or not (
+                np.all(np.isfinite(sd)) and np.all(sd > 0.0)):
+            raise FilterError(f'{kind} measurement {v.tolist()} sigma {sd.tolist()}: allowed: '
+                              f'{size} finite values, {size} sigmas > 0')
+        # The first epoch at or after the sample and after the current one.
+        j = max(-(-(int(sample) - self._k_coarse) // self._interval),
+                (self._k - self._k_coarse) // self._interval + 1)
+        epoch = self._k_coarse + j * self._interval
+        if epoch <= self._k_align:
+            return None
+        self._external.append((epoch, kind, v, sd))
+        self._external.sort(key=lambda m: m[0])
+        return epoch
 
     def take_records(self) -> EpochRecords:
         """The epoch records since the last call (then forgotten here)."""
@@ -593,10 +640,12 @@ class FilterNavigator:
         epoch = (self._k - self._k_coarse) // self._interval + 1
         if self._phase == PHASE_FINE:
             return self._k_coarse + epoch * self._interval
+        external = self._external[0][0] if self._external else None
         if not self._aiding_every:
-            return None
+            return external
         nxt = min(-(-epoch // every) * every for every in self._aiding_every.values())
-        return self._k_coarse + nxt * self._interval
+        periodic = self._k_coarse + nxt * self._interval
+        return periodic if external is None else min(periodic, external)
 
     def _current_output(self) -> '_Output':
         assert self._nav is not None
@@ -672,11 +721,11 @@ class FilterNavigator:
     def _measurement_epoch(self, C_m_b: Array | None) -> None:
         """Measurements due now, the update, the feedback; the epoch's record restated."""
         assert self._nav is not None and self._filter is not None
-        kinds = self._due()
-        if kinds:
-            nis = self._measure(kinds, C_m_b)
-            self._records.measurements.extend((self._k, kind, value)
-                                              for kind, value in zip(kinds, nis, strict=True))
+        due = self._due()
+        if due:
+            nis = self._measure(due, C_m_b)
+            self._records.measurements.extend((self._k, kind, value) for (kind, _, _), value
+                                              in zip(due, nis, strict=True))
             self._feedback()
         # The epoch's row (written by its time update) now holds the state after feedback.
         last = self._records.last()
@@ -713,16 +762,25 @@ class FilterNavigator:
             calibration_index=np.array([self._records.calibration_index(self._calibration)],
                                        dtype=np.int64))
 
-    def _due(self) -> list[str]:
+    def _due(self) -> list['_Due']:
+        """The measurements due now: (kind, value, sigma), None for the simulated ones."""
         epoch = (self._k - self._k_coarse) // self._interval
         if self._phase == PHASE_FINE:
-            return [ZERO_VELOCITY, MOORING_POSITION]
-        return [kind for kind in AIDING_KINDS
-                if kind in self._aiding_every and epoch % self._aiding_every[kind] == 0]
+            return [(ZERO_VELOCITY, None, None), (MOORING_POSITION, None, None)]
+        due: list[_Due] = [(kind, None, None) for kind in AIDING_KINDS
+                           if kind in self._aiding_every
+                           and epoch % self._aiding_every[kind] == 0]
+        while self._external and self._external[0][0] == self._k:
+            _, kind, value, sigma = self._external.pop(0)
+            due.append((kind, value, sigma))
+        return due
 
-    def _measure(self, kinds: Sequence[str], C_m_b: Array | None) -> list[float]:
+    def _measure(self, due: Sequence['_Due'], C_m_b: Array | None) -> list[float]:
         """
         One update with every measurement due (their noises are independent).
+
+        The simulated ones take their value from the aiding source and their noise from the
+        settings, the external ones bring both.
 
         Returns each measurement's normalised innovation squared (of its own block).
         """
@@ -734,28 +792,33 @@ class FilterNavigator:
         residuals: list[Array] = []
         rows: list[Array] = []
         noises: list[Array] = []
-        for kind in kinds:
-            value = np.asarray(self._source(kind, self._k), dtype=np.float64)
+        for kind, given, given_sigma in due:
+            value = (np.asarray(self._source(kind, self._k), dtype=np.float64) if given is None
+                     else given)
+            if given_sigma is not None:
+                sigma = given_sigma
+            elif kind == ZERO_VELOCITY:
+                sigma = np.full(3, self.settings.zero_velocity_sigma)
+            elif kind == MOORING_POSITION:
+                sigma = np.full(3, self.settings.mooring_position_sigma)
+            else:
+                sigma = np.full(3, self._aiding_sigma[kind])
             if kind in (ZERO_VELOCITY, VELOCITY_N):
-                sigma = (self.settings.zero_velocity_sigma if kind == ZERO_VELOCITY
-                         else self._aiding_sigma[kind])
                 residuals.append(v_n[:2] - value)
                 rows.append(velocity_n_measurement(n))
-                noises.append(np.full(2, sigma**2))
+                noises.append(sigma[:2]**2)
             elif kind in (MOORING_POSITION, POSITION_FIX):
-                sigma = (self.settings.mooring_position_sigma if kind == MOORING_POSITION
-                         else self._aiding_sigma[kind])
                 residuals.append(np.array([lat - value[0], lon - value[1]]))
                 rows.append(position_measurement(n))
-                noises.append(np.diagonal(position_noise(sigma, sigma, latitude=lat,
-                                                         height=h)))
+                noises.append(np.diagonal(position_noise(float(sigma[0]), float(sigma[1]),
+                                                         latitude=lat, height=h)))
             else:
                 if C_m_b is None:
                     raise FilterError('velocity_b aiding needs C_m_b (the encoder attitude)')
                 C_b_n = nav.state.C_m_n @ C_m_b.T
                 residuals.append(C_b_n.T @ v_n - value)
                 rows.append(velocity_b_measurement(n, C_b_n, v_n))
-                noises.append(np.full(3, self._aiding_sigma[kind]**2))
+                noises.append(sigma**2)
         result = self._filter.update(np.concatenate(residuals), np.concatenate(rows),
                                      np.diag(np.concatenate(noises)))
         nis = []
@@ -779,6 +842,10 @@ class FilterNavigator:
             self._calibration = _fed_back(self._calibration, self.layout, x)
             self._nav.set_calibration(self._calibration)
         self._filter.reset()
+
+
+_Due = tuple[str, Array | None, Array | None]
+"""A measurement due at an epoch: kind, value and sigma (None: simulated, configured)."""
 
 
 @dataclass(frozen=True)

@@ -8,15 +8,23 @@ tool builds byte-for-byte what the node publishes without ROS running.
 import copy
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import TransformStamped
+from geometry_msgs.msg import TransformStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from rins_core.rep103 import C_BASELINK_B, ros_orientation_enu_flu, vector_b_to_base_link
+from rins_core.filter_nav import POSITION_FIX, VELOCITY_B, VELOCITY_N
+from rins_core.rep103 import (
+    C_BASELINK_B,
+    ros_orientation_enu_flu,
+    vector_b_to_base_link,
+    vector_base_link_to_b,
+)
 from rins_nav.navigator import Navigator, NavSolution, StreamIssue, degrees
 from rins_ros.ros_conversions import (
+    aiding_fix_values,
+    aiding_velocity_values,
     diagnostic_array,
     imu_data_message,
     navsatfix_message,
@@ -83,6 +91,50 @@ def waiting_fix_messages(navigator: Navigator, stamps_ns: list[int], *,
         msg.status.status = NavSatStatus.STATUS_NO_FIX
         out.append(msg)
     return out
+
+
+def feed_aiding_fix(navigator: Navigator, msg: NavSatFix) -> int | None:
+    """
+    An ``aiding/fix`` message into the navigator's filter; the epoch stamp it goes to.
+
+    None when it is not used (STATUS_NO_FIX, or :meth:`Navigator.add_aiding` declines it).
+
+    Raises
+    ------
+    ValueError
+        For a fix without a known covariance or a position (the message names it).
+    """
+    values = aiding_fix_values(msg)
+    if values is None:
+        return None
+    stamp, latitude, longitude, sigma_north, sigma_east = values
+    return navigator.add_aiding(POSITION_FIX, stamp, [latitude, longitude],
+                                [sigma_north, sigma_east])
+
+
+def feed_aiding_velocity(navigator: Navigator, msg: TwistWithCovarianceStamped, *,
+                         frame_prefix: str = '') -> int | None:
+    """
+    An ``aiding/velocity`` message into the navigator's filter; the epoch stamp it goes to.
+
+    Frame ``odom``: East and North in ``n`` (``velocity_n``); frame ``base_link``: the three
+    components turned into the vehicle frame ``b`` (``velocity_b``, ``v_b = C_baselink_b
+    v_baselink``, the sigmas with them: ``b``'s x is ``base_link``'s -y).
+
+    Raises
+    ------
+    ValueError
+        For another frame, a non-finite value or a sigma not > 0.
+    """
+    stamp, frame_id, v, sigma = aiding_velocity_values(msg)
+    if frame_id == frame(frame_prefix, ODOM):
+        return navigator.add_aiding(VELOCITY_N, stamp, v[:2], sigma[:2])
+    if frame_id == frame(frame_prefix, BASE_LINK):
+        sigma_b = np.abs(C_BASELINK_B) @ np.array(sigma)
+        return navigator.add_aiding(VELOCITY_B, stamp, vector_base_link_to_b(v), sigma_b)
+    raise ValueError(f'aiding velocity at {stamp} ns: frame_id {frame_id!r}: allowed: '
+                     f'{frame(frame_prefix, ODOM)!r} (E N in n) or '
+                     f'{frame(frame_prefix, BASE_LINK)!r} (the vehicle frame)')
 
 
 def imu_data_messages(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,

@@ -7,6 +7,7 @@ solutions and stream issues are published.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
@@ -17,6 +18,8 @@ from rins_core.rep103 import C_b_n_from_ros_orientation, vector_base_link_to_b
 from rins_core.units import DEG
 from rins_nav.messages import (
     DIAGNOSTIC_NAME,
+    feed_aiding_fix,
+    feed_aiding_velocity,
     imu_data_messages,
     issue_diagnostic,
     no_fix_message,
@@ -38,6 +41,8 @@ from rins_ros.ros_conversions import (
     tf_message,
 )
 from rins_ros.topics import (
+    AIDING_FIX,
+    AIDING_VELOCITY,
     DIAGNOSTICS,
     IMU_DATA,
     IMU_RAW,
@@ -91,6 +96,12 @@ class NavNode(Node):
         self.create_subscription(Imu, IMU_RAW.name, self._on_imu, IMU_RAW.qos)
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
                                  JOINT_STATES.qos)
+        if self._navigator.has_filter:
+            # Aiding for the filter, each at its own rate and noise (from the messages).
+            self.create_subscription(NavSatFix, AIDING_FIX.name, self._on_aiding_fix,
+                                     AIDING_FIX.qos)
+            self.create_subscription(TwistWithCovarianceStamped, AIDING_VELOCITY.name,
+                                     self._on_aiding_velocity, AIDING_VELOCITY.qos)
         # Back-pressure of the live system: tell the time source how far the navigation is.
         self._progress = ProgressReporter(self, full_name(self))
         self._reported_ns = -1
@@ -124,6 +135,18 @@ class NavNode(Node):
             return
         self._navigator.add_joint_state(*values)
         self._advance(values[0])
+
+    def _on_aiding_fix(self, msg: NavSatFix) -> None:
+        try:
+            feed_aiding_fix(self._navigator, msg)
+        except ValueError as exc:
+            self.get_logger().error(f'{AIDING_FIX.name}: {exc}; message ignored')
+
+    def _on_aiding_velocity(self, msg: TwistWithCovarianceStamped) -> None:
+        try:
+            feed_aiding_velocity(self._navigator, msg, frame_prefix=self._frame_prefix)
+        except ValueError as exc:
+            self.get_logger().error(f'{AIDING_VELOCITY.name}: {exc}; message ignored')
 
     def _on_truth_odometry(self, msg: Odometry) -> None:
         assert self._truth is not None

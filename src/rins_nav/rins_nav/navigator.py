@@ -65,9 +65,9 @@ from rins_core.config import (
 )
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.filter_nav import (
+    AIDING_KINDS,
     PHASE_NAMES,
     PHASE_NAVIGATION,
-    VELOCITY_B,
     FilterNavigator,
     FilterSettings,
 )
@@ -249,6 +249,12 @@ class Navigator:
         """Messages fed (either stream), dropped ones included."""
         self.dropped = 0
         """Messages dropped: duplicates, out of order, or after a halt."""
+        self.aiding_received = 0
+        """Aiding measurements given to :meth:`add_aiding`."""
+        self.aiding_queued = 0
+        """Those the filter will use (the rest came before the navigation phase)."""
+        self.aiding_applied = 0
+        """Aiding measurements applied so far (the configured periodic ones included)."""
 
     @property
     def samples(self) -> int:
@@ -269,6 +275,11 @@ class Navigator:
     def origin(self) -> tuple[float, float, float] | None:
         """(latitude rad, longitude rad, height m) of the start: the ``odom`` origin."""
         return self._origin
+
+    @property
+    def has_filter(self) -> bool:
+        """True when the navigator runs the Kalman filter (aiding topics are used)."""
+        return self._settings is not None
 
     @property
     def filter(self) -> FilterNavigator | None:
@@ -301,7 +312,9 @@ class Navigator:
             return {'phase': PHASE_NAMES[0] if settings.start == 'align' else
                     PHASE_NAMES[PHASE_NAVIGATION]}
         status: dict[str, object] = {'phase': PHASE_NAMES[nav.phase],
-                                     'align_end_s': nav.align_end_sample / self._rate_hz}
+                                     'align_end_s': nav.align_end_sample / self._rate_hz,
+                                     'aiding_received': self.aiding_received,
+                                     'aiding_applied': self.aiding_applied}
         if nav.kalman is None:
             return status
         sigma = np.sqrt(np.diagonal(self._last_P))
@@ -311,6 +324,35 @@ class Navigator:
             block = nav.layout.index(f'{triad}_bias')
             status[f'{triad}_bias_sigma_{unit}'] = [float(x) / scale for x in sigma[block]]
         return status
+
+    def add_aiding(self, kind: str, stamp_ns: int, value: ArrayLike,
+                   sigma: ArrayLike) -> int | None:
+        """
+        An aiding measurement from a topic for the filter (``FilterNavigator.add_measurement``).
+
+        Parameters
+        ----------
+        kind : 'position', 'velocity_n' or 'velocity_b'
+        stamp_ns : int, when it was valid; it is applied at the first filter epoch at or
+            after it that is still to come
+        value, sigma : as :meth:`FilterNavigator.add_measurement` (SI, ``b`` for
+            ``velocity_b``)
+
+        Returns
+        -------
+        The stamp (ns) of the epoch it will be applied at, or None when it is not used
+        (no filter, no sample rate yet, halted, or during the alignment).
+        """
+        self.aiding_received += 1
+        nav = self._filter
+        if nav is None or self.halted or self._t0 is None or self._period_ns is None:
+            return None
+        sample = -(-(int(stamp_ns) - self._t0) // self._period_ns)
+        epoch = nav.add_measurement(kind, sample, value, sigma)
+        if epoch is None:
+            return None
+        self.aiding_queued += 1
+        return self._t0 + epoch * self._period_ns
 
     def take_issues(self) -> list[StreamIssue]:
         """The issues found since the last call."""
@@ -549,9 +591,8 @@ class Navigator:
         output_every = 1 if self._every_sample else self._every
         records = None
         if isinstance(self._nav, FilterNavigator):
-            settings = self._nav.settings
-            C_m_b = (C_p_b(joints[1:, 0], joints[1:, 1]) @ self._C_m_p
-                     if any(a.kind == VELOCITY_B for a in settings.aiding) else None)
+            # Encoder attitudes for velocity_b, configured or from a topic at any epoch.
+            C_m_b = C_p_b(joints[1:, 0], joints[1:, 1]) @ self._C_m_p
             nav = self._nav.run(dtheta_m, dv_m, output_every=output_every,
                                 gimbal_rate_change=changes, C_m_b=C_m_b)
             records = self._nav.take_records()
@@ -626,6 +667,8 @@ class Navigator:
                             dt=1.0 / self._rate_hz, height_sigma=self._held_sigma[0],
                             vertical_velocity_sigma=self._held_sigma[1]), strict=True):
                         out[i] = value
+            self.aiding_applied += sum(kind in AIDING_KINDS for _, kind, _ in
+                                       records.measurements)
             if len(records):
                 self._last_P = records.P[records.P_index[-1]]
                 self._last_P_sample = int(records.sample[-1])

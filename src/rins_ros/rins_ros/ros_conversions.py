@@ -7,11 +7,12 @@ is sample ``k`` exactly.
 """
 
 from collections.abc import Iterable, Mapping, Sequence
+import math
 from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import TransformStamped
+from geometry_msgs.msg import TransformStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, NavSatFix, NavSatStatus
@@ -277,3 +278,56 @@ def _diagonal9(values: Sequence[float]) -> list[float]:
     out = [0.0] * 9
     out[0], out[4], out[8] = (float(v) for v in values)
     return out
+
+
+def aiding_fix_values(msg: NavSatFix) -> tuple[int, float, float, float, float] | None:
+    """
+    An aiding fix as numbers: (stamp ns, latitude rad, longitude rad, sigma N m, sigma E m).
+
+    The sigmas are the square roots of the ENU covariance's N and E diagonal (its other
+    entries are not used: the filter takes independent North and East noise). None for a
+    fix without a position (STATUS_NO_FIX).
+
+    Raises
+    ------
+    ValueError
+        For a fix with a non-finite position or without a known covariance.
+    """
+    if msg.status.status == NavSatStatus.STATUS_NO_FIX:
+        return None
+    cov = msg.position_covariance
+    if msg.position_covariance_type == NavSatFix.COVARIANCE_TYPE_UNKNOWN or not (
+            math.isfinite(cov[0]) and math.isfinite(cov[4]) and cov[0] > 0.0
+            and cov[4] > 0.0):
+        raise ValueError(f'aiding fix at {ns_from_time(msg.header.stamp)} ns: position '
+                         f'covariance E {cov[0]!r}, N {cov[4]!r} m^2 (type '
+                         f'{msg.position_covariance_type}): allowed: known, > 0')
+    if not (math.isfinite(msg.latitude) and math.isfinite(msg.longitude)):
+        raise ValueError(f'aiding fix at {ns_from_time(msg.header.stamp)} ns: latitude '
+                         f'{msg.latitude!r}, longitude {msg.longitude!r}: allowed: finite')
+    return (ns_from_time(msg.header.stamp), math.radians(msg.latitude),
+            math.radians(msg.longitude), math.sqrt(cov[4]), math.sqrt(cov[0]))
+
+
+def aiding_velocity_values(msg: TwistWithCovarianceStamped
+                           ) -> tuple[int, str, list[float], list[float]]:
+    """
+    An aiding velocity as numbers: (stamp ns, frame id, linear velocity, its sigmas).
+
+    The sigmas are the square roots of the linear block's diagonal, in the message's frame.
+
+    Raises
+    ------
+    ValueError
+        For a non-finite velocity or a sigma that is not > 0.
+    """
+    v = msg.twist.twist.linear
+    cov = msg.twist.covariance
+    values = [float(v.x), float(v.y), float(v.z)]
+    variances = [float(cov[0]), float(cov[7]), float(cov[14])]
+    if not all(math.isfinite(x) for x in values + variances) or min(variances) <= 0.0:
+        raise ValueError(f'aiding velocity at {ns_from_time(msg.header.stamp)} ns: '
+                         f'{values} m/s, variances {variances}: allowed: finite, variances '
+                         '> 0')
+    return (ns_from_time(msg.header.stamp), msg.header.frame_id, values,
+            [math.sqrt(x) for x in variances])

@@ -134,12 +134,20 @@ ROBOT_DESCRIPTION = Topic('robot_description', 'std_msgs/msg/String', LATCHED_QO
                           'URDF of the turntable with the IMU mounted')
 DIAGNOSTICS = Topic('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray', DIAGNOSTICS_QOS,
                     'status of every node: step, samples, stream issues, error figures')
+AIDING_FIX = Topic('aiding/fix', 'sensor_msgs/msg/NavSatFix', LOSSLESS,
+                   'position fixes for the nav filter (GNSS, a known mooring): latitude and '
+                   'longitude with their ENU covariance (m^2); STATUS_NO_FIX ones are ignored')
+AIDING_VELOCITY = Topic('aiding/velocity', 'geometry_msgs/msg/TwistWithCovarianceStamped',
+                        LOSSLESS, 'velocity measurements for the nav filter: frame odom, E N '
+                        'in n (the up component unused); frame base_link, all three in the '
+                        'vehicle frame (log, DVL); the linear covariance diagonal is the noise')
 PROGRESS = Topic('/rins/progress', 'std_msgs/msg/Header', PROGRESS_QOS,
                  "each consumer's last completed stamp (the time source's back-pressure)")
 
 CONTRACT: tuple[Topic, ...] = (
     CLOCK, JOINT_STATES, IMU_RAW, IMU_DTHETA, IMU_DV, TRUTH_ODOMETRY, TRUTH_FIX,
     NAV_ODOMETRY, NAV_FIX, IMU_DATA, DIAGNOSTICS, TF, TF_STATIC, ROBOT_DESCRIPTION,
+    AIDING_FIX, AIDING_VELOCITY,
 )
 """Every topic of the contract (the back-pressure topic is the live system's own)."""
 
