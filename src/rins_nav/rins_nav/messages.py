@@ -8,15 +8,23 @@ tool builds byte-for-byte what the node publishes without ROS running.
 import copy
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import TransformStamped
+from geometry_msgs.msg import TransformStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
-from rins_core.rep103 import C_BASELINK_B, ros_orientation_enu_flu, vector_b_to_base_link
+from rins_core.filter_nav import POSITION_FIX, VELOCITY_B, VELOCITY_N
+from rins_core.rep103 import (
+    C_BASELINK_B,
+    ros_orientation_enu_flu,
+    vector_b_to_base_link,
+    vector_base_link_to_b,
+)
 from rins_nav.navigator import Navigator, NavSolution, StreamIssue, degrees
 from rins_ros.ros_conversions import (
+    aiding_fix_values,
+    aiding_velocity_values,
     diagnostic_array,
     imu_data_message,
     navsatfix_message,
@@ -35,20 +43,98 @@ ERROR = 2
 def solution_messages(
     navigator: Navigator, solution: NavSolution, *, frame_prefix: str = '',
 ) -> list[tuple[int, Odometry, NavSatFix]]:
-    """``/nav/odometry`` and ``/nav/fix`` of each output sample, with its stamp (ns)."""
+    """
+    ``/nav/odometry`` and ``/nav/fix`` of each output sample, with its stamp (ns).
+
+    With the filter the covariances are the solution's (the filter's P in the messages'
+    frames, :func:`rins_core.nav_covariance.ros_covariances`) and the fix's type KNOWN;
+    without, they are marked unknown (a free-running INS has no covariance of its own).
+    """
     solution = solution.outputs()
     if len(solution) == 0:
         return []
     position, orientation, linear, angular = navigator.odometry(solution)
     latitude_deg, longitude_deg = degrees(solution.latitude), degrees(solution.longitude)
-    return [
-        (int(stamp),
-         odometry_message(int(stamp), position[i], orientation[i], linear[i], angular[i],
-                          frame_prefix=frame_prefix),
-         navsatfix_message(int(stamp), float(latitude_deg[i]), float(longitude_deg[i]),
-                           float(solution.height[i]), frame_prefix=frame_prefix))
-        for i, stamp in enumerate(solution.stamp_ns.tolist())
-    ]
+    out = []
+    for i, stamp in enumerate(solution.stamp_ns.tolist()):
+        known = bool(np.all(np.isfinite(solution.pose_covariance[i])))
+        pose = solution.pose_covariance[i].reshape(-1).tolist() if known else None
+        twist = solution.twist_covariance[i].reshape(-1).tolist() if known else None
+        fix = solution.fix_covariance[i].reshape(-1).tolist() if known else None
+        out.append((
+            int(stamp),
+            odometry_message(int(stamp), position[i], orientation[i], linear[i], angular[i],
+                             pose, twist, frame_prefix=frame_prefix),
+            navsatfix_message(int(stamp), float(latitude_deg[i]), float(longitude_deg[i]),
+                              float(solution.height[i]), frame_prefix=frame_prefix,
+                              position_covariance_enu=fix)))
+    return out
+
+
+def waiting_fix_messages(navigator: Navigator, stamps_ns: list[int], *,
+                         frame_prefix: str = '') -> list[NavSatFix]:
+    """
+    ``/nav/fix`` at the output samples of the alignment: STATUS_NO_FIX, covariance unknown.
+
+    The position is the known mooring position the alignment uses (the ``odom`` origin), so
+    that a consumer sees where the system is, but no fix to take.
+    """
+    if not stamps_ns:
+        return []
+    origin = navigator.origin
+    assert origin is not None  # the first joint state is in
+    latitude_deg, longitude_deg = degrees(np.array(origin[:2]))
+    out = []
+    for stamp in stamps_ns:
+        msg = navsatfix_message(int(stamp), float(latitude_deg), float(longitude_deg),
+                                origin[2], frame_prefix=frame_prefix)
+        msg.status.status = NavSatStatus.STATUS_NO_FIX
+        out.append(msg)
+    return out
+
+
+def feed_aiding_fix(navigator: Navigator, msg: NavSatFix) -> int | None:
+    """
+    An ``aiding/fix`` message into the navigator's filter; the epoch stamp it goes to.
+
+    None when it is not used (STATUS_NO_FIX, or :meth:`Navigator.add_aiding` declines it).
+
+    Raises
+    ------
+    ValueError
+        For a fix without a known covariance or a position (the message names it).
+    """
+    values = aiding_fix_values(msg)
+    if values is None:
+        return None
+    stamp, latitude, longitude, sigma_north, sigma_east = values
+    return navigator.add_aiding(POSITION_FIX, stamp, [latitude, longitude],
+                                [sigma_north, sigma_east])
+
+
+def feed_aiding_velocity(navigator: Navigator, msg: TwistWithCovarianceStamped, *,
+                         frame_prefix: str = '') -> int | None:
+    """
+    An ``aiding/velocity`` message into the navigator's filter; the epoch stamp it goes to.
+
+    Frame ``odom``: East and North in ``n`` (``velocity_n``); frame ``base_link``: the three
+    components turned into the vehicle frame ``b`` (``velocity_b``, ``v_b = C_baselink_b
+    v_baselink``, the sigmas with them: ``b``'s x is ``base_link``'s -y).
+
+    Raises
+    ------
+    ValueError
+        For another frame, a non-finite value or a sigma not > 0.
+    """
+    stamp, frame_id, v, sigma = aiding_velocity_values(msg)
+    if frame_id == frame(frame_prefix, ODOM):
+        return navigator.add_aiding(VELOCITY_N, stamp, v[:2], sigma[:2])
+    if frame_id == frame(frame_prefix, BASE_LINK):
+        sigma_b = np.abs(C_BASELINK_B) @ np.array(sigma)
+        return navigator.add_aiding(VELOCITY_B, stamp, vector_base_link_to_b(v), sigma_b)
+    raise ValueError(f'aiding velocity at {stamp} ns: frame_id {frame_id!r}: allowed: '
+                     f'{frame(frame_prefix, ODOM)!r} (E N in n) or '
+                     f'{frame(frame_prefix, BASE_LINK)!r} (the vehicle frame)')
 
 
 def imu_data_messages(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,
@@ -123,12 +209,21 @@ def issue_diagnostic(stamp_ns: int, issue: StreamIssue, samples: int) -> Diagnos
 
 def status_diagnostic(stamp_ns: int, navigator: Navigator,
                       values: dict[str, object]) -> DiagnosticArray:
-    """``/diagnostics`` status: samples integrated, halted or not, and ``values``."""
+    """
+    ``/diagnostics`` status: samples integrated, halted or not, and ``values``.
+
+    With the filter also the alignment phase (coarse, fine, navigation) and the estimated
+    biases with their sigma (:meth:`Navigator.filter_status`); the message says
+    ``aligning`` until the solutions begin.
+    """
+    filter_status = navigator.filter_status()
+    message = 'halted' if navigator.halted else 'ok'
+    if not navigator.halted and 'phase' in filter_status and not navigator.aligned:
+        message = f'aligning ({filter_status["phase"]})'
     return diagnostic_array(
         stamp_ns, DIAGNOSTIC_NAME,
-        {'samples': navigator.samples, 'halted': navigator.halted, **values},
-        level=ERROR if navigator.halted else OK,
-        message='halted' if navigator.halted else 'ok')
+        {'samples': navigator.samples, 'halted': navigator.halted, **filter_status, **values},
+        level=ERROR if navigator.halted else OK, message=message)
 
 
 assert DiagnosticStatus.ERROR == bytes([ERROR]) and DiagnosticStatus.WARN == bytes([WARN])

@@ -7,6 +7,7 @@ solutions and stream issues are published.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
@@ -17,12 +18,15 @@ from rins_core.rep103 import C_b_n_from_ros_orientation, vector_base_link_to_b
 from rins_core.units import DEG
 from rins_nav.messages import (
     DIAGNOSTIC_NAME,
+    feed_aiding_fix,
+    feed_aiding_velocity,
     imu_data_messages,
     issue_diagnostic,
     no_fix_message,
     odom_transforms,
     solution_messages,
     status_diagnostic,
+    waiting_fix_messages,
 )
 from rins_nav.navigator import Navigator, TruthComparer, degrees, navigator_from_params
 from rins_ros.live_params import NAV_NODE_PARAMS
@@ -37,6 +41,8 @@ from rins_ros.ros_conversions import (
     tf_message,
 )
 from rins_ros.topics import (
+    AIDING_FIX,
+    AIDING_VELOCITY,
     DIAGNOSTICS,
     IMU_DATA,
     IMU_RAW,
@@ -59,7 +65,9 @@ class NavNode(Node):
     output_rate_hz and /diagnostics (status, samples, every stream issue, and with use_truth
     the errors against /truth/fix and /truth/odometry). Parameters: the mounting, the
     scenario (its true state at the first joint state starts the navigation), the known IMU
-    errors (calibrated_*), output_rate_hz and use_truth.
+    errors (calibrated_*), output_rate_hz and use_truth; start (truth or align), the
+    alignment and the filter (covariances on /nav/odometry and /nav/fix, alignment phase and
+    biases on /diagnostics, /nav/fix STATUS_NO_FIX while aligning).
     """
 
     def __init__(self, **kwargs: object) -> None:
@@ -88,6 +96,12 @@ class NavNode(Node):
         self.create_subscription(Imu, IMU_RAW.name, self._on_imu, IMU_RAW.qos)
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
                                  JOINT_STATES.qos)
+        if self._navigator.has_filter:
+            # Aiding for the filter, each at its own rate and noise (from the messages).
+            self.create_subscription(NavSatFix, AIDING_FIX.name, self._on_aiding_fix,
+                                     AIDING_FIX.qos)
+            self.create_subscription(TwistWithCovarianceStamped, AIDING_VELOCITY.name,
+                                     self._on_aiding_velocity, AIDING_VELOCITY.qos)
         # Back-pressure of the live system: tell the time source how far the navigation is.
         self._progress = ProgressReporter(self, full_name(self))
         self._reported_ns = -1
@@ -121,6 +135,18 @@ class NavNode(Node):
             return
         self._navigator.add_joint_state(*values)
         self._advance(values[0])
+
+    def _on_aiding_fix(self, msg: NavSatFix) -> None:
+        try:
+            feed_aiding_fix(self._navigator, msg)
+        except ValueError as exc:
+            self.get_logger().error(f'{AIDING_FIX.name}: {exc}; message ignored')
+
+    def _on_aiding_velocity(self, msg: TwistWithCovarianceStamped) -> None:
+        try:
+            feed_aiding_velocity(self._navigator, msg, frame_prefix=self._frame_prefix)
+        except ValueError as exc:
+            self.get_logger().error(f'{AIDING_VELOCITY.name}: {exc}; message ignored')
 
     def _on_truth_odometry(self, msg: Odometry) -> None:
         assert self._truth is not None
@@ -164,6 +190,9 @@ class NavNode(Node):
             self._fix_pub.publish(fix)
             self._last_fix = fix
             self._published += 1
+        waiting = nav.take_waiting()
+        for fix in waiting_fix_messages(nav, waiting, frame_prefix=self._frame_prefix):
+            self._fix_pub.publish(fix)  # aligning: STATUS_NO_FIX, no odometry yet
         if self._tf_pub is not None:
             transforms = odom_transforms(nav, solution, frame_prefix=self._frame_prefix)
             if transforms:
@@ -188,6 +217,9 @@ class NavNode(Node):
                 'latitude_deg': float(degrees(outputs.latitude[-1:])[0]),
                 'longitude_deg': float(degrees(outputs.longitude[-1:])[0]),
             }))
+        elif waiting:
+            self._diag_pub.publish(status_diagnostic(waiting[-1], nav,
+                                                     {'outputs': self._published}))
 
 
 def main() -> None:
