@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad_vec
 
-from rins_core import earth, turntable
+from rins_core import earth, rotation, turntable
 from rins_core.imu_truth import TruthError, TruthGenerator, node_count
 from rins_core.schedule import builtin_scheme, scheme_from_mapping
 from rins_core.trajectory import Scenario, Sway, default_scenario
@@ -212,6 +212,30 @@ def test_output_does_not_depend_on_chunking(case: str) -> None:
     assert [len(c.t) for c in from_iterator] == [1024, 1024, 952]
     np.testing.assert_array_equal(np.concatenate([c.dv_m for c in from_iterator])[k0:],
                                   whole.dv_m[:3000 - k0])
+
+
+@pytest.mark.parametrize('case', ['zha16', 'accelerating'])
+def test_mountings_sharing_the_gimbals_get_the_bits_of_their_own_generators(case: str
+                                                                           ) -> None:
+    tt = accelerating_turntable(7.0) if case == 'accelerating' \
+        else Turntable(builtin_scheme('zha16'))
+    sc = default_scenario()
+    # A custom mounting too: nothing may depend on the built-in matrices' zeros.
+    custom = rotation.rx(0.3) @ rotation.rz(-1.1)
+    mounts: list[object] = ['traditional', 'body_diagonal', custom]
+    shared = TruthGenerator(sc, tt, 'traditional', RATE_HZ)
+    k0, k1 = 2900, 4100  # across step 1's end (a breakpoint) and several phase blocks
+    chunks = shared.increments_mounted(k0, k1, mounts)
+    assert len(chunks) == 3
+    for mount, chunk in zip(mounts, chunks, strict=True):
+        alone = TruthGenerator(sc, tt, mount, RATE_HZ).increments(k0, k1)  # type: ignore[arg-type]
+        for name in ('t', 'dtheta_m', 'dv_m', 'alpha', 'beta'):
+            np.testing.assert_array_equal(getattr(chunk, name), getattr(alone, name),
+                                          err_msg=f'{name}, {mount}')
+    with pytest.raises(TruthError, match='at least one'):
+        shared.increments_mounted(k0, k1, [])
+    with pytest.raises(TruthError, match='k0'):
+        shared.increments_mounted(5, 4, mounts)
 
 
 def test_phase_keeps_its_digits_late_in_a_long_run() -> None:

@@ -2,7 +2,10 @@
 Typed wrapper around numba's ``njit``, so compiled kernels keep their signatures for mypy.
 
 Kernels are compiled on first use and cached on disk next to the source (``cache=True``),
-so later processes load them in milliseconds.
+so later processes load them in milliseconds. They release the GIL while they run
+(``nogil=True``), so threads running kernels (a run's truth beside its navigation, two
+mountings side by side) use several cores in one process; a kernel touches only the arrays
+it is given, and the callers give each thread its own.
 """
 
 from collections.abc import Callable
@@ -20,7 +23,7 @@ def jit(function: F) -> F:
     ``fastmath`` stays off: reassociation would change results in the last bits between
     call sites, and bit-identical results across runs are promised.
     """
-    return cast(F, numba.njit(cache=True)(function))
+    return cast(F, numba.njit(cache=True, nogil=True)(function))
 
 
 def jit_inline(function: F) -> F:
@@ -31,4 +34,4 @@ def jit_inline(function: F) -> F:
     functions of numbers and tuples: an array argument would be reference-counted at every
     inlined call.
     """
-    return cast(F, numba.njit(cache=True, inline='always')(function))
+    return cast(F, numba.njit(cache=True, nogil=True, inline='always')(function))

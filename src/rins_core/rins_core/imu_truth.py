@@ -77,7 +77,7 @@ This is analytic kinematics plus quadrature, independent of the strapdown algori
 integrates the increments back.
 """
 
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 import math
 from typing import Any, NamedTuple
@@ -210,7 +210,11 @@ class _Quadrature(NamedTuple):
 
 
 class _TruthArrays(NamedTuple):
-    """Preallocated outputs of the kernel, one row per sample (see :class:`TruthChunk`)."""
+    """
+    Preallocated outputs of the kernel, one row per sample (see :class:`TruthChunk`).
+
+    ``dtheta_m`` and ``dv_m`` are ``(M, N, 3)``: one ``(N, 3)`` block per mounting.
+    """
 
     t: Array
     dtheta_m: Array
@@ -600,12 +604,18 @@ def _interval_in_pieces(
 
 @jit
 def _store_in_m(out: Array, row: int, C_p_m: Array, x_p: Vec3, scale: float) -> None:
-    """``out[row] = C_p_m (scale x_p)``: m is fixed to p, so the integral rotates as a whole."""
+    """
+    ``out[j, row] = C_p_m[j] (scale x_p)`` for every mounting ``j``.
+
+    m is fixed to p, so the integral rotates as a whole; the integral in p does not depend
+    on the mounting, so several mountings on the same gimbals share it.
+    """
     x = x_p[0] * scale
     y = x_p[1] * scale
     z = x_p[2] * scale
-    for i in range(3):
-        out[row, i] = C_p_m[i, 0] * x + C_p_m[i, 1] * y + C_p_m[i, 2] * z
+    for j in range(C_p_m.shape[0]):
+        for i in range(3):
+            out[j, row, i] = C_p_m[j, i, 0] * x + C_p_m[j, i, 1] * y + C_p_m[j, i, 2] * z
 
 
 @jit
@@ -621,8 +631,9 @@ def _integrate(
     See the module docstring: an interval without a profile breakpoint inside is one smooth
     piece, others are integrated piece by piece (:func:`_interval_in_pieces`); both evaluate
     the integrands by :func:`_node_rates`. ``tilt`` is ``(cos delta, sin delta)`` of the
-    gimbal axis non-orthogonality ``delta``, ``C_p_m`` the constant rotation of the IMU on
-    the inner gimbal, ``meridian_arc`` the coefficients of :func:`rhumb_latitude_kernel`.
+    gimbal axis non-orthogonality ``delta``, ``C_p_m`` the ``(M, 3, 3)`` constant rotations
+    of the IMU on the inner gimbal (one per mounting sharing the gimbals), ``meridian_arc``
+    the coefficients of :func:`rhumb_latitude_kernel`.
     """
     half = 0.5 / rate_hz
     tol = BREAKPOINT_TOLERANCE
@@ -888,7 +899,7 @@ class TruthGenerator:
         # As the kernel takes them (see _truth_kernel).
         self._tilt, self._sways, self._tables, self._quadrature, self._course = _plain(
             (tilt, sway_axes, tables, quadrature, course))
-        self._C_p_m = np.ascontiguousarray(self.C_m_p.T)
+        self._C_p_m = np.ascontiguousarray(self.C_m_p.T[np.newaxis])
 
     def sample_times(self, k0: int, k1: int) -> Array:
         """Interval ends ``t_k = k / rate_hz`` (s) for ``k = k0 + 1 .. k1``."""
@@ -904,6 +915,10 @@ class TruthGenerator:
         TruthError
             If ``0 <= k0 <= k1`` does not hold.
         """
+        return self._run(*self._profile_range(k0, k1), self._C_p_m)[0]
+
+    def _profile_range(self, k0: int, k1: int) -> tuple[int, int, GimbalProfile]:
+        """The checked sample range and the turntable's profile, for the profile-driven runs."""
         if isinstance(k0, bool) or isinstance(k1, bool) or not (
                 isinstance(k0, int | np.integer) and isinstance(k1, int | np.integer)) \
                 or not 0 <= k0 <= k1:
@@ -911,7 +926,33 @@ class TruthGenerator:
         if self.turntable is None:
             raise TruthError('increments: this generator has no turntable profile; use '
                              'increments_at_ticks with the gimbal angles')
-        return self._run(int(k0), int(k1), self.turntable.profile)
+        return int(k0), int(k1), self.turntable.profile
+
+    def increments_mounted(self, k0: int, k1: int, mountings: Sequence[ArrayLike]
+                           ) -> list[TruthChunk]:
+        """
+        :meth:`increments` for several IMUs on the same gimbals, one chunk per mounting.
+
+        The integrals in ``p`` do not depend on the mounting: they are computed once and
+        rotated into each ``m``, so chunk ``j`` is bit for bit what a generator built with
+        ``mountings[j]`` returns (``t``, ``alpha`` and ``beta`` are shared).
+
+        Parameters
+        ----------
+        k0, k1 : int, the samples ``k0 + 1 .. k1``
+        mountings : sequence of (3, 3) arrays or mounting specs, the ``C_m_p`` of each IMU
+
+        Raises
+        ------
+        TruthError
+            As :meth:`increments`, or for no mounting.
+        """
+        if len(mountings) == 0:
+            raise TruthError('mountings: allowed: at least one C_m_p')
+        C_p_m = np.ascontiguousarray(np.stack([
+            mounting_matrix(m if isinstance(m, str) else np.asarray(m), name='C_m_p').T
+            for m in mountings]))
+        return self._run(*self._profile_range(k0, k1), C_p_m)
 
     def increments_at_ticks(self, k0: int, alpha: ArrayLike, beta: ArrayLike) -> TruthChunk:
         """
@@ -975,19 +1016,21 @@ class TruthGenerator:
             inner_rate0=np.ascontiguousarray(inner_rate), inner_acc=zeros,
             step=np.zeros(start.shape[0], dtype=np.int64), net_outer=0.0, net_inner=0.0,
         )
-        chunk = self._run(k0, k0 + n, profile)
+        chunk = self._run(k0, k0 + n, profile, self._C_p_m)[0]
         return TruthChunk(t=chunk.t, dtheta_m=chunk.dtheta_m, dv_m=chunk.dv_m,
                           alpha=a[1:].copy(), beta=b[1:].copy())
 
-    def _run(self, k0: int, k1: int, profile: GimbalProfile) -> TruthChunk:
+    def _run(self, k0: int, k1: int, profile: GimbalProfile, C_p_m: Array
+             ) -> list[TruthChunk]:
         n = k1 - k0
-        out = _TruthArrays(t=np.empty(n), dtheta_m=np.empty((n, 3)), dv_m=np.empty((n, 3)),
-                           alpha=np.empty(n), beta=np.empty(n))
+        mounts = C_p_m.shape[0]
+        out = _TruthArrays(t=np.empty(n), dtheta_m=np.empty((mounts, n, 3)),
+                           dv_m=np.empty((mounts, n, 3)), alpha=np.empty(n), beta=np.empty(n))
         _truth_kernel(k0, k1, self.rate_hz, _profile_tuple(profile), self._tilt,
                       self._sways, self._tables, self._quadrature, self._course,
-                      MERIDIAN_ARC_COEFFICIENTS, self._C_p_m, tuple(out))
-        return TruthChunk(t=out.t, dtheta_m=out.dtheta_m, dv_m=out.dv_m, alpha=out.alpha,
-                          beta=out.beta)
+                      MERIDIAN_ARC_COEFFICIENTS, C_p_m, tuple(out))
+        return [TruthChunk(t=out.t, dtheta_m=out.dtheta_m[j], dv_m=out.dv_m[j],
+                           alpha=out.alpha, beta=out.beta) for j in range(mounts)]
 
     def chunks(self, n_samples: int, chunk_size: int = 100_000) -> Iterator[TruthChunk]:
         """
