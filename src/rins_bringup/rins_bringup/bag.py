@@ -31,6 +31,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from rins_bringup.mcap import Channel, McapError, McapFileWriter, Schema, recover
+from rins_ros.cdr import CdrTemplate
 
 # Pinned: Stores.LATEST resolves to a newer distribution than the Jazzy nodes speak.
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -85,39 +86,18 @@ def rosbags_message(msgtype: str, **fields: Any) -> Any:
     return TYPESTORE.types[msgtype](**fields)
 
 
-_KINDS = {'f8': np.dtype('<f8'), 'i4': np.dtype('<i4'), 'u4': np.dtype('<u4')}
-
-
-def _set_field(msg: Any, path: str, value: Any) -> None:
-    *parents, last = path.split('.')
-    for part in parents:
-        if part.endswith(']'):
-            name, index = part[:-1].split('[')
-            msg = getattr(msg, name)[int(index)]
-        else:
-            msg = getattr(msg, part)
-    if last.endswith(']'):
-        name, index = last[:-1].split('[')
-        values = list(getattr(msg, name))
-        values[int(index)] = value
-        setattr(msg, name, values)
-    else:
-        setattr(msg, last, value)
-
-
-class CdrBatch:
+class CdrBatch(CdrTemplate):
     """
     Serialise many messages of one fixed layout at once, varying named numeric fields.
 
     Building and serialising a message in Python costs tens of microseconds and a 72 h
-    batch run writes over a million. A topic's messages differ only in their numbers
-    (frame ids, names and array lengths are the same in all), so the bytes are a constant
-    template with numbers at fixed offsets, found once from a probe message with a sentinel
-    in each field; a whole chunk is then filled with numpy.
+    batch run writes over a million: :class:`rins_ros.cdr.CdrTemplate` with rosbags'
+    serialiser fills a whole chunk with numpy instead.
 
     Parameters
     ----------
-    make_template : callable returning an rclpy message with every constant part set
+    make_template : callable returning an rclpy (or rosbags) message with every constant
+        part set
     fields : mapping from a short name to ``(dotted path, kind)``; kind ``'f8'`` (float64),
         ``'i4'`` (int32) or ``'u4'`` (uint32), e.g. ``{'x': ('pose.pose.position.x', 'f8')}``;
         an index selects an array element: ``'pose.covariance[0]'``.
@@ -125,32 +105,9 @@ class CdrBatch:
 
     def __init__(self, make_template: Callable[[], Any],
                  fields: Mapping[str, tuple[str, str]]) -> None:
-        self._fields = dict(fields)
+        super().__init__(make_template, fields, serialize=serialize)
         template = make_template()
         self.msgtype = getattr(template, '__msgtype__', None) or msgtype_of(template)
-        base = serialize(template)
-        self._template = np.frombuffer(base, dtype=np.uint8).copy()
-        probe = make_template()
-        sentinels: dict[str, Any] = {}
-        for i, (name, (path, kind)) in enumerate(self._fields.items()):
-            # Values no real message carries, distinct per field.
-            sentinels[name] = 1.0e300 / (i + 3.0) if kind == 'f8' else 0x5A5A0000 + 37 * i
-            _set_field(probe, path, sentinels[name])
-        probed = serialize(probe)
-        if len(probed) != len(base):
-            raise ValueError('a batched field changes the message length')
-        self._offsets: dict[str, int] = {}
-        for name, (_, kind) in self._fields.items():
-            pattern = np.array([sentinels[name]], dtype=_KINDS[kind]).tobytes()
-            offset = probed.find(pattern)
-            if offset < 0 or probed.find(pattern, offset + 1) >= 0:
-                raise ValueError(f'field {name}: sentinel not found exactly once')
-            self._offsets[name] = offset
-
-    @property
-    def message_size(self) -> int:
-        """Bytes per serialised message."""
-        return int(self._template.size)
 
     def serialize(self, count: int, **values: Any) -> NDArray[np.uint8]:
         """
@@ -158,15 +115,7 @@ class CdrBatch:
 
         Fields not given keep the template's value; a scalar is broadcast.
         """
-        out = np.tile(self._template, (count, 1))
-        for name, value in values.items():
-            dtype = _KINDS[self._fields[name][1]]
-            offset = self._offsets[name]
-            column = np.ascontiguousarray(
-                np.broadcast_to(np.asarray(value).astype(dtype), (count,)))
-            out[:, offset:offset + dtype.itemsize] = column.view(np.uint8).reshape(
-                count, dtype.itemsize)
-        return out
+        return self.rows(count, **values)
 
 
 class BagError(Exception):

@@ -18,6 +18,7 @@ from rins_bringup.bag import BagWriter, CdrBatch, rosbags_message, serialize
 from rins_core.batch import OutputChunk
 from rins_core.rep103 import odometry_arrays
 from rins_core.units import DEG
+from rins_ros.cdr import FIX_FIELDS, IMU_FIELDS, JOINT_FIELDS, ODOMETRY_FIELDS, tf_fields
 from rins_ros.ros_conversions import (
     TRUTH_COVARIANCE_36,
     imu_message,
@@ -58,13 +59,7 @@ TOPICS = {t.resolve(): t.msgtype
                     TF_STATIC, ROBOT_DESCRIPTION)}
 
 _TF_EDGES = ((TURNTABLE_BASE, OUTER_GIMBAL), (OUTER_GIMBAL, INNER_GIMBAL), (ODOM, BASE_LINK))
-_TF_FIELDS = {
-    **{f'{part}{i}': (f'transforms[{i}].header.stamp.{part}', kind)
-       for i in range(3) for part, kind in (('sec', 'i4'), ('nanosec', 'u4'))},
-    **{f'q{i}{a}': (f'transforms[{i}].transform.rotation.{a}', 'f8')
-       for i in range(3) for a in ('x', 'y', 'z', 'w')},
-    **{f'p{a}': (f'transforms[2].transform.translation.{a}', 'f8') for a in ('x', 'y', 'z')},
-}
+_TF_FIELDS = tf_fields(3, translated=(2,))
 
 
 def _tf_template(edges: tuple[tuple[str, str], ...]) -> object:
@@ -84,22 +79,6 @@ def _tf_template(edges: tuple[tuple[str, str], ...]) -> object:
 
     return rosbags_message('tf2_msgs/msg/TFMessage',
                            transforms=[stamped(parent, child) for parent, child in edges])
-
-_STAMP = {'sec': ('header.stamp.sec', 'i4'), 'nanosec': ('header.stamp.nanosec', 'u4')}
-_VEC = ('x', 'y', 'z')
-_ODOMETRY_FIELDS = {
-    **_STAMP,
-    **{f'p{a}': (f'pose.pose.position.{a}', 'f8') for a in _VEC},
-    **{f'q{a}': (f'pose.pose.orientation.{a}', 'f8') for a in ('x', 'y', 'z', 'w')},
-    **{f'v{a}': (f'twist.twist.linear.{a}', 'f8') for a in _VEC},
-    **{f'w{a}': (f'twist.twist.angular.{a}', 'f8') for a in _VEC},
-}
-_FIX_FIELDS = {**_STAMP, 'lat': ('latitude', 'f8'), 'lon': ('longitude', 'f8'),
-               'alt': ('altitude', 'f8')}
-_JOINT_FIELDS = {**_STAMP, 'alpha': ('position[0]', 'f8'), 'beta': ('position[1]', 'f8'),
-                 'alpha_rate': ('velocity[0]', 'f8'), 'beta_rate': ('velocity[1]', 'f8')}
-_IMU_FIELDS = {**_STAMP, **{f'w{a}': (f'angular_velocity.{a}', 'f8') for a in _VEC},
-               **{f'a{a}': (f'linear_acceleration.{a}', 'f8') for a in _VEC}}
 
 def estimated_bag_bytes(n_samples: int, output_every: int, *, record_imu: bool) -> int:
     """
@@ -157,16 +136,16 @@ class BatchBagSink:
             self._bag.add_topic(topic, msgtype)
         zeros = (0.0, 0.0, 0.0)
         self._nav_odometry = CdrBatch(
-            lambda: odometry_message(0, zeros, (0, 0, 0, 1), zeros, zeros), _ODOMETRY_FIELDS)
+            lambda: odometry_message(0, zeros, (0, 0, 0, 1), zeros, zeros), ODOMETRY_FIELDS)
         self._truth_odometry = CdrBatch(
             lambda: odometry_message(0, zeros, (0, 0, 0, 1), zeros, zeros,
                                      TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36),
-            _ODOMETRY_FIELDS)
-        self._nav_fix = CdrBatch(lambda: navsatfix_message(0, 0.0, 0.0, 0.0), _FIX_FIELDS)
+            ODOMETRY_FIELDS)
+        self._nav_fix = CdrBatch(lambda: navsatfix_message(0, 0.0, 0.0, 0.0), FIX_FIELDS)
         self._truth_fix = CdrBatch(lambda: navsatfix_message(0, 0.0, 0.0, 0.0, zeros),
-                                   _FIX_FIELDS)
+                                   FIX_FIELDS)
         self._joints = CdrBatch(lambda: joint_state_message(0, 0.0, 0.0, 0.0, 0.0),
-                                _JOINT_FIELDS)
+                                JOINT_FIELDS)
         self._tf = CdrBatch(lambda: _tf_template(_TF_EDGES), _TF_FIELDS)
         mounting = np.eye(3) if C_m_p is None else np.asarray(C_m_p, dtype=np.float64)
         fixed = static_transforms(mounting)
@@ -181,7 +160,7 @@ class BatchBagSink:
             self._bag.add_topic(IMU_TOPIC, IMU_RAW.msgtype)
             gyro_var, accel_var = imu_variances
             self._imu = CdrBatch(lambda: imu_message(0, zeros, zeros, gyro_var, accel_var),
-                                 _IMU_FIELDS)
+                                 IMU_FIELDS)
 
     def _odometry(self, batch: CdrBatch, out: OutputChunk, lat: NDArray[np.float64],
                   lon: NDArray[np.float64], h: NDArray[np.float64], C_b_n: NDArray[np.float64],
@@ -226,7 +205,7 @@ class BatchBagSink:
         self._bag.write_rows(TF.resolve(), stamp_ns, self._tf.serialize(
             n, **{f'{part}{i}': value for i in range(3)
                   for part, value in (('sec', sec), ('nanosec', nanosec))},
-            **quaternions, px=nav_p[:, 0], py=nav_p[:, 1], pz=nav_p[:, 2]))
+            **quaternions, p2x=nav_p[:, 0], p2y=nav_p[:, 1], p2z=nav_p[:, 2]))
         self._bag.write_rows(NAV_FIX_TOPIC, stamp_ns, self._nav_fix.serialize(
             n, sec=sec, nanosec=nanosec, lat=out.nav_latitude / DEG,
             lon=out.nav_longitude / DEG, alt=out.nav_height))

@@ -1,0 +1,246 @@
+"""
+Serialised messages of a fixed layout, filled with numbers without building a message each.
+
+A topic's messages differ only in their numbers (frame ids, names and array lengths are the
+same in all), so their CDR bytes are a constant template with numbers at fixed offsets,
+found once from a probe message with a sentinel in each field. One message is then a copy
+of the template with its numbers packed in (:meth:`CdrTemplate.pack`, for a node
+publishing sample by sample: rclpy publishes bytes as they are, without converting and
+serialising a Python message), and many are a numpy array filled column by column
+(:meth:`CdrTemplate.rows`, for the batch bags).
+
+The serialiser is given: the live nodes use :func:`serialize_wire` (rclpy's, as the
+messages travel), the bags :func:`rins_bringup.bag.serialize` (rosbags').
+"""
+
+from collections.abc import Callable, Mapping
+import struct
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+KINDS = {'f8': np.dtype('<f8'), 'i4': np.dtype('<i4'), 'u4': np.dtype('<u4')}
+"""Field kinds: float64, int32 (a stamp's sec) and uint32 (its nanosec), little-endian."""
+
+_STRUCT = {'f8': struct.Struct('<d'), 'i4': struct.Struct('<i'), 'u4': struct.Struct('<I')}
+
+
+_FORMATS = {'boolean': '?', 'octet': 'B', 'char': 'B', 'uint8': 'B', 'int8': 'b',
+            'uint16': 'H', 'int16': 'h', 'uint32': 'I', 'int32': 'i', 'uint64': 'Q',
+            'int64': 'q', 'float': 'f', 'double': 'd'}
+"""struct codes of the ROS 2 primitive types (rosidl names)."""
+
+ENCAPSULATION = b'\x00\x01\x00\x00'
+"""CDR little-endian, as every ROS 2 message travels and is recorded."""
+
+
+class _CdrWriter:
+    """Little-endian CDR: each primitive aligned to its size (at most 8) within the payload."""
+
+    def __init__(self) -> None:
+        self.data = bytearray(ENCAPSULATION)
+
+    def align(self, size: int) -> None:
+        # Alignment counts from the end of the 4-byte encapsulation header.
+        self.data += bytes(-(len(self.data) - 4) % size)
+
+    def primitive(self, typename: str, value: Any) -> None:
+        code = _FORMATS[typename]
+        size = struct.calcsize(code)
+        self.align(size)
+        if isinstance(value, bytes):  # octet and byte fields hold bytes of length 1
+            value = value[0]
+        self.data += struct.pack('<' + code, value)
+
+    def string(self, text: str) -> None:
+        raw = text.encode('utf-8') + b'\x00'
+        self.primitive('uint32', len(raw))
+        self.data += raw
+
+    def message(self, msg: Any) -> None:
+        for name, slot in zip(msg.get_fields_and_field_types(), msg.SLOT_TYPES, strict=True):
+            self.value(slot, getattr(msg, name))
+
+    def value(self, slot: Any, value: Any) -> None:
+        from rosidl_parser.definition import (
+            AbstractNestedType,
+            AbstractSequence,
+            AbstractString,
+            BasicType,
+        )
+
+        if isinstance(slot, AbstractNestedType):
+            items = list(value)
+            if isinstance(slot, AbstractSequence):
+                self.primitive('uint32', len(items))
+            for item in items:
+                self.value(slot.value_type, item)
+        elif isinstance(slot, BasicType):
+            self.primitive(slot.typename, value)
+        elif isinstance(slot, AbstractString):
+            self.string(value)
+        else:  # a nested message
+            self.message(value)
+
+
+def serialize_wire(msg: Any) -> bytes:
+    """
+    CDR bytes of an rclpy message as they travel between nodes and are recorded.
+
+    Written here from the message's own type description rather than by rclpy's
+    ``serialize_message``, which leaves its alignment padding and a tail after a trailing
+    empty sequence (``JointState.effort``) with whatever its buffer held: a template made
+    from those bytes would carry them into every message. These are the bytes rosbags
+    writes (see the tests).
+    """
+    writer = _CdrWriter()
+    writer.message(msg)
+    return bytes(writer.data)
+
+
+def _set_field(msg: Any, path: str, value: Any) -> None:
+    """Set ``msg.<path>`` (dotted, with ``name[i]`` elements) to ``value``."""
+    *parents, last = path.split('.')
+    for part in parents:
+        if part.endswith(']'):
+            name, index = part[:-1].split('[')
+            msg = getattr(msg, name)[int(index)]
+        else:
+            msg = getattr(msg, part)
+    if last.endswith(']'):
+        name, index = last[:-1].split('[')
+        values = list(getattr(msg, name))
+        values[int(index)] = value
+        setattr(msg, name, values)
+    else:
+        setattr(msg, last, value)
+
+
+class CdrTemplate:
+    """
+    Serialise messages of one fixed layout, varying named numeric fields.
+
+    Parameters
+    ----------
+    make_template : callable returning a message with every constant part set (called
+        twice: the template, and the probe that locates the fields)
+    fields : mapping from a short name to ``(dotted path, kind)``; kind ``'f8'`` (float64),
+        ``'i4'`` (int32) or ``'u4'`` (uint32), e.g. ``{'x': ('pose.pose.position.x', 'f8')}``;
+        an index selects an array element: ``'pose.covariance[0]'``.
+    serialize : message -> CDR bytes (:func:`serialize_wire` by default)
+
+    Raises
+    ------
+    ValueError
+        If a field changes the message length or its sentinel is not found exactly once.
+    """
+
+    def __init__(self, make_template: Callable[[], Any], fields: Mapping[str, tuple[str, str]],
+                 *, serialize: Callable[[Any], bytes] = serialize_wire) -> None:
+        self._fields = dict(fields)
+        template = make_template()
+        base = serialize(template)
+        self._bytes = bytes(base)
+        self._template = np.frombuffer(self._bytes, dtype=np.uint8).copy()
+        probe = make_template()
+        sentinels: dict[str, Any] = {}
+        for i, (name, (path, kind)) in enumerate(self._fields.items()):
+            # Values no real message carries, distinct per field.
+            sentinels[name] = 1.0e300 / (i + 3.0) if kind == 'f8' else 0x5A5A0000 + 37 * i
+            _set_field(probe, path, sentinels[name])
+        probed = serialize(probe)
+        if len(probed) != len(base):
+            raise ValueError('a batched field changes the message length')
+        self._offsets: dict[str, int] = {}
+        for name, (_, kind) in self._fields.items():
+            pattern = np.array([sentinels[name]], dtype=KINDS[kind]).tobytes()
+            offset = probed.find(pattern)
+            if offset < 0 or probed.find(pattern, offset + 1) >= 0:
+                raise ValueError(f'field {name}: sentinel not found exactly once')
+            self._offsets[name] = offset
+        self._packers = {name: (_STRUCT[kind].pack_into, self._offsets[name])
+                         for name, (_, kind) in self._fields.items()}
+
+    @property
+    def message_size(self) -> int:
+        """Bytes per serialised message."""
+        return len(self._bytes)
+
+    def pack(self, **values: float) -> bytes:
+        """One message's bytes with ``values[name]`` set; fields not given keep the template's."""
+        buffer = bytearray(self._bytes)
+        packers = self._packers
+        for name, value in values.items():
+            pack_into, offset = packers[name]
+            pack_into(buffer, offset, value)
+        return bytes(buffer)
+
+    def rows(self, count: int, **values: Any) -> NDArray[np.uint8]:
+        """
+        ``(count, message_size)`` bytes: row i is the message with ``values[name][i]`` set.
+
+        Fields not given keep the template's value; a scalar is broadcast.
+        """
+        out = np.tile(self._template, (count, 1))
+        for name, value in values.items():
+            dtype = KINDS[self._fields[name][1]]
+            offset = self._offsets[name]
+            column = np.ascontiguousarray(
+                np.broadcast_to(np.asarray(value).astype(dtype), (count,)))
+            out[:, offset:offset + dtype.itemsize] = column.view(np.uint8).reshape(
+                count, dtype.itemsize)
+        return out
+
+
+# The layouts of the rins topics: which numbers vary between the messages of a topic.
+STAMP_FIELDS = {'sec': ('header.stamp.sec', 'i4'), 'nanosec': ('header.stamp.nanosec', 'u4')}
+"""A ``std_msgs/Header`` stamp."""
+_VEC = ('x', 'y', 'z')
+_QUAT = ('x', 'y', 'z', 'w')
+ODOMETRY_FIELDS = {
+    **STAMP_FIELDS,
+    **{f'p{a}': (f'pose.pose.position.{a}', 'f8') for a in _VEC},
+    **{f'q{a}': (f'pose.pose.orientation.{a}', 'f8') for a in _QUAT},
+    **{f'v{a}': (f'twist.twist.linear.{a}', 'f8') for a in _VEC},
+    **{f'w{a}': (f'twist.twist.angular.{a}', 'f8') for a in _VEC},
+}
+"""``nav_msgs/Odometry``: pose (p, q) and twist (v, w); covariances constant."""
+FIX_FIELDS = {**STAMP_FIELDS, 'lat': ('latitude', 'f8'), 'lon': ('longitude', 'f8'),
+              'alt': ('altitude', 'f8')}
+"""``sensor_msgs/NavSatFix``: degrees and metres; status and covariance constant."""
+JOINT_FIELDS = {**STAMP_FIELDS, 'alpha': ('position[0]', 'f8'), 'beta': ('position[1]', 'f8'),
+                'alpha_rate': ('velocity[0]', 'f8'), 'beta_rate': ('velocity[1]', 'f8')}
+"""``sensor_msgs/JointState`` of the turntable (outer, inner)."""
+IMU_FIELDS = {**STAMP_FIELDS, **{f'w{a}': (f'angular_velocity.{a}', 'f8') for a in _VEC},
+              **{f'a{a}': (f'linear_acceleration.{a}', 'f8') for a in _VEC}}
+"""``sensor_msgs/Imu`` without orientation (/imu/data_raw); covariances constant."""
+IMU_DATA_FIELDS = {**IMU_FIELDS, **{f'q{a}': (f'orientation.{a}', 'f8') for a in _QUAT}}
+"""``sensor_msgs/Imu`` with orientation (imu/data); covariances constant."""
+CLOCK_FIELDS = {'sec': ('clock.sec', 'i4'), 'nanosec': ('clock.nanosec', 'u4')}
+"""``rosgraph_msgs/Clock``."""
+
+
+def tf_fields(count: int, *, translated: tuple[int, ...] = ()) -> dict[str, tuple[str, str]]:
+    """
+    ``tf2_msgs/TFMessage`` of ``count`` transforms, translated ones in ``translated``.
+
+    Per transform ``i`` its stamp (``sec{i}``, ``nanosec{i}``) and rotation (``q{i}x`` ..
+    ``q{i}w``), and for those in ``translated`` the translation (``p{i}x`` ..).
+    """
+    fields: dict[str, tuple[str, str]] = {}
+    for i in range(count):
+        fields[f'sec{i}'] = (f'transforms[{i}].header.stamp.sec', 'i4')
+        fields[f'nanosec{i}'] = (f'transforms[{i}].header.stamp.nanosec', 'u4')
+        fields.update({f'q{i}{a}': (f'transforms[{i}].transform.rotation.{a}', 'f8')
+                       for a in _QUAT})
+        if i in translated:
+            fields.update({f'p{i}{a}': (f'transforms[{i}].transform.translation.{a}', 'f8')
+                           for a in _VEC})
+    return fields
+
+
+def stamp_columns(stamps_ns: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """``(sec, nanosec)`` of integer-nanosecond stamps (>= 0)."""
+    sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
+    return sec, nanosec
