@@ -66,6 +66,10 @@ turntable_node:
     encoder_seed: 0
     # publish /clock (be the simulated time source); default true
     publish_clock: true
+    # /clock with the joint states up to this rate: with every one when rate_hz is not higher (or 0), else with every (rate_hz / clock_rate_hz)-th, which must be whole; sim-time consumers need no more, and a 1 kHz IMU would spend a tenth of its time on it [Hz]; default 100.0
+    clock_rate_hz: 100.0
+    # the gimbal transforms on /tf with the joint states up to this rate (as clock_rate_hz) [Hz]; default 100.0
+    tf_rate_hz: 100.0
     # simulated time between /diagnostics messages [s]; default 1.0
     diagnostics_period_s: 1.0
     # most joint states published per 10 ms wall tick (bounds latency); default 200
@@ -121,6 +125,8 @@ imu_sim_node:
     error_draw: 'fixed'
     # also publish /imu/dtheta and /imu/dv (geometry_msgs/Vector3Stamped); default false
     publish_increments: false
+    # /truth/odometry and /truth/fix with the IMU samples up to this rate: with every one when the IMU is not faster (or 0), else with those whose stamp is a multiple of 1 / truth_rate_hz (the IMU rate must be a whole multiple of it); a 1 kHz IMU would spend over a third of its time on the truth topics [Hz]; default 100.0
+    truth_rate_hz: 100.0
 
 nav_node:
   ros__parameters:

@@ -34,13 +34,18 @@ import sys
 import time
 
 import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from rins_bringup.bag import RECORDER_CHUNK_BYTES, STORAGES, TYPESTORE, BagWriter, DiskSpaceError
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
-from rins_ros.node_main import drain, init_without_signal_handlers, spin_until_stopped
+from rins_ros.node_main import (
+    drain,
+    init_without_signal_handlers,
+    make_executor,
+    spin_until_stopped,
+)
 from rins_ros.progress import ProgressReporter
 from rins_ros.topics import (
     IMU_RAW,
@@ -280,7 +285,7 @@ def record_run(args: argparse.Namespace) -> int:
     recorder = Recorder(args.topics, out, storage=args.storage,
                         progress_topics=[t for t in args.progress_topic if t],
                         **writer_options)
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(recorder)
     started = time.monotonic()
     try:

@@ -16,6 +16,14 @@ TURNTABLE_LIVE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('duration_s', 0.0, 'simulated time to run, then stop; 0 runs until stopped', 's',
               minimum=0.0),
     ParamSpec('publish_clock', True, 'publish /clock (be the simulated time source)'),
+    ParamSpec('clock_rate_hz', 100.0,
+              '/clock with the joint states up to this rate: with every one when rate_hz is '
+              'not higher (or 0), else with every (rate_hz / clock_rate_hz)-th, which must '
+              'be whole; sim-time consumers need no more, and a 1 kHz IMU would spend a '
+              'tenth of its time on it', 'Hz', minimum=0.0),
+    ParamSpec('tf_rate_hz', 100.0,
+              'the gimbal transforms on /tf with the joint states up to this rate (as '
+              'clock_rate_hz)', 'Hz', minimum=0.0),
     ParamSpec('diagnostics_period_s', 1.0, 'simulated time between /diagnostics messages', 's',
               minimum=0.01),
     ParamSpec('max_samples_per_tick', 200,
@@ -69,8 +77,15 @@ TURNTABLE_NODE_PARAMS = (TURNTABLE_PARAMS + MOUNT_PARAMS + TURNTABLE_LIVE_PARAMS
 """turntable_node: the turntable (shared with batch runs), the mounting (for the frames of
 the IMU), its live-time behaviour and its transforms."""
 
-IMU_SIM_NODE_PARAMS = IMU_SIM_PARAMS + (FRAME_PREFIX,)
-"""imu_sim_node: the core's IMU simulator parameters and the frame prefix."""
+TRUTH_RATE_HZ = ParamSpec(
+    'truth_rate_hz', 100.0,
+    '/truth/odometry and /truth/fix with the IMU samples up to this rate: with every one '
+    'when the IMU is not faster (or 0), else with those whose stamp is a multiple of '
+    '1 / truth_rate_hz (the IMU rate must be a whole multiple of it); a 1 kHz IMU would '
+    'spend over a third of its time on the truth topics', 'Hz', minimum=0.0)
+
+IMU_SIM_NODE_PARAMS = IMU_SIM_PARAMS + (FRAME_PREFIX, TRUTH_RATE_HZ)
+"""imu_sim_node: the core's IMU simulator parameters, the frame prefix and the truth rate."""
 
 NAV_NODE_PARAMS = NAV_PARAMS + (FRAME_PREFIX, PUBLISH_TF, PUBLISH_IMU_DATA)
 """nav_node: the core's navigator parameters, the frame prefix and its outputs."""

@@ -16,6 +16,11 @@ rclpy's own signal handler is not used: it shuts the context down at once, and a
 whose context is gone can neither wait for acknowledgements nor take what is still queued
 for it, so the last messages of a run could be lost between two processes that both stop
 cleanly.
+
+The executor is rclpy's ``EventsExecutor`` (:func:`make_executor`): it dispatches each
+message as its event comes instead of rebuilding a wait set of every entity per callback,
+which cost the nodes a quarter of their time at 1 kHz. It spins in the same
+``spin_once(timeout)`` steps, so the stop above works unchanged.
 """
 
 from collections.abc import Callable, Sequence
@@ -26,7 +31,7 @@ from types import FrameType
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
@@ -77,6 +82,13 @@ class StopRequest:
     def requested(self) -> bool:
         """Whether a stop signal has arrived."""
         return self.signum is not None
+
+
+def make_executor() -> Executor:
+    """The executor of every rins process: rclpy's events executor (see the module docstring)."""
+    from rclpy.experimental import EventsExecutor
+
+    return EventsExecutor()
 
 
 def init_without_signal_handlers(args: Sequence[str] | None = None) -> StopRequest:
@@ -158,10 +170,14 @@ def run_node(factory: Callable[[], Node], argv: Sequence[str] | None = None) -> 
     """
     Initialise rclpy, build the node with ``factory``, spin until a stop.
 
+    A node that ends its own work (the time source) sets an ``exit_status`` attribute
+    (an exception raised out of a callback would be the executor's to report); the process
+    then stops with it, without draining (the node has handed everything on).
+
     Returns
     -------
-    int : exit status, 0 on a clean stop (or the node's own ``SystemExit`` code), 2 for a
-        bad parameter.
+    int : exit status, 0 on a clean stop (or the node's own ``exit_status`` or
+        ``SystemExit`` code), 2 for a bad parameter.
     """
     args = list(sys.argv if argv is None else argv)
     if '-h' in args[1:] or '--help' in args[1:]:
@@ -176,12 +192,17 @@ def run_node(factory: Callable[[], Node], argv: Sequence[str] | None = None) -> 
         print(f'error: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return EXIT_BAD_PARAMETER
-    executor = SingleThreadedExecutor()
+    executor = make_executor()
     executor.add_node(node)
     status = 0
+    def finished() -> bool:
+        return getattr(node, 'exit_status', None) is not None
+
     try:
-        spin_until_stopped(executor, stop)
-        if stop.requested:
+        spin_until_stopped(executor, stop, until=finished)
+        if finished():
+            status = int(getattr(node, 'exit_status', 0))
+        elif stop.requested:
             drain(executor, node)
     except SystemExit as exc:  # a node that has finished its work (the time source)
         status = exc.code if isinstance(exc.code, int) else 1

@@ -5,9 +5,15 @@ In simulated time it is the time source: it publishes ``/clock`` and stamps join
 ``k`` with ``k * period`` exactly (integer nanoseconds, starting at 0).
 
 With ``publish_tf`` it also publishes the frames of the IMU on the gimbals
-(:mod:`rins_ros.turntable_model`): per joint state the two gimbal transforms on ``/tf``,
-stamped like it, the fixed ones (the base, the mounting) on ``/tf_static`` and the URDF on
-``robot_description``; with ``tf_instances`` one such tree per IMU, each under its prefix.
+(:mod:`rins_ros.turntable_model`): the two gimbal transforms on ``/tf`` with the joint
+states (each one up to ``tf_rate_hz``), stamped like them, the fixed ones (the base, the
+mounting) on ``/tf_static`` and the URDF on ``robot_description``; with ``tf_instances``
+one such tree per IMU, each under its prefix. ``/clock`` goes with the joint states up to
+``clock_rate_hz``.
+
+Messages are published as serialised bytes filled from templates (:mod:`rins_ros.cdr`), a
+batch of samples at a time: building and converting a Python message per sample cost more
+than everything else the node does.
 
 Before it publishes anything it makes sure it is the only time source on its DDS domain
 (``check_domain``), and while it runs it watches its back-pressure consumers: one that makes
@@ -18,7 +24,7 @@ and the run ends instead of hanging.
 
 from collections.abc import Mapping
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 import numpy as np
@@ -39,6 +45,7 @@ from rins_core.config import (
 from rins_core.params import ParamError
 from rins_core.schedule import check_sample_rate
 from rins_core.turntable import MOUNTINGS, mounting_matrix
+from rins_ros.cdr import CLOCK_FIELDS, JOINT_FIELDS, CdrTemplate, stamp_columns, tf_fields
 from rins_ros.graph_check import domain_id, time_sources
 from rins_ros.live_params import TURNTABLE_NODE_PARAMS
 from rins_ros.node_main import run_node
@@ -58,6 +65,12 @@ from rins_ros.topics import CLOCK, DIAGNOSTICS, JOINT_STATES, ROBOT_DESCRIPTION,
 from rins_ros.turntable_model import gimbal_transforms, static_transforms, urdf
 
 TICK_S = 0.01
+"""Wall period of the publishing timer at full speed (``real_time_factor`` 0)."""
+
+MIN_TICK_S = 0.001
+"""Shortest timer period when paced: a paced run ticks once per sample (no shorter than
+this), as a real IMU delivers them, rather than in bursts a best-effort subscriber with a
+short queue would drop."""
 
 EXIT_DOMAIN_TAKEN = 2
 """Exit status when another time source runs on the domain (a configuration error)."""
@@ -103,11 +116,27 @@ class TurntableNode(Node):
         self._stall_abort = float(params['stall_abort_s'])
         self._check_domain = bool(params['check_domain'])
         self._created = time.monotonic()
+        self.exit_status: int | None = None
+        """Set once the node has finished (0) or must stop (EXIT_*): the process ends so."""
         self._reported_stalls: set[str] = set()
         self._finished_at: float | None = None
         self._next_k = 0
-        self._pending: list[tuple[int, JointState, int, int, Any]] = []
+        self._pending: list[_Sample] = []
         self._tf_trees = tf_trees(params) if params['publish_tf'] else []
+        rate_hz = float(params['rate_hz'])
+        self._clock_every = decimation(rate_hz, float(params['clock_rate_hz']),
+                                       name='turntable_node.clock_rate_hz')
+        self._tf_every = decimation(rate_hz, float(params['tf_rate_hz']),
+                                    name='turntable_node.tf_rate_hz')
+        self._joint_cdr = CdrTemplate(lambda: joint_state_message(0, 0.0, 0.0, 0.0, 0.0),
+                                      JOINT_FIELDS)
+        self._clock_cdr = CdrTemplate(lambda: clock_message(0), CLOCK_FIELDS)
+        edges = [(parent, child) for prefix, _ in self._tf_trees
+                 for parent, child, _ in gimbal_transforms(0.0, 0.0, prefix)]
+        self._tf_cdr = CdrTemplate(
+            lambda: tf_message([transform_message(0, parent, child, (0.0, 0.0, 0.0, 1.0))
+                                for parent, child in edges]), tf_fields(len(edges))) \
+            if edges else None
         self._joint_pub = self.create_publisher(JointState, JOINT_STATES.name,
                                                 JOINT_STATES.qos)
         self._clock_pub = self.create_publisher(Clock, CLOCK.name, CLOCK.qos)
@@ -119,7 +148,9 @@ class TurntableNode(Node):
         self._progress = ProgressMonitor(
             self, str(params['backpressure_consumers']).replace(' ', '').split(','))
         self._wall_start: float | None = None
-        self._timer = self.create_timer(TICK_S, self._tick)
+        tick = TICK_S if self._factor == 0.0 else max(
+            MIN_TICK_S, min(TICK_S, self._period_ns / 1e9 / self._factor))
+        self._timer = self.create_timer(tick, self._tick)
         self.get_logger().info(
             f'scheme {self._scheme.name}: {len(self._scheme.moves)} moves, cycle '
             f'{self._scheme.cycle_duration:g} s, {1e9 / self._period_ns:g} Hz, '
@@ -162,7 +193,8 @@ class TurntableNode(Node):
                         f'another time source runs on ROS_DOMAIN_ID {domain_id()}: '
                         + '; '.join(others) + '; refusing to start (stop it, or use another '
                         'domain)')
-                    raise SystemExit(EXIT_DOMAIN_TAKEN)
+                    self._finish(EXIT_DOMAIN_TAKEN)
+                    return False
                 if time.monotonic() - self._created < GRAPH_SETTLE_S:
                     return False
             if self._joint_pub.get_subscription_count() < self._wait_for \
@@ -192,7 +224,7 @@ class TurntableNode(Node):
             names = ', '.join(n for n, q in stalled.items() if q > self._stall_abort)
             self.get_logger().error(f'stopping the run: {names} stalled for more than '
                                     f'{self._stall_abort:g} s (stall_abort_s)')
-            raise SystemExit(EXIT_STALLED)
+            self._finish(EXIT_STALLED)
 
     def _consumers_done(self) -> bool:
         """Whether, after the last sample, every back-pressure consumer has finished it."""
@@ -209,19 +241,25 @@ class TurntableNode(Node):
             return True
         return False
 
+    def _finish(self, status: int) -> None:
+        """Stop publishing; the process then ends with ``status`` (:attr:`exit_status`)."""
+        self._timer.cancel()
+        self.exit_status = status
+
     def _tick(self) -> None:
-        if not self._started():
+        if self.exit_status is not None or not self._started():
             return
         self._watch_stalls()
+        if self.exit_status is not None:
+            return
         if not self._pending:
             last = min(self._due_sample(), self._next_k + self._max_per_tick - 1)
             if self._last_k is not None:
                 last = min(last, self._last_k)
             if last < self._next_k:
                 if self.finished and self._consumers_done():
-                    self._timer.cancel()
                     self.get_logger().info('duration reached; stopping')
-                    raise SystemExit(0)
+                    self._finish(0)
                 return
             self._pending = self._samples(self._next_k, last)
             self._next_k = last + 1
@@ -243,23 +281,39 @@ class TurntableNode(Node):
             publisher.publish(string_message(urdf(C_m_p)))
             self._latched.append(publisher)
 
-    def _samples(self, first: int, last: int) -> list[tuple[int, JointState, int, int, Any]]:
-        """Joint-state (and TF) messages of samples ``first..last`` (encoder noise drawn once)."""
+    def _samples(self, first: int, last: int) -> list['_Sample']:
+        """
+        The serialised messages of samples ``first..last`` (encoder noise drawn once).
+
+        Joint states for all, ``/tf`` and ``/clock`` for those on their decimated grids.
+        """
         k = np.arange(first, last + 1)
         stamps = k * self._period_ns
+        n = len(stamps)
         state = self._turntable.state(seconds_from_ns(stamps))
         alpha, beta = self._turntable.encoder_readings(state.alpha, state.beta, self._rng)
-        # The transforms use the encoder angles, as the joint states (and the navigator) do.
-        moving = [edge for prefix, _ in self._tf_trees
-                  for edge in gimbal_transforms(alpha, beta, prefix)]
+        sec, nanosec = stamp_columns(stamps)
+        joints = self._joint_cdr.rows(n, sec=sec, nanosec=nanosec, alpha=alpha, beta=beta,
+                                      alpha_rate=state.alpha_rate, beta_rate=state.beta_rate)
+        clocks = self._clock_cdr.rows(n, sec=sec, nanosec=nanosec)
+        transforms = None
+        if self._tf_cdr is not None:
+            # The transforms use the encoder angles, as the joint states (and the navigator) do.
+            rotations = [q for prefix, _ in self._tf_trees
+                         for _, _, q in gimbal_transforms(alpha, beta, prefix)]
+            transforms = self._tf_cdr.rows(
+                n, **{f'{part}{i}': value for i in range(len(rotations))
+                      for part, value in (('sec', sec), ('nanosec', nanosec))},
+                **{f'q{i}{a}': q[:, j] for i, q in enumerate(rotations)
+                   for j, a in enumerate('xyzw')})
         return [
-            (int(stamp),
-             joint_state_message(int(stamp), alpha[i], beta[i], state.alpha_rate[i],
-                                 state.beta_rate[i]),
-             int(state.step[i]), int(state.cycle[i]),
-             tf_message([transform_message(int(stamp), parent, child, q[i])
-                         for parent, child, q in moving]) if moving else None)
-            for i, stamp in enumerate(stamps.tolist())
+            _Sample(stamp, joints[i].tobytes(), int(state.step[i]), int(state.cycle[i]),
+                    float(alpha[i]), float(beta[i]),
+                    transforms[i].tobytes() if transforms is not None
+                    and kk % self._tf_every == 0 else None,
+                    clocks[i].tobytes() if self._publish_clock and kk % self._clock_every == 0
+                    else None)
+            for i, (kk, stamp) in enumerate(zip(k.tolist(), stamps.tolist(), strict=True))
         ]
 
     def _publish_pending(self) -> None:
@@ -271,22 +325,57 @@ class TurntableNode(Node):
         callbacks), so nothing is ever dropped or reordered.
         """
         done = 0
-        for stamp_ns, msg, step, cycle, transforms in self._pending:
+        for sample in self._pending:
             try:
-                self._joint_pub.publish(msg)
+                self._joint_pub.publish(sample.joint_state)
             except RCLError:
                 break
             done += 1
-            if transforms is not None:
-                self._tf_pub.publish(transforms)
-            if self._publish_clock:
-                self._clock_pub.publish(clock_message(stamp_ns))
+            if sample.transforms is not None:
+                self._tf_pub.publish(sample.transforms)
+            if sample.clock is not None:
+                self._clock_pub.publish(sample.clock)
+            stamp_ns = sample.stamp_ns
             if (stamp_ns // self._period_ns) % self._diag_every == 0:
                 self._diag_pub.publish(diagnostic_array(stamp_ns, 'turntable', {
-                    'scheme': self._scheme.name, 'step': step, 'cycle': cycle,
-                    'alpha_rad': msg.position[0], 'beta_rad': msg.position[1],
+                    'scheme': self._scheme.name, 'step': sample.step, 'cycle': sample.cycle,
+                    'alpha_rad': sample.alpha, 'beta_rad': sample.beta,
                 }))
         del self._pending[:done]
+
+
+class _Sample(NamedTuple):
+    """One sample's serialised messages (None: not on its topic's grid) and its state."""
+
+    stamp_ns: int
+    joint_state: bytes
+    step: int
+    cycle: int
+    alpha: float
+    beta: float
+    transforms: bytes | None
+    clock: bytes | None
+
+
+def decimation(rate_hz: float, topic_rate_hz: float, *, name: str) -> int:
+    """
+    Every how many samples a topic limited to ``topic_rate_hz`` goes out (1: every one).
+
+    A topic rate at or above the sample rate (or 0) takes every sample; a lower one must
+    divide the sample rate, so that its messages fall on the same samples in every run.
+
+    Raises
+    ------
+    ParamError
+        Naming ``name`` for a rate that does not divide the sample rate.
+    """
+    if topic_rate_hz <= 0.0 or topic_rate_hz >= rate_hz:
+        return 1
+    every = round(rate_hz / topic_rate_hz)
+    if abs(every * topic_rate_hz - rate_hz) > 1e-9 * rate_hz:
+        raise ParamError(f'{name} = {topic_rate_hz!r}: allowed: 0, at least rate_hz '
+                         f'({rate_hz:g}), or rate_hz divided by a whole number')
+    return every
 
 
 def tf_trees(params: Mapping[str, Any]) -> list[tuple[str, NDArray[np.float64]]]:
