@@ -13,12 +13,18 @@ state carries across callbacks, so for the same seed the stream equals the batch
 
 The gimbal angles are the ones the joint states carry, i.e. the encoder readings (exact
 when the turntable has no encoder imperfections); the gimbal axes are taken as orthogonal.
+
+The truth topics go with the samples up to ``truth_rate_hz``. Samples are computed a batch
+at a time (:mod:`rins_ros.batching`) and published as serialised bytes filled from
+templates (:mod:`rins_ros.cdr`): the per-call costs of the core and of building and
+converting a Python message per sample cost more than the sample's physics.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
+from numpy.typing import NDArray
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
 
@@ -34,6 +40,8 @@ from rins_core.params import ParamError
 from rins_core.rep103 import odometry_arrays
 from rins_core.trajectory import scenario_from_params
 from rins_core.units import DEG
+from rins_ros.batching import SampleBatcher
+from rins_ros.cdr import FIX_FIELDS, IMU_FIELDS, ODOMETRY_FIELDS, CdrTemplate, stamp_columns
 from rins_ros.live_params import IMU_SIM_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
@@ -101,6 +109,18 @@ class ImuSimNode(Node):
         self._frame_prefix = str(params['frame_prefix'])
         self._error_draw = str(params['error_draw'])
         self._publish_increments = bool(params['publish_increments'])
+        self._truth_rate_hz = float(params['truth_rate_hz'])
+        self._truth_every = 1
+        zeros = (0.0, 0.0, 0.0)
+        prefix = self._frame_prefix
+        self._odometry_cdr = CdrTemplate(
+            lambda: odometry_message(0, zeros, (0.0, 0.0, 0.0, 1.0), zeros, zeros,
+                                     TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36,
+                                     frame_prefix=prefix), ODOMETRY_FIELDS)
+        self._fix_cdr = CdrTemplate(
+            lambda: navsatfix_message(0, 0.0, 0.0, 0.0, zeros, frame_prefix=prefix),
+            FIX_FIELDS)
+        self._imu_cdr: CdrTemplate | None = None
         lat0, lon0, h0 = self._scenario.position(0.0)
         self._origin = (float(lat0), float(lon0), float(h0))
         # Built from the first interval: the joint-state period is the sample period.
@@ -127,6 +147,9 @@ class ImuSimNode(Node):
             self._dv_pub = self.create_publisher(Vector3Stamped, IMU_DV.name, IMU_DV.qos)
         self._progress = ProgressReporter(self, full_name(self))
         self._reported_ns = -1
+        # Samples waiting for their batch (rins_ros.batching): (k, start angles, end angles).
+        self._queued: list[tuple[int, tuple[float, float], tuple[float, float]]] = []
+        self._batcher = SampleBatcher(self, self._work)
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
                                  JOINT_STATES.qos)
         self.get_logger().info(
@@ -151,7 +174,11 @@ class ImuSimNode(Node):
 
     def _on_joint_state(self, msg: JointState) -> None:
         self._consume(msg)
-        # Tell the time source (max-rate back-pressure) how far this node has got.
+        self._batcher.added()
+
+    def _work(self) -> None:
+        """The queued samples out, then tell the time source how far this node has got."""
+        self._publish_queued()
         if self._previous is not None and self._previous[0] > self._reported_ns:
             self._reported_ns = self._previous[0]
             self._progress.report(self._reported_ns)
@@ -186,7 +213,7 @@ class ImuSimNode(Node):
             self._previous = (stamp_ns, alpha, beta)
             return
         self._previous = (stamp_ns, alpha, beta)
-        self._publish_sample(stamp_ns // period_ns, previous[1:], (alpha, beta))
+        self._queued.append((stamp_ns // period_ns, previous[1:], (alpha, beta)))
 
     def _start(self, first_ns: int, period_ns: int) -> bool:
         """Build the core objects for the sample period of the first interval."""
@@ -202,48 +229,97 @@ class ImuSimNode(Node):
         gyro_cov, accel_cov = imu_message_covariances(self._model, rate_hz)
         self._gyro_var = [float(v) for v in np.diag(gyro_cov)]
         self._accel_var = [float(v) for v in np.diag(accel_cov)]
+        zeros = (0.0, 0.0, 0.0)
+        self._imu_cdr = CdrTemplate(
+            lambda: imu_message(0, zeros, zeros, self._gyro_var, self._accel_var,
+                                frame_prefix=self._frame_prefix), IMU_FIELDS)
+        truth_rate = self._truth_rate_hz
+        if 0.0 < truth_rate < rate_hz:
+            every = round(rate_hz / truth_rate)
+            if abs(every * truth_rate - rate_hz) > 1e-9 * rate_hz:
+                self.get_logger().error(
+                    f'{NODE_NAME}.truth_rate_hz = {truth_rate:g} does not divide the IMU rate '
+                    f'({rate_hz:g} Hz); the truth topics go with every sample')
+                every = 1
+            self._truth_every = every
         self.get_logger().info(
             f'sample period {period_ns} ns ({rate_hz:g} Hz) from the joint states; '
             f'{self._truth.nodes} quadrature nodes, bound {self._truth.error_bound:.1e}')
         return True
 
-    def _publish_sample(self, k: int, start: tuple[float, float],
-                        end: tuple[float, float]) -> None:
-        truth, injector, period_ns = self._truth, self._injector, self._period_ns
-        assert truth is not None and injector is not None and period_ns is not None
-        stamp_ns = k * period_ns
-        dt = period_ns / NANOSECONDS_PER_SECOND
-        if abs(end[0] - start[0]) + abs(end[1] - start[1]) > truth.max_gimbal_rate * dt:
-            # The quadrature's node count assumed slower gimbals: still integrated, flagged.
-            self._rate_bound_exceeded += 1
-        chunk = truth.increments_at_ticks(k - 1, [start[0], end[0]], [start[1], end[1]])
-        dtheta, dv = injector.apply(chunk.dtheta_m, chunk.dv_m)
-        self._imu_pub.publish(imu_message(stamp_ns, dtheta[0] / dt, dv[0] / dt,
-                                          self._gyro_var, self._accel_var,
-                                          frame_prefix=self._frame_prefix))
-        if self._publish_increments:
-            self._dtheta_pub.publish(vector3_stamped(stamp_ns, dtheta[0], self._frame_prefix))
-            self._dv_pub.publish(vector3_stamped(stamp_ns, dv[0], self._frame_prefix))
-        self._publish_truth(stamp_ns)
-        self._samples += 1
-        if stamp_ns >= self._next_diag_ns:
-            self._next_diag_ns = stamp_ns + DIAGNOSTICS_PERIOD_NS
-            self._publish_diagnostics(stamp_ns)
+    def _publish_queued(self) -> None:
+        """Compute and publish the queued samples, a run of consecutive samples at a time."""
+        queued, self._queued = self._queued, []
+        first = 0
+        for i in range(1, len(queued) + 1):
+            if i == len(queued) or queued[i][0] != queued[i - 1][0] + 1:
+                self._publish_run(queued[first:i])
+                first = i
 
-    def _publish_truth(self, stamp_ns: int) -> None:
-        """/truth/odometry and /truth/fix, as the batch bags write them."""
+    def _publish_run(self, run: list[tuple[int, tuple[float, float], tuple[float, float]]]
+                     ) -> None:
+        """
+        Samples ``k .. k + N - 1`` from their joint states: one call into the core for all.
+
+        The core's increments and errors do not depend on how the samples are grouped (its
+        chunking tests), so the stream is the one of sample-by-sample calls.
+        """
+        truth, injector, period_ns = self._truth, self._injector, self._period_ns
+        imu_cdr = self._imu_cdr
+        assert truth is not None and injector is not None and period_ns is not None
+        assert imu_cdr is not None
+        k = np.array([sample[0] for sample in run], dtype=np.int64)
+        # The angles at the ticks k0 .. k0 + N: each sample's start is its predecessor's end.
+        alpha = np.array([run[0][1][0]] + [sample[2][0] for sample in run])
+        beta = np.array([run[0][1][1]] + [sample[2][1] for sample in run])
+        dt = period_ns / NANOSECONDS_PER_SECOND
+        # The quadrature's node count assumed slower gimbals: still integrated, flagged.
+        self._rate_bound_exceeded += int(np.count_nonzero(
+            np.abs(np.diff(alpha)) + np.abs(np.diff(beta)) > truth.max_gimbal_rate * dt))
+        chunk = truth.increments_at_ticks(int(k[0]) - 1, alpha, beta)
+        dtheta, dv = injector.apply(chunk.dtheta_m, chunk.dv_m)
+        w = dtheta / dt
+        a = dv / dt
+        stamps = k * period_ns
+        sec, nanosec = stamp_columns(stamps)
+        imu_rows = imu_cdr.rows(len(k), sec=sec, nanosec=nanosec, wx=w[:, 0], wy=w[:, 1],
+                                wz=w[:, 2], ax=a[:, 0], ay=a[:, 1], az=a[:, 2])
+        with_truth = np.flatnonzero(k % self._truth_every == 0)
+        truth_rows = dict(zip(with_truth.tolist(), zip(*self._truth_rows(stamps[with_truth]),
+                                                       strict=True), strict=True))
+        for i, stamp_ns in enumerate(stamps.tolist()):
+            self._imu_pub.publish(imu_rows[i].tobytes())
+            if self._publish_increments:
+                self._dtheta_pub.publish(vector3_stamped(stamp_ns, dtheta[i],
+                                                         self._frame_prefix))
+                self._dv_pub.publish(vector3_stamped(stamp_ns, dv[i], self._frame_prefix))
+            if i in truth_rows:
+                odometry, fix = truth_rows[i]
+                self._odom_pub.publish(odometry)
+                self._fix_pub.publish(fix)
+            self._samples += 1
+            if stamp_ns >= self._next_diag_ns:
+                self._next_diag_ns = stamp_ns + DIAGNOSTICS_PERIOD_NS
+                self._publish_diagnostics(stamp_ns)
+
+    def _truth_rows(self, stamps_ns: NDArray[np.int64]) -> tuple[list[bytes], list[bytes]]:
+        """/truth/odometry and /truth/fix at the stamps, as the batch bags write them."""
+        if len(stamps_ns) == 0:
+            return [], []
         sc = self._scenario
-        t = seconds_from_ns(np.array([stamp_ns]))
-        lat, lon, h = (np.asarray(x, dtype=np.float64).reshape(1) for x in sc.position(t))
+        t = seconds_from_ns(stamps_ns)
+        lat, lon, h = (np.asarray(x, dtype=np.float64).reshape(-1) for x in sc.position(t))
         p, q, v, w = odometry_arrays(lat, lon, h, sc.C_b_n(t), sc.velocity_n(t), sc.w_nb_b(t),
                                      origin=self._origin)
-        self._odom_pub.publish(odometry_message(stamp_ns, p[0], q[0], v[0], w[0],
-                                                TRUTH_COVARIANCE_36, TRUTH_COVARIANCE_36,
-                                                frame_prefix=self._frame_prefix))
-        self._fix_pub.publish(navsatfix_message(stamp_ns, float(lat[0] / DEG),
-                                                float(lon[0] / DEG), float(h[0]),
-                                                (0.0, 0.0, 0.0),
-                                                frame_prefix=self._frame_prefix))
+        n = len(stamps_ns)
+        sec, nanosec = stamp_columns(stamps_ns)
+        odometry = self._odometry_cdr.rows(
+            n, sec=sec, nanosec=nanosec, px=p[:, 0], py=p[:, 1], pz=p[:, 2], qx=q[:, 0],
+            qy=q[:, 1], qz=q[:, 2], qw=q[:, 3], vx=v[:, 0], vy=v[:, 1], vz=v[:, 2],
+            wx=w[:, 0], wy=w[:, 1], wz=w[:, 2])
+        fix = self._fix_cdr.rows(n, sec=sec, nanosec=nanosec, lat=lat / DEG, lon=lon / DEG,
+                                 alt=h)
+        return [r.tobytes() for r in odometry], [r.tobytes() for r in fix]
 
     def _status(self) -> dict[str, object]:
         return {
@@ -262,7 +338,8 @@ class ImuSimNode(Node):
             message='input anomalies (see last_anomaly)' if warn else 'ok'))
 
     def _anomaly(self, stamp_ns: int, text: str) -> None:
-        """Log an input anomaly and report it on /diagnostics at once."""
+        """Log an input anomaly and report it on /diagnostics at once (after what came before)."""
+        self._publish_queued()
         self._anomalies += 1
         self._last_anomaly = text
         self.get_logger().warning(text)
