@@ -16,6 +16,7 @@ from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
 
 from rins_core.rep103 import C_BASELINK_B, ros_orientation_enu_flu, vector_b_to_base_link
 from rins_nav.navigator import Navigator, NavSolution, StreamIssue, degrees
+from rins_ros.cdr import IMU_DATA_FIELDS, CdrTemplate
 from rins_ros.ros_conversions import (
     diagnostic_array,
     imu_data_message,
@@ -51,6 +52,24 @@ def solution_messages(
     ]
 
 
+def _imu_data_arrays(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,
+                     linear_acceleration_covariance_m: ArrayLike
+                     ) -> tuple[NDArray[np.float64], ...]:
+    """Orientation, rates, specific force and covariances of ``imu/data`` per sample."""
+    orientation = ros_orientation_enu_flu(solution.C_b_n)
+    w = vector_b_to_base_link(solution.w_ib_b)
+    a = vector_b_to_base_link(solution.f_b)
+    R = C_BASELINK_B.T @ solution.C_m_b
+
+    def rotate(covariance_m: ArrayLike) -> NDArray[np.float64]:
+        S = np.asarray(covariance_m, dtype=np.float64).reshape(3, 3)
+        rotated: NDArray[np.float64] = np.einsum('nij,jk,nlk->nil', R, S, R).reshape(-1, 9)
+        return rotated
+
+    return (orientation, w, a, rotate(angular_velocity_covariance_m),
+            rotate(linear_acceleration_covariance_m))
+
+
 def imu_data_messages(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,
                       linear_acceleration_covariance_m: ArrayLike, *, frame_prefix: str = ''
                       ) -> list[Imu]:
@@ -63,21 +82,51 @@ def imu_data_messages(solution: NavSolution, angular_velocity_covariance_m: Arra
     """
     if len(solution) == 0:
         return []
-    orientation = ros_orientation_enu_flu(solution.C_b_n)
-    w = vector_b_to_base_link(solution.w_ib_b)
-    a = vector_b_to_base_link(solution.f_b)
-    R = C_BASELINK_B.T @ solution.C_m_b
-
-    def rotate(covariance_m: ArrayLike) -> NDArray[np.float64]:
-        S = np.asarray(covariance_m, dtype=np.float64).reshape(3, 3)
-        rotated: NDArray[np.float64] = np.einsum('nij,jk,nlk->nil', R, S, R).reshape(-1, 9)
-        return rotated
-
-    w_cov = rotate(angular_velocity_covariance_m)
-    a_cov = rotate(linear_acceleration_covariance_m)
+    orientation, w, a, w_cov, a_cov = _imu_data_arrays(
+        solution, angular_velocity_covariance_m, linear_acceleration_covariance_m)
     return [imu_data_message(int(stamp), orientation[i], w[i], a[i], w_cov[i], a_cov[i],
                              frame_prefix=frame_prefix)
             for i, stamp in enumerate(solution.stamp_ns.tolist())]
+
+
+_IMU_DATA_FIELDS = {
+    **IMU_DATA_FIELDS,
+    **{f'wc{i}': (f'angular_velocity_covariance[{i}]', 'f8') for i in range(9)},
+    **{f'ac{i}': (f'linear_acceleration_covariance[{i}]', 'f8') for i in range(9)},
+}
+
+
+class ImuDataEncoder:
+    """
+    The serialised ``imu/data`` messages of :func:`imu_data_messages`, without building them.
+
+    The same numbers packed into a template of the message (:mod:`rins_ros.cdr`): bytes as
+    the message travels, for the node to publish sample by sample.
+    """
+
+    def __init__(self, *, frame_prefix: str = '') -> None:
+        zeros = (0.0, 0.0, 0.0)
+        self._cdr = CdrTemplate(
+            lambda: imu_data_message(0, (0.0, 0.0, 0.0, 1.0), zeros, zeros, [0.0] * 9,
+                                     [0.0] * 9, frame_prefix=frame_prefix), _IMU_DATA_FIELDS)
+
+    def encode(self, solution: NavSolution, angular_velocity_covariance_m: ArrayLike,
+               linear_acceleration_covariance_m: ArrayLike) -> list[bytes]:
+        """One message's bytes per sample of ``solution``."""
+        if len(solution) == 0:
+            return []
+        orientation, w, a, w_cov, a_cov = _imu_data_arrays(
+            solution, angular_velocity_covariance_m, linear_acceleration_covariance_m)
+        out = []
+        for i, stamp in enumerate(solution.stamp_ns.tolist()):
+            sec, nanosec = divmod(int(stamp), 1_000_000_000)
+            q, wi, ai, wc, ac = (orientation[i].tolist(), w[i].tolist(), a[i].tolist(),
+                                 w_cov[i].tolist(), a_cov[i].tolist())
+            out.append(self._cdr.pack(
+                sec=sec, nanosec=nanosec, qx=q[0], qy=q[1], qz=q[2], qw=q[3], wx=wi[0],
+                wy=wi[1], wz=wi[2], ax=ai[0], ay=ai[1], az=ai[2],
+                **{f'wc{j}': wc[j] for j in range(9)}, **{f'ac{j}': ac[j] for j in range(9)}))
+        return out
 
 
 def odom_transforms(navigator: Navigator, solution: NavSolution, *, frame_prefix: str = ''

@@ -2,8 +2,8 @@
 The nav node: strapdown navigation of the IMU with turntable rotation compensation.
 
 A thin ROS shell around :class:`rins_nav.navigator.Navigator` (which ``rins nav`` runs on
-bags too): messages become numbers here, the navigator pairs and integrates them, and its
-solutions and stream issues are published.
+bags too): messages become numbers here, the navigator pairs and integrates them a batch at a
+time (:mod:`rins_ros.batching`), and its solutions and stream issues are published.
 """
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -17,7 +17,7 @@ from rins_core.rep103 import C_b_n_from_ros_orientation, vector_base_link_to_b
 from rins_core.units import DEG
 from rins_nav.messages import (
     DIAGNOSTIC_NAME,
-    imu_data_messages,
+    ImuDataEncoder,
     issue_diagnostic,
     no_fix_message,
     odom_transforms,
@@ -25,6 +25,7 @@ from rins_nav.messages import (
     status_diagnostic,
 )
 from rins_nav.navigator import Navigator, TruthComparer, degrees, navigator_from_params
+from rins_ros.batching import SampleBatcher
 from rins_ros.live_params import NAV_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
@@ -80,6 +81,8 @@ class NavNode(Node):
         self._fix_pub = self.create_publisher(NavSatFix, NAV_FIX.name, NAV_FIX.qos)
         self._imu_data_pub = self.create_publisher(Imu, IMU_DATA.name, IMU_DATA.qos) \
             if self._publish_imu_data else None
+        # Per IMU sample: serialised from a template (building messages cost more).
+        self._imu_data = ImuDataEncoder(frame_prefix=self._frame_prefix)
         self._tf_pub = self.create_publisher(TFMessage, TF.name, TF.qos) \
             if params['publish_tf'] else None
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
@@ -91,6 +94,9 @@ class NavNode(Node):
         # Back-pressure of the live system: tell the time source how far the navigation is.
         self._progress = ProgressReporter(self, full_name(self))
         self._reported_ns = -1
+        # The navigator steps once per batch of messages: its per-call costs, once per batch.
+        self._last_stamp_ns = 0
+        self._batcher = SampleBatcher(self, self._work)
         self._truth: TruthComparer | None = None
         if params['use_truth']:
             self._truth = TruthComparer()
@@ -111,7 +117,8 @@ class NavNode(Node):
         self._imu_covariance = (msg.angular_velocity_covariance,
                                 msg.linear_acceleration_covariance)
         self._navigator.add_imu(stamp_ns, w, a)
-        self._advance(stamp_ns)
+        self._last_stamp_ns = stamp_ns
+        self._batcher.added()
 
     def _on_joint_state(self, msg: JointState) -> None:
         try:
@@ -120,7 +127,12 @@ class NavNode(Node):
             self.get_logger().error(str(exc))
             return
         self._navigator.add_joint_state(*values)
-        self._advance(values[0])
+        self._last_stamp_ns = values[0]
+        self._batcher.added()
+
+    def _work(self) -> None:
+        """Navigate what has come (a batch of messages, :mod:`rins_ros.batching`)."""
+        self._advance(self._last_stamp_ns)
 
     def _on_truth_odometry(self, msg: Odometry) -> None:
         assert self._truth is not None
@@ -155,8 +167,7 @@ class NavNode(Node):
                 self.get_logger().warning(issue.text)
             self._diag_pub.publish(issue_diagnostic(stamp_ns, issue, nav.samples))
         if self._imu_data_pub is not None:
-            for imu in imu_data_messages(solution, *self._imu_covariance,
-                                         frame_prefix=self._frame_prefix):
+            for imu in self._imu_data.encode(solution, *self._imu_covariance):
                 self._imu_data_pub.publish(imu)
         for _, odometry, fix in solution_messages(nav, solution,
                                                   frame_prefix=self._frame_prefix):
