@@ -75,3 +75,31 @@ def test_output_rate_not_dividing_the_sample_rate_halts() -> None:
     issues = feed(nav, [0, P], [P])
     assert issues[0].kind == 'bad_rate' and 'output_rate_hz = 3' in issues[0].text
     assert nav.halted and nav.samples == 0
+
+
+def feed_at_once(nav: Navigator, joints: list[int], imus: list[int]) -> list[StreamIssue]:
+    """As :func:`feed`, but one step after all the messages (a batch, as the nav node steps)."""
+    for stamp in joints:
+        nav.add_joint_state(stamp, 0.0, 0.0, 0.0, 0.0)
+    for stamp in imus:
+        nav.add_imu(stamp, [0.0, 0.0, 7.29e-5], [0.0, 0.0, 9.8])
+    nav.step()
+    return nav.take_issues()
+
+
+def test_a_batch_with_a_gap_integrates_the_samples_before_it() -> None:
+    nav = navigator()
+    k = [k * P for k in range(8)]
+    issues = feed_at_once(nav, k, k[1:5] + k[6:])  # IMU sample 5 lost
+    assert issues[0].kind == 'gap' and issues[0].stamps_ns == (4 * P, 5 * P, 6 * P)
+    # Samples 1..4 are whole; the halt is reported in the same step, after them.
+    assert nav.halted and nav.samples == 4 and 'after sample 4' in issues[1].text
+
+
+def test_a_batch_with_a_stray_integrates_only_the_samples_before_it() -> None:
+    nav = navigator()
+    k = [k * P for k in range(6)]
+    issues = feed_at_once(nav, k, k[1:3] + [2 * P + 5] + k[3:])
+    assert issues[0].kind == 'unpaired' and issues[0].stamps_ns[0] == 2 * P + 5
+    # Sample 3's interval holds the stray: it and everything after stay out.
+    assert nav.halted and nav.samples == 2

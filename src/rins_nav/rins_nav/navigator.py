@@ -321,15 +321,22 @@ class Navigator:
                                          (JOINT_TOPIC, self._joints, have_joint)):
                 stray = [s for s in pending if (s - self._t0) % period]
                 if stray:
+                    grid = self._t0 + (stray[0] - self._t0) // period * period
+                    # The paired samples up to the one before the stray first (it is
+                    # reported at the next call, with nothing left before it).
+                    before = min(n, (grid - self._t0) // period - self._next_k + 1)
+                    if before > 0:
+                        return before
                     what = ('IMU sample without its joint state' if topic == IMU_TOPIC
                             else 'joint state off the IMU sample grid')
-                    grid = self._t0 + (stray[0] - self._t0) // period * period
                     self._report(UNPAIRED, topic, (stray[0], grid, grid + period),
                                  f'{topic}: {what}: stamp {stray[0]} ns between samples '
                                  f'{grid} and {grid + period} ns')
                     return 0
                 last = self._last_stamp[topic]
                 if not have and last is not None and last > stamp:
+                    if n:
+                        return n  # the paired samples before the hole first
                     # The first message after the hole (later ones may be in as well when
                     # the input is read in batches, as rins nav does).
                     after = min((s for s in pending if s > stamp), default=last)
@@ -369,6 +376,9 @@ class Navigator:
                          f'{stamps[0]} and {stamps[-1]} ns; the inputs are beyond what '
                          'the navigator can integrate')
             nav = _first(nav, good)
+        # A batch of messages may hold a gap or a stray after the paired samples just
+        # integrated: report it now, not only when (or if) another message comes.
+        self._ready()
         index = nav.sample - k0
         at_end = joints[1:][index]  # joint states at t_k of the output samples
         alpha, beta = at_end[:, 0], at_end[:, 1]
