@@ -9,9 +9,15 @@ tick of a :data:`BATCH_PERIOD_S` wall-clock timer, whichever is first. The core
 gives the same bits whatever the batching (its chunking tests), so only the latency
 changes: by at most the period, a small fraction of a sample period at the rates the live
 system runs in real time.
+
+Batching pays only in a burst (a time source at full speed, messages back to back). A
+sample that comes :data:`PACED_GAP_S` or more after the one before is part of a paced
+stream and is worked on at once: held for the timer, paced samples went out in clumps that
+a best-effort subscriber's short queue (SensorDataQoS keeps 5) dropped.
 """
 
 from collections.abc import Callable
+import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -22,6 +28,11 @@ BATCH_SAMPLES = 64
 BATCH_PERIOD_S = 0.002
 """Period of the timer that works on what waits: the longest wall time a sample waits."""
 
+PACED_GAP_S = 0.0002
+"""Wall time between two samples above which the stream is paced, not a burst: a node
+takes each message of a burst in tens of microseconds, a paced stream even at 4 kHz comes
+slower."""
+
 
 class SampleBatcher:
     """
@@ -31,13 +42,19 @@ class SampleBatcher:
     ----------
     node : the node (its steady timer polls the period)
     work : the node's processing of everything added since the last call
-    size, period_s : see :data:`BATCH_SAMPLES`, :data:`BATCH_PERIOD_S`
+    size, period_s, paced_gap_s : see :data:`BATCH_SAMPLES`, :data:`BATCH_PERIOD_S`,
+        :data:`PACED_GAP_S`
+    clock : wall clock in seconds (a test's own)
     """
 
     def __init__(self, node: Node, work: Callable[[], None], *, size: int = BATCH_SAMPLES,
-                 period_s: float = BATCH_PERIOD_S) -> None:
+                 period_s: float = BATCH_PERIOD_S, paced_gap_s: float = PACED_GAP_S,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self._work = work
         self._size = size
+        self._paced_gap_s = paced_gap_s
+        self._clock = clock
+        self._last_added = -float('inf')
         self._count = 0
         # A steady wall-clock timer: with use_sim_time a ROS timer would follow /clock.
         self._timer = node.create_timer(period_s, self.flush,
@@ -49,9 +66,12 @@ class SampleBatcher:
         return self._count
 
     def added(self, count: int = 1) -> None:
-        """``count`` more samples wait; work at once when the batch is full."""
+        """``count`` more samples wait; work at once when the batch is full or paced."""
         self._count += count
-        if self._count >= self._size:
+        now = self._clock()
+        paced = now - self._last_added >= self._paced_gap_s
+        self._last_added = now
+        if paced or self._count >= self._size:
             self.flush()
 
     def flush(self) -> None:
