@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-FIGURES = ('simulate', 'simulate-nobag', 'compare', 'sweep', 'live', 'step')
+FIGURES = ('simulate', 'simulate-nobag', 'simulate-align', 'compare', 'sweep', 'live', 'step')
 """Figures ``--figures`` may select; ``sweep`` and ``live`` take minutes."""
 
 TARGETS = {
@@ -331,6 +331,12 @@ class Bench:
         if 'simulate-nobag' in figures:
             self.command_figure('simulate-nobag', f'rins simulate, {args.hours:g} h, --no-bag',
                                 ['simulate', '--hours', hours, '--no-bag'], outputs='runs')
+        if 'simulate-align' in figures:
+            # From its own alignment: 30 min more, the Kalman filter throughout (rins
+            # align-study --parts cost times its parts in pairs).
+            self.command_figure('simulate-align', f'rins simulate, {args.hours:g} h, --no-bag '
+                                '--start align', ['simulate', '--hours', hours, '--no-bag',
+                                                  '--start', 'align'], outputs='runs')
         if 'compare' in figures:
             self.command_figure('compare', f'rins compare, {args.hours:g} h (2 mountings, '
                                 'bags, figures)', ['compare', '--hours', hours],

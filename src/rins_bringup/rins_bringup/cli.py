@@ -17,7 +17,6 @@ and handed to the commands that start ROS nodes (``args.ros_args``).
 
 import argparse
 from collections.abc import Callable, Sequence
-from pathlib import Path
 import sys
 
 from rins_bringup.bag import BagError
@@ -57,11 +56,13 @@ def _config_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _config_run(args: argparse.Namespace) -> int:
+    from rins_bringup.cli_support import output_file, write_text_atomic
     from rins_bringup.config_file import render_default_config
 
+    out = output_file(args.write, option='--write') if args.write else None
     text = render_default_config()
-    if args.write:
-        Path(args.write).write_text(text)
+    if out is not None:
+        write_text_atomic(out, text)
     else:
         print(text, end='')
     return 0
@@ -70,6 +71,8 @@ def _config_run(args: argparse.Namespace) -> int:
 def _commands() -> list[Command]:
     # One import per line: several commands are added independently.
     from rins_bringup import (
+        align_cli,
+        align_study,
         allan,
         analyze,
         bag_cli,
@@ -88,6 +91,11 @@ def _commands() -> list[Command]:
          batch_cli.compare_arguments, batch_cli.compare_run),
         ('simulate: one batch run: truth, IMU errors, navigation, error figures and a bag',
          batch_cli.simulate_arguments, batch_cli.simulate_run),
+        ('align: self-alignment alone at mooring: attitude error and filter sigma against '
+         'time, table and PNG', align_cli.align_arguments, align_cli.align_run),
+        ('align-study: Monte Carlo studies of the alignment and the filter: accuracy, NEES, '
+         'bias observability, 72 h from own alignment, aided consistency, cost',
+         align_study.study_arguments, align_study.study_run),
         ('analyze: error-modulation tables of a scheme (design 5.3), per step, with a plot',
          analyze.add_arguments, analyze.run),
         ('launch: the live system: turntable, IMU simulator, navigator and recorder processes',

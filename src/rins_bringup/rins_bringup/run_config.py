@@ -15,6 +15,7 @@ from rins_bringup.params_file import WILDCARD, load_params_file
 from rins_core.batch import RunConfig
 from rins_core.config import (
     calibration_from_params,
+    filter_settings_from_params,
     imu_errors_from_params,
     mounting_from_params,
     sample_period_ns,
@@ -45,6 +46,8 @@ class RunOptions:
     hours: float | None = None
     rate_hz: float | None = None
     output_rate_hz: float | None = None
+    start: str | None = None
+    align_minutes: float | None = None
 
 
 def node_sections(config: str | Path | None) -> dict[str, dict[str, Any]]:
@@ -92,8 +95,42 @@ def effective_parameters(config: str | Path | None, options: RunOptions
     _override(raw['imu_sim_node'], 'error_draw', options.error_draw)
     _override(raw['imu_sim_node'], 'seed', options.seed)
     _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
+    _override(raw['nav_node'], 'start', options.start)
+    if options.align_minutes is not None:
+        if not options.align_minutes > 0:
+            raise ConfigError(f'--align-minutes = {options.align_minutes!r}: allowed: > 0')
+        raw['nav_node']['align_duration_s'] = options.align_minutes * 60.0
     return {node: dict(validate_params(NODE_SPECS[node], raw[node], section=node))
             for node in NODE_SPECS}
+
+
+def check_live_config(config: str | Path | None) -> dict[str, dict[str, Any]]:
+    """
+    Validate a live run's params file as the nodes will, before any of them starts.
+
+    Beyond the parameters themselves, what each node builds from them at start-up: the
+    turntable's scheme (its file, and every move long enough for the sample rate), the
+    mounting, the scenario, the IMU errors and the calibration.
+
+    Raises
+    ------
+    ConfigError
+        Naming the parameter, its value and what is allowed.
+    """
+    params = effective_parameters(config, RunOptions())
+    tt, imu, nav = params['turntable_node'], params['imu_sim_node'], params['nav_node']
+    rate_hz = float(tt['rate_hz'])
+    sample_period_ns(rate_hz, name='turntable_node.rate_hz')
+    scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
+    check_sample_rate(scheme, rate_hz, name='turntable_node.scheme')
+    turntable_from_params(tt, scheme)
+    for section in (imu, nav):
+        mounting_from_params(section)
+    scenario_from_params(imu, section='imu_sim_node')
+    scenario_from_params(nav, section='nav_node')
+    imu_errors_from_params(imu)
+    calibration_from_params(nav)
+    return params
 
 
 def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfig:
@@ -126,6 +163,12 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         raise ConfigError(f'--hours = {hours!r}: allowed: at least one output period '
                           f'({1.0 / output_rate:g} s at nav_node.output_rate_hz = '
                           f'{output_rate:g} Hz)')
+    try:
+        nav_filter = filter_settings_from_params(nav)
+        if nav_filter is not None:
+            nav_filter.schedule(rate_hz)
+    except ConfigError as exc:
+        raise ConfigError(f'nav_node.{exc}') from exc
     scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
     check_sample_rate(scheme, rate_hz, name='turntable_node.scheme')
     mount, C_m_p = mounting_from_params(imu)
@@ -141,6 +184,7 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         calibration=calibration_from_params(nav),
         encoder_seed=int(tt['encoder_seed']),
         label=f'{scheme.name}/{mount}',
+        nav_filter=nav_filter,
         error_draw=str(imu['error_draw']),
     )
 

@@ -99,11 +99,16 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core._filter_kernels import SUMS_SIZE, accumulate_interval_sums, dcm_into
 from rins_core._jit import jit, jit_inline
 from rins_core.earth import OMEGA_IE, radii_kernel
 from rins_core.imu_model import scale_installation_matrix
 from rins_core.params import ConfigError
-from rins_core.rotation import dcm_from_quat, dcm_from_rotvec, quat_from_dcm
+from rins_core.rotation import (
+    dcm_from_quat,
+    dcm_from_rotvec,
+    quat_from_dcm,
+)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -356,6 +361,33 @@ class NavOutput:
     def C_m_n(self) -> Array:
         """Attitude as direction cosine matrices, ``(M, 3, 3)``."""
         return dcm_from_quat(self.q_m_n)
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class EpochSums:
+    """
+    A Kalman filter's interval sums at the ``E`` interval ends of a run.
+
+    See :meth:`Strapdown.run_with_interval_sums`.
+
+    Attributes
+    ----------
+    sample : (E,) int array, the sample ``k`` that ends each interval (counted as in run)
+    sums : (E, SUMS_SIZE) array, the interval's sums (:mod:`rins_core._filter_kernels`)
+    q_m_n : (E, 4) array, attitude after sample ``k``
+    v_n : (E, 2) array, m/s, E N
+    latitude, longitude : (E,) arrays, rad
+    """
+
+    sample: IntArray
+    sums: Array
+    q_m_n: Array
+    v_n: Array
+    latitude: Array
+    longitude: Array
 
     def __len__(self) -> int:
         return int(self.sample.shape[0])
@@ -683,11 +715,19 @@ def strapdown_kernel(
     out_lon: Array,
     gimbal_rate_change: Array,
     coning_samples: int,
-) -> int:
+    sums_every: int,
+    sums_full: bool,
+    sums_acc: Array,
+    out_sums: Array,
+    out_epoch: Array,
+) -> tuple[int, int]:
     """
     Integrate ``N`` samples, updating ``state`` in place; record every ``output_every``-th.
 
-    One update per sample, the stages of the module docstring in turn.
+    One update per sample, the stages of the module docstring in turn; optionally (a Kalman
+    filter's time update) the interval sums of
+    :func:`rins_core._filter_kernels.accumulate_interval_sums`, written out every
+    ``sums_every`` samples with the state there.
 
     Parameters
     ----------
@@ -703,10 +743,17 @@ def strapdown_kernel(
     gimbal_rate_change : (N, 3) array, rad, the step of the gimbal rate in ``m`` at the
         start of each interval times ``dt`` (zero rows: no step); see the module docstring
     coning_samples : int, 2 or 3, the coning correction (:data:`CONING_SAMPLES`)
+    sums_every : int, 0: no interval sums; else the interval length in samples (an
+        interval ends after sample ``k`` with ``k % sums_every == 0``)
+    sums_full : bool, all sums or those of bias-only states
+    sums_acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
+    out_sums : (E, SUMS_SIZE) array, the sums of each interval completed
+    out_epoch : (E, 9) array, the state at each interval end: ``k``, ``q_m_n`` (4),
+        ``v_E``, ``v_N``, latitude, longitude
 
     Returns
     -------
-    int, the number of rows written
+    (int, int), the rows of the state outputs and of the interval sums written
     """
     height = state[HEIGHT]
     q_m_n = (state[QX], state[QY], state[QZ], state[QW])
@@ -722,6 +769,11 @@ def strapdown_kernel(
     gyro_bias = _triad_at(gyro_bias_increment, 0)
     accel_bias = _triad_at(accel_bias_increment, 0)
     n_out = 0
+    n_sums = 0
+    # The attitude before the next sample, and a scratch row, for the interval sums.
+    sums_C = np.empty((2, 9))
+    if sums_every > 0:
+        dcm_into(sums_C[0], q_m_n)
     for i in range(dtheta_m.shape[0]):
         k += 1
         # The gimbal rate steps at t_{k-1}: restate the previous increments at the new
@@ -751,6 +803,8 @@ def strapdown_kernel(
         phi = coning_rotation_vector(dtheta, dtheta_prev, dtheta_prev2,
                                      bool(coning_samples == 3 and k >= 3))
         q_m_n = attitude_update(q_m_n, phi, zeta)
+        if sums_every > 0:
+            accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dt, sums_full)
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
@@ -763,6 +817,16 @@ def strapdown_kernel(
             out_lat[n_out] = latitude
             out_lon[n_out] = longitude
             n_out += 1
+        if sums_every > 0 and k % sums_every == 0:
+            for m in range(SUMS_SIZE):
+                out_sums[n_sums, m] = sums_acc[m]
+                sums_acc[m] = 0.0
+            out_epoch[n_sums, 0] = k
+            out_epoch[n_sums, 1], out_epoch[n_sums, 2] = q_m_n[0], q_m_n[1]
+            out_epoch[n_sums, 3], out_epoch[n_sums, 4] = q_m_n[2], q_m_n[3]
+            out_epoch[n_sums, 5], out_epoch[n_sums, 6] = v_n[0], v_n[1]
+            out_epoch[n_sums, 7], out_epoch[n_sums, 8] = latitude, longitude
+            n_sums += 1
 
     state[QX], state[QY], state[QZ], state[QW] = q_m_n
     state[VE], state[VN], state[VU] = v_n
@@ -774,7 +838,7 @@ def strapdown_kernel(
     state[DELTA_LAT_PREV] = delta_lat_prev
     state[LAT_COMP], state[LON_COMP] = lat_comp, lon_comp
     state[SAMPLE] = float(k)
-    return n_out
+    return n_out, n_sums
 
 
 def _increments(value: ArrayLike, name: str) -> Array:
@@ -820,13 +884,9 @@ class Strapdown:
         self._coning_samples = CONING_SAMPLES[coning]
         self._rate_hz = float(rate_hz)
         self._dt = 1.0 / self._rate_hz
-        cal = calibration if calibration is not None else Calibration()
-        self._calibration = cal
-        gyro_matrix, accel_matrix = cal.inverse_matrices()
-        self._gyro_matrix = np.ascontiguousarray(gyro_matrix)
-        self._accel_matrix = np.ascontiguousarray(accel_matrix)
-        self._gyro_bias_increment = np.array(cal.gyro_bias * self._dt)
-        self._accel_bias_increment = np.array(cal.accel_bias * self._dt)
+        self.set_calibration(calibration if calibration is not None else Calibration())
+        # The running interval sums of run_with_interval_sums (untouched by run).
+        self._sums_acc = np.zeros(SUMS_SIZE)
         orthogonality = float(np.max(np.abs(initial.C_m_n @ initial.C_m_n.T - np.eye(3))))
         if orthogonality > 1e-9:
             raise StrapdownError(f'initial C_m_n: not orthonormal (max |C C^T - I| = '
@@ -861,11 +921,97 @@ class Strapdown:
         return self._state[Q].copy()
 
     @property
+    def finite(self) -> bool:
+        """Whether every number of the navigation state is finite (once not, none will be)."""
+        return bool(np.all(np.isfinite(self._state)))
+
+    @property
+    def v_n(self) -> Array:
+        """Current velocity ``v_n`` (m/s, E N U; a copy)."""
+        return self._state[V].copy()
+
+    @property
+    def latitude(self) -> float:
+        """Current latitude (rad)."""
+        return float(self._state[LAT])
+
+    @property
+    def longitude(self) -> float:
+        """Current longitude (rad)."""
+        return float(self._state[LON])
+
+    @property
     def state(self) -> NavState:
         """Current navigation state (after sample :attr:`sample`)."""
         s = self._state
         return NavState(C_m_n=dcm_from_quat(s[Q]), v_n=s[V].copy(), latitude=float(s[LAT]),
                         longitude=float(s[LON]), height=float(s[HEIGHT]))
+
+    def correct(
+        self, *, attitude_error_n: ArrayLike = (0.0, 0.0, 0.0),
+        velocity_error_n: ArrayLike = (0.0, 0.0, 0.0), latitude_error: float = 0.0,
+        longitude_error: float = 0.0,
+    ) -> None:
+        """
+        Remove estimated errors from the current state (a Kalman filter's feedback).
+
+        The errors are in the convention of :func:`perturbed_state` (navigation minus
+        truth, ``C_m_n_nav = exp(-[phi x]) C_m_n_true``), so the corrected state is
+        ``C_m_n <- exp([phi x]) C_m_n``, ``v_n <- v_n - dv`` (horizontal; ``v_U`` stays 0),
+        ``L <- L - dL``, ``lambda <- lambda - dlambda``. The previous increments and state
+        changes that the next sample's corrections use are kept: they describe the motion,
+        which the correction does not change.
+
+        Parameters
+        ----------
+        attitude_error_n : (3,) array, rad, ``phi`` E N U
+        velocity_error_n : (3,) array, m/s, E N U (U ignored)
+        latitude_error, longitude_error : float, rad
+        """
+        phi = np.asarray(attitude_error_n, dtype=np.float64)
+        dv = np.asarray(velocity_error_n, dtype=np.float64)
+        if phi.shape != (3,) or dv.shape != (3,) or not (
+                np.all(np.isfinite(phi)) and np.all(np.isfinite(dv))):
+            raise StrapdownError('attitude_error_n and velocity_error_n: expected 3 finite '
+                                 'numbers each')
+        for name, value in (('latitude_error', latitude_error),
+                            ('longitude_error', longitude_error)):
+            if not math.isfinite(float(value)):
+                raise StrapdownError(f'{name} = {value!r}: must be finite')
+        s = self._state
+        # Zero errors leave every bit as it is (no renormalisation, no summation step).
+        if np.any(phi):
+            # The kernel's stages on tuples: a few microseconds, at every filter update.
+            q = _quat_multiply(_quat_from_rotvec((float(phi[0]), float(phi[1]),
+                                                  float(phi[2]))),
+                               (float(s[QX]), float(s[QY]), float(s[QZ]), float(s[QW])))
+            norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+            s[QX], s[QY], s[QZ], s[QW] = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
+        s[VE] -= dv[0]
+        s[VN] -= dv[1]
+        # Through the compensated sums, so that their carried low-order parts stay valid.
+        for index, comp, delta in ((LAT, LAT_COMP, latitude_error),
+                                   (LON, LON_COMP, longitude_error)):
+            if float(delta) == 0.0:
+                continue
+            y = -float(delta) - s[comp]
+            t = s[index] + y
+            s[comp] = (t - s[index]) - y
+            s[index] = t
+
+    def set_calibration(self, calibration: Calibration) -> None:
+        """
+        Replace the known IMU errors removed from the next samples' increments.
+
+        A Kalman filter feeds its sensor-error estimates back through this (the filter's
+        residual bias added to the known bias, and so on).
+        """
+        gyro_matrix, accel_matrix = calibration.inverse_matrices()
+        self._calibration = calibration
+        self._gyro_matrix = np.ascontiguousarray(gyro_matrix)
+        self._accel_matrix = np.ascontiguousarray(accel_matrix)
+        self._gyro_bias_increment = np.array(calibration.gyro_bias * self._dt)
+        self._accel_bias_increment = np.array(calibration.accel_bias * self._dt)
 
     def run(
         self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, output_every: int = 1,
@@ -890,6 +1036,43 @@ class Strapdown:
         -------
         NavOutput, the recorded states (possibly none)
         """
+        dtheta, dv, every, steps = self._inputs(dtheta_m, dv_m, output_every,
+                                                gimbal_rate_change)
+        out, _ = self._run(dtheta, dv, every, steps, 0, False)
+        return out
+
+    def run_with_interval_sums(
+        self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, interval: int, full: bool,
+        output_every: int = 1, gimbal_rate_change: ArrayLike | None = None,
+    ) -> tuple[NavOutput, 'EpochSums']:
+        """
+        :meth:`run`, accumulating a Kalman filter's interval sums in the same pass.
+
+        The sums (:mod:`rins_core._filter_kernels`: ``integral C_m_n dt`` and the rate and
+        specific-force terms, from the attitude before and after every sample and the
+        compensated increments) run across calls; an interval ends after every sample
+        ``k`` with ``k % interval == 0`` (counted as in :meth:`run`), and its sums and the
+        state there are returned. The navigation itself is that of :meth:`run`, bit for bit.
+
+        Parameters
+        ----------
+        dtheta_m, dv_m, output_every, gimbal_rate_change : as :meth:`run`
+        interval : int >= 1, samples per interval
+        full : bool, all sums; False: those that bias-only states need
+
+        Returns
+        -------
+        NavOutput, the recorded states; EpochSums, the intervals completed
+        """
+        dtheta, dv, every, steps = self._inputs(dtheta_m, dv_m, output_every,
+                                                gimbal_rate_change)
+        if isinstance(interval, bool) or not isinstance(interval, int | np.integer) \
+                or interval < 1:
+            raise StrapdownError(f'interval = {interval!r}: allowed: an integer >= 1')
+        return self._run(dtheta, dv, every, steps, int(interval), bool(full))
+
+    def _inputs(self, dtheta_m: ArrayLike, dv_m: ArrayLike, output_every: int,
+                gimbal_rate_change: ArrayLike | None) -> tuple[Array, Array, int, Array]:
         dtheta = _increments(dtheta_m, 'dtheta_m')
         dv = _increments(dv_m, 'dv_m')
         if dtheta.shape != dv.shape:
@@ -898,7 +1081,6 @@ class Strapdown:
         if isinstance(output_every, bool) or not isinstance(output_every, int | np.integer) \
                 or output_every < 1:
             raise StrapdownError(f'output_every = {output_every!r}: allowed: an integer >= 1')
-        every = int(output_every)
         n = dtheta.shape[0]
         if gimbal_rate_change is None:
             steps = np.zeros((n, 3))
@@ -907,6 +1089,11 @@ class Strapdown:
             if steps.shape != (n, 3):
                 raise StrapdownError(f'gimbal_rate_change: expected shape ({n}, 3), got '
                                      f'{steps.shape}')
+        return dtheta, dv, int(output_every), steps
+
+    def _run(self, dtheta: Array, dv: Array, every: int, steps: Array, sums_every: int,
+             sums_full: bool) -> tuple[NavOutput, 'EpochSums']:
+        n = dtheta.shape[0]
         k0 = self.sample
         m = (k0 + n) // every - k0 // every
         out_sample = np.empty(m, dtype=np.int64)
@@ -914,14 +1101,22 @@ class Strapdown:
         out_v = np.empty((m, 3))
         out_lat = np.empty(m)
         out_lon = np.empty(m)
-        written = strapdown_kernel(
+        e = (k0 + n) // sums_every - k0 // sums_every if sums_every else 0
+        out_sums = np.empty((e, SUMS_SIZE))
+        out_epoch = np.empty((e, 9))
+        written, sums_written = strapdown_kernel(
             self._state, self._gyro_matrix, self._gyro_bias_increment, self._accel_matrix,
             self._accel_bias_increment, self._dt, dtheta, dv, every,
             out_sample, out_q, out_v, out_lat, out_lon, steps, self._coning_samples,
+            sums_every, sums_full, self._sums_acc, out_sums, out_epoch,
         )
-        assert written == m
-        return NavOutput(
+        assert written == m and sums_written == e
+        nav = NavOutput(
             sample=out_sample, time=out_sample / self._rate_hz, q_m_n=out_q, v_n=out_v,
             latitude=out_lat, longitude=out_lon,
             height=np.full(m, self._state[HEIGHT]),
         )
+        sums = EpochSums(sample=out_epoch[:, 0].astype(np.int64), sums=out_sums,
+                         q_m_n=out_epoch[:, 1:5], v_n=out_epoch[:, 5:7],
+                         latitude=out_epoch[:, 7], longitude=out_epoch[:, 8])
+        return nav, sums

@@ -1,0 +1,470 @@
+"""
+Compiled kernels of the error-state filter: interval sums, error dynamics, time update.
+
+The one implementation of these steps (:mod:`rins_core.ins_filter` wraps them for single
+calls): a 72 h run has 259200 filter epochs, so the per-epoch work has to run compiled and
+many epochs per call. See :mod:`rins_core.ins_filter` for the equations.
+
+Flat layouts
+------------
+Interval sums, one row of ``SUMS_SIZE`` numbers: ``integral C_m_n dt`` (9, row-major),
+``integral C_m_n[a, i] w_m[j] dt`` (27, index ``9 + 9 a + 3 i + j``) and
+``integral C_m_n[a, i] f_m[j] dt`` (27, index ``36 + 9 a + 3 i + j``).
+
+Sensor-error states (after the ``NAV_SIZE`` navigation states), one row per state:
+``triad`` (0 gyro, 1 accelerometer), ``term_i`` and ``term_j`` (one column per pair the
+state acts through; ``i = -1`` marks an unused column, ``j = -1`` a bias) and the state's
+random-walk density.
+"""
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rins_core._jit import jit
+from rins_core.earth import OMEGA_IE, radii_kernel
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+SUMS_SIZE = 63
+SUM_C = 0
+SUM_C_DTHETA = 9
+SUM_C_DV = 36
+NAV_STATES = 7
+
+
+@jit
+def dcm_into(C: Array, q: tuple[float, float, float, float]) -> None:
+    """Write the row-major ``C_m_n`` of the unit quaternion ``(x, y, z, w)`` into ``C[:9]``."""
+    x, y, z, w = q
+    C[0] = 1.0 - 2.0 * (y * y + z * z)
+    C[1] = 2.0 * (x * y - z * w)
+    C[2] = 2.0 * (x * z + y * w)
+    C[3] = 2.0 * (x * y + z * w)
+    C[4] = 1.0 - 2.0 * (x * x + z * z)
+    C[5] = 2.0 * (y * z - x * w)
+    C[6] = 2.0 * (x * z - y * w)
+    C[7] = 2.0 * (y * z + x * w)
+    C[8] = 1.0 - 2.0 * (x * x + y * y)
+
+
+@jit
+def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, float, float],
+                             dtheta: tuple[float, float, float], dv: tuple[float, float, float],
+                             dt: float, full: bool) -> None:
+    """
+    Add one sample to the interval sums ``acc`` (the stage the strapdown kernel runs).
+
+    The sample's increments are referred to the mean of the attitudes at its two ends
+    (midpoint rule, second order as the strapdown).
+
+    Parameters
+    ----------
+    acc : (SUMS_SIZE,) array, updated in place
+    C : (2, 9) scratch array; row 0 holds ``C_m_n`` before the sample (row-major, from
+        :func:`dcm_into`) and is replaced by the one after it
+    q_new : ``q_m_n`` after the sample, ``(x, y, z, w)``
+    dtheta, dv : the sample's (compensated) increments in ``m``, rad and m/s
+    dt : float, s
+    full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
+        the specific-force sums (all that bias-only states need), the rest left as they are
+    """
+    before = C[0]
+    mid = C[1]
+    dcm_into(mid, q_new)
+    for m in range(9):
+        after = mid[m]
+        mid[m] = 0.5 * (before[m] + after)
+        before[m] = after
+        acc[SUM_C + m] += mid[m] * dt
+    t0, t1, t2 = dtheta
+    v0, v1, v2 = dv
+    if full:
+        for m in range(9):
+            c = mid[m]
+            acc[SUM_C_DTHETA + 3 * m] += c * t0
+            acc[SUM_C_DTHETA + 3 * m + 1] += c * t1
+            acc[SUM_C_DTHETA + 3 * m + 2] += c * t2
+            acc[SUM_C_DV + 3 * m] += c * v0
+            acc[SUM_C_DV + 3 * m + 1] += c * v1
+            acc[SUM_C_DV + 3 * m + 2] += c * v2
+    else:
+        for a in range(3):
+            acc[SUM_C_DV + 9 * a] += mid[3 * a] * v0
+            acc[SUM_C_DV + 9 * a + 4] += mid[3 * a + 1] * v1
+            acc[SUM_C_DV + 9 * a + 8] += mid[3 * a + 2] * v2
+
+
+@jit
+def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array, dt: float,
+                         position: int, interval: int, acc: Array, out: Array,
+                         full: bool) -> int:
+    """
+    :func:`accumulate_interval_sums` over ``N`` samples of given attitudes.
+
+    Parameters
+    ----------
+    q_start : (4,) array, ``q_m_n`` before the first sample
+    q : (N, 4) array, ``q_m_n`` after each sample
+    dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s)
+    dt : float, s
+    position : int, samples of the current interval already in ``acc`` (0 .. interval-1)
+    interval : int, samples per interval
+    acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
+    out : (E, SUMS_SIZE) array, the sums of each interval completed here
+    full : bool, as :func:`accumulate_interval_sums`
+
+    Returns
+    -------
+    int, rows written (completed intervals)
+    """
+    written = 0
+    C = np.empty((2, 9))
+    dcm_into(C[0], (q_start[0], q_start[1], q_start[2], q_start[3]))
+    for k in range(q.shape[0]):
+        accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]),
+                                 (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2]),
+                                 (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2]), dt, full)
+        position += 1
+        if position == interval:
+            for m in range(SUMS_SIZE):
+                out[written, m] = acc[m]
+                acc[m] = 0.0
+            written += 1
+            position = 0
+    return written
+
+
+@jit
+def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, height: float,
+                          v_e: float, v_north: float, triad: IntArray, term_i: IntArray,
+                          term_j: IntArray) -> None:
+    """
+    Fill ``A = integral F dt``; see :mod:`rins_core.ins_filter`.
+
+    Writes the same entries every call (the others must be zero, as in a fresh array).
+
+    Parameters
+    ----------
+    A : (n, n) array
+    sums : (SUMS_SIZE,) array, the interval sums
+    T : float, s, interval duration
+    latitude, height : rad, m; v_e, v_north : m/s, the navigation state (slow terms)
+    triad : (n - 7,) int array; term_i, term_j : (n - 7, pairs) int arrays, the
+        sensor-error states
+    """
+    R_M, R_N = radii_kernel(latitude)
+    rm = R_M + height
+    rn = R_N + height
+    s = math.sin(latitude)
+    c = math.cos(latitude)
+    t = s / c
+    w0 = -v_north / rm
+    w1 = OMEGA_IE * c + v_e / rn
+    w2 = OMEGA_IE * s + v_e * t / rn
+    # -[w_in x] T
+    A[0, 1] = w2 * T
+    A[0, 2] = -w1 * T
+    A[1, 0] = -w2 * T
+    A[1, 2] = w0 * T
+    A[2, 0] = w1 * T
+    A[2, 1] = -w0 * T
+    # delta w_in_n from the velocity and latitude errors.
+    A[0, 4] = -T / rm
+    A[1, 3] = T / rn
+    A[2, 3] = t * T / rn
+    A[1, 5] = -OMEGA_IE * s * T
+    A[2, 5] = (OMEGA_IE * c + v_e / (c * c * rn)) * T
+    # f_n x phi with integral f_n dt, horizontal rows.
+    f0 = sums[SUM_C_DV + 0] + sums[SUM_C_DV + 4] + sums[SUM_C_DV + 8]
+    f1 = sums[SUM_C_DV + 9] + sums[SUM_C_DV + 13] + sums[SUM_C_DV + 17]
+    f2 = sums[SUM_C_DV + 18] + sums[SUM_C_DV + 22] + sums[SUM_C_DV + 26]
+    A[3, 1] = -f2
+    A[3, 2] = f1
+    A[4, 0] = f2
+    A[4, 2] = -f0
+    # Coriolis: -(2 w_ie + w_en) x dv - (2 dw_ie + dw_en) x v, horizontal (as the strapdown).
+    a_up = 2.0 * OMEGA_IE * s + v_e * t / rn
+    d_aup_dlat = 2.0 * OMEGA_IE * c + v_e / (c * c * rn)
+    A[3, 3] = v_north * t / rn * T
+    A[3, 4] = a_up * T
+    A[3, 5] = v_north * d_aup_dlat * T
+    A[4, 3] = (-a_up - v_e * t / rn) * T
+    A[4, 5] = -v_e * d_aup_dlat * T
+    A[5, 4] = T / rm
+    A[6, 3] = T / (rn * c)
+    A[6, 5] = v_e * t / (rn * c) * T
+    for m in range(triad.shape[0]):
+        col = NAV_STATES + m
+        for a in range(5):
+            A[a, col] = 0.0
+        for p in range(term_i.shape[1]):
+            i = term_i[m, p]
+            j = term_j[m, p]
+            if i < 0:
+                continue
+            for a in range(3):
+                if j < 0:
+                    effect = sums[SUM_C + 3 * a + i]
+                elif triad[m] == 0:
+                    effect = sums[SUM_C_DTHETA + 9 * a + 3 * i + j]
+                else:
+                    effect = sums[SUM_C_DV + 9 * a + 3 * i + j]
+                if triad[m] == 0:
+                    A[a, col] -= effect
+                elif a < 2:
+                    A[3 + a, col] += effect
+
+
+@jit
+def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel_vrw: Array,
+                         random_walk: Array) -> None:
+    """
+    Fill the continuous noise covariance ``G Q G^T`` (the entries it does not write zero).
+
+    The interval mean of ``C_m_n diag(N^2) C_m_n^T``. Its isotropic part, the mean ``N^2``
+    of the three axes, is that times ``I`` exactly; the rest (axes with different noise)
+    uses the interval mean ``C = integral C_m_n dt / T``, which a turning IMU shrinks by
+    about ``1 - a^2 / 6`` for a turn ``a`` per interval (0.1 rad at 6 deg/s and 1 s).
+    """
+    g_mean = (gyro_arw[0]**2 + gyro_arw[1]**2 + gyro_arw[2]**2) / 3.0
+    v_mean = (accel_vrw[0]**2 + accel_vrw[1]**2 + accel_vrw[2]**2) / 3.0
+    for a in range(3):
+        for b in range(3):
+            g = g_mean if a == b else 0.0
+            v = v_mean if a == b else 0.0
+            for i in range(3):
+                cc = sums[SUM_C + 3 * a + i] * sums[SUM_C + 3 * b + i] / (T * T)
+                g += cc * (gyro_arw[i] * gyro_arw[i] - g_mean)
+                v += cc * (accel_vrw[i] * accel_vrw[i] - v_mean)
+            Q[a, b] = g
+            if a < 2 and b < 2:
+                Q[3 + a, 3 + b] = v
+    for m in range(random_walk.shape[0]):
+        Q[NAV_STATES + m, NAV_STATES + m] = random_walk[m] * random_walk[m]
+
+
+@jit
+def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> None:
+    """
+    ``Phi = I + A + A^2 / 2``; ``P <- Phi P Phi^T + (Phi Q Phi^T + Q) T / 2``, symmetrised.
+
+    Written for the filter's structure: the sensor-error states are random constants or
+    random walks, so the rows of ``A`` below the ``NAV_STATES`` navigation states are zero
+    and ``Phi = [[Phi_nn, Phi_ns], [0, I]]`` with ``Phi_nn = I + A_nn + A_nn^2 / 2``,
+    ``Phi_ns = A_ns + A_nn A_ns / 2``, and ``Q`` has a navigation block and a diagonal.
+    With ``M = P + Q T / 2``: ``P_nn <- (Phi M)_nn Phi_nn^T + (Phi M)_ns Phi_ns^T +
+    Q_nn T / 2``, ``P_ns <- (Phi M)_ns``, ``P_ss <- P_ss + Q_ss T``: some ``7 n^2``
+    multiplications instead of the dense ``3 n^3``.
+
+    Parameters
+    ----------
+    P : (n, n) array, updated in place
+    A : (n, n) array, only its first ``NAV_STATES`` rows are read
+    Q : (n, n) array, only its navigation block and diagonal are read
+    T : float, s
+    work : (2 NAV_STATES, n) scratch array
+    """
+    n = P.shape[0]
+    r = NAV_STATES
+    h = 0.5 * T
+    Phi = work[:r]
+    PM = work[r:]
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(r):
+                acc += A[i, k] * A[k, j]
+            Phi[i, j] = A[i, j] + 0.5 * acc
+        Phi[i, i] += 1.0
+    # M = P + Q T / 2 where Q is non-zero: the navigation block and the diagonal.
+    for i in range(r):
+        for j in range(r):
+            P[i, j] += h * Q[i, j]
+    for i in range(r, n):
+        P[i, i] += h * Q[i, i]
+    # (Phi M) over the navigation rows.
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += Phi[i, k] * P[k, j]
+            PM[i, j] = acc
+    # P_nn = (Phi M) Phi^T over the navigation columns, plus Q_nn T / 2, symmetrised.
+    for i in range(r):
+        for j in range(i, r):
+            a = 0.0
+            b = 0.0
+            for k in range(n):
+                a += PM[i, k] * Phi[j, k]
+                b += PM[j, k] * Phi[i, k]
+            value = 0.5 * (a + b) + h * Q[i, j]
+            P[i, j] = value
+            P[j, i] = value
+    # P_ns = (Phi M)_ns (the sensor rows of Phi are [0 I]); P_ss gains the second Q T / 2.
+    for i in range(r):
+        for j in range(r, n):
+            P[i, j] = PM[i, j]
+            P[j, i] = PM[i, j]
+    for i in range(r, n):
+        P[i, i] += h * Q[i, i]
+
+
+@jit
+def propagate_epochs_kernel(
+    P: Array, sums: Array, latitude: Array, v_e: Array, v_north: Array, height: float,
+    T: float, triad: IntArray, term_i: IntArray, term_j: IntArray, gyro_arw: Array,
+    accel_vrw: Array, random_walk: Array, out_sigma: Array,
+) -> None:
+    """
+    Time updates of ``P`` over ``E`` consecutive intervals; the sigma after each.
+
+    Parameters
+    ----------
+    P : (n, n) array, updated in place
+    sums : (E, SUMS_SIZE) array, each interval's sums
+    latitude, v_e, v_north : (E,) arrays, navigation state at each interval's end
+    height : float, m
+    T : float, s, interval duration
+    triad, term_i, term_j, random_walk : the sensor-error states
+    gyro_arw, accel_vrw : (3,) arrays, process noise
+    out_sigma : (E, n) array, ``sqrt(diag P)`` after each update
+    """
+    n = P.shape[0]
+    A = np.zeros((n, n))
+    Q = np.zeros((n, n))
+    work = np.empty((2 * NAV_STATES, n))
+    for e in range(sums.shape[0]):
+        # Every entry the kernels write is rewritten each time; the rest stays zero.
+        error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
+                              term_i, term_j)
+        process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, random_walk)
+        propagate_kernel(P, A, Q, T, work)
+        for r in range(n):
+            out_sigma[e, r] = math.sqrt(max(P[r, r], 0.0))
+
+
+@jit
+def _transition_rows(A: Array, Phi: Array) -> None:
+    """The navigation rows of ``Phi = I + A + A^2 / 2`` (the sensor rows of ``A`` are zero)."""
+    n = A.shape[0]
+    r = NAV_STATES
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(r):
+                acc += A[i, k] * A[k, j]
+            Phi[i, j] = A[i, j] + 0.5 * acc
+        Phi[i, i] += 1.0
+
+
+@jit
+def propagate_grouped_kernel(
+    P: Array, M: Array, Q_acc: Array, sums: Array, latitude: Array, v_e: Array,
+    v_north: Array, height: float, T: float, triad: IntArray, term_i: IntArray,
+    term_j: IntArray, gyro_arw: Array, accel_vrw: Array, apply: Array, out_sigma: Array,
+) -> None:
+    """
+    Time updates over ``E`` intervals with the covariance updated only where ``apply`` says.
+
+    For sensor-error states that are random constants (no random walk): between the epochs
+    that need ``P`` the transitions are multiplied into ``M`` (``M <- Phi M``, its sensor
+    rows stay ``[0 I]``) and the discretised noise into ``Q_acc`` (``Q_acc <- Phi Q_acc
+    Phi^T + Q_d``, which stays in the navigation block); at an applying epoch
+    ``P <- M P M^T + Q_acc`` and both restart. This is the recursion ``P <- Phi P Phi^T +
+    Q_d`` of :func:`propagate_kernel` regrouped (equal to round-off), at a fraction of its
+    cost: the product of two transitions costs about ``2 * 7^2 n`` multiplications, a
+    propagation of ``P`` about ``7 n^2``.
+
+    Parameters
+    ----------
+    P : (n, n) array, updated in place at the applying epochs
+    M : (NAV_STATES, n) array, the navigation rows of the transition accumulated since ``P``
+        was last updated (identity to start), carried between calls
+    Q_acc : (NAV_STATES, NAV_STATES) array, the noise accumulated likewise (zero to start)
+    sums, latitude, v_e, v_north, height, T, triad, term_i, term_j, gyro_arw, accel_vrw :
+        as :func:`propagate_epochs_kernel`
+    apply : (E,) array of 0/1, update ``P`` after this interval
+    out_sigma : (E, n) array, ``sqrt(diag P)`` after each applying interval (other rows
+        are left as they are)
+    """
+    n = P.shape[0]
+    r = NAV_STATES
+    A = np.zeros((n, n))
+    Q = np.zeros((n, n))
+    Phi = np.empty((r, n))
+    new_M = np.empty((r, n))
+    X = np.empty((r, r))
+    no_walk = np.zeros(n - r)
+    h = 0.5 * T
+    for e in range(sums.shape[0]):
+        error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
+                              term_i, term_j)
+        process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, no_walk)
+        _transition_rows(A, Phi)
+        # M <- Phi M: [Phi_nn M_nn, Phi_nn M_ns + Phi_ns].
+        for i in range(r):
+            for j in range(n):
+                acc = 0.0
+                for k in range(r):
+                    acc += Phi[i, k] * M[k, j]
+                new_M[i, j] = acc + (Phi[i, j] if j >= r else 0.0)
+        for i in range(r):
+            for j in range(n):
+                M[i, j] = new_M[i, j]
+        # Q_acc <- Phi_nn (Q_acc + Q T / 2) Phi_nn^T + Q T / 2.
+        for i in range(r):
+            for j in range(r):
+                acc = 0.0
+                for k in range(r):
+                    acc += Phi[i, k] * (Q_acc[k, j] + h * Q[k, j])
+                X[i, j] = acc
+        for i in range(r):
+            for j in range(i, r):
+                a = 0.0
+                b = 0.0
+                for k in range(r):
+                    a += X[i, k] * Phi[j, k]
+                    b += X[j, k] * Phi[i, k]
+                value = 0.5 * (a + b) + h * Q[i, j]
+                Q_acc[i, j] = value
+                Q_acc[j, i] = value
+        if apply[e]:
+            _apply_transition(P, M, Q_acc)
+            for i in range(r):
+                for j in range(n):
+                    M[i, j] = 1.0 if i == j else 0.0
+                for j in range(r):
+                    Q_acc[i, j] = 0.0
+            for i in range(n):
+                out_sigma[e, i] = math.sqrt(max(P[i, i], 0.0))
+
+
+@jit
+def _apply_transition(P: Array, M: Array, Q_acc: Array) -> None:
+    """``P <- M P M^T + Q_acc``, ``M = [[M_nn, M_ns], [0, I]]``, ``Q_acc`` in the nn block."""
+    n = P.shape[0]
+    r = NAV_STATES
+    PM = np.empty((r, n))
+    for i in range(r):
+        for j in range(n):
+            acc = 0.0
+            for k in range(n):
+                acc += M[i, k] * P[k, j]
+            PM[i, j] = acc
+    for i in range(r):
+        for j in range(i, r):
+            a = 0.0
+            b = 0.0
+            for k in range(n):
+                a += PM[i, k] * M[j, k]
+                b += PM[j, k] * M[i, k]
+            value = 0.5 * (a + b) + Q_acc[i, j]
+            P[i, j] = value
+            P[j, i] = value
+    for i in range(r):
+        for j in range(r, n):
+            P[i, j] = PM[i, j]
+            P[j, i] = PM[i, j]
