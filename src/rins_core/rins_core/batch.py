@@ -6,9 +6,17 @@ the IMU error injector, :class:`~rins_core.strapdown.Strapdown`, the turntable's
 model and :mod:`rins_core.compensation`) are stepped chunk by chunk, so memory stays bounded
 however long the run and the result does not depend on the chunk size. Every
 ``output_every`` samples the navigation solution, the truth and the errors are recorded.
+
+A chunk is made in two stages: :meth:`BatchRun.measure` (the truth and the IMU errors:
+what the IMU simulator publishes) and :meth:`BatchRun.navigate` (the encoder readings, the
+navigator and the error figures). They take about the same time.
+The second needs nothing of the first but its arrays, so with ``threads`` the next chunk is
+measured in another thread while this one is navigated (:func:`rins_core.pipeline.run_ahead`;
+both stages' kernels release the GIL); each stage runs the same operations in the same
+order either way, so the results are the same bits.
 """
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 import math
 import time
@@ -27,9 +35,10 @@ from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.filter_nav import VELOCITY_B, FilterNavigator, FilterSettings
 from rins_core.filter_track import FilterTrack, concatenate_tracks, track_from_records
 from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
-from rins_core.imu_truth import TruthGenerator
+from rins_core.imu_truth import TruthChunk, TruthGenerator
 from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
 from rins_core.params import ConfigError
+from rins_core.pipeline import run_ahead
 from rins_core.strapdown import Calibration, NavOutput, NavState, Strapdown
 from rins_core.trajectory import Scenario
 from rins_core.turntable import C_p_b, Turntable
@@ -164,6 +173,26 @@ class OutputChunk:
     joint_beta_rate: Array | None = None
 
 
+@dataclass(frozen=True)
+class Measurements:
+    """
+    What :meth:`BatchRun.measure` hands to :meth:`BatchRun.navigate`: samples ``k0+1..k1``.
+
+    Attributes
+    ----------
+    k0, k1 : the chunk is the intervals ending at samples ``k0 + 1 .. k1``
+    dtheta_m, dv_m : (N, 3) measured increments (rad, m/s): the truth with the IMU errors
+    alpha, beta : (N,) true gimbal angles at ``t_k`` (rad), for the encoder readings
+    """
+
+    k0: int
+    k1: int
+    dtheta_m: Array
+    dv_m: Array
+    alpha: Array
+    beta: Array
+
+
 def concatenate_errors(parts: list[ErrorSeries]) -> ErrorSeries:
     """One :class:`ErrorSeries` from consecutive pieces."""
     names = ('attitude', 'heading', 'pitch', 'roll', 'velocity', 'latitude', 'longitude',
@@ -205,22 +234,73 @@ def initial_state(config: RunConfig, encoder_alpha0: float, encoder_beta0: float
                                     C_m_p=config.C_m_p)
 
 
+def same_truth(a: RunConfig, b: RunConfig) -> bool:
+    """
+    Whether two runs have the same true IMU increments: scenario, gimbals, mounting, rate.
+
+    Seeds, IMU errors, calibration, encoder noise, duration and outputs may differ.
+    """
+    return (a.scenario == b.scenario and a.turntable.scheme == b.turntable.scheme
+            and a.turntable.imperfections.nonorthogonality
+            == b.turntable.imperfections.nonorthogonality
+            and np.array_equal(a.C_m_p, b.C_m_p) and a.rate_hz == b.rate_hz)
+
+
+class SharedTruth:
+    """
+    One truth stream for the runs of a group (:func:`same_truth`): each chunk made once.
+
+    The runs of :func:`run_batch_group` ask for the same chunks one after the other; the
+    last one is kept. The truth depends on the samples alone, so every run gets the bits
+    its own generator would give.
+    """
+
+    def __init__(self, config: RunConfig) -> None:
+        self.config = config
+        self._generator = TruthGenerator(config.scenario, config.turntable, config.C_m_p,
+                                         config.rate_hz)
+        self._last: tuple[tuple[int, int], TruthChunk] | None = None
+        self.computed = 0
+        """Chunks computed (the others were shared)."""
+
+    def increments(self, k0: int, k1: int) -> TruthChunk:
+        """:meth:`TruthGenerator.increments`, once per chunk for the whole group."""
+        if self._last is None or self._last[0] != (k0, k1):
+            self._last = ((k0, k1), self._generator.increments(k0, k1))
+            self.computed += 1
+        return self._last[1]
+
+
 class BatchRun:
     """
     A run in progress: call :meth:`advance` until :attr:`done`, or iterate :meth:`chunks`.
+
+    :meth:`advance` is :meth:`measure` then :meth:`navigate`; the two may be called
+    separately (and from two threads, each stage from one) as long as every measured chunk
+    is navigated in order.
 
     Parameters
     ----------
     config : RunConfig
     keep_imu : bool, return the measured increments of every sample (for bags of
         ``/imu/data_raw``); costs memory per chunk only.
+    truth : SharedTruth of a group of runs with this one's truth (default: its own)
+
+    Raises
+    ------
+    ConfigError
+        A shared truth of another scenario, gimbals, mounting or rate.
     """
 
-    def __init__(self, config: RunConfig, *, keep_imu: bool = False) -> None:
+    def __init__(self, config: RunConfig, *, keep_imu: bool = False,
+                 truth: SharedTruth | None = None) -> None:
         self.config = config
         self._keep_imu = keep_imu
-        self._truth = TruthGenerator(config.scenario, config.turntable, config.C_m_p,
-                                     config.rate_hz)
+        if truth is not None and not same_truth(truth.config, config):
+            raise ConfigError(f'{config.label or "run"}: the shared truth is of another '
+                              'scenario, turntable, mounting or rate')
+        self._truth: TruthGenerator | SharedTruth = truth if truth is not None else \
+            TruthGenerator(config.scenario, config.turntable, config.C_m_p, config.rate_hz)
         self._injector = ImuErrorInjector(config.errors, config.rate_hz, seed=config.seed)
         # The encoder noise stream starts with sample 0, as the turntable node publishes it.
         self._encoder_rng = np.random.default_rng(config.encoder_seed)
@@ -244,6 +324,7 @@ class BatchRun:
         self._rate_steps = GimbalRateSteps(config.C_m_p, config.rate_hz)
         self._beta_enc_last = float(beta0)
         self._k = 0
+        self._measured_k = 0
 
     @property
     def samples_done(self) -> int:
@@ -257,14 +338,35 @@ class BatchRun:
 
     def advance(self, n: int = DEFAULT_CHUNK) -> OutputChunk:
         """Integrate the next ``n`` samples (fewer at the end) and return their outputs."""
+        return self.navigate(self.measure(n))
+
+    @property
+    def measured_all(self) -> bool:
+        """True once every sample of the run is measured."""
+        return self._measured_k >= self.config.n_samples
+
+    def measure(self, n: int = DEFAULT_CHUNK) -> Measurements:
+        """The truth and the IMU's readings of the next ``n`` samples (fewer at the end)."""
         cfg = self.config
-        k0 = self._k
+        k0 = self._measured_k
         k1 = min(k0 + n, cfg.n_samples)
         truth = self._truth.increments(k0, k1)
         dtheta_m, dv_m = self._injector.apply(truth.dtheta_m, truth.dv_m)
+        self._measured_k = k1
+        return Measurements(k0=k0, k1=k1, dtheta_m=dtheta_m, dv_m=dv_m, alpha=truth.alpha,
+                            beta=truth.beta)
+
+    def navigate(self, m: Measurements) -> OutputChunk:
+        """Navigate measured samples (the next ones: chunks in order) and return the outputs."""
+        if m.k0 != self._k:
+            raise ValueError(f'measurements of samples {m.k0 + 1}..{m.k1}: the navigation is '
+                             f'at sample {self._k}; chunks must be navigated in order')
+        cfg = self.config
+        k0, k1 = m.k0, m.k1
+        dtheta_m, dv_m = m.dtheta_m, m.dv_m
         # Encoder readings of every sample are drawn (as the turntable node does), so the
         # noise stream is the same whatever the output rate; only the recorded ones are used.
-        alpha_enc, beta_enc = cfg.turntable.encoder_readings(truth.alpha, truth.beta,
+        alpha_enc, beta_enc = cfg.turntable.encoder_readings(m.alpha, m.beta,
                                                              self._encoder_rng)
         # Joint states at the ticks t_k0 .. t_k1 (what the turntable node publishes): those
         # at the interval starts give the gimbal rate steps.
@@ -373,17 +475,32 @@ class BatchRun:
             C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors)
         return nav, track
 
-    def chunks(self, n: int = DEFAULT_CHUNK) -> Iterator[OutputChunk]:
-        """Advance chunk by chunk until done."""
-        while not self.done:
-            yield self.advance(n)
+    def chunks(self, n: int = DEFAULT_CHUNK, *, threads: bool = False
+               ) -> Iterator[OutputChunk]:
+        """
+        Advance chunk by chunk until done.
+
+        With ``threads`` the next chunk is measured in another thread while this one is
+        navigated (the same bits; about twice as fast when a second core is free).
+        """
+        if not threads:
+            while not self.done:
+                yield self.advance(n)
+            return
+
+        def measured() -> Iterator[Measurements]:
+            while not self.measured_all:
+                yield self.measure(n)
+
+        for m in run_ahead(measured(), name='truth and IMU errors', depth=1):
+            yield self.navigate(m)
 
 
 def run_batch(
     config: RunConfig, *, chunk: int = DEFAULT_CHUNK,
     on_chunk: Callable[[OutputChunk], None] | None = None,
     on_progress: Callable[[int, int], None] | None = None,
-    keep_imu: bool = False,
+    keep_imu: bool = False, threads: bool = False,
 ) -> RunResult:
     """
     Run a whole simulation and collect the error series at the output samples.
@@ -395,22 +512,73 @@ def run_batch(
     on_chunk : called with every :class:`OutputChunk` (e.g. to write a bag)
     on_progress : called with (samples done, samples total) after every chunk
     keep_imu : pass the measured increments of every sample to ``on_chunk``
+    threads : measure the next chunk in another thread while navigating this one (the same
+        result; faster when a second core is free)
     """
     start = time.perf_counter()
     run = BatchRun(config, keep_imu=keep_imu)
-    times: list[Array] = []
-    parts: list[ErrorSeries] = []
-    tracks: list[FilterTrack] = []
-    for out in run.chunks(chunk):
-        times.append(out.time)
-        parts.append(out.errors)
-        if out.filter_track is not None:
-            tracks.append(out.filter_track)
+    collected = _Collected()
+    for out in run.chunks(chunk, threads=threads):
+        collected.add(out)
         if on_chunk is not None:
             on_chunk(out)
         if on_progress is not None:
             on_progress(run.samples_done, config.n_samples)
-    return RunResult(config=config, time=np.concatenate(times),
-                     errors=concatenate_errors(parts), samples=run.samples_done,
-                     wall_s=time.perf_counter() - start,
-                     filter_track=concatenate_tracks(tracks) if tracks else None)
+    return collected.result(config, run.samples_done, time.perf_counter() - start)
+
+
+class _Collected:
+    """The error series of a run's chunks, as they come."""
+
+    def __init__(self) -> None:
+        self.times: list[Array] = []
+        self.parts: list[ErrorSeries] = []
+        self.tracks: list[FilterTrack] = []
+
+    def add(self, out: OutputChunk) -> None:
+        self.times.append(out.time)
+        self.parts.append(out.errors)
+        if out.filter_track is not None:
+            self.tracks.append(out.filter_track)
+
+    def result(self, config: RunConfig, samples: int, wall_s: float) -> RunResult:
+        return RunResult(config=config, time=np.concatenate(self.times),
+                         errors=concatenate_errors(self.parts), samples=samples,
+                         wall_s=wall_s, filter_track=concatenate_tracks(self.tracks)
+                         if self.tracks else None)
+
+
+def run_batch_group(configs: Sequence[RunConfig], *, chunk: int = DEFAULT_CHUNK
+                    ) -> list[RunResult | Exception]:
+    """
+    Runs with one truth (:func:`same_truth`; seeds and errors differ), stepped together.
+
+    Each chunk of the truth is computed once and used by every run, so the runs cost their
+    errors and navigation only; each result is bit for bit :func:`run_batch` of its
+    configuration. A run that fails (:class:`NonFiniteError`) is returned as its error, and
+    the others go on. ``wall_s`` of each is the group's wall time over its runs.
+
+    Raises
+    ------
+    ConfigError
+        If the configurations do not share their truth, or none is given.
+    """
+    if not configs:
+        raise ConfigError('run_batch_group: allowed: at least one configuration')
+    shared = SharedTruth(configs[0])
+    start = time.perf_counter()
+    runs = [BatchRun(c, truth=shared) for c in configs]
+    collected = [_Collected() for _ in configs]
+    failed: dict[int, Exception] = {}
+    while True:
+        active = [i for i, run in enumerate(runs) if i not in failed and not run.done]
+        if not active:
+            break
+        for i in active:
+            try:
+                collected[i].add(runs[i].advance(chunk))
+            except NonFiniteError as exc:
+                failed[i] = exc
+    wall_s = (time.perf_counter() - start) / len(configs)
+    return [failed[i] if i in failed else collected[i].result(c, runs[i].samples_done, wall_s)
+            for i, c in enumerate(configs)]

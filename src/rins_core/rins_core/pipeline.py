@@ -1,0 +1,142 @@
+"""
+Stages of a pipeline in threads of their own, beside the caller's (both cores on one run).
+
+The compiled kernels release the GIL (:mod:`rins_core._jit`), and so do numpy's bulk
+operations, its random generators and zstd: a stage in another thread takes the other
+core's share while the caller computes. Each stage keeps the order of its items and runs
+the same operations on them as the caller would, so the results are the same bits.
+
+- :func:`run_ahead`: iterate a producer in a thread, a bounded number of items ahead of the
+  consumer (the truth and errors of the next chunk while the caller navigates this one);
+- :class:`BackgroundWorker`: hand items to a consumer in a thread (a bag written while the
+  run goes on).
+
+A failure in a stage is raised in the caller, never lost.
+"""
+
+from collections.abc import Callable, Iterable, Iterator
+import queue
+import threading
+from typing import Any, TypeVar
+
+T = TypeVar('T')
+
+_ITEM, _END, _ERROR = 'item', 'end', 'error'
+_STOP = object()
+_POLL_S = 0.05
+"""How often a stage blocked on a full queue looks whether the consumer has gone."""
+
+
+def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Iterator[T]:
+    """
+    The items of ``items``, computed in a thread at most ``depth`` items ahead of the caller.
+
+    Parameters
+    ----------
+    items : the producer (an iterator whose work is done in the thread)
+    name : the thread's name (for tracebacks and debuggers)
+    depth : finished items that may wait for the caller (memory stays bounded)
+
+    Yields
+    ------
+    The items in order. An exception of the producer is raised here, at the item where it
+    happened; a caller that stops early (breaks, or fails) stops the producer.
+    """
+    if depth < 1:
+        raise ValueError(f'depth = {depth!r}: allowed: >= 1')
+    handoff: queue.Queue[tuple[str, Any]] = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def put(entry: tuple[str, Any]) -> bool:
+        while not stop.is_set():
+            try:
+                handoff.put(entry, timeout=_POLL_S)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def produce() -> None:
+        try:
+            for item in items:
+                if not put((_ITEM, item)):
+                    return
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller
+            put((_ERROR, exc))
+            return
+        put((_END, None))
+
+    thread = threading.Thread(target=produce, name=name, daemon=True)
+    thread.start()
+    try:
+        while True:
+            kind, value = handoff.get()
+            if kind == _END:
+                return
+            if kind == _ERROR:
+                raise value
+            yield value
+    finally:
+        stop.set()
+        thread.join()
+
+
+class BackgroundWorker:
+    """
+    Calls ``function(item)`` for every item :meth:`put`, in order, in a thread of its own.
+
+    The caller hands items over with :meth:`put` and goes on. A bounded queue keeps the
+    caller at most ``depth`` items ahead (memory stays bounded). An exception in the worker
+    stops it; it is raised in the caller at every later ``put`` and at :meth:`close`
+    (unless a ``put`` raised it already), so nothing fails silently.
+
+    Parameters
+    ----------
+    function : what to do with an item
+    name : the thread's name (for tracebacks and debuggers)
+    depth : items the caller may be ahead of the worker
+    """
+
+    def __init__(self, function: Callable[[Any], None], *, name: str, depth: int = 2) -> None:
+        self._function = function
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._reported = False
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is _STOP:
+                return
+            if self._error is not None:
+                continue  # after a failure: drain, so that the caller never blocks
+            try:
+                self._function(item)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller
+                self._error = exc
+
+    def _raise(self, *, once: bool) -> None:
+        if self._error is not None and not (once and self._reported):
+            self._reported = True
+            raise self._error
+
+    def put(self, item: Any) -> None:
+        """Queue an item (waits while the worker is ``depth`` behind); raise its failure."""
+        self._raise(once=False)
+        self._queue.put(item)
+
+    def close(self) -> None:
+        """
+        Finish every queued item and stop the thread; raise a failure of the worker.
+
+        A failure :meth:`put` has raised already is not raised again (``close`` in a
+        ``finally`` would only repeat it).
+        """
+        if not self._closed:
+            self._closed = True
+            self._queue.put(_STOP)
+            self._thread.join()
+        self._raise(once=True)

@@ -1,0 +1,140 @@
+"""
+The batch run's two stages in two threads give the bits of the run in one: every output
+array of every chunk, both mountings, the plain strapdown and the filter, any chunk size.
+"""
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+import pytest
+
+from rins_core.batch import (
+    BatchRun,
+    Measurements,
+    RunConfig,
+    run_batch,
+)
+from rins_core.config import NAV_PARAMS, filter_settings_from_params
+from rins_core.imu_model import default_error_model
+from rins_core.params import defaults
+from rins_core.schedule import builtin_scheme
+from rins_core.strapdown import StrapdownError
+from rins_core.trajectory import Scenario
+from rins_core.turntable import Turntable, mounting_matrix
+
+
+def _config(mount: str, *, nav_filter: bool = False, duration_s: float = 300.0) -> RunConfig:
+    settings = None
+    if nav_filter:
+        settings = filter_settings_from_params(
+            {**defaults(NAV_PARAMS), 'start': 'align', 'align_duration_s': 120.0})
+    return RunConfig(scenario=Scenario(), turntable=Turntable(builtin_scheme('zha16')),
+                     C_m_p=mounting_matrix(mount), mount=mount, errors=default_error_model(7),
+                     seed=7, rate_hz=100.0, duration_s=duration_s, output_every=10,
+                     nav_filter=settings)
+
+
+def _arrays(value: object, name: str = '') -> dict[str, object]:
+    """Every array (and scalar) inside an output, by a dotted name."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        found: dict[str, object] = {}
+        for f in dataclasses.fields(value):
+            found.update(_arrays(getattr(value, f.name), f'{name}.{f.name}'))
+        return found
+    return {name: value}
+
+
+def _assert_same(serial: list[Any], threaded: list[Any]) -> None:
+    assert len(serial) == len(threaded)
+    for a, b in zip(serial, threaded, strict=True):
+        left, right = _arrays(a), _arrays(b)
+        assert left.keys() == right.keys()
+        for key in left:
+            x, y = left[key], right[key]
+            if isinstance(x, np.ndarray):
+                # Bit for bit (NaN only where the other has NaN in the same place).
+                assert isinstance(y, np.ndarray) and x.dtype == y.dtype, key
+                assert np.array_equal(x, y, equal_nan=x.dtype.kind == 'f'), key
+            else:
+                assert x == y, key
+
+
+@pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
+@pytest.mark.parametrize('chunk', [7777, 30_000])
+def test_threads_give_the_bits_of_one_thread(mount: str, chunk: int) -> None:
+    config = _config(mount)
+    serial = list(BatchRun(config, keep_imu=True).chunks(chunk))
+    threaded = list(BatchRun(config, keep_imu=True).chunks(chunk, threads=True))
+    assert len(serial) == -(-config.n_samples // chunk)
+    _assert_same(serial, threaded)
+
+
+@pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
+def test_threads_give_the_bits_of_one_thread_with_the_filter(mount: str) -> None:
+    config = _config(mount, nav_filter=True, duration_s=60.0)
+    serial = list(BatchRun(config).chunks(5000))
+    threaded = list(BatchRun(config).chunks(5000, threads=True))
+    assert any(o.filter_track is not None for o in serial)
+    _assert_same(serial, threaded)
+
+
+def test_run_batch_with_threads_is_the_same_result() -> None:
+    config = _config('body_diagonal', duration_s=120.0)
+    a = run_batch(config, chunk=5000)
+    b = run_batch(config, chunk=5000, threads=True)
+    assert a.samples == b.samples == config.n_samples
+    # Everything but the configuration (the same object) and the wall time.
+    _assert_same([a.time, a.errors, a.summary], [b.time, b.errors, b.summary])
+
+
+def test_measurements_out_of_order_are_refused() -> None:
+    run = BatchRun(_config('traditional', duration_s=10.0))
+    first = run.measure(100)
+    second = run.measure(100)
+    with pytest.raises(ValueError, match='in order'):
+        run.navigate(second)
+    run.navigate(first)
+    run.navigate(second)
+    assert run.samples_done == 200
+
+
+class InjectedError(RuntimeError):
+    pass
+
+
+def test_a_failure_in_either_stage_fails_the_threaded_run(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # Navigation stage (the caller's thread): measurements the strapdown refuses.
+    run = BatchRun(_config('traditional', duration_s=20.0))
+    measure = run.measure
+
+    def spoiled(n: int) -> Measurements:
+        m = measure(n)
+        return dataclasses.replace(m, dtheta_m=np.full_like(m.dtheta_m, np.nan)) \
+            if m.k0 >= 1000 else m
+
+    monkeypatch.setattr(run, 'measure', spoiled)
+    got = []
+    with pytest.raises(StrapdownError, match='non-finite'):
+        for out in run.chunks(500, threads=True):
+            got.append(out)
+    assert len(got) == 2  # the chunks before it, then the failure: never a result
+    # Measuring stage (the other thread): its failure is raised in the caller.
+    run = BatchRun(_config('traditional', duration_s=20.0))
+    measure = run.measure
+
+    calls = []
+
+    def failing(n: int) -> Measurements:
+        calls.append(n)
+        if len(calls) == 4:
+            raise InjectedError('measuring failed')
+        return measure(n)
+
+    monkeypatch.setattr(run, 'measure', failing)
+    got = []
+    with pytest.raises(InjectedError):
+        for out in run.chunks(500, threads=True):
+            got.append(out)
+    assert len(got) == 3
