@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from rins_bringup.bag import BagWriter, CdrBatch, rosbags_message, serialize
 from rins_core.batch import OutputChunk
+from rins_core.pipeline import BackgroundWorker
 from rins_core.rep103 import odometry_arrays
 from rins_core.units import DEG
 from rins_ros.cdr import FIX_FIELDS, IMU_FIELDS, JOINT_FIELDS, ODOMETRY_FIELDS, tf_fields
@@ -110,7 +111,7 @@ def _stamps(sample: NDArray[np.int64], period_ns: int) -> tuple[NDArray[np.int64
 
 class BatchBagSink:
     """
-    ``on_chunk`` callback of :func:`rins_core.batch.run_batch` writing a bag.
+    ``on_chunk`` callback of :func:`rins_core.batch.run_batch` writing a bag, in a thread.
 
     Parameters
     ----------
@@ -132,6 +133,9 @@ class BatchBagSink:
         self._origin = origin
         self._record_imu = record_imu
         self._bag = BagWriter(path)
+        # Serialising and compressing run beside the simulation: numpy, zstd and the CRC
+        # release the GIL, so they take the other core's share while the kernels run.
+        self._writer = BackgroundWorker(self.write, name='bag writer')
         for topic, msgtype in TOPICS.items():
             self._bag.add_topic(topic, msgtype)
         zeros = (0.0, 0.0, 0.0)
@@ -173,6 +177,15 @@ class BatchBagSink:
             vx=v[:, 0], vy=v[:, 1], vz=v[:, 2], wx=w[:, 0], wy=w[:, 1], wz=w[:, 2])
 
     def __call__(self, out: OutputChunk) -> None:
+        """
+        Hand the chunk to the writer thread and return (its messages follow in order).
+
+        A failure of the writer (a full disk) is raised here at the next chunk, or by
+        :meth:`close`.
+        """
+        self._writer.put(out)
+
+    def write(self, out: OutputChunk) -> None:
         """Write the chunk's messages (IMU samples first, in time order per topic)."""
         if self._record_imu and out.imu_sample is not None and out.imu_dtheta_m is not None \
                 and out.imu_dv_m is not None:
@@ -227,5 +240,8 @@ class BatchBagSink:
             alpha_rate=alpha_rate, beta_rate=beta_rate))
 
     def close(self) -> None:
-        """Finish the bag."""
-        self._bag.close()
+        """Write what is queued, then finish the bag (whatever happened before)."""
+        try:
+            self._writer.close()
+        finally:
+            self._bag.close()

@@ -53,11 +53,14 @@ def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
 
 
 def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
-                progress_queue: Any = None, key: object = None) -> RunResult:
+                progress_queue: Any = None, key: object = None, *,
+                threads: bool = False) -> RunResult:
     """
     One run, optionally writing its bag; the bag is closed whatever happens.
 
-    Runs in a worker process for compare (progress goes through ``progress_queue``).
+    Runs in a worker process for compare (progress goes through ``progress_queue``). With
+    ``threads`` the truth and errors of the next chunk are made beside the navigation of
+    this one (:func:`rins_core.batch.run_batch`; the same result).
     """
     from rins_bringup.batch_bag import BatchBagSink
 
@@ -73,7 +76,8 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
             progress_queue.put((key, done))
 
     try:
-        return run_batch(config, on_chunk=sink, on_progress=progress, keep_imu=record_imu)
+        return run_batch(config, on_chunk=sink, on_progress=progress, keep_imu=record_imu,
+                         threads=threads)
     finally:
         if sink is not None:
             sink.close()
@@ -111,7 +115,10 @@ def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bo
     total = sum(c.n_samples for c in configs.values())
     rate = next(iter(configs.values())).rate_hz
     bar = Progress(total, rate_hz=rate, label=label, runs=len(configs))
-    jobs = min(len(configs), os.cpu_count() or 1)
+    cores = os.cpu_count() or 1
+    jobs = min(len(configs), cores)
+    # A core free per run: each run's truth beside its navigation (the same bits).
+    threads = cores >= 2 * jobs
     context = multiprocessing.get_context('spawn')
     with context.Manager() as manager:
         progress_queue = manager.Queue()
@@ -124,7 +131,7 @@ def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bo
                     name: pool.submit(
                         execute_run, cfg,
                         None if out is None else str(out / f'bag_{name}'),
-                        record_imu, progress_queue, name)
+                        record_imu, progress_queue, name, threads=threads)
                     for name, cfg in configs.items()
                 }
                 results = {name: f.result() for name, f in futures.items()}
