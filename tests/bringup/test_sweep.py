@@ -240,3 +240,33 @@ def test_parse_seeds() -> None:
     assert sweep.parse_seeds('1,3,10-12') == [1, 3, 10, 11, 12]
     with pytest.raises(sweep.SweepError, match='given twice'):
         sweep.parse_seeds('1-3,2')
+
+
+def test_shared_truth_rows_are_the_rows_of_independent_runs(
+        swept: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / 'independent'
+    assert _sweep(out, '--no-shared-truth') == 0
+    shared = {r['run_id']: r for r in _rows(swept)}
+    independent = {r['run_id']: r for r in _rows(out)}
+    assert shared.keys() == independent.keys() and len(shared) == len(SEEDS) * len(MOUNTS)
+    for run_id, row in shared.items():
+        other = independent[run_id]
+        for key in row.keys() - TIMING - {'finished_at'}:
+            assert row[key] == other[key], (key, row[key], other[key])  # bit for bit
+
+
+def test_truth_groups_hold_one_truth_and_give_every_worker_work() -> None:
+    from rins_bringup.run_config import build_run_config
+    from rins_bringup.sweep.execute import truth_groups
+
+    draws = ('fixed', 'signs', 'fixed', 'signs', 'fixed')
+    specs = [sweep.RunSpec(scheme='zha16', mount=m, errors='all', error_draw=draw, seed=s,
+                           hours=0.02, rate_hz=100.0, config_sha256='',
+                           config=build_run_config(None, RunOptions(
+                               mount=m, seed=s, hours=0.02, error_draw=draw)))
+             for m in MOUNTS for s, draw in zip(range(1, 6), draws, strict=True)]
+    for workers, sizes in ((2, [5, 5]), (4, [3, 2, 3, 2]), (64, [1] * 10)):
+        groups = truth_groups(specs, workers)
+        assert [len(g) for g in groups] == sizes
+        assert all(len({s.mount for s in g}) == 1 for g in groups)  # one truth each
+        assert sorted(s.run_id for g in groups for s in g) == sorted(s.run_id for s in specs)

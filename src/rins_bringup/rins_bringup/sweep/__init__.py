@@ -18,6 +18,12 @@ Results store, under ``--out DIR``:
 - ``results.parquet``: all rows together (rewritten at the end and by ``--aggregate-only``).
 - ``aggregate.csv``, ``final_errors.png``, ``envelopes.png``: statistics and plots.
 
+The runs that differ only in seed (and drawn errors) share their truth: they go to a
+worker in groups (:func:`~rins_bringup.sweep.execute.truth_groups`) that compute each chunk
+of the truth once (:func:`rins_core.batch.run_batch_group`), with each run's figures bit
+for bit those of its own run (``--no-shared-truth`` runs them one by one). A group's rows
+are stored when it ends.
+
 A run that fails is resubmitted once; if it fails again it is recorded with ``status`` =
 ``failed``, its error text and ``attempts`` = 2, and the sweep carries on.
 

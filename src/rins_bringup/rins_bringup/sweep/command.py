@@ -42,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='worker processes of the local cluster (default: the cores)')
     parser.add_argument('--out', metavar='DIR', required=True,
                         help='results folder; re-running into it skips finished runs')
+    parser.add_argument('--no-shared-truth', action='store_true',
+                        help='run every seed on its own (each computes its truth); the '
+                        'results are the same bits, only slower (default: the seeds of a '
+                        'scheme and mounting share one truth per task)')
     parser.add_argument('--aggregate-only', action='store_true',
                         help='recompute the aggregate table and plots of DIR; run nothing')
 
@@ -76,7 +80,8 @@ def run(args: argparse.Namespace, *,
     runs = plan_runs(args, budget=budget)
     (out / 'runs').mkdir(parents=True, exist_ok=True)
     try:
-        executed, failed, wall = execute_sweep(args, runs, out, task=task)
+        executed, failed, wall = execute_sweep(args, runs, out, task=task,
+                                               share_truth=not args.no_shared_truth)
     except KeyboardInterrupt:
         stored = len(read_rows(out))
         _log(f'rins sweep: interrupted; {stored} of {len(runs)} runs are stored in {out}; '

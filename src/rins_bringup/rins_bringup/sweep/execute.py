@@ -10,11 +10,37 @@ from typing import Any
 
 from rins_bringup.sweep.plan import RunSpec
 from rins_bringup.sweep.store import read_rows, write_row
-from rins_bringup.sweep.task import run_task
-from rins_core.batch import RunConfig
+from rins_bringup.sweep.task import run_group_task, run_task
+from rins_core.batch import RunConfig, same_truth
 
 MAX_ATTEMPTS = 2
 """A failing run is tried this many times (once, then one retry) before it is recorded."""
+
+MAX_GROUP = 10
+"""Most runs one task steps together on one truth: 72 h error series at 1 Hz are about
+19 MB per run, so a group of 10 stays within the 400 MiB a process may take."""
+
+
+def truth_groups(specs: Sequence[RunSpec], workers: int) -> list[list[RunSpec]]:
+    """
+    The runs in groups that share their truth, split so that every worker has work.
+
+    Runs that differ only in seed (and drawn errors) have the same truth
+    (:func:`rins_core.batch.same_truth`): one task computes it once for its group. A group
+    holds at most ``ceil(runs / workers)`` runs (no worker idles while another has two
+    groups' share) and at most :data:`MAX_GROUP` (each run keeps its error series in
+    memory until the group ends).
+    """
+    groups: list[list[RunSpec]] = []
+    for spec in specs:
+        for group in groups:
+            if same_truth(group[0].config, spec.config):
+                group.append(spec)
+                break
+        else:
+            groups.append([spec])
+    size = max(1, min(MAX_GROUP, -(-len(specs) // max(workers, 1))))
+    return [group[i:i + size] for group in groups for i in range(0, len(group), size)]
 
 
 def _base_row(spec: RunSpec) -> dict[str, Any]:
@@ -38,13 +64,16 @@ def _log(text: str) -> None:
 
 
 def execute_sweep(args: argparse.Namespace, runs: Sequence[RunSpec], out: Path, *,
-                  task: Callable[[RunConfig], dict[str, Any]] = run_task
-                  ) -> tuple[int, int, float]:
+                  task: Callable[[RunConfig], dict[str, Any]] = run_task,
+                  share_truth: bool = True) -> tuple[int, int, float]:
     """
     Submit the runs not yet done to the cluster and store each row as it finishes.
 
     ``task`` runs one configuration on a worker and returns its row's figures (the
-    default is the simulation; a test may give one that fails).
+    default is the simulation; a test may give one that fails). With the default and
+    ``share_truth``, the runs that share their truth go to the workers in groups
+    (:func:`truth_groups`, :func:`~rins_bringup.sweep.task.run_group_task`); a run that
+    fails in its group is retried alone.
 
     Returns
     -------
@@ -67,6 +96,7 @@ def execute_sweep(args: argparse.Namespace, runs: Sequence[RunSpec], out: Path, 
         _log(f'rins sweep: cluster {client.scheduler.address} with {cores} worker threads')
         attempts: dict[str, int] = {}
         by_key: dict[str, RunSpec] = {}
+        groups: dict[str, list[RunSpec]] = {}
 
         def submit(spec: RunSpec) -> Any:
             attempts[spec.run_id] = attempts.get(spec.run_id, 0) + 1
@@ -74,33 +104,64 @@ def execute_sweep(args: argparse.Namespace, runs: Sequence[RunSpec], out: Path, 
             by_key[key] = spec
             return client.submit(task, spec.config, key=key, pure=False)
 
-        pending = as_completed([submit(spec) for spec in todo])
+        def submit_group(specs: list[RunSpec]) -> Any:
+            if len(specs) == 1:
+                return submit(specs[0])
+            for spec in specs:
+                attempts[spec.run_id] = attempts.get(spec.run_id, 0) + 1
+            key = f'rins-group-{specs[0].run_id}-{len(specs)}'
+            groups[key] = specs
+            return client.submit(run_group_task, [s.config for s in specs], key=key,
+                                 pure=False)
+
+        batches = truth_groups(todo, cores) if share_truth and task is run_task \
+            else [[s] for s in todo]
+        pending = as_completed([submit_group(specs) for specs in batches])
         for future in pending:
-            spec = by_key[future.key]
-            try:
-                figures = future.result()
-                row = {**_base_row(spec), **figures, 'status': 'ok', 'error': None}
-            except Exception as exc:  # noqa: BLE001 - any task failure is recorded
-                message = f'{type(exc).__name__}: {exc}'
-                if attempts[spec.run_id] < MAX_ATTEMPTS:
-                    _log(f'rins sweep: {spec.label} failed ({message}); retrying')
-                    pending.add(submit(spec))
-                    continue
-                failed += 1
-                row = {**_base_row(spec), 'status': 'failed', 'error': message}
-            future.release()
-            row['attempts'] = attempts[spec.run_id]
-            row['finished_at'] = time.strftime('%Y-%m-%dT%H:%M:%S%z')
-            write_row(out, row)
-            finished += 1
-            elapsed = time.monotonic() - start
-            eta = elapsed / finished * (len(todo) - finished)
-            state = 'ok' if row['status'] == 'ok' else 'FAILED'
-            wall = f', {row["wall_s"]:.1f} s' if row['status'] == 'ok' else ''
-            _log(f'rins sweep: {finished}/{len(todo)} done ({failed} failed)  elapsed '
-                 f'{elapsed:.0f} s  ETA {eta:.0f} s  | {spec.label} {state}{wall}')
+            if future.key in groups:
+                specs = groups.pop(future.key)
+                try:
+                    outcomes: list[Any] = future.result()
+                except Exception as exc:  # noqa: BLE001 - the whole task failed: run alone
+                    outcomes = [f'{type(exc).__name__}: {exc}'] * len(specs)
+                future.release()
+            else:
+                specs = [by_key[future.key]]
+                try:
+                    outcomes = [future.result()]
+                except Exception as exc:  # noqa: BLE001 - any task failure is recorded
+                    outcomes = [f'{type(exc).__name__}: {exc}']
+                future.release()
+            for spec, outcome in zip(specs, outcomes, strict=True):
+                if isinstance(outcome, dict):
+                    row = {**_base_row(spec), **outcome, 'status': 'ok', 'error': None}
+                else:
+                    message = str(outcome)
+                    if attempts[spec.run_id] < MAX_ATTEMPTS:
+                        _log(f'rins sweep: {spec.label} failed ({message}); retrying')
+                        pending.add(submit(spec))
+                        continue
+                    failed += 1
+                    row = {**_base_row(spec), 'status': 'failed', 'error': message}
+                finished += 1
+                _store(out, row, attempts[spec.run_id], spec, start, finished, len(todo),
+                       failed)
     finally:
         client.close()
         if not args.scheduler and client.cluster is not None:
             client.cluster.close()
     return finished, failed, time.monotonic() - start
+
+
+def _store(out: Path, row: dict[str, Any], attempts: int, spec: RunSpec, start: float,
+           finished: int, total: int, failed: int) -> None:
+    """Write a finished run's row and log the progress (``finished`` includes it)."""
+    row['attempts'] = attempts
+    row['finished_at'] = time.strftime('%Y-%m-%dT%H:%M:%S%z')
+    write_row(out, row)
+    elapsed = time.monotonic() - start
+    eta = elapsed / finished * (total - finished)
+    state = 'ok' if row['status'] == 'ok' else 'FAILED'
+    wall = f', {row["wall_s"]:.1f} s' if row['status'] == 'ok' else ''
+    _log(f'rins sweep: {finished}/{total} done ({failed} failed)  elapsed '
+         f'{elapsed:.0f} s  ETA {eta:.0f} s  | {spec.label} {state}{wall}')

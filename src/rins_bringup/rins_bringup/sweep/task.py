@@ -9,7 +9,7 @@ import numpy as np
 from rins_bringup.batch_cli import execute_run
 from rins_bringup.report import summary_dict
 from rins_bringup.run_config import RunOptions, build_run_config
-from rins_core.batch import RunConfig, RunResult
+from rins_core.batch import RunConfig, RunResult, run_batch_group
 from rins_core.units import HOUR
 
 SERIES_STEP_S = 600.0
@@ -78,5 +78,24 @@ def run_task(config: RunConfig) -> dict[str, Any]:
     -------
     dict, the flattened summary figures and the decimated error series
     """
-    result = execute_run(config, None, False)
+    return run_figures(execute_run(config, None, False))
+
+
+def run_figures(result: RunResult) -> dict[str, Any]:
+    """A run's row figures: the flattened summary and the decimated error series."""
     return {**flatten_summary(summary_dict(result)), **decimated_series(result)}
+
+
+def run_group_task(configs: list[RunConfig]) -> list[dict[str, Any] | str]:
+    """
+    The worker's side of runs that share their truth (seeds of one scheme and mounting).
+
+    :func:`rins_core.batch.run_batch_group` computes each chunk of the truth once for all
+    of them; every run's figures are bit for bit those :func:`run_task` gives it.
+
+    Returns
+    -------
+    per run, its figures, or the text of its failure (``Type: message``)
+    """
+    return [f'{type(r).__name__}: {r}' if isinstance(r, Exception) else run_figures(r)
+            for r in run_batch_group(configs)]
