@@ -181,7 +181,8 @@ def same_outputs(a: Path, b: Path, kind: str) -> str:
         left, right = json.loads((a / name).read_text()), json.loads((b / name).read_text())
         for data in (left, right):
             for run in data.get('runs', {'run': data}).values():
-                run.pop('wall_s', None)
+                for timing in ('wall_s', 'microseconds_per_sample'):  # the machine's
+                    run.pop(timing, None)
         if left != right:
             differ.append(str(name))
     bags = sorted({p.parent.relative_to(a) for p in a.rglob('*.mcap')})
