@@ -202,8 +202,9 @@ def local_enu(
 
     Curvilinear: ``x_E = dlambda (R_N0 + h0) cos L0``, ``y_N = dL (R_M0 + h0)``,
     ``z_U = h - h0`` with the radii at the origin. Exact to first order in the distance
-    (its second-order error is ``d^2 / (2 R)``, 0.3 mm at 1 nmi), which is the accuracy a
-    local odometry frame needs; positions themselves are reported geodetically.
+    (its second-order error is ``d^2 / (2 R)``: 8 um at the 10 m a moored ship sways, 0.27 m
+    at 1 nmi), which is the accuracy a local odometry frame needs; positions themselves are
+    reported geodetically.
 
     Returns
     -------
