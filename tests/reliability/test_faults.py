@@ -46,6 +46,7 @@ from rins_bringup.bag import BagWriter, bag_topics, read_bag, read_raw
 from rins_bringup.cli_support import EXIT_FAILED, EXIT_USAGE
 from rins_bringup.recorder import FLUSH_PERIOD_S
 from rins_bringup.sweep.plan import MAX_SEEDS
+from rins_ros.batching import BATCH_SAMPLES
 from rins_ros.live_params import TURNTABLE_LIVE_PARAMS
 from rins_ros.progress import REPORT_INTERVAL_S
 
@@ -112,13 +113,20 @@ def assert_gone(pids: dict[str, int]) -> None:
     assert not left, f'processes left running: {left}'
 
 
-def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False) -> None:
+def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
+                               killed: str | None = None) -> None:
     """
     Each lossless stream of a live bag: every sample from the first, none after a hole.
 
     With ``recording_cut`` (the recorder itself stopped mid-run) every stream is cut at the
     moment the recorder stopped, each at its own point (a topic that lags in the
     recorder's queue loses more): the streams are then not compared with each other.
+
+    With ``killed`` (that node got kill -9) its stream ends where the recorder's copy
+    ended: what it had sent but DDS had not yet delivered to the recorder died with it,
+    while a faster subscriber (its consumer) may already hold it. So that stream's
+    consumers may be ahead of the bag's copy by one burst of the killed publisher, and no
+    more: see :data:`IN_FLIGHT_AT_KILL`.
     """
     joints, imu, truth, fixes = (stamps[t] for t in (JOINTS, IMU, TRUTH_FIX, NAV_FIX))
     assert joints == grid(0, len(joints) - 1)  # joint state k at k * period, k = 0..N'
@@ -130,8 +138,23 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False) -> N
     assert clock == sorted(set(clock)) and all(s % PERIOD_NS == 0 for s in clock)
     if not recording_cut:
         # Causality: a sample needs its joint state, a fix its samples, /clock its sample.
-        assert len(imu) <= len(joints) - 1 and len(fixes) <= len(imu) // OUTPUT_EVERY
+        ahead = {topic: IN_FLIGHT_AT_KILL[killed] if PUBLISHER[topic] == killed else 0
+                 for topic in (JOINTS, IMU)}
+        assert len(imu) <= len(joints) - 1 + ahead[JOINTS]
+        assert len(fixes) <= (len(imu) + ahead[IMU]) // OUTPUT_EVERY
         assert set(clock) <= set(joints)
+
+
+IN_FLIGHT_AT_KILL = {
+    'turntable_node': next(int(p.default) for p in TURNTABLE_LIVE_PARAMS
+                           if p.name == 'max_samples_per_tick'),
+    'imu_sim_node': BATCH_SAMPLES,
+    'nav_node': 0,
+}
+"""Messages a publisher killed by kill -9 can have sent, and its consumer received, that the
+recorder never got: one burst, the turntable's samples per tick, the IMU simulator's batch
+(:mod:`rins_ros.batching`). Seen once in about 20 suite runs: an IMU sample in the bag whose
+joint state the dead turntable never delivered to the recorder."""
 
 
 def assert_nothing_lost(stamps: Any, seen: dict[str, list[int]], *, alive: set[str]) -> None:
@@ -173,7 +196,7 @@ def test_kill_9_of_a_node_is_reported_by_name_and_the_bag_keeps_the_rest(
     assert 'reindexing' not in text
     assert (bag / 'metadata.yaml').is_file()
     stamps = bag_stamps(bag)
-    assert_contiguous_prefixes(stamps)
+    assert_contiguous_prefixes(stamps, killed=victim)
     assert_nothing_lost(stamps, seen, alive=set(NODE_EXECUTABLES) - {victim})
     # The run was stopped at the fault, long before its 60 s.
     assert stamps[JOINTS][-1] < 30 * S
