@@ -110,6 +110,29 @@ def normal_gravity(latitude: ArrayLike, height: ArrayLike = 0.0) -> Array:
     return np.asarray(g, dtype=np.float64)
 
 
+def vertical_gravity_gradient(latitude: float, height: float = 0.0) -> float:
+    """
+    ``-d g / d h`` of :func:`normal_gravity` (1/s^2): what makes inertial height unstable.
+
+    A height error ``dh`` changes the computed gravity by ``-(-dg/dh) dh``, an acceleration
+    along the error: ``dh'' = omega_s^2 dh`` with ``omega_s^2 = -dg/dh``, about ``2 g / R``
+    (3.1e-6 1/s^2, a time constant ``1 / omega_s`` of about 570 s). Exact derivative of the
+    second-order height correction of TR8350.2 eq. 4-3.
+
+    Parameters
+    ----------
+    latitude : float, rad (geodetic)
+    height : float, m above the ellipsoid
+
+    Returns
+    -------
+    float, 1/s^2
+    """
+    s2 = float(np.sin(latitude)) ** 2
+    gamma0 = GAMMA_EQUATOR * (1.0 + SOMIGLIANA_K * s2) / float(np.sqrt(1.0 - E2 * s2))
+    return gamma0 * (2.0 / A * (1.0 + F + M_RATIO - 2.0 * F * s2) - 6.0 / (A * A) * height)
+
+
 def gravity_n(latitude: ArrayLike, height: ArrayLike = 0.0) -> Array:
     """Normal gravity vector ``g_n = [0, 0, -g]`` in ENU, shape ``(..., 3)``, m/s^2."""
     g = normal_gravity(latitude, height)

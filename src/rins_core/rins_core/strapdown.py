@@ -4,12 +4,13 @@ Strapdown navigation in ``n`` (ENU): IMU attitude ``C_m_n``, velocity, latitude,
 The navigator integrates the IMU's own attitude ``C_m_n``, its Earth-referenced velocity
 ``v_n``, latitude and longitude from the increments of the IMU.
 
-The height is held at the reference (docs/design.md section 4: a marine INS; the vertical channel
-is unstable and the paper ignores it). The vertical channel is simply not integrated: after
-every update ``v_U = 0`` and ``h = h_ref``, and the horizontal equations see ``v_U = 0``.
-In ENU the normal gravity ``g_n = [0, 0, -g]`` has an Up component only, so with the
-vertical channel dropped it cancels from the horizontal equations identically and is not
-evaluated at all (nor is the Up specific force).
+By default the height is held at the reference (docs/design.md section 4: a marine INS; the
+vertical channel is unstable and the paper ignores it). The vertical channel is simply not
+integrated: after every update ``v_U = 0`` and ``h = h_ref``, and the horizontal equations see
+``v_U = 0``. In ENU the normal gravity ``g_n = [0, 0, -g]`` has an Up component only, so with
+the vertical channel dropped it cancels from the horizontal equations identically and is not
+evaluated at all (nor is the Up specific force). ``vertical_channel='free'`` or ``'damped'``
+integrates it instead (see "Vertical channel" below).
 
 Algorithm (one update per sample, previous-sample forms; Savage 1998)
 -----------------------------------------------------------------------
@@ -87,6 +88,24 @@ corrections is some 1e-14 rad (and 4e-9 m/s) per step. Restating those second-or
 as well did not improve the error-free runs (docs/design.md section 4.4), so they are left
 out.
 
+Vertical channel
+----------------
+``held`` (the default) is the paper's choice above. ``free`` and ``damped`` add one stage after
+the horizontal velocity update (:func:`vertical_update`; the held path does not call it, so
+its arithmetic and outputs stay bit for bit those of before):
+``v_U,k = v_U,k-1 + dv_sf_U + (-g(L_mid, h_mid) + [-(2 w_ie_n + w_en_n) x v_mid]_U) dt``,
+the horizontal components gain the Coriolis terms of ``v_U``, the height advances by the
+trapezoid in ``v_U`` and the Earth quantities are taken at the extrapolated midpoint height
+(the horizontal equations use ``R + h``). Gravity falls with height, ``-dg/dh = omega_s^2``
+(about ``2 g / R``, :func:`rins_core.earth.vertical_gravity_gradient`), so a height error
+accelerates itself: ``dh'' = omega_s^2 dh + b`` for an Up specific-force error ``b``, whose
+solution ``dh0 cosh(omega_s t) + b / omega_s^2 (cosh(omega_s t) - 1)`` grows with a time
+constant ``1 / omega_s`` of about 570 s. ``damped`` adds the classic third-order loop driven
+by a height reference ``h_ref`` (:func:`damped_vertical_gains`): with ``e = h - h_ref``,
+``h' = v_U - k1 e``, ``v_U' = ... - k2 e - a_c``, ``a_c' = k3 e``; the gains put the three
+poles of the height error at ``-1 / tau``, and ``a_c`` converges to a constant Up
+specific-force error, leaving no steady height error.
+
 References
 ----------
 Savage 1998, J. Guid. Control Dyn. 21(1) 19-28 (attitude) and 21(2) 208-221 (velocity and
@@ -101,7 +120,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core._filter_kernels import SUMS_SIZE, accumulate_interval_sums, dcm_into
 from rins_core._jit import jit, jit_inline
-from rins_core.earth import OMEGA_IE, radii_kernel
+from rins_core.earth import (
+    OMEGA_IE,
+    normal_gravity_kernel,
+    radii_kernel,
+    vertical_gravity_gradient,
+)
 from rins_core.imu_model import scale_installation_matrix
 from rins_core.params import ConfigError
 from rins_core.rotation import (
@@ -146,7 +170,19 @@ LON_COMP = 22
 DTHETA_PREV2_X = 23
 DTHETA_PREV2 = slice(DTHETA_PREV2_X, DTHETA_PREV2_X + 3)
 """Compensated angle increment of the sample before the previous one (rad, ``m``)."""
-STATE_SIZE = 26
+DELTA_HEIGHT_PREV = 26
+"""Change of the height over the previous sample (m; 0 with the vertical channel held)."""
+VERTICAL_ACCEL_CORRECTION = 27
+"""The damped vertical loop's acceleration correction ``a_c`` (m/s^2), an estimate of the
+Up specific-force error (its third, integral gain)."""
+HEIGHT_REFERENCE = 28
+"""The latest height reference (m) the damped loop compares with."""
+HEIGHT_REFERENCE_VALID = 29
+"""1.0 once a height reference has arrived (the damped loop acts from then on), else 0.0."""
+STATE_SIZE = 30
+
+VERTICAL_CHANNELS = {'held': 0, 'free': 1, 'damped': 2}
+"""Vertical channel modes by name, and the kernel's code of each (module docstring)."""
 
 # Below this rotation angle (rad) the quaternion of a rotation vector is evaluated by its
 # Taylor series through x^6; the first term dropped, x^8 / (2^8 8!), is < 4e-18 there.
@@ -169,11 +205,11 @@ class NavState:
     Attributes
     ----------
     C_m_n : (3, 3) array, IMU (installation frame) to ENU
-    v_n : (3,) array, m/s, velocity relative to the Earth, E N U. The navigator's vertical
-        velocity is always 0 (the vertical channel is not integrated); an initial ``v_U``
-        is ignored.
+    v_n : (3,) array, m/s, velocity relative to the Earth, E N U. With the vertical channel
+        held (the default) the navigator's vertical velocity is always 0 and an initial
+        ``v_U`` is ignored.
     latitude, longitude : float, rad (geodetic)
-    height : float, m above the ellipsoid, held constant by the navigator
+    height : float, m above the ellipsoid (held constant unless the channel is integrated)
     """
 
     C_m_n: Array
@@ -346,7 +382,7 @@ class NavOutput:
     q_m_n : (M, 4) array, attitude quaternion ``[x, y, z, w]``
     v_n : (M, 3) array, m/s, E N U
     latitude, longitude : (M,) arrays, rad
-    height : (M,) array, m (the held reference)
+    height : (M,) array, m (the held reference, or the integrated height)
     """
 
     sample: IntArray
@@ -652,6 +688,60 @@ def position_increment(v_prev: Vec3, v_new: Vec3, R_M_h: float, R_N_h: float,
 
 
 @jit
+def vertical_update(v_new: Vec3, v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3,
+                    zeta: Vec3, w_ie_n: Vec3, w_en_n: Vec3, lat_mid: float, h_mid: float,
+                    height: float, accel_correction: float, height_error: float,
+                    gains: Array, dt: float) -> tuple[Vec3, float, float]:
+    """
+    The integrated vertical channel: ``v_U``, the height and the ``v_U`` terms of Coriolis.
+
+    Called after :func:`velocity_update` (which leaves ``v_U`` out) when the channel is
+    ``free`` or ``damped``; the held channel never calls it, so its arithmetic is unchanged.
+
+    ``v_U,k = v_U,k-1 + dv_sf_U + (-g(L, h) - [(2 w_ie_n + w_en_n) x v_mid]_U) dt
+    - (k2 e + a_c) dt``, ``h_k = h_k-1 + (v_U,k-1 + v_U,k) / 2 dt - k1 e dt``,
+    ``a_c,k = a_c,k-1 + k3 e dt``, with ``e = h_k-1 - h_ref`` (zero and zero gains for the
+    free channel), gravity at the extrapolated midpoint; the horizontal components gain
+    ``-[(2 w_ie_n + w_en_n) x (0, 0, v_U,mid)]`` dt.
+
+    Parameters
+    ----------
+    v_new : (3,) tuple, m/s, the horizontal update of :func:`velocity_update`
+    v_n, v_mid : (3,) tuples, m/s, the velocity at ``t_{k-1}`` and extrapolated to the midpoint
+    q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n : as :func:`velocity_update`
+    lat_mid, h_mid : float, rad and m, the extrapolated midpoint
+    height : float, m, at ``t_{k-1}``
+    accel_correction : float, m/s^2, the loop's ``a_c``
+    height_error : float, m, ``e``
+    gains : (3,) array, ``k1`` (1/s), ``k2`` (1/s^2), ``k3`` (1/s^3)
+    dt : float, s
+
+    Returns
+    -------
+    v_n : (3,) tuple, m/s, E N U at ``t_k``; height : float, m; accel_correction : float
+
+    Notes
+    -----
+    The loop terms are Euler steps: its time constants are tens of seconds or more, 1e3 and
+    more samples. Gravity and the Up specific force are those :func:`velocity_update` drops.
+    """
+    dv_sf_n_prev = _quat_rotate(q_m_n, dv_sf_m)  # in n(k-1)
+    frame_turn = _cross(zeta, dv_sf_n_prev)
+    dv_sf_u = dv_sf_n_prev[2] - 0.5 * frame_turn[2]
+    rate_x = w_en_n[0]  # (2 w_ie_n + w_en_n)_E: w_ie_n has no East component
+    rate_y = 2.0 * w_ie_n[1] + w_en_n[1]
+    coriolis_u = rate_y * v_mid[0] - rate_x * v_mid[1]
+    gravity = normal_gravity_kernel(lat_mid, h_mid)
+    v_u = (v_n[2] + dv_sf_u + (coriolis_u - gravity) * dt
+           - (gains[1] * height_error + accel_correction) * dt)
+    east = v_new[0] - rate_y * v_mid[2] * dt
+    north = v_new[1] + rate_x * v_mid[2] * dt
+    new_height = height + 0.5 * (v_n[2] + v_u) * dt - gains[0] * height_error * dt
+    return ((east, north, v_u), new_height,
+            accel_correction + gains[2] * height_error * dt)
+
+
+@jit
 def coning_rotation_vector(dtheta: Vec3, dtheta_prev: Vec3, dtheta_prev2: Vec3,
                            three_sample: bool) -> Vec3:
     """
@@ -720,6 +810,10 @@ def strapdown_kernel(
     sums_acc: Array,
     out_sums: Array,
     out_epoch: Array,
+    vertical_mode: int,
+    vertical_gains: Array,
+    height_reference: Array,
+    out_height: Array,
 ) -> tuple[int, int]:
     """
     Integrate ``N`` samples, updating ``state`` in place; record every ``output_every``-th.
@@ -750,6 +844,11 @@ def strapdown_kernel(
     out_sums : (E, SUMS_SIZE) array, the sums of each interval completed
     out_epoch : (E, 9) array, the state at each interval end: ``k``, ``q_m_n`` (4),
         ``v_E``, ``v_N``, latitude, longitude
+    vertical_mode : int, :data:`VERTICAL_CHANNELS` (0 held, 1 free, 2 damped)
+    vertical_gains : (3,) array, the damped loop's ``k1, k2, k3`` (:func:`vertical_update`)
+    height_reference : (N,) array, m, a height reference measured at ``t_k`` of each row
+        (the damped loop compares the next samples' height with it), NaN: none
+    out_height : preallocated output of the height, as ``out_lat``
 
     Returns
     -------
@@ -765,6 +864,10 @@ def strapdown_kernel(
     dv_prev = _triad_at(state, DV_PREV_X)
     delta_v_prev = _triad_at(state, DELTA_V_PREV_E)
     delta_lat_prev = state[DELTA_LAT_PREV]
+    delta_h_prev = state[DELTA_HEIGHT_PREV]
+    accel_correction = state[VERTICAL_ACCEL_CORRECTION]
+    h_ref = state[HEIGHT_REFERENCE]
+    h_ref_valid = state[HEIGHT_REFERENCE_VALID] != 0.0
     k = np.int64(state[SAMPLE])
     gyro_bias = _triad_at(gyro_bias_increment, 0)
     accel_bias = _triad_at(accel_bias_increment, 0)
@@ -788,11 +891,24 @@ def strapdown_kernel(
         lat_mid = latitude + 0.5 * delta_lat_prev
         v_mid = (v_n[0] + 0.5 * delta_v_prev[0], v_n[1] + 0.5 * delta_v_prev[1],
                  v_n[2] + 0.5 * delta_v_prev[2])
-        w_ie_n, w_en_n, R_M_h, R_N_h, cos_lat = earth_and_transport_rate(lat_mid, height,
+        # Held channel: delta_h_prev is 0, so h_mid is the held height bit for bit.
+        h_mid = height + 0.5 * delta_h_prev
+        w_ie_n, w_en_n, R_M_h, R_N_h, cos_lat = earth_and_transport_rate(lat_mid, h_mid,
                                                                          v_mid)
         zeta = navigation_frame_rotation(w_ie_n, w_en_n, dt)
         dv_sf_m = specific_force_increment(dtheta, dv, dtheta_prev, dv_prev)
         v_new = velocity_update(v_n, v_mid, q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n, dt)
+        if vertical_mode != 0:
+            # The damped loop compares the height at t_{k-1} with the latest reference.
+            error = height - h_ref if vertical_mode == 2 and h_ref_valid else 0.0
+            v_new, new_height, accel_correction = vertical_update(
+                v_new, v_n, v_mid, q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n, lat_mid, h_mid,
+                height, accel_correction, error, vertical_gains, dt)
+            delta_h_prev = new_height - height
+            height = new_height
+            if vertical_mode == 2 and not math.isnan(height_reference[i]):
+                h_ref = height_reference[i]
+                h_ref_valid = True
         # Compensated sums: a slow drift adds ~1e-16 rad a sample, below an ulp of the
         # latitude and longitude themselves, which plain summation would round away (or
         # round systematically) sample after sample.
@@ -816,6 +932,7 @@ def strapdown_kernel(
             out_v[n_out, 0], out_v[n_out, 1], out_v[n_out, 2] = v_n
             out_lat[n_out] = latitude
             out_lon[n_out] = longitude
+            out_height[n_out] = height
             n_out += 1
         if sums_every > 0 and k % sums_every == 0:
             for m in range(SUMS_SIZE):
@@ -831,6 +948,10 @@ def strapdown_kernel(
     state[QX], state[QY], state[QZ], state[QW] = q_m_n
     state[VE], state[VN], state[VU] = v_n
     state[LAT], state[LON] = latitude, longitude
+    state[HEIGHT], state[DELTA_HEIGHT_PREV] = height, delta_h_prev
+    state[VERTICAL_ACCEL_CORRECTION] = accel_correction
+    state[HEIGHT_REFERENCE] = h_ref
+    state[HEIGHT_REFERENCE_VALID] = 1.0 if h_ref_valid else 0.0
     state[DTHETA_PREV_X], state[DTHETA_PREV_X + 1], state[DTHETA_PREV_X + 2] = dtheta_prev
     state[DTHETA_PREV2_X], state[DTHETA_PREV2_X + 1], state[DTHETA_PREV2_X + 2] = dtheta_prev2
     state[DV_PREV_X], state[DV_PREV_X + 1], state[DV_PREV_X + 2] = dv_prev
@@ -839,6 +960,48 @@ def strapdown_kernel(
     state[LAT_COMP], state[LON_COMP] = lat_comp, lon_comp
     state[SAMPLE] = float(k)
     return n_out, n_sums
+
+
+DEFAULT_VERTICAL_TIME_CONSTANT_S = 100.0
+"""The damped vertical loop's default time constant (s)."""
+
+
+def damped_vertical_gains(time_constant_s: float, *, latitude: float, height: float
+                          ) -> Array:
+    """
+    Gains ``k1, k2, k3`` of the third-order damped vertical loop, three poles at ``-1/tau``.
+
+    With the height error ``dh``, the velocity error ``dv`` and the loop's acceleration
+    correction ``a_c`` against a constant Up specific-force error ``b``,
+    ``dh' = dv - k1 dh``, ``dv' = omega_s^2 dh + b - k2 dh - a_c``, ``a_c' = k3 dh``, so
+    ``(s^3 + k1 s^2 + (k2 - omega_s^2) s + k3) dh = b`` (``b`` a step): matching
+    ``(s + 1/tau)^3`` gives ``k1 = 3 / tau``, ``k2 = 3 / tau^2 + omega_s^2`` and
+    ``k3 = 1 / tau^3``. The steady state of ``dh`` is 0 (``a_c -> b``); without ``k3`` it
+    would be ``b / (k2 - omega_s^2)``. ``omega_s^2`` is
+    :func:`rins_core.earth.vertical_gravity_gradient` at the start.
+
+    Parameters
+    ----------
+    time_constant_s : float, s, > 0
+    latitude : float, rad; height : float, m (where ``omega_s^2`` is taken)
+
+    Returns
+    -------
+    (3,) array: ``k1`` (1/s), ``k2`` (1/s^2), ``k3`` (1/s^3)
+
+    References
+    ----------
+    The third-order baro-inertial loop: Widnall & Sinha 1980, IEEE Trans. Aerosp. Electron.
+    Syst. 16(1) 52-63; Titterton & Weston 2004, Strapdown Inertial Navigation Technology,
+    2nd ed., the vertical channel aided by a height reference (the gains from the desired
+    characteristic polynomial, here a triple pole).
+    """
+    tau = float(time_constant_s)
+    if isinstance(time_constant_s, bool) or not (math.isfinite(tau) and tau > 0.0):
+        raise StrapdownError(f'vertical_time_constant_s = {time_constant_s!r}: allowed: a '
+                             'finite number > 0 [s]')
+    omega_s2 = vertical_gravity_gradient(latitude, height)
+    return np.array([3.0 / tau, 3.0 / tau**2 + omega_s2, 1.0 / tau**3])
 
 
 def _increments(value: ArrayLike, name: str) -> Array:
@@ -870,11 +1033,20 @@ class Strapdown:
     coning : 'three_sample' (default) or 'two_sample'
         The coning correction (module docstring): the design document's two-sample form, or the
         three-sample form exact to one order more.
+    vertical_channel : 'held' (default), 'free' or 'damped'
+        The vertical channel (module docstring, "Vertical channel"): held at the initial
+        height with ``v_U = 0``; integrated with gravity of latitude and height (unstable,
+        time constant about 570 s); or integrated and damped by a third-order loop driven
+        by the height references passed to :meth:`run`.
+    vertical_time_constant_s : float
+        The damped loop's time constant ``tau`` (s): its three poles at ``-1/tau``
+        (:func:`damped_vertical_gains`); used by ``damped`` only.
     """
 
     def __init__(
         self, *, initial: NavState, rate_hz: float, calibration: Calibration | None = None,
-        coning: str = 'three_sample',
+        coning: str = 'three_sample', vertical_channel: str = 'held',
+        vertical_time_constant_s: float = DEFAULT_VERTICAL_TIME_CONSTANT_S,
     ) -> None:
         if not (math.isfinite(rate_hz) and rate_hz > 0.0):
             raise StrapdownError(f'rate_hz = {rate_hz!r}: allowed: finite, > 0')
@@ -882,6 +1054,13 @@ class Strapdown:
             raise StrapdownError(f'coning = {coning!r}: allowed: '
                                  + ', '.join(map(repr, CONING_SAMPLES)))
         self._coning_samples = CONING_SAMPLES[coning]
+        if vertical_channel not in VERTICAL_CHANNELS:
+            raise StrapdownError(f'vertical_channel = {vertical_channel!r}: allowed: '
+                                 + ', '.join(map(repr, VERTICAL_CHANNELS)))
+        self._vertical_mode = VERTICAL_CHANNELS[vertical_channel]
+        self._vertical_channel = vertical_channel
+        self._vertical_gains = damped_vertical_gains(
+            vertical_time_constant_s, latitude=initial.latitude, height=initial.height)
         self._rate_hz = float(rate_hz)
         self._dt = 1.0 / self._rate_hz
         self.set_calibration(calibration if calibration is not None else Calibration())
@@ -898,6 +1077,8 @@ class Strapdown:
         state[VE], state[VN] = initial.v_n[0], initial.v_n[1]
         state[LAT], state[LON], state[HEIGHT] = (
             initial.latitude, initial.longitude, initial.height)
+        if self._vertical_mode != 0:
+            state[VU] = initial.v_n[2]
         self._state = state
 
     @property
@@ -909,6 +1090,26 @@ class Strapdown:
     def calibration(self) -> Calibration:
         """The known IMU errors being removed."""
         return self._calibration
+
+    @property
+    def vertical_channel(self) -> str:
+        """The vertical channel mode: 'held', 'free' or 'damped'."""
+        return self._vertical_channel
+
+    @property
+    def vertical_gains(self) -> Array:
+        """The damped loop's gains ``k1`` (1/s), ``k2`` (1/s^2), ``k3`` (1/s^3) (a copy)."""
+        return self._vertical_gains.copy()
+
+    @property
+    def vertical_accel_correction(self) -> float:
+        """The damped loop's acceleration correction ``a_c`` (m/s^2; 0 unless damped)."""
+        return float(self._state[VERTICAL_ACCEL_CORRECTION])
+
+    @property
+    def height(self) -> float:
+        """Current height (m above the ellipsoid)."""
+        return float(self._state[HEIGHT])
 
     @property
     def sample(self) -> int:
@@ -950,23 +1151,25 @@ class Strapdown:
     def correct(
         self, *, attitude_error_n: ArrayLike = (0.0, 0.0, 0.0),
         velocity_error_n: ArrayLike = (0.0, 0.0, 0.0), latitude_error: float = 0.0,
-        longitude_error: float = 0.0,
+        longitude_error: float = 0.0, height_error: float = 0.0,
     ) -> None:
         """
         Remove estimated errors from the current state (a Kalman filter's feedback).
 
         The errors are in the convention of :func:`perturbed_state` (navigation minus
         truth, ``C_m_n_nav = exp(-[phi x]) C_m_n_true``), so the corrected state is
-        ``C_m_n <- exp([phi x]) C_m_n``, ``v_n <- v_n - dv`` (horizontal; ``v_U`` stays 0),
-        ``L <- L - dL``, ``lambda <- lambda - dlambda``. The previous increments and state
-        changes that the next sample's corrections use are kept: they describe the motion,
-        which the correction does not change.
+        ``C_m_n <- exp([phi x]) C_m_n``, ``v_n <- v_n - dv`` (horizontal; ``v_U`` too when
+        the vertical channel is integrated, else it stays 0), ``L <- L - dL``,
+        ``lambda <- lambda - dlambda``, ``h <- h - dh`` (integrated channel only). The
+        previous increments and state changes that the next sample's corrections use are
+        kept: they describe the motion, which the correction does not change.
 
         Parameters
         ----------
         attitude_error_n : (3,) array, rad, ``phi`` E N U
-        velocity_error_n : (3,) array, m/s, E N U (U ignored)
+        velocity_error_n : (3,) array, m/s, E N U (U ignored with the channel held)
         latitude_error, longitude_error : float, rad
+        height_error : float, m; must be 0 with the channel held
         """
         phi = np.asarray(attitude_error_n, dtype=np.float64)
         dv = np.asarray(velocity_error_n, dtype=np.float64)
@@ -975,9 +1178,12 @@ class Strapdown:
             raise StrapdownError('attitude_error_n and velocity_error_n: expected 3 finite '
                                  'numbers each')
         for name, value in (('latitude_error', latitude_error),
-                            ('longitude_error', longitude_error)):
+                            ('longitude_error', longitude_error), ('height_error', height_error)):
             if not math.isfinite(float(value)):
                 raise StrapdownError(f'{name} = {value!r}: must be finite')
+        if self._vertical_mode == 0 and float(height_error) != 0.0:
+            raise StrapdownError(f'height_error = {height_error!r}: allowed: 0 with the '
+                                 "vertical channel 'held'")
         s = self._state
         # Zero errors leave every bit as it is (no renormalisation, no summation step).
         if np.any(phi):
@@ -989,6 +1195,9 @@ class Strapdown:
             s[QX], s[QY], s[QZ], s[QW] = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
         s[VE] -= dv[0]
         s[VN] -= dv[1]
+        if self._vertical_mode != 0:
+            s[VU] -= dv[2]
+            s[HEIGHT] -= float(height_error)
         # Through the compensated sums, so that their carried low-order parts stay valid.
         for index, comp, delta in ((LAT, LAT_COMP, latitude_error),
                                    (LON, LON_COMP, longitude_error)):
@@ -1016,6 +1225,7 @@ class Strapdown:
     def run(
         self, dtheta_m: ArrayLike, dv_m: ArrayLike, *, output_every: int = 1,
         gimbal_rate_change: ArrayLike | None = None,
+        height_reference: ArrayLike | None = None,
     ) -> NavOutput:
         """
         Integrate the next ``N`` samples of measured increments.
@@ -1031,6 +1241,10 @@ class Strapdown:
             For a sample whose interval starts at a step of the gimbal rate (an ideal
             gimbal starting or stopping at ``t_{k-1}``), the step in ``m`` times ``dt``;
             zero rows elsewhere. None: the motion is smooth at every tick.
+        height_reference : (N,) array or None, m
+            Height references measured at ``t_k`` of each sample, NaN where there is none;
+            the damped channel compares the height with the latest one from the next sample
+            on (the other channels ignore them). None: none in this call.
 
         Returns
         -------
@@ -1038,7 +1252,8 @@ class Strapdown:
         """
         dtheta, dv, every, steps = self._inputs(dtheta_m, dv_m, output_every,
                                                 gimbal_rate_change)
-        out, _ = self._run(dtheta, dv, every, steps, 0, False)
+        out, _ = self._run(dtheta, dv, every, steps, 0, False,
+                           self._height_reference(height_reference, dtheta.shape[0]))
         return out
 
     def run_with_interval_sums(
@@ -1069,7 +1284,18 @@ class Strapdown:
         if isinstance(interval, bool) or not isinstance(interval, int | np.integer) \
                 or interval < 1:
             raise StrapdownError(f'interval = {interval!r}: allowed: an integer >= 1')
-        return self._run(dtheta, dv, every, steps, int(interval), bool(full))
+        return self._run(dtheta, dv, every, steps, int(interval), bool(full),
+                         self._height_reference(None, dtheta.shape[0]))
+
+    def _height_reference(self, value: ArrayLike | None, n: int) -> Array:
+        if value is None:
+            return np.full(n, np.nan)
+        h = np.ascontiguousarray(value, dtype=np.float64)
+        if h.shape != (n,):
+            raise StrapdownError(f'height_reference: expected shape ({n},), got {h.shape}')
+        if np.any(np.isinf(h)):
+            raise StrapdownError('height_reference: contains infinite values (NaN: none)')
+        return h
 
     def _inputs(self, dtheta_m: ArrayLike, dv_m: ArrayLike, output_every: int,
                 gimbal_rate_change: ArrayLike | None) -> tuple[Array, Array, int, Array]:
@@ -1092,7 +1318,7 @@ class Strapdown:
         return dtheta, dv, int(output_every), steps
 
     def _run(self, dtheta: Array, dv: Array, every: int, steps: Array, sums_every: int,
-             sums_full: bool) -> tuple[NavOutput, 'EpochSums']:
+             sums_full: bool, height_reference: Array) -> tuple[NavOutput, 'EpochSums']:
         n = dtheta.shape[0]
         k0 = self.sample
         m = (k0 + n) // every - k0 // every
@@ -1101,6 +1327,7 @@ class Strapdown:
         out_v = np.empty((m, 3))
         out_lat = np.empty(m)
         out_lon = np.empty(m)
+        out_height = np.empty(m)
         e = (k0 + n) // sums_every - k0 // sums_every if sums_every else 0
         out_sums = np.empty((e, SUMS_SIZE))
         out_epoch = np.empty((e, 9))
@@ -1109,12 +1336,12 @@ class Strapdown:
             self._accel_bias_increment, self._dt, dtheta, dv, every,
             out_sample, out_q, out_v, out_lat, out_lon, steps, self._coning_samples,
             sums_every, sums_full, self._sums_acc, out_sums, out_epoch,
+            self._vertical_mode, self._vertical_gains, height_reference, out_height,
         )
         assert written == m and sums_written == e
         nav = NavOutput(
             sample=out_sample, time=out_sample / self._rate_hz, q_m_n=out_q, v_n=out_v,
-            latitude=out_lat, longitude=out_lon,
-            height=np.full(m, self._state[HEIGHT]),
+            latitude=out_lat, longitude=out_lon, height=out_height,
         )
         sums = EpochSums(sample=out_epoch[:, 0].astype(np.int64), sums=out_sums,
                          q_m_n=out_epoch[:, 1:5], v_n=out_epoch[:, 5:7],
