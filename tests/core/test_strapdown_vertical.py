@@ -12,6 +12,7 @@ from rins_core.strapdown import (
     NavState,
     Strapdown,
     StrapdownError,
+    damped_height_noise_sigma,
     damped_vertical_gains,
 )
 from rins_core.units import DEG, HOUR, MICRO_G
@@ -358,3 +359,31 @@ def test_damped_chunked_runs_equal_one_run_bit_for_bit(chunks):
         assert_array_equal(np.concatenate([getattr(o, name) for o in outputs]),
                            getattr(expected, name), err_msg=name)
     assert chunked.vertical_accel_correction == single.vertical_accel_correction != 0.0
+
+
+def test_damped_height_error_from_reference_noise_matches_its_lyapunov_sigma():
+    # Exact increments at rest, references of 1 m noise every second: the height error is
+    # the loop's response to that noise alone. tau = 20 s keeps the error's correlation
+    # time short, so 30 min hold some 50 independent stretches per seed.
+    tau, sigma, period_s = 20.0, 1.0, 1.0
+    predicted = damped_height_noise_sigma(tau, reference_sigma_m=sigma,
+                                          reference_period_s=period_s, latitude=LAT0,
+                                          height=0.0)
+    variances = []
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+
+        def reference(k, rng=rng):
+            out = np.full(k.shape, np.nan)
+            on = k % 100 == 0
+            out[on] = sigma * rng.standard_normal(int(np.count_nonzero(on)))
+            return out
+        _, r = _run('damped', seconds=2100.0, tau=tau, reference=reference)
+        settled = r['time'] > 300.0  # 15 time constants
+        variances.append(np.mean(r['height'][settled] ** 2))
+    ratio = np.array(variances) / predicted ** 2
+    # The mean over the seeds within 4 standard errors of the seeds' own spread (measured
+    # 0.998 +- 0.025; the zero-order hold of the references and the Euler steps of the loop
+    # do not show at this size). A time constant off by 20 % moves it by 17 %.
+    standard_error = np.std(ratio, ddof=1) / np.sqrt(len(ratio))
+    assert abs(np.mean(ratio) - 1.0) < 4.0 * standard_error, (ratio, predicted)

@@ -34,6 +34,7 @@ from rins_bringup.run_config import build_run_config
 from rins_core.batch import RunConfig, RunResult, run_batch
 from rins_core.config import sample_period_ns
 from rins_core.imu_model import imu_message_covariances
+from rins_core.strapdown import VERTICAL_CHANNELS
 
 MOUNTS = ('traditional', 'body_diagonal')
 
@@ -47,6 +48,10 @@ def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
                         'mooring; with align, --hours counts from the end of the alignment')
     parser.add_argument('--align-minutes', type=float,
                         help='alignment time from power-on with --start align (default 30)')
+    parser.add_argument('--vertical-channel', choices=tuple(VERTICAL_CHANNELS),
+                        help='the vertical channel: held at the start height (default), '
+                        'free (integrated, unstable) or damped by a height reference '
+                        '(nav_node.aiding_height_period_s, _sigma_m); plain strapdown only')
     parser.add_argument('--record-imu', action='store_true',
                         help='also record /imu/data_raw at the full rate (large)')
     parser.add_argument('--no-bag', action='store_true', help='do not write bags')

@@ -15,6 +15,7 @@ from rins_bringup.params_file import WILDCARD, load_params_file
 from rins_core.batch import RunConfig
 from rins_core.config import (
     calibration_from_params,
+    check_vertical_channel,
     filter_settings_from_params,
     imu_errors_from_params,
     mounting_from_params,
@@ -48,6 +49,7 @@ class RunOptions:
     output_rate_hz: float | None = None
     start: str | None = None
     align_minutes: float | None = None
+    vertical_channel: str | None = None
 
 
 def node_sections(config: str | Path | None) -> dict[str, dict[str, Any]]:
@@ -96,6 +98,7 @@ def effective_parameters(config: str | Path | None, options: RunOptions
     _override(raw['imu_sim_node'], 'seed', options.seed)
     _override(raw['nav_node'], 'output_rate_hz', options.output_rate_hz)
     _override(raw['nav_node'], 'start', options.start)
+    _override(raw['nav_node'], 'vertical_channel', options.vertical_channel)
     if options.align_minutes is not None:
         if not options.align_minutes > 0:
             raise ConfigError(f'--align-minutes = {options.align_minutes!r}: allowed: > 0')
@@ -130,6 +133,7 @@ def check_live_config(config: str | Path | None) -> dict[str, dict[str, Any]]:
     scenario_from_params(nav, section='nav_node')
     imu_errors_from_params(imu)
     calibration_from_params(nav)
+    check_vertical_channel(nav)
     return params
 
 
@@ -164,6 +168,7 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
                           f'({1.0 / output_rate:g} s at nav_node.output_rate_hz = '
                           f'{output_rate:g} Hz)')
     try:
+        check_vertical_channel(nav)
         nav_filter = filter_settings_from_params(nav)
         if nav_filter is not None:
             nav_filter.schedule(rate_hz)
@@ -172,6 +177,7 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
     scheme = load_scheme(str(tt['scheme']), name='turntable_node.scheme')
     check_sample_rate(scheme, rate_hz, name='turntable_node.scheme')
     mount, C_m_p = mounting_from_params(imu)
+    height_every = _height_reference_every(nav, rate_hz)
     return RunConfig(
         scenario=scenario_from_params(imu),
         turntable=turntable_from_params(tt, scheme),
@@ -186,5 +192,26 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         label=f'{scheme.name}/{mount}',
         nav_filter=nav_filter,
         error_draw=str(imu['error_draw']),
+        vertical_channel=str(nav['vertical_channel']),
+        vertical_time_constant_s=float(nav['vertical_time_constant_s']),
+        height_reference_every=height_every,
+        height_reference_sigma_m=float(nav['aiding_height_sigma_m']),
     )
+
+
+def _height_reference_every(nav: dict[str, Any], rate_hz: float) -> int:
+    """Samples between the simulated height references (0: none), checked."""
+    period = float(nav['aiding_height_period_s'])
+    channel = str(nav['vertical_channel'])
+    if channel == 'damped' and period == 0.0:
+        raise ConfigError("nav_node.aiding_height_period_s = 0.0: allowed: > 0 with "
+                          "vertical_channel 'damped' in a batch run (its loop needs the "
+                          'height reference the run simulates)')
+    if period == 0.0:
+        return 0
+    every = round(period * rate_hz)
+    if every < 1 or abs(every - period * rate_hz) > 1e-9 * period * rate_hz:
+        raise ConfigError(f'nav_node.aiding_height_period_s = {period!r}: allowed: a whole '
+                          f'number of IMU samples ({1.0 / rate_hz:g} s at {rate_hz:g} Hz)')
+    return every
 

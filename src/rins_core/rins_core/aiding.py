@@ -15,7 +15,9 @@ the measurement is right and its consistency can be judged:
   white here: a constant offset is not modelled);
 - ``velocity_n``: true ``[v_E, v_N]``; ``velocity_b``: ``C_n_b v_n`` of the true attitude;
 - ``zero_vertical_velocity``: ``[0]`` (the scenario holds its height), the residual motion
-  as white noise like the horizontal zero velocity.
+  as white noise like the horizontal zero velocity;
+- the height reference of the damped vertical channel (:class:`SimulatedHeightReference`,
+  for the strapdown rather than the filter): the true height plus white noise.
 
 Every kind draws from its own :class:`numpy.random.SeedSequence` stream under the run's
 seed (spawn keys :data:`AIDING_STREAMS`, far from the IMU's), so switching one aiding on or
@@ -51,6 +53,9 @@ AIDING_STREAMS: dict[str, int] = {
     ZERO_VERTICAL_VELOCITY: 105,
 }
 """Spawn key of each measurement's noise stream under the run's seed."""
+
+HEIGHT_REFERENCE_STREAM = 106
+"""Spawn key of the height reference's noise stream (:class:`SimulatedHeightReference`)."""
 
 
 class SimulatedAiding:
@@ -109,3 +114,52 @@ class SimulatedAiding:
             result = sc.C_b_n(t).T @ v_n + rng.standard_normal(3) * sigma
             return result
         raise FilterError(f'measurement {kind!r}: not simulated')
+
+
+class SimulatedHeightReference:
+    """
+    Height references for the damped vertical channel: the truth plus white noise.
+
+    A reference every ``period`` samples (at ``k % period == 0``), the true height at
+    ``t0 + k / rate_hz`` plus white noise of ``sigma``. The noise of reference ``j = k /
+    period`` comes from its own stream, spawn key ``(HEIGHT_REFERENCE_STREAM, j)`` under
+    the run's seed, so the values do not depend on how the samples are chunked or asked
+    for again (the live navigator retries a chunk one sample at a time).
+
+    Parameters
+    ----------
+    scenario : Scenario, the vehicle truth
+    rate_hz : float, IMU sample rate
+    seed : int, the run's seed
+    period : int >= 1, samples between references
+    sigma : float, m, noise standard deviation
+    t0 : float, s, scenario time of sample 0 (as :class:`SimulatedAiding`)
+    """
+
+    def __init__(self, scenario: Scenario, rate_hz: float, seed: int, *, period: int,
+                 sigma: float, t0: float = 0.0) -> None:
+        if period < 1:
+            raise FilterError(f'height reference period = {period!r} samples: allowed: >= 1')
+        self._scenario = scenario
+        self._rate_hz = float(rate_hz)
+        self._seed = int(seed)
+        self._period = int(period)
+        self._sigma = float(sigma)
+        self._t0 = float(t0)
+
+    def references(self, k0: int, k1: int) -> Array:
+        """
+        The references of samples ``k0 + 1 .. k1`` (m), NaN where there is none.
+
+        For :meth:`rins_core.strapdown.Strapdown.run`'s ``height_reference``.
+        """
+        out = np.full(k1 - k0, np.nan)
+        first = -(-(k0 + 1) // self._period) * self._period
+        k = np.arange(first, k1 + 1, self._period, dtype=np.int64)
+        if k.size:
+            _, _, h = self._scenario.position(self._t0 + k / self._rate_hz)
+            noise = np.array([np.random.default_rng(np.random.SeedSequence(
+                self._seed, spawn_key=(HEIGHT_REFERENCE_STREAM, int(j)))).standard_normal()
+                for j in k // self._period])
+            out[k - (k0 + 1)] = np.asarray(h) + self._sigma * noise
+        return out

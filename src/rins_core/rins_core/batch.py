@@ -24,7 +24,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from rins_core.aiding import SimulatedAiding
+from rins_core.aiding import SimulatedAiding, SimulatedHeightReference
 from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
@@ -39,7 +39,13 @@ from rins_core.imu_truth import TruthChunk, TruthGenerator
 from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
 from rins_core.params import ConfigError
 from rins_core.pipeline import run_ahead
-from rins_core.strapdown import Calibration, NavOutput, NavState, Strapdown
+from rins_core.strapdown import (
+    DEFAULT_VERTICAL_TIME_CONSTANT_S,
+    Calibration,
+    NavOutput,
+    NavState,
+    Strapdown,
+)
 from rins_core.trajectory import Scenario
 from rins_core.turntable import C_p_b, Turntable
 
@@ -74,6 +80,12 @@ class RunConfig:
     nav_filter : FilterSettings or None, the Kalman filter (and, with ``start='align'``,
         the self-alignment before the navigation); None: the plain strapdown from the truth
     error_draw : str, how ``errors`` was drawn (``imu_sim_node.error_draw``), for reports
+    vertical_channel : str, the strapdown's vertical channel ('held', 'free', 'damped'; the
+        plain strapdown only)
+    vertical_time_constant_s : float, s, the damped loop's time constant
+    height_reference_every : int, samples between simulated height references for the
+        damped channel (:class:`rins_core.aiding.SimulatedHeightReference`); 0: none
+    height_reference_sigma_m : float, m, their noise
     """
 
     scenario: Scenario
@@ -90,6 +102,10 @@ class RunConfig:
     label: str = ''
     nav_filter: FilterSettings | None = None
     error_draw: str = 'fixed'
+    vertical_channel: str = 'held'
+    vertical_time_constant_s: float = DEFAULT_VERTICAL_TIME_CONSTANT_S
+    height_reference_every: int = 0
+    height_reference_sigma_m: float = 1.0
 
     def __post_init__(self) -> None:
         # An alignment-only run (rins align) navigates for no time after it.
@@ -99,6 +115,9 @@ class RunConfig:
                               'an alignment)')
         if self.output_every < 1:
             raise ConfigError(f'output_every = {self.output_every!r}: allowed: >= 1')
+        if self.vertical_channel != 'held' and self.nav_filter is not None:
+            raise ConfigError(f'vertical_channel = {self.vertical_channel!r}: allowed: held '
+                              'with the Kalman filter (nav_filter)')
 
     @property
     def align_s(self) -> float:
@@ -309,9 +328,17 @@ class BatchRun:
                                                           self._encoder_rng)
         initial = initial_state(config, float(alpha0), float(beta0))
         self._filter_nav: FilterNavigator | None = None
+        self._height_reference: SimulatedHeightReference | None = None
         if config.nav_filter is None:
             self._nav = Strapdown(initial=initial, rate_hz=config.rate_hz,
-                                  calibration=config.calibration)
+                                  calibration=config.calibration,
+                                  vertical_channel=config.vertical_channel,
+                                  vertical_time_constant_s=config.vertical_time_constant_s)
+            if config.vertical_channel == 'damped' and config.height_reference_every > 0:
+                self._height_reference = SimulatedHeightReference(
+                    config.scenario, config.rate_hz, config.seed,
+                    period=config.height_reference_every,
+                    sigma=config.height_reference_sigma_m)
         else:
             sc = config.scenario
             lat, lon, h = (float(x) for x in sc.position(0.0))
@@ -383,8 +410,10 @@ class BatchRun:
         rate_change = self._rate_steps.changes(beta_start, tick_rates)
         track = None
         if self._filter_nav is None:
+            reference = (None if self._height_reference is None
+                         else self._height_reference.references(k0, k1))
             nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
-                                gimbal_rate_change=rate_change)
+                                gimbal_rate_change=rate_change, height_reference=reference)
         else:
             nav, track = self._filter_advance(k0, dtheta_m, dv_m, rate_change, alpha_enc,
                                               beta_enc)

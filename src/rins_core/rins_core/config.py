@@ -24,7 +24,7 @@ from rins_core.imu_model import (
 )
 from rins_core.params import ParamError, ParamSpec
 from rins_core.schedule import Scheme
-from rins_core.strapdown import Calibration
+from rins_core.strapdown import DEFAULT_VERTICAL_TIME_CONSTANT_S, VERTICAL_CHANNELS, Calibration
 from rins_core.trajectory import SCENARIO_PARAMS
 from rins_core.turntable import Turntable, TurntableImperfections, mounting_matrix
 from rins_core.units import (
@@ -277,8 +277,47 @@ NAV_FILTER_PARAMS: tuple[ParamSpec, ...] = (
 )
 """The navigator's start, alignment and Kalman filter (docs/design.md section 8)."""
 
+NAV_VERTICAL_PARAMS: tuple[ParamSpec, ...] = (
+    ParamSpec('vertical_channel', 'held',
+              'the vertical channel: held at the initial height with v_U = 0 (as the paper '
+              'does), free (integrated with gravity of latitude and height: unstable, '
+              'time constant about 570 s) or damped (integrated, with a third-order loop '
+              'driven by the height reference); the plain strapdown only (start: truth, '
+              'filter_enabled false)', choices=tuple(VERTICAL_CHANNELS)),
+    ParamSpec('vertical_time_constant_s', DEFAULT_VERTICAL_TIME_CONSTANT_S,
+              'time constant of the damped vertical loop: its three poles at -1/tau',
+              's', minimum=1.0, maximum=1e5),
+    ParamSpec('aiding_height_period_s', 0.0,
+              'period of the height reference that drives the damped vertical channel (a '
+              'batch run simulates it: true height plus white noise from the seed; the live '
+              'nav node takes aiding/height); 0: none', 's', minimum=0.0),
+    ParamSpec('aiding_height_sigma_m', 1.0, 'noise of the height reference', 'm',
+              minimum=1e-6),
+)
+"""The navigator's vertical channel and its height reference (docs/design.md section 8.9)."""
+
+
+def check_vertical_channel(params: Mapping[str, Any]) -> None:
+    """
+    Cross-parameter checks of ``NAV_VERTICAL_PARAMS`` against the filter's.
+
+    Raises
+    ------
+    ParamError
+        An integrated vertical channel together with the Kalman filter, whose states hold
+        the vertical channel (it has no vertical velocity or height state yet).
+    """
+    channel = str(params['vertical_channel'])
+    if channel != 'held' and (str(params['start']) != 'truth' or params['filter_enabled']):
+        raise ParamError(f'vertical_channel = {channel!r}: allowed: held with the Kalman '
+                         f'filter (start = {params["start"]!r}, filter_enabled = '
+                         f'{params["filter_enabled"]!r}); free and damped need the plain '
+                         'strapdown (start: truth, filter_enabled: false)')
+
+
 NAV_PARAMS: tuple[ParamSpec, ...] = (
     MOUNT_PARAMS + SCENARIO_PARAMS + CALIBRATION_PARAMS + NAV_OUTPUT_PARAMS
+    + NAV_VERTICAL_PARAMS
     + (ParamSpec('use_truth', False,
                  'subscribe /truth/odometry and /truth/fix and report the navigation errors '
                  '(latitude, longitude, attitude) on /diagnostics'),)

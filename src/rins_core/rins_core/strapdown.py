@@ -1004,6 +1004,41 @@ def damped_vertical_gains(time_constant_s: float, *, latitude: float, height: fl
     return np.array([3.0 / tau, 3.0 / tau**2 + omega_s2, 1.0 / tau**3])
 
 
+def damped_height_noise_sigma(time_constant_s: float, *, reference_sigma_m: float,
+                              reference_period_s: float, latitude: float, height: float
+                              ) -> float:
+    """
+    Steady-state sigma (m) of the damped channel's height error from the reference's noise.
+
+    The loop of :func:`damped_vertical_gains` with the reference noise ``n`` in ``e = dh -
+    n``: ``x = [dh, dv_U, a_c]``, ``x' = A x + B n`` with ``A = [[-k1, 1, 0], [omega_s^2 -
+    k2, 0, -1], [k3, 0, 0]]`` and ``B = [k1, k2, -k3]``. A reference of noise ``sigma``
+    every ``T``, held until the next, is white noise of density ``sigma^2 T`` well below
+    ``1 / T`` (the loop's bandwidth, about ``1 / tau``, is): the variance of ``dh`` is
+    ``X[0, 0]`` of the Lyapunov equation ``A X + X A^T + sigma^2 T B B^T = 0``. The IMU's
+    own errors add to it (a changing Up specific-force error leaves transients).
+
+    Parameters
+    ----------
+    time_constant_s : float, s, the loop's ``tau``
+    reference_sigma_m : float, m; reference_period_s : float, s, ``T``
+    latitude : float, rad; height : float, m (where ``omega_s^2`` is taken)
+
+    Returns
+    -------
+    float, m
+    """
+    k1, k2, k3 = damped_vertical_gains(time_constant_s, latitude=latitude, height=height)
+    omega_s2 = vertical_gravity_gradient(latitude, height)
+    A = np.array([[-k1, 1.0, 0.0], [omega_s2 - k2, 0.0, -1.0], [k3, 0.0, 0.0]])
+    B = np.array([k1, k2, -k3])
+    density = float(reference_sigma_m) ** 2 * float(reference_period_s)
+    # vec(A X + X A^T) = (I kron A + A kron I) vec(X), row-major vec as numpy's reshape.
+    lyapunov = np.kron(A, np.eye(3)) + np.kron(np.eye(3), A)
+    X = np.linalg.solve(lyapunov, -density * np.outer(B, B).reshape(9)).reshape(3, 3)
+    return float(np.sqrt(X[0, 0]))
+
+
 def _increments(value: ArrayLike, name: str) -> Array:
     a = np.ascontiguousarray(value, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 3:

@@ -8,7 +8,11 @@ tool builds byte-for-byte what the node publishes without ROS running.
 import copy
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import TransformStamped, TwistWithCovarianceStamped
+from geometry_msgs.msg import (
+    PoseWithCovarianceStamped,
+    TransformStamped,
+    TwistWithCovarianceStamped,
+)
 from nav_msgs.msg import Odometry
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -25,6 +29,7 @@ from rins_nav.navigator import Navigator, NavSolution, StreamIssue, degrees
 from rins_ros.cdr import IMU_DATA_FIELDS, CdrTemplate
 from rins_ros.ros_conversions import (
     aiding_fix_values,
+    aiding_height_values,
     aiding_velocity_values,
     diagnostic_array,
     imu_data_message,
@@ -136,6 +141,30 @@ def feed_aiding_velocity(navigator: Navigator, msg: TwistWithCovarianceStamped, 
     raise ValueError(f'aiding velocity at {stamp} ns: frame_id {frame_id!r}: allowed: '
                      f'{frame(frame_prefix, ODOM)!r} (E N in n) or '
                      f'{frame(frame_prefix, BASE_LINK)!r} (the vehicle frame)')
+
+
+def feed_aiding_height(navigator: Navigator, msg: PoseWithCovarianceStamped, *,
+                       frame_prefix: str = '') -> int | None:
+    """
+    An ``aiding/height`` message into the damped vertical channel; the sample stamp it goes to.
+
+    Frame ``odom``: ``z`` is the height above the ``odom`` origin (its height plus ``z`` is
+    the reference; the fixed-gain loop does not use the variance, which must still be
+    known). None when it is not used (:meth:`Navigator.add_height_reference` declines it).
+
+    Raises
+    ------
+    ValueError
+        For another frame, a non-finite z or a variance that is not > 0.
+    """
+    stamp, frame_id, z, _ = aiding_height_values(msg)
+    if frame_id != frame(frame_prefix, ODOM):
+        raise ValueError(f'height reference at {stamp} ns: frame_id {frame_id!r}: allowed: '
+                         f'{frame(frame_prefix, ODOM)!r} (height above the odom origin)')
+    origin = navigator.origin
+    if origin is None:
+        return None
+    return navigator.add_height_reference(stamp, origin[2] + z)
 
 
 def _imu_data_arrays(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,

@@ -7,7 +7,7 @@ time (:mod:`rins_ros.batching`), and its solutions and stream issues are publish
 """
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import TwistWithCovarianceStamped
+from geometry_msgs.msg import PoseWithCovarianceStamped, TwistWithCovarianceStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, JointState, NavSatFix
@@ -20,6 +20,7 @@ from rins_nav.messages import (
     DIAGNOSTIC_NAME,
     ImuDataEncoder,
     feed_aiding_fix,
+    feed_aiding_height,
     feed_aiding_velocity,
     issue_diagnostic,
     no_fix_message,
@@ -43,6 +44,7 @@ from rins_ros.ros_conversions import (
 )
 from rins_ros.topics import (
     AIDING_FIX,
+    AIDING_HEIGHT,
     AIDING_VELOCITY,
     DIAGNOSTICS,
     IMU_DATA,
@@ -105,6 +107,10 @@ class NavNode(Node):
                                      AIDING_FIX.qos)
             self.create_subscription(TwistWithCovarianceStamped, AIDING_VELOCITY.name,
                                      self._on_aiding_velocity, AIDING_VELOCITY.qos)
+        if params['vertical_channel'] == 'damped':
+            # Height references for the damped vertical channel (the plain strapdown's).
+            self.create_subscription(PoseWithCovarianceStamped, AIDING_HEIGHT.name,
+                                     self._on_aiding_height, AIDING_HEIGHT.qos)
         # Back-pressure of the live system: tell the time source how far the navigation is.
         self._progress = ProgressReporter(self, full_name(self))
         self._reported_ns = -1
@@ -159,6 +165,12 @@ class NavNode(Node):
             feed_aiding_velocity(self._navigator, msg, frame_prefix=self._frame_prefix)
         except ValueError as exc:
             self.get_logger().error(f'{AIDING_VELOCITY.name}: {exc}; message ignored')
+
+    def _on_aiding_height(self, msg: PoseWithCovarianceStamped) -> None:
+        try:
+            feed_aiding_height(self._navigator, msg, frame_prefix=self._frame_prefix)
+        except ValueError as exc:
+            self.get_logger().error(f'{AIDING_HEIGHT.name}: {exc}; message ignored')
 
     def _on_truth_odometry(self, msg: Odometry) -> None:
         assert self._truth is not None

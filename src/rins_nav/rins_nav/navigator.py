@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core.aiding import SimulatedAiding
+from rins_core.aiding import SimulatedAiding, SimulatedHeightReference
 from rins_core.compensation import (
     GimbalRateSteps,
     initial_state_from_truth,
@@ -60,6 +60,7 @@ from rins_core.compensation import (
 )
 from rins_core.config import (
     calibration_from_params,
+    check_vertical_channel,
     filter_settings_from_params,
     mounting_from_params,
 )
@@ -76,7 +77,7 @@ from rins_core.nav_covariance import ros_covariances
 from rins_core.nav_errors import navigation_errors
 from rins_core.params import ConfigError
 from rins_core.rep103 import odometry_arrays
-from rins_core.strapdown import Calibration, Strapdown
+from rins_core.strapdown import DEFAULT_VERTICAL_TIME_CONSTANT_S, Calibration, Strapdown
 from rins_core.trajectory import Scenario, scenario_from_params
 from rins_core.turntable import C_p_b
 from rins_core.units import ARCSEC, DEG, DEG_PER_H, MICRO_G
@@ -209,13 +210,33 @@ class Navigator:
     measurement_seed : int, seed of the simulated mooring and periodic aiding measurements
     held_height_sigma, held_vertical_velocity_sigma : m and m/s, published for the held
         vertical channel
+    vertical_channel : 'held', 'free' or 'damped', the plain strapdown's vertical channel
+    vertical_time_constant_s : float, s, the damped loop's time constant
+    height_reference_period_s, height_reference_sigma : s and m, the simulated height
+        references of the damped channel (truth plus white noise from ``measurement_seed``,
+        as a batch run simulates them); period 0: none (the ``aiding/height`` topic may
+        give them: :meth:`add_height_reference`)
     """
 
     def __init__(self, *, scenario: Scenario, C_m_p: ArrayLike,
                  calibration: Calibration | None, output_rate_hz: float,
                  every_sample: bool = False, filter_settings: FilterSettings | None = None,
                  measurement_seed: int = 1, held_height_sigma: float = 1.0,
-                 held_vertical_velocity_sigma: float = 0.01) -> None:
+                 held_vertical_velocity_sigma: float = 0.01, vertical_channel: str = 'held',
+                 vertical_time_constant_s: float = DEFAULT_VERTICAL_TIME_CONSTANT_S,
+                 height_reference_period_s: float = 0.0,
+                 height_reference_sigma: float = 1.0) -> None:
+        if vertical_channel != 'held' and filter_settings is not None:
+            raise ConfigError(f'vertical_channel = {vertical_channel!r}: allowed: held with '
+                              'the Kalman filter')
+        self._vertical = (str(vertical_channel), float(vertical_time_constant_s))
+        self._height_period = (float(height_reference_period_s),
+                               float(height_reference_sigma))
+        self._simulated_height: SimulatedHeightReference | None = None
+        self._height_references: dict[int, float] = {}
+        """Height references from the topic, by the sample they are applied at."""
+        self.height_references_received = 0
+        """Height references given to :meth:`add_height_reference`."""
         self._every_sample = every_sample
         self._settings = filter_settings
         self._measurement_seed = int(measurement_seed)
@@ -354,6 +375,40 @@ class Navigator:
         self.aiding_queued += 1
         return self._t0 + epoch * self._period_ns
 
+    def add_height_reference(self, stamp_ns: int, height: float) -> int | None:
+        """
+        A height reference (m above the ellipsoid) from a topic for the damped channel.
+
+        It is given to the strapdown with the first sample at or after ``stamp_ns`` that is
+        still to come, and the loop compares the height with it from the sample after
+        that on (:meth:`rins_core.strapdown.Strapdown.run`).
+
+        Returns
+        -------
+        The stamp (ns) of the sample it goes with, or None when it is not used (the channel
+        is not damped, no sample rate yet, or halted).
+        """
+        self.height_references_received += 1
+        if (self._vertical[0] != 'damped' or self.halted or self._t0 is None
+                or self._period_ns is None or not isinstance(self._nav, Strapdown)):
+            return None
+        if not np.isfinite(height):
+            raise ValueError(f'height reference at {stamp_ns} ns: {height!r}: allowed: finite')
+        sample = max(-(-(int(stamp_ns) - self._t0) // self._period_ns), self._next_k)
+        self._height_references[sample] = float(height)
+        return self._t0 + sample * self._period_ns
+
+    def _height_reference_rows(self, k0: int, n: int) -> NDArray[np.float64] | None:
+        """The height references of samples ``k0 .. k0 + n - 1`` for the strapdown."""
+        if self._vertical[0] != 'damped':
+            return None
+        rows = (self._simulated_height.references(k0 - 1, k0 + n - 1)
+                if self._simulated_height is not None else np.full(n, np.nan))
+        for k, h in self._height_references.items():
+            if k0 <= k < k0 + n:
+                rows[k - k0] = h  # the topic's wins over a simulated one at its sample
+        return rows
+
     def take_issues(self) -> list[StreamIssue]:
         """The issues found since the last call."""
         issues, self._issues = self._issues, []
@@ -477,7 +532,22 @@ class Navigator:
         self._rate_hz = rate_hz
         if self._settings is None:
             self._nav = Strapdown(
-                initial=self._initial, rate_hz=rate_hz, calibration=self._calibration)
+                initial=self._initial, rate_hz=rate_hz, calibration=self._calibration,
+                vertical_channel=self._vertical[0],
+                vertical_time_constant_s=self._vertical[1])
+            period_s, sigma = self._height_period
+            if self._vertical[0] == 'damped' and period_s > 0.0:
+                assert self._t0 is not None
+                every_ref = round(period_s * rate_hz)
+                if every_ref < 1 or abs(every_ref - period_s * rate_hz) > 1e-9 * rate_hz:
+                    t0 = self._t0
+                    self._report(BAD_RATE, JOINT_TOPIC, (t0, t0 + period_ns),
+                                 f'aiding_height_period_s = {period_s:g}: not a whole number '
+                                 f'of samples at {rate_hz:g} Hz')
+                    return
+                self._simulated_height = SimulatedHeightReference(
+                    self._scenario, rate_hz, self._measurement_seed, period=every_ref,
+                    sigma=sigma, t0=self._t0 / NS_PER_S)
         else:
             assert self._origin is not None and self._t0 is not None
             latitude, longitude, height = self._origin
@@ -601,7 +671,8 @@ class Navigator:
                             and (kalman is None or bool(np.all(np.isfinite(kalman.P)))))
         else:
             nav = self._nav.run(dtheta_m, dv_m, output_every=output_every,
-                                gimbal_rate_change=changes)
+                                gimbal_rate_change=changes,
+                                height_reference=self._height_reference_rows(k0, n))
             state_finite = self._nav.finite
         finite = state_finite and all(bool(np.all(np.isfinite(a))) for a in (
             nav.latitude, nav.longitude, nav.v_n, nav.q_m_n))
@@ -610,6 +681,8 @@ class Navigator:
         for s in stamps:  # keep the last joint state: the next sample's interval start
             del self._imu[s]
             del self._joints[s - period]
+        for k in [k for k in self._height_references if k < k0 + n]:
+            del self._height_references[k]
         self._next_k = k0 + n
         if not finite:
             assert n == 1
@@ -702,6 +775,7 @@ def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node
     """
     _, C_m_p = mounting_from_params(params)
     try:
+        check_vertical_channel(params)
         settings = filter_settings_from_params(params)
     except ConfigError as exc:
         raise ConfigError(f'{section}.{exc}') from exc
@@ -712,7 +786,11 @@ def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node
                      measurement_seed=int(params['measurement_seed']),
                      held_height_sigma=float(params['held_height_sigma_m']),
                      held_vertical_velocity_sigma=float(
-                         params['held_vertical_velocity_sigma_mps']))
+                         params['held_vertical_velocity_sigma_mps']),
+                     vertical_channel=str(params['vertical_channel']),
+                     vertical_time_constant_s=float(params['vertical_time_constant_s']),
+                     height_reference_period_s=float(params['aiding_height_period_s']),
+                     height_reference_sigma=float(params['aiding_height_sigma_m']))
 
 
 def _concatenate(parts: list[NavSolution], n_states: int) -> NavSolution:

@@ -12,7 +12,11 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import TransformStamped, TwistWithCovarianceStamped
+from geometry_msgs.msg import (
+    PoseWithCovarianceStamped,
+    TransformStamped,
+    TwistWithCovarianceStamped,
+)
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, NavSatFix, NavSatStatus
@@ -307,6 +311,26 @@ def aiding_fix_values(msg: NavSatFix) -> tuple[int, float, float, float, float] 
                          f'{msg.latitude!r}, longitude {msg.longitude!r}: allowed: finite')
     return (ns_from_time(msg.header.stamp), math.radians(msg.latitude),
             math.radians(msg.longitude), math.sqrt(cov[4]), math.sqrt(cov[0]))
+
+
+def aiding_height_values(msg: PoseWithCovarianceStamped) -> tuple[int, str, float, float]:
+    """
+    A height reference as numbers: (stamp ns, frame id, z m, its sigma m).
+
+    ``pose.pose.position.z`` and the square root of ``covariance[14]`` (the z variance);
+    the other components are not used (a partial pose, as robot_localization takes them).
+
+    Raises
+    ------
+    ValueError
+        For a non-finite z or a variance that is not > 0.
+    """
+    z = float(msg.pose.pose.position.z)
+    variance = float(msg.pose.covariance[14])
+    if not (math.isfinite(z) and math.isfinite(variance) and variance > 0.0):
+        raise ValueError(f'height reference at {ns_from_time(msg.header.stamp)} ns: z {z!r} '
+                         f'm, variance {variance!r} m^2: allowed: finite, variance > 0')
+    return ns_from_time(msg.header.stamp), msg.header.frame_id, z, math.sqrt(variance)
 
 
 def aiding_velocity_values(msg: TwistWithCovarianceStamped

@@ -141,13 +141,17 @@ AIDING_VELOCITY = Topic('aiding/velocity', 'geometry_msgs/msg/TwistWithCovarianc
                         LOSSLESS, 'velocity measurements for the nav filter: frame odom, E N '
                         'in n (the up component unused); frame base_link, all three in the '
                         'vehicle frame (log, DVL); the linear covariance diagonal is the noise')
+AIDING_HEIGHT = Topic('aiding/height', 'geometry_msgs/msg/PoseWithCovarianceStamped',
+                      LOSSLESS, 'height references for the damped vertical channel: frame '
+                      'odom, pose.position.z the height above the odom origin (m) and '
+                      'covariance[14] its variance (m^2, > 0); x, y and the orientation unused')
 PROGRESS = Topic('/rins/progress', 'std_msgs/msg/Header', PROGRESS_QOS,
                  "each consumer's last completed stamp (the time source's back-pressure)")
 
 CONTRACT: tuple[Topic, ...] = (
     CLOCK, JOINT_STATES, IMU_RAW, IMU_DTHETA, IMU_DV, TRUTH_ODOMETRY, TRUTH_FIX,
     NAV_ODOMETRY, NAV_FIX, IMU_DATA, DIAGNOSTICS, TF, TF_STATIC, ROBOT_DESCRIPTION,
-    AIDING_FIX, AIDING_VELOCITY,
+    AIDING_FIX, AIDING_VELOCITY, AIDING_HEIGHT,
 )
 """Every topic of the contract (the back-pressure topic is the live system's own)."""
 

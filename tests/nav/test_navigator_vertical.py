@@ -1,0 +1,131 @@
+"""
+The damped vertical channel end to end, without ROS: batch run, live navigator, topic path.
+"""
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rins_bringup.run_config import RunOptions, build_run_config, effective_parameters
+from rins_core.aiding import SimulatedHeightReference
+from rins_core.batch import BatchRun, OutputChunk, RunConfig
+from rins_core.params import ConfigError
+from rins_nav.navigator import Navigator, NavSolution, navigator_from_params
+
+PERIOD_NS = 10_000_000  # 100 Hz
+HOURS = 240.0 / 3600.0
+NAV = {'vertical_channel': 'damped', 'vertical_time_constant_s': 20.0,
+       'aiding_height_period_s': 1.0, 'aiding_height_sigma_m': 1.0}
+
+
+def _params_file(directory: Path, nav: dict[str, object]) -> Path:
+    path = directory / 'vertical.yaml'
+    path.write_text(yaml.safe_dump({'nav_node': {'ros__parameters': nav}}))
+    return path
+
+
+@cache
+def batch(tmp: str) -> tuple[RunConfig, tuple[OutputChunk, ...]]:
+    """4 minutes of zha16 with Table 4 errors, the damped channel: every input kept."""
+    config = build_run_config(_params_file(Path(tmp), NAV), RunOptions(hours=HOURS, seed=4))
+    run = BatchRun(config, keep_imu=True)
+    return run.config, tuple(run.chunks(7000))
+
+
+@pytest.fixture(scope='module')
+def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, tuple[OutputChunk, ...]]:
+    return batch(str(tmp_path_factory.mktemp('vertical')))
+
+
+def navigate(config: RunConfig, chunks: tuple[OutputChunk, ...], nav_params: dict[str, object],
+             topic: SimulatedHeightReference | None = None) -> tuple[Navigator, NavSolution]:
+    """The batch run's inputs through the live navigator; ``topic`` feeds references."""
+    params = effective_parameters(None, RunOptions())['nav_node']
+    params.update(nav_params, measurement_seed=config.seed)
+    nav = navigator_from_params(params)
+    solutions = []
+    for out in chunks:
+        assert out.joint_sample is not None and out.imu_sample is not None
+        assert out.imu_dtheta_m is not None and out.imu_dv_m is not None
+        assert out.joint_alpha is not None and out.joint_beta is not None
+        assert out.joint_alpha_rate is not None and out.joint_beta_rate is not None
+        imu = dict(zip(out.imu_sample.tolist(), range(len(out.imu_sample)), strict=True))
+        for i, k in enumerate(out.joint_sample.tolist()):
+            if topic is not None and k > 0 and k % 100 == 0:
+                # The reference of sample k arrives before its IMU sample (stamped t_k).
+                value = float(topic.references(k - 1, k)[0])
+                assert nav.add_height_reference(k * PERIOD_NS, value) == k * PERIOD_NS
+            if k in imu:
+                j = imu[k]
+                nav.add_imu(k * PERIOD_NS, out.imu_dtheta_m[j] * config.rate_hz,
+                            out.imu_dv_m[j] * config.rate_hz)
+            nav.add_joint_state(k * PERIOD_NS, float(out.joint_alpha[i]),
+                                float(out.joint_beta[i]), float(out.joint_alpha_rate[i]),
+                                float(out.joint_beta_rate[i]))
+            if k % 500 == 0:
+                solutions.append(nav.step())
+    solutions.append(nav.step())
+    assert nav.take_issues() == [] and not nav.halted
+    return nav, NavSolution(**{name: np.concatenate([getattr(s, name) for s in solutions])
+                               for name in NavSolution.__dataclass_fields__}).outputs()
+
+
+def test_batch_damped_height_follows_the_reference(run) -> None:
+    config, chunks = run
+    assert config.vertical_channel == 'damped' and config.height_reference_every == 100
+    t = np.concatenate([c.time for c in chunks])
+    error = np.concatenate([c.nav_height - c.true_height for c in chunks])
+    settled = t > 60.0  # 3 time constants of tau = 20 s
+    # The loop's response to the 1 m reference noise is 0.32 m (1 sigma, the Lyapunov
+    # figure, tested in test_strapdown_vertical); the IMU's errors add transients at the
+    # gimbal moves (measured: 0.23 m RMS, 0.61 m largest). Unbounded growth, a sign error
+    # or a lost reference would leave metres: the free channel of this run reaches 4.7 m.
+    assert np.sqrt(np.mean(error[settled] ** 2)) < 1.0
+    assert np.max(np.abs(error[settled])) < 4.0
+    # The channel moved: not the held height.
+    assert np.std(np.concatenate([c.nav_height for c in chunks])) > 0.05
+
+
+def test_live_navigator_gives_the_batch_solution(run) -> None:
+    config, chunks = run
+    _, solution = navigate(config, chunks, NAV)
+    np.testing.assert_array_equal(solution.sample, np.concatenate([c.sample for c in chunks]))
+    # Same code and references; the increments are rate * dt of the batch's (1 ulp), which
+    # the stable loop does not amplify (measured 4e-14 m and 7e-13 m/s); a reference at
+    # the wrong sample moves the height by k1 e dt, about 1.5 mm for a 1 m difference.
+    np.testing.assert_allclose(solution.height, np.concatenate([c.nav_height for c in chunks]),
+                               rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(solution.v_n, np.concatenate([c.nav_v_n for c in chunks]),
+                               rtol=0.0, atol=1e-9)
+
+
+def test_references_through_the_topic_path_equal_the_configured_ones(run) -> None:
+    config, chunks = run
+    _, configured = navigate(config, chunks, NAV)
+    source = SimulatedHeightReference(config.scenario, config.rate_hz, config.seed,
+                                      period=100, sigma=1.0)
+    nav, from_topic = navigate(config, chunks, {**NAV, 'aiding_height_period_s': 0.0},
+                               topic=source)
+    assert nav.height_references_received == 240
+    np.testing.assert_array_equal(from_topic.height, configured.height)
+
+
+def test_configuration_errors(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="vertical_channel = 'free': allowed: held with the "
+                       'Kalman filter'):
+        build_run_config(_params_file(tmp_path, {'vertical_channel': 'free'}),
+                         RunOptions(hours=0.01, start='align', align_minutes=3.0))
+    with pytest.raises(ConfigError, match='aiding_height_period_s = 0.0: allowed: > 0'):
+        build_run_config(None, RunOptions(hours=0.01, vertical_channel='damped'))
+    with pytest.raises(ConfigError, match='aiding_height_period_s = 0.015: allowed: a whole'):
+        build_run_config(_params_file(tmp_path, {**NAV, 'aiding_height_period_s': 0.015}),
+                         RunOptions(hours=0.01))
+    with pytest.raises(ConfigError, match="vertical_channel = 'baro'"):
+        build_run_config(_params_file(tmp_path, {'vertical_channel': 'baro'}),
+                         RunOptions(hours=0.01))
+    # The held default still runs with the filter.
+    assert build_run_config(None, RunOptions(hours=0.01, start='align', align_minutes=3.0)
+                            ).vertical_channel == 'held'
