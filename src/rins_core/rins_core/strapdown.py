@@ -991,10 +991,11 @@ def damped_vertical_gains(time_constant_s: float, *, latitude: float, height: fl
 
     References
     ----------
-    The third-order baro-inertial loop: Widnall & Sinha 1980, IEEE Trans. Aerosp. Electron.
-    Syst. 16(1) 52-63; Titterton & Weston 2004, Strapdown Inertial Navigation Technology,
-    2nd ed., the vertical channel aided by a height reference (the gains from the desired
-    characteristic polynomial, here a triple pole).
+    The third-order baro-inertial loop: Widnall & Sinha 1980, "Optimizing the gains of the
+    baro-inertial vertical channel", J. Guidance and Control 3(2) (they optimise the gains;
+    here they come from a chosen characteristic polynomial, a triple pole); Titterton &
+    Weston 2004, Strapdown Inertial Navigation Technology, 2nd ed., the vertical channel
+    aided by a height reference.
     """
     tau = float(time_constant_s)
     if isinstance(time_constant_s, bool) or not (math.isfinite(tau) and tau > 0.0):
