@@ -387,3 +387,15 @@ def test_damped_height_error_from_reference_noise_matches_its_lyapunov_sigma():
     # do not show at this size). A time constant off by 20 % moves it by 17 %.
     standard_error = np.std(ratio, ddof=1) / np.sqrt(len(ratio))
     assert abs(np.mean(ratio) - 1.0) < 4.0 * standard_error, (ratio, predicted)
+
+
+@pytest.mark.parametrize('mode', ['held', 'free'])
+def test_references_are_ignored_unless_damped(mode):
+    dtheta_m, dv_m = _motion(500)
+    initial = NavState(C_m_n=C_M_N, v_n=np.zeros(3), latitude=LAT0, longitude=LON0)
+    reference = np.where(np.arange(500) % 50 == 49, 40.0, np.nan)
+    a = Strapdown(initial=initial, rate_hz=RATE_HZ, vertical_channel=mode).run(
+        dtheta_m, dv_m, height_reference=reference)
+    b = Strapdown(initial=initial, rate_hz=RATE_HZ, vertical_channel=mode).run(dtheta_m, dv_m)
+    for field in ('q_m_n', 'v_n', 'latitude', 'longitude', 'height'):
+        assert_array_equal(getattr(a, field), getattr(b, field))

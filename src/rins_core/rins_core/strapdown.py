@@ -847,7 +847,8 @@ def strapdown_kernel(
     vertical_mode : int, :data:`VERTICAL_CHANNELS` (0 held, 1 free, 2 damped)
     vertical_gains : (3,) array, the damped loop's ``k1, k2, k3`` (:func:`vertical_update`)
     height_reference : (N,) array, m, a height reference measured at ``t_k`` of each row
-        (the damped loop compares the next samples' height with it), NaN: none
+        (the damped loop compares the next samples' height with it), NaN: none; read only
+        when ``vertical_mode`` is 2 (any length otherwise)
     out_height : preallocated output of the height, as ``out_lat``
 
     Returns
@@ -961,6 +962,9 @@ def strapdown_kernel(
     state[SAMPLE] = float(k)
     return n_out, n_sums
 
+
+_NO_REFERENCE = np.empty(0)
+"""The height references passed to the kernel when the channel is not damped (never read)."""
 
 DEFAULT_VERTICAL_TIME_CONSTANT_S = 100.0
 """The damped vertical loop's default time constant (s)."""
@@ -1324,14 +1328,15 @@ class Strapdown:
                          self._height_reference(None, dtheta.shape[0]))
 
     def _height_reference(self, value: ArrayLike | None, n: int) -> Array:
+        # Only the damped channel reads the references: the others get an empty array.
         if value is None:
-            return np.full(n, np.nan)
+            return np.full(n, np.nan) if self._vertical_mode == 2 else _NO_REFERENCE
         h = np.ascontiguousarray(value, dtype=np.float64)
         if h.shape != (n,):
             raise StrapdownError(f'height_reference: expected shape ({n},), got {h.shape}')
         if np.any(np.isinf(h)):
             raise StrapdownError('height_reference: contains infinite values (NaN: none)')
-        return h
+        return h if self._vertical_mode == 2 else _NO_REFERENCE
 
     def _inputs(self, dtheta_m: ArrayLike, dv_m: ArrayLike, output_every: int,
                 gimbal_rate_change: ArrayLike | None) -> tuple[Array, Array, int, Array]:
