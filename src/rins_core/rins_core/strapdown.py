@@ -258,7 +258,7 @@ def perturbed_state(
     attitude_error_n : (3,) array, rad, E N U
         Small-angle attitude error ``phi``: ``C_m_n_nav = exp(-[phi x]) C_m_n``, so
         ``C_m_n_nav @ C_m_n.T ~ I - [phi x]``.
-    velocity_error_n : (3,) array, m/s, E N U (the vertical component has no effect)
+    velocity_error_n : (3,) array, m/s, E N U (the vertical one acts if the channel is integrated)
     latitude_error, longitude_error : float, rad
 
     Returns
