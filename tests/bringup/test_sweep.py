@@ -270,3 +270,52 @@ def test_truth_groups_hold_one_truth_and_give_every_worker_work() -> None:
         assert [len(g) for g in groups] == sizes
         assert all(len({s.mount for s in g}) == 1 for g in groups)  # one truth each
         assert sorted(s.run_id for g in groups for s in g) == sorted(s.run_id for s in specs)
+
+
+# A short alignment (20 s coarse, 60 s in all), then 36 s of navigation: CI size.
+SHORT_ALIGN = ('nav_node:\n  ros__parameters:\n    coarse_align_duration_s: 20.0\n'
+               '    align_duration_s: 60.0\n')
+ALIGNMENT_COLUMNS = ('alignment_heading_error_arcsec', 'alignment_level_error_e_arcsec',
+                     'alignment_level_error_n_arcsec', 'alignment_heading_sigma_arcsec')
+
+
+def test_start_align_rows_have_the_alignment_figures_shared_or_not(
+        swept: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    config = tmp_path / 'short.yaml'
+    config.write_text(SHORT_ALIGN)
+
+    def align_sweep(out: Path, *extra: str) -> int:
+        # One worker: the three seeds go as one group on one truth.
+        return cli.main(['sweep', '--schemes', 'zha16', '--mounts', 'body_diagonal',
+                         '--seeds', '1-3', '--hours', '0.01', '--config', str(config),
+                         '--start', 'align', '--align-minutes', '1', '--workers', '1',
+                         '--out', str(out), *extra])
+
+    shared_out, alone_out = tmp_path / 'shared', tmp_path / 'alone'
+    assert align_sweep(shared_out) == 0
+    assert 'start align 1 min' in capsys.readouterr().out
+    assert align_sweep(alone_out, '--no-shared-truth') == 0
+    shared = {r['run_id']: r for r in _rows(shared_out)}
+    alone = {r['run_id']: r for r in _rows(alone_out)}
+    assert shared.keys() == alone.keys() and len(shared) == 3
+    for run_id, row in shared.items():
+        assert (row['start'], row['align_minutes'], row['status']) == ('align', 1.0, 'ok')
+        assert row['samples'] == 9600  # 60 s of alignment and 36 s of navigation at 100 Hz
+        assert all(np.isfinite(row[c]) for c in ALIGNMENT_COLUMNS)
+        assert row['alignment_heading_sigma_arcsec'] > 0.0
+        for key in row.keys() - TIMING - {'finished_at'}:
+            assert row[key] == alone[run_id][key], key  # bit for bit
+    # An aligned run is not the run from the truth of the same seed: a new run_id.
+    assert not shared.keys() & {r['run_id'] for r in _rows(swept)}
+    # `rins simulate --start align` of seed 2 (its own worker process): the same figures.
+    summary_json = tmp_path / 'summary.json'
+    assert cli.main(['simulate', '--config', str(config), '--mount', 'body_diagonal',
+                     '--seed', '2', '--hours', '0.01', '--start', 'align', '--align-minutes',
+                     '1', '--no-bag', '--out', str(tmp_path / 'sim'),
+                     '--summary-json', str(summary_json)]) == 0
+    flat = sweep.flatten_summary(json.loads(summary_json.read_text()))
+    row = next(r for r in shared.values() if r['seed'] == 2)
+    assert set(ALIGNMENT_COLUMNS) <= flat.keys()
+    for key, value in flat.items():
+        if key not in TIMING | {'scheme', 'mount'}:
+            assert row[key] == value, key  # JSON floats are repr: exact

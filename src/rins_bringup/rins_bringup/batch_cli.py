@@ -38,15 +38,20 @@ from rins_core.imu_model import imu_message_covariances
 MOUNTS = ('traditional', 'body_diagonal')
 
 
-def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
-    """Output options of simulate and compare (a sweep writes no bags)."""
-    parser.add_argument('--output-rate-hz', type=float,
-                        help='rate of recorded solutions, errors and bag topics (default 1)')
+def add_start_options(parser: argparse.ArgumentParser) -> None:
+    """``--start`` and ``--align-minutes``: of simulate, compare and sweep."""
     parser.add_argument('--start', choices=('truth', 'align'),
                         help='start from the true state (default) or align first at '
                         'mooring; with align, --hours counts from the end of the alignment')
     parser.add_argument('--align-minutes', type=float,
                         help='alignment time from power-on with --start align (default 30)')
+
+
+def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
+    """Output options of simulate and compare (a sweep writes no bags)."""
+    parser.add_argument('--output-rate-hz', type=float,
+                        help='rate of recorded solutions, errors and bag topics (default 1)')
+    add_start_options(parser)
     parser.add_argument('--record-imu', action='store_true',
                         help='also record /imu/data_raw at the full rate (large)')
     parser.add_argument('--no-bag', action='store_true', help='do not write bags')

@@ -18,13 +18,17 @@ AGGREGATE_FIGURES: tuple[tuple[str, str], ...] = (
     ('lon_error_final_nmi', 'longitude error at the end (signed)'),
     ('lon_error_max_abs_nmi', 'longitude error, largest magnitude'),
 )
-GROUP_COLUMNS = ('scheme', 'mount', 'errors', 'error_draw', 'hours', 'rate_hz')
+GROUP_COLUMNS = ('scheme', 'mount', 'errors', 'error_draw', 'hours', 'rate_hz', 'start',
+                 'align_minutes')
+# Rows stored before error draws (before --start) existed have none: fixed (from the truth).
+_COLUMN_DEFAULTS: dict[str, Any] = {'error_draw': 'fixed', 'start': 'truth',
+                                    'align_minutes': 0.0}
 STAT_COLUMNS = ('n', 'mean', 'std', 'p5', 'p50', 'p95')
 
 
 def group_key(row: Mapping[str, Any]) -> tuple[Any, ...]:
-    # Rows stored before error draws existed have no error_draw: they were fixed.
-    return tuple(row.get(c, 'fixed') if c == 'error_draw' else row[c] for c in GROUP_COLUMNS)
+    return tuple(row.get(c, _COLUMN_DEFAULTS[c]) if c in _COLUMN_DEFAULTS else row[c]
+                 for c in GROUP_COLUMNS)
 
 
 Rows = list[Mapping[str, Any]]
@@ -99,9 +103,11 @@ def write_aggregate_csv(path: Path, table: Sequence[Mapping[str, Any]]) -> None:
 
 def config_label(key: tuple[Any, ...], groups: Iterable[tuple[Any, ...]]) -> str:
     """Scheme and mount, plus whichever of errors, draw, hours, rate differ between groups."""
-    scheme, mount, errors, draw, hours, rate = key
+    scheme, mount, errors, draw, hours, rate, start, align_minutes = key
     label = f'{Path(scheme).stem}\n{mount.replace("_", "-")}'
     others = list(groups)
+    if len({(g[6], g[7]) for g in others}) > 1:
+        label += f'\n{start}' + (f' {align_minutes:g} min' if start == 'align' else '')
     if len({g[2] for g in others}) > 1:
         label += f'\nerrors {errors}'
     if len({g[3] for g in others}) > 1:
@@ -118,10 +124,12 @@ def _title(rows: Sequence[Mapping[str, Any]]) -> str:
     errors = sorted({r['errors'] for r in ok})
     draws = sorted({group_key(r)[GROUP_COLUMNS.index('error_draw')] for r in ok},
                    key=ERROR_DRAWS.index)
+    starts = sorted({f'align {k[7]:g} min' if k[6] == 'align' else 'truth'
+                     for k in map(group_key, ok)})
     seed_text = f'seeds {seeds[0]}-{seeds[-1]}' if seeds else 'no runs'
     return (f'rins sweep: {len(ok)} runs, {seed_text}, '
             f'{", ".join(f"{h:g}" for h in hours)} h, errors {", ".join(errors)}, '
-            f'error draw {", ".join(draws)}')
+            f'error draw {", ".join(draws)}, start {", ".join(starts)}')
 
 
 def write_aggregates(out: Path) -> int:

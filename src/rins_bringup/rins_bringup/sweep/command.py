@@ -7,7 +7,7 @@ from pathlib import Path
 import sys
 from typing import Any
 
-from rins_bringup.batch_cli import MOUNTS
+from rins_bringup.batch_cli import MOUNTS, add_start_options
 from rins_bringup.cli_support import (
     EXIT_INTERRUPTED,
     add_run_options,
@@ -35,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--seeds', help="seeds: '1-100', '7' or '1,3,10-12' (required "
                         'unless --aggregate-only)')
     add_run_options(parser, scheme=False, mount=False, seed=False)
+    add_start_options(parser)
     parser.add_argument('--scheduler', metavar='ADDRESS',
                         help='submit to this existing Dask scheduler (e.g. tcp://host:8786) '
                         'instead of starting a local cluster')

@@ -43,6 +43,8 @@ class RunSpec:
     hours, rate_hz : float, effective duration and IMU rate
     config_sha256 : str, hash of the params file and scheme file ('' when neither)
     config : RunConfig
+    start : str, the effective ``nav_node.start`` (truth | align)
+    align_minutes : float, the alignment time before the ``hours`` (0 with truth)
     """
 
     scheme: str
@@ -54,24 +56,30 @@ class RunSpec:
     rate_hz: float
     config_sha256: str
     config: RunConfig
+    start: str = 'truth'
+    align_minutes: float = 0.0
 
     def key(self) -> dict[str, Any]:
         """The fields that identify the run in the store."""
         return {'scheme': self.scheme, 'mount': self.mount, 'errors': self.errors,
                 'error_draw': self.error_draw, 'seed': self.seed, 'hours': self.hours,
-                'rate_hz': self.rate_hz, 'config_sha256': self.config_sha256}
+                'rate_hz': self.rate_hz, 'config_sha256': self.config_sha256,
+                'start': self.start, 'align_minutes': self.align_minutes}
 
     @property
     def run_id(self) -> str:
         """
         A stable name of the key: 20 hex digits of its SHA-256.
 
-        A fixed draw hashes the key without ``error_draw``, so that stores made before error
-        draws existed keep resuming.
+        A fixed draw hashes the key without ``error_draw``, and a run from the truth without
+        ``start`` and ``align_minutes``, so that stores made before those existed keep
+        resuming.
         """
         key = self.key()
         if key['error_draw'] == 'fixed':
             del key['error_draw']
+        if key['start'] == 'truth':
+            del key['start'], key['align_minutes']
         text = json.dumps(key, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:20]
 
@@ -210,5 +218,7 @@ def plan_runs(args: argparse.Namespace,
             runs.extend(RunSpec(scheme=scheme, mount=mount, errors=errors,
                                 error_draw=c.error_draw, seed=c.seed,
                                 hours=c.duration_s / HOUR, rate_hz=c.rate_hz,
-                                config_sha256=sha, config=c) for c in configs)
+                                config_sha256=sha, config=c,
+                                start='align' if c.align_s > 0.0 else 'truth',
+                                align_minutes=c.align_s / 60.0) for c in configs)
     return runs

@@ -22,13 +22,16 @@ def _schema() -> Any:
         *(f'{q}_error_{s}_arcsec' for q in ('heading', 'pitch', 'roll')
           for s in ('final', 'max', 'rms')),
         'velocity_error_rms_horizontal_mps', 'microseconds_per_sample',
+        # Runs with --start align: the alignment's figures at its end (else empty).
+        'align_minutes', 'alignment_heading_error_arcsec', 'alignment_level_error_e_arcsec',
+        'alignment_level_error_n_arcsec', 'alignment_heading_sigma_arcsec',
         # The run's bias, scale factor and installation errors (drawn or fixed).
         *TRUE_ERROR_COLUMNS,
     ]
     return pa.schema([
         ('run_id', pa.string()), ('scheme', pa.string()), ('scheme_name', pa.string()),
         ('mount', pa.string()), ('errors', pa.string()), ('error_draw', pa.string()),
-        ('seed', pa.int64()),
+        ('seed', pa.int64()), ('start', pa.string()),
         ('hours', pa.float64()), ('rate_hz', pa.float64()), ('config_sha256', pa.string()),
         ('status', pa.string()), ('error', pa.string()), ('attempts', pa.int64()),
         ('samples', pa.int64()), ('wall_s', pa.float64()), ('finished_at', pa.string()),

@@ -37,12 +37,18 @@ def simulate_summary(config_path: str | Path | None, options: RunOptions) -> dic
 
 
 def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
-    """Summary figures as scalar columns: ``x_error_rms_arcsec[0]`` is ``x_error_rms_e_arcsec``."""
+    """
+    Summary figures as scalar columns: ``x_error_rms_arcsec[0]`` is ``x_error_rms_e_arcsec``.
+
+    A two-value figure (``alignment_level_error_arcsec``: about East and North) takes the
+    axes ``e`` and ``n``.
+    """
     out: dict[str, Any] = {}
     for key, value in summary.items():
         if isinstance(value, list):
             name, _, unit = key.rpartition('_')
-            for axis, v in zip(AXES, value, strict=True):
+            for axis, v in zip(AXES[:len(value)] if len(value) == 2 else AXES, value,
+                               strict=True):
                 out[f'{name}_{axis}_{unit}'] = float(v)
         else:
             out[key] = value
