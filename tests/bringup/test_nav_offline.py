@@ -109,3 +109,88 @@ def test_nav_with_alignment_equals_the_batch_run(tmp_path: Path) -> None:
     odometry = [m for _, _, _, m in read_bag(out, ['/nav/odometry'])]
     assert all(min(m.pose.covariance[i * 7] for i in range(6)) > 0.0 for m in odometry)
     assert all(min(m.twist.covariance[i * 7] for i in range(6)) > 0.0 for m in odometry)
+
+
+# 3 min of alignment, then 72 s of navigation with a position fix every 20 s (sigma 5 m):
+# the batch keeps its covariance at the alignment's end and at each fix epoch (its
+# covariance_every_s, 60 s, adds none in between here), the live path at every second.
+AIDED = 'nav_node:\n  ros__parameters:\n    aiding_position_period_s: 20.0\n'
+
+
+def _covariances(bag: Path) -> dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Pose, twist and fix covariance of each /nav/odometry and /nav/fix stamp (ns)."""
+    odometry = {stamp: (np.array(m.pose.covariance).reshape(6, 6),
+                        np.array(m.twist.covariance).reshape(6, 6))
+                for _, _, stamp, m in read_bag(bag, ['/nav/odometry'])}
+    fixes = {stamp: np.array(m.position_covariance).reshape(3, 3)
+             for _, _, stamp, m in read_bag(bag, ['/nav/fix'])
+             if m.status.status == m.status.STATUS_FIX}
+    assert odometry.keys() == fixes.keys()
+    return {s: (*odometry[s], fixes[s]) for s in sorted(odometry)}
+
+
+def test_batch_bag_covariances_are_the_live_ones(tmp_path: Path) -> None:
+    """
+    ``rins simulate --start align`` writes the filter's covariances as ``rins nav`` does.
+
+    At the epochs where the batch keeps its covariance (the end of the alignment, the fix
+    epochs) both are the same P through the same ``ros_covariances``; between them the batch
+    carries the last kept one: the fix covariance (whose map depends on the latitude
+    alone) is then the live one of that epoch.
+    """
+    from rins_bringup.run_config import RunOptions, build_run_config
+    from rins_core.batch import run_batch
+
+    config = tmp_path / 'aided.yaml'
+    config.write_text(AIDED)
+    run = tmp_path / 'run'
+    subprocess.run([RINS, 'simulate', '--record-imu', '--hours', '0.02', '--config',
+                    str(config), '--start', 'align', '--align-minutes', '3', '--out',
+                    str(run)], check=True, capture_output=True)
+    out = tmp_path / 'nav'
+    done = subprocess.run([RINS, 'nav', '--bag', str(run / 'bag'), '--out', str(out),
+                           '--config', str(config), '--start', 'align', '--align-minutes',
+                           '3'], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    batch, live = _covariances(run / 'bag'), _covariances(out)
+    assert batch.keys() == live.keys() and len(batch) == 73  # 180 s .. 252 s at 1 Hz
+    # The batch's own filter track says where it kept P (its NEES is computed there).
+    track = run_batch(build_run_config(config, RunOptions(
+        hours=0.02, start='align', align_minutes=3.0))).filter_track
+    assert track is not None
+    kept = {int(round(t * 1e9)) for t in track.time[np.isfinite(track.nees)]}
+    stamps = sorted(batch)
+    at_kept = [s for s in stamps if s in kept]
+    # The alignment's end and the fixes at 200, 220, 240 s.
+    assert [s // 10**9 for s in at_kept] == [180, 200, 220, 240]
+    # Tolerance: the two filters' P agree to round-off (grouped against single-epoch
+    # propagation) and the states the maps use differ by < 1e-9 rad and m/s (test above):
+    # measured at most 1.5e-13 of each matrix's largest entry. 1e-10 leaves room for other
+    # platforms' round-off and still catches a wrong map, a P one second stale (the
+    # position variance grows by 1e-2 relative per second after the alignment) or a
+    # missing term.
+    for s in at_kept:
+        for ours, theirs in zip(batch[s], live[s], strict=True):
+            np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-10 * np.abs(theirs).max())
+    previous = None
+    for s in stamps:
+        previous = s if s in kept else previous
+        assert previous is not None
+        fix_batch, fix_kept, fix_live = batch[s][2], live[previous][2], live[s][2]
+        # The map's (R_N + h) cos L at the output's latitude, not the epoch's: tan(L) dL,
+        # 6e-9 relative measured; 1e-7 allows dL up to 0.3 m and catches 1 s of growth.
+        np.testing.assert_allclose(fix_batch, fix_kept, rtol=0,
+                                   atol=1e-7 * np.abs(fix_kept).max())
+        if s != previous:  # pure inertial since the kept epoch: the live one has grown
+            assert fix_live[0, 0] > fix_batch[0, 0] and fix_live[1, 1] > fix_batch[1, 1]
+    # During the alignment: STATUS_NO_FIX with unknown covariance, and no odometry, as live.
+    fixes = [m for _, _, _, m in read_bag(run / 'bag', ['/nav/fix'])]
+    aligning = [f for f in fixes if f.status.status == f.status.STATUS_NO_FIX]
+    assert [f.header.stamp.sec for f in aligning] == list(range(1, 180))
+    assert {f.position_covariance_type for f in aligning} == {NavSatFix.COVARIANCE_TYPE_UNKNOWN}
+    navigating = fixes[len(aligning):]
+    assert {f.position_covariance_type for f in navigating} == {NavSatFix.COVARIANCE_TYPE_KNOWN}
+    live_aligning = [m for _, _, _, m in read_bag(out, ['/nav/fix'])
+                     if m.status.status == m.status.STATUS_NO_FIX]
+    assert [(f.latitude, f.longitude, f.altitude) for f in aligning] == [
+        (f.latitude, f.longitude, f.altitude) for f in live_aligning]

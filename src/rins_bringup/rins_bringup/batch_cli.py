@@ -74,7 +74,10 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
         sink = BatchBagSink(bag_path, period_ns=sample_period_ns(config.rate_hz),
                             origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
                             record_imu=record_imu,
-                            imu_variances=_variances(config), C_m_p=config.C_m_p)
+                            imu_variances=_variances(config), C_m_p=config.C_m_p,
+                            nav_filter=config.nav_filter, output_every=config.output_every,
+                            held_sigma=(config.held_height_sigma,
+                                        config.held_vertical_velocity_sigma))
 
     def progress(done: int, total: int) -> None:
         if progress_queue is not None:

@@ -186,5 +186,7 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         label=f'{scheme.name}/{mount}',
         nav_filter=nav_filter,
         error_draw=str(imu['error_draw']),
+        held_height_sigma=float(nav['held_height_sigma_m']),
+        held_vertical_velocity_sigma=float(nav['held_vertical_velocity_sigma_mps']),
     )
 

@@ -32,7 +32,7 @@ from rins_core.compensation import (
     vehicle_rate_b,
 )
 from rins_core.earth import earth_rate_n, transport_rate_n
-from rins_core.filter_nav import VELOCITY_B, FilterNavigator, FilterSettings
+from rins_core.filter_nav import VELOCITY_B, EpochRecords, FilterNavigator, FilterSettings
 from rins_core.filter_track import FilterTrack, concatenate_tracks, track_from_records
 from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
 from rins_core.imu_truth import TruthChunk, TruthGenerator
@@ -74,6 +74,9 @@ class RunConfig:
     nav_filter : FilterSettings or None, the Kalman filter (and, with ``start='align'``,
         the self-alignment before the navigation); None: the plain strapdown from the truth
     error_draw : str, how ``errors`` was drawn (``imu_sim_node.error_draw``), for reports
+    held_height_sigma, held_vertical_velocity_sigma : m and m/s, the standard deviations the
+        published covariances give the held vertical channel (``nav_node``'s
+        ``held_height_sigma_m``, ``held_vertical_velocity_sigma_mps``)
     """
 
     scenario: Scenario
@@ -90,6 +93,8 @@ class RunConfig:
     label: str = ''
     nav_filter: FilterSettings | None = None
     error_draw: str = 'fixed'
+    held_height_sigma: float = 1.0
+    held_vertical_velocity_sigma: float = 0.01
 
     def __post_init__(self) -> None:
         # An alignment-only run (rins align) navigates for no time after it.
@@ -134,6 +139,13 @@ class OutputChunk:
     errors : ErrorSeries of these samples
     filter_track : FilterTrack or None, the filter's epochs of the chunk with the truth
         (runs with ``nav_filter`` only)
+    nav_P : (K, n, n) array or None, the filter's covariances the outputs carry (runs with
+        ``nav_filter`` only): for each output the last one the filter kept at or before it
+        (every epoch of the fine alignment, every measurement epoch and every
+        ``covariance_every_s`` of the navigation), ``nav_P[nav_P_index[i]]`` for output ``i``
+    nav_P_index : (M,) int or None, see ``nav_P``
+    nav_w_im_m : (M, 3) array, rad/s, the measured IMU rate of the sample ending at each
+        output (the rate the gyro scale-factor states scale)
     imu_dtheta_m, imu_dv_m : (N, 3) measured increments of every sample of the chunk
         (only when the run was asked to keep them), with ``imu_sample`` their indices
     joint_sample, joint_alpha, joint_beta, joint_alpha_rate, joint_beta_rate : the joint
@@ -163,6 +175,9 @@ class OutputChunk:
     nav_w_nb_b: Array
     errors: ErrorSeries
     filter_track: FilterTrack | None = None
+    nav_P: Array | None = None
+    nav_P_index: IntArray | None = None
+    nav_w_im_m: Array | None = None
     imu_sample: IntArray | None = None
     imu_dtheta_m: Array | None = None
     imu_dv_m: Array | None = None
@@ -323,6 +338,8 @@ class BatchRun:
                 initial=initial)
         self._rate_steps = GimbalRateSteps(config.C_m_p, config.rate_hz)
         self._beta_enc_last = float(beta0)
+        # The last covariance the filter kept (outputs before the next kept one carry it).
+        self._last_P: Array | None = None
         self._k = 0
         self._measured_k = 0
 
@@ -382,12 +399,14 @@ class BatchRun:
         self._beta_enc_last = float(beta_enc[-1])
         rate_change = self._rate_steps.changes(beta_start, tick_rates)
         track = None
+        nav_P = nav_P_index = None
         if self._filter_nav is None:
             nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
                                 gimbal_rate_change=rate_change)
         else:
-            nav, track = self._filter_advance(k0, dtheta_m, dv_m, rate_change, alpha_enc,
-                                              beta_enc)
+            nav, track, records = self._filter_advance(k0, dtheta_m, dv_m, rate_change,
+                                                       alpha_enc, beta_enc)
+            nav_P, nav_P_index = self._output_covariances(records, nav.sample)
         index = nav.sample - (k0 + 1)
         t = nav.time
         nav_C_b_n = vehicle_attitude(nav.C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
@@ -435,7 +454,8 @@ class BatchRun:
             true_w_nb_b=sc.w_nb_b(t), encoder_alpha=alpha_enc[index],
             encoder_beta=beta_enc[index], gimbal_alpha_rate=gimbal_rate_alpha,
             gimbal_beta_rate=gimbal_rate_beta, nav_w_nb_b=nav_w_nb_b, errors=errors,
-            filter_track=track,
+            filter_track=track, nav_P=nav_P, nav_P_index=nav_P_index,
+            nav_w_im_m=dtheta_m[index] * cfg.rate_hz,
             imu_sample=np.arange(k0 + 1, k1 + 1, dtype=np.int64) if self._keep_imu else None,
             imu_dtheta_m=dtheta_m if self._keep_imu else None,
             imu_dv_m=dv_m if self._keep_imu else None,
@@ -454,9 +474,29 @@ class BatchRun:
         return (strapdown is None or bool(np.all(np.isfinite(strapdown.q_m_n)))) and (
             kalman is None or bool(np.all(np.isfinite(kalman.P))))
 
+    def _output_covariances(self, records: EpochRecords, sample: IntArray
+                            ) -> tuple[Array, IntArray]:
+        """
+        The covariances the outputs at ``sample`` carry: the last kept at or before each.
+
+        Returns ``(P, index)``: output ``i`` carries ``P[index[i]]``; the first row of ``P``
+        is the one kept before this chunk (zeros before any, which no output uses: the
+        first output is the end of the alignment, an epoch that keeps its covariance).
+        """
+        kept = np.flatnonzero(records.P_index >= 0)
+        n = self._filter_nav.layout.size if self._filter_nav is not None else 0
+        previous = self._last_P if self._last_P is not None else np.zeros((n, n))
+        P = np.concatenate([previous[None], records.P[records.P_index[kept]]])
+        # Row j + 1 of P is the j-th kept epoch; 0 (the previous one) before the first.
+        index = np.searchsorted(records.sample[kept], sample, side='right').astype(np.int64)
+        if kept.size:
+            self._last_P = P[-1]
+        return P, index
+
     def _filter_advance(self, k0: int, dtheta_m: Array, dv_m: Array, rate_change: Array,
-                        alpha_enc: Array, beta_enc: Array) -> tuple[NavOutput, FilterTrack]:
-        """The filter navigator over one chunk, and its epochs against the truth."""
+                        alpha_enc: Array, beta_enc: Array
+                        ) -> tuple[NavOutput, FilterTrack, EpochRecords]:
+        """The filter navigator over one chunk, its epochs against the truth, its records."""
         cfg = self.config
         nav_filter = self._filter_nav
         assert nav_filter is not None and cfg.nav_filter is not None
@@ -478,7 +518,7 @@ class BatchRun:
             true_C_b_n=true_C_b_n, true_v_n=cfg.scenario.velocity_n(t),
             true_latitude=true_lat, true_longitude=true_lon,
             C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors)
-        return nav, track
+        return nav, track, records
 
     def chunks(self, n: int = DEFAULT_CHUNK, *, threads: bool = False
                ) -> Iterator[OutputChunk]:

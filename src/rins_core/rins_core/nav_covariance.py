@@ -152,3 +152,84 @@ def ros_covariances(
 def _symmetric(A: Array) -> Array:
     result: Array = 0.5 * (A + A.T)
     return result
+
+
+
+def output_covariances(
+    P: ArrayLike, P_index: ArrayLike, layout: StateLayout, *, latitude: ArrayLike,
+    height: ArrayLike, origin: tuple[float, float, float], C_b_n: ArrayLike, v_n: ArrayLike,
+    C_m_b: ArrayLike, w_im_m: ArrayLike, gyro_arw: ArrayLike, dt: float, height_sigma: float,
+    vertical_velocity_sigma: float,
+) -> tuple[Array, Array, Array]:
+    """
+    :func:`ros_covariances` of ``M`` outputs at once, output ``i`` with ``P[P_index[i]]``.
+
+    The same maps (:func:`error_maps`) built for all outputs together: a batch run writes
+    one a second for days, and one call per output costs about 0.3 ms.
+
+    Parameters
+    ----------
+    P : (K, n, n) array, the filter's covariances
+    P_index : (M,) int, the row of ``P`` of each output
+    latitude, height : (M,) arrays; C_b_n, C_m_b : (M, 3, 3); v_n, w_im_m : (M, 3)
+    the others : as :func:`ros_covariances`, the same for every output
+
+    Returns
+    -------
+    pose (M, 6, 6), twist (M, 6, 6), fix (M, 3, 3) arrays
+    """
+    Ps = np.asarray(P, dtype=np.float64)[np.asarray(P_index, dtype=np.int64).reshape(-1)]
+    M, n = Ps.shape[0], layout.size
+    lat = np.asarray(latitude, dtype=np.float64).reshape(M)
+    h = np.asarray(height, dtype=np.float64).reshape(M)
+    C = np.asarray(C_b_n, dtype=np.float64).reshape(M, 3, 3)
+    C_n_b = np.swapaxes(C, -1, -2)
+    v = np.asarray(v_n, dtype=np.float64).reshape(M, 3)
+    C_mb = np.asarray(C_m_b, dtype=np.float64).reshape(M, 3, 3)
+    w = np.asarray(w_im_m, dtype=np.float64).reshape(M, 3)
+    lat0, _, h0 = origin
+    R_M0, R_N0 = (float(r) for r in radii_of_curvature(lat0))
+    R_M, R_N = radii_of_curvature(lat)
+
+    T_pose = np.zeros((6, n))
+    T_pose[0, DLON] = (R_N0 + h0) * np.cos(lat0)
+    T_pose[1, DLAT] = R_M0 + h0
+    T_pose[3:6, PHI] = -np.eye(3)
+    T_fix = np.zeros((M, 3, n))
+    T_fix[:, 0, DLON] = (R_N + h) * np.cos(lat)
+    T_fix[:, 1, DLAT] = R_M + h
+
+    # G is affine in the rate: G(w) = G(0) + sum_j w_j (G(e_j) - G(0)).
+    G0 = gyro_error_map(layout, np.zeros(3))
+    G = G0 + np.einsum('mj,jin->min', w, np.stack(
+        [gyro_error_map(layout, np.eye(3)[j]) - G0 for j in range(3)]))
+    w_in_n = earth_rate_n(lat) + transport_rate_n(lat, h, v)
+    d_w_in = np.zeros((M, 3, n))
+    d_w_in[:, 1, DLAT] = -OMEGA_IE * np.sin(lat)
+    d_w_in[:, 2, DLAT] = OMEGA_IE * np.cos(lat) + v[:, 0] / ((R_N + h) * np.cos(lat)**2)
+    d_w_in[:, 1, DV.start] = 1.0 / (R_N + h)
+    d_w_in[:, 2, DV.start] = np.tan(lat) / (R_N + h)
+    d_w_in[:, 0, DV.start + 1] = -1.0 / (R_M + h)
+    angular = C_mb @ G - C_n_b @ d_w_in
+    angular[:, :, PHI] += C_n_b @ skew(w_in_n)
+    linear = np.zeros((M, 3, n))  # ins_filter.velocity_b_measurement
+    linear[:, :, PHI] = -C_n_b @ skew(v)
+    linear[:, :, DV] = C_n_b[:, :, :2]
+    T_twist = np.concatenate([C_BASELINK_B.T @ linear, C_BASELINK_B.T @ angular], axis=1)
+
+    pose = T_pose @ Ps @ T_pose.T
+    pose[:, 2, 2] += height_sigma**2
+    fix = T_fix @ Ps @ np.swapaxes(T_fix, -1, -2)
+    fix[:, 2, 2] += height_sigma**2
+    twist = T_twist @ Ps @ np.swapaxes(T_twist, -1, -2)
+    up_bl = C_BASELINK_B.T @ C_n_b[:, :, 2, None]
+    twist[:, 0:3, 0:3] += vertical_velocity_sigma**2 * (up_bl @ np.swapaxes(up_bl, -1, -2))
+    C_bl_m = C_BASELINK_B.T @ C_mb
+    white = np.asarray(gyro_arw, dtype=np.float64).reshape(3)**2 / dt
+    twist[:, 3:6, 3:6] += (C_bl_m * white) @ np.swapaxes(C_bl_m, -1, -2)
+    return _symmetric_batch(pose), _symmetric_batch(twist), _symmetric_batch(fix)
+
+
+def _symmetric_batch(A: Array) -> Array:
+    result: Array = 0.5 * (A + np.swapaxes(A, -1, -2))
+    return result
