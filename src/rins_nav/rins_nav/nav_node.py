@@ -106,7 +106,9 @@ class NavNode(Node):
             self.create_subscription(TwistWithCovarianceStamped, AIDING_VELOCITY.name,
                                      self._on_aiding_velocity, AIDING_VELOCITY.qos)
         # Back-pressure of the live system: tell the time source how far the navigation is.
-        self._progress = ProgressReporter(self, full_name(self))
+        # The aiding topics may never have a publisher: not waited for (else no start).
+        self._progress = ProgressReporter(self, full_name(self), optional_topics=(
+            AIDING_FIX.name, AIDING_VELOCITY.name))
         self._reported_ns = -1
         # The navigator steps once per batch of messages: its per-call costs, once per batch.
         self._last_stamp_ns = 0

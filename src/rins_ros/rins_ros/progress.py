@@ -47,13 +47,19 @@ class ProgressReporter:
     for its consumers by name rather than by subscriber count (which any bystander, such as
     a visualiser, would inflate). The check runs on a steady wall-clock timer: with
     ``use_sim_time`` a ROS timer would wait for a /clock that has not started yet.
+
+    Subscriptions on ``optional_topics`` (inputs that may never have a publisher, such as
+    the navigator's aiding topics) are not waited for: a consumer waiting for them would
+    never announce itself, and the time source would never start.
     """
 
     def __init__(self, node: Node, name: str,
-                 ready_check: Callable[[], bool] | None = None) -> None:
+                 ready_check: Callable[[], bool] | None = None,
+                 optional_topics: Iterable[str] = ()) -> None:
         self._node = node
         self._name = name
         self._ready_check = ready_check
+        self._optional = {node.resolve_topic_name(t) for t in optional_topics}
         self._pub = node.create_publisher(Header, PROGRESS.name, PROGRESS_QOS)
         self._reported = False
         self._pending: int | None = None
@@ -66,7 +72,8 @@ class ProgressReporter:
     def _announce_when_ready(self) -> None:
         if self._ready_check is not None and not self._ready_check():
             return
-        subscriptions = [s for s in self._node.subscriptions if s.topic_name != PROGRESS.name]
+        subscriptions = [s for s in self._node.subscriptions
+                         if s.topic_name != PROGRESS.name and s.topic_name not in self._optional]
         if all(s.get_publisher_count() > 0 for s in subscriptions):
             self._timer.cancel()
             if not self._reported:
