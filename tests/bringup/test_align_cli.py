@@ -90,3 +90,20 @@ def test_align_study_alignment_part_two_seeds(tmp_path, short_config, capsys):
     assert {r['quantity'] for r in report['nees']} == {'nees', 'nees_attitude'}
     assert (out / 'study_nees.png').exists() and (out / 'study_heading.png').exists()
     assert 'heading RMS' in capsys.readouterr().out
+
+
+def test_align_study_aided_part_reports_consistency_figures(tmp_path, short_config, capsys):
+    out = tmp_path / 'study'
+    assert main(['align-study', '--config', str(short_config), '--parts', 'aided',
+                 '--seeds', '2', '--align-minutes', '1', '--hours', '0.5', '--fix-period-s',
+                 '300', '--jobs', '1', '--out', str(out)]) == 0
+    rows = json.loads((out / 'study.json').read_text())['aided']
+    assert [r['mount'] for r in rows] == ['traditional', 'body_diagonal']
+    for r in rows:
+        assert r['seeds'] == 2
+        # The plumbing: shares, ordered (the reference itself: tests/core/
+        # test_filter_consistency.py against the binomial closed form).
+        assert 0.0 <= r['worst_expected_p5'] <= r['worst_expected_median'] <= 1.0
+        assert np.isfinite(r['north_z2_mean']) and r['north_z2_mean'] > 0.0
+    assert 'worst expected' in capsys.readouterr().out
+    assert (out / 'study_aided.png').exists()

@@ -104,3 +104,38 @@ def test_thirty_minute_alignment_against_the_targets():
     level = np.array([t.error[-1, :2] for t in runs])
     assert np.sqrt(np.mean(heading**2)) < 10.0 * ARCSEC * factor, heading / ARCSEC
     assert np.all(np.sqrt(np.mean(level**2, axis=0)) < 2.0 * ARCSEC * factor), level / ARCSEC
+
+
+def test_worst_share_reference_is_the_binomial_worst_of_whole_intervals() -> None:
+    """
+    Intervals either wholly within or wholly outside: a run's outside count is binomial.
+
+    With ``p`` of the pooled intervals outside, a run of ``n`` intervals has Binomial(n, p)
+    of them out and the worst of ``R`` runs the largest of ``R`` such counts, whose
+    distribution is ``F(c)^R``: its median and 95th percentile give the reference's median
+    and 5th percentile of the worst share.
+    """
+    from scipy import stats  # type: ignore[import-untyped]
+
+    from rins_core.filter_track import within_3sigma_intervals, worst_share_reference
+
+    n, runs, records = 432, 20, 60
+    outside = np.zeros(20 * n, dtype=bool)
+    outside[::100] = True  # p = 0.01 of the pooled intervals
+    pooled = np.where(outside[:, None], [[0, records]], [[records, records]])
+    intervals = [pooled[i * n:(i + 1) * n] for i in range(20)]
+    median, low = worst_share_reference(intervals, runs, draws=4000, seed=3)
+    counts = np.arange(n + 1)
+    cdf_max = stats.binom.cdf(counts, n, 0.01) ** runs
+    c_median = counts[np.searchsorted(cdf_max, 0.5)]
+    c_95 = counts[np.searchsorted(cdf_max, 0.95)]
+    # The resampled quantiles land on the exact count or its neighbour (4000 draws: the
+    # quantile's sampling error is under one count where F^R jumps by 0.1 or more a count).
+    assert abs(median - (1.0 - c_median / n)) <= 1.0 / n + 1e-12
+    assert abs(low - (1.0 - c_95 / n)) <= 1.0 / n + 1e-12
+    # Intervals from records: a record at a fix epoch opens the next interval.
+    t = np.arange(0.0, 1800.0, 10.0)
+    error = np.zeros((t.size, 2))
+    error[(t >= 600.0) & (t < 1200.0), 1] = 4.0
+    got = within_3sigma_intervals(t, error, np.ones((t.size, 2)), 600.0, 0.0)
+    assert got.tolist() == [[60, 60], [0, 60], [60, 60]]

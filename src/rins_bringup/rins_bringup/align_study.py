@@ -56,7 +56,12 @@ from rins_bringup.report import write_json
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core.batch import RunConfig, run_batch
 from rins_core.filter_nav import Aiding
-from rins_core.filter_track import FilterTrack, chi2_band
+from rins_core.filter_track import (
+    FilterTrack,
+    chi2_band,
+    within_3sigma_intervals,
+    worst_share_reference,
+)
 from rins_core.ins_filter import DLAT, DLON, PHI_E, PHI_N
 from rins_core.schedule import Scheme
 from rins_core.turntable import GimbalProfile, Turntable
@@ -146,21 +151,27 @@ def _navigation_job(job: StudyJob) -> dict[str, Any]:
     track = result.filter_track
     if job.fix_period_s > 0.0 and track is not None:
         nav = track.phase == 2
-        out['aided'] = _aided_figures(track, nav)
+        out['aided'] = _aided_figures(track, nav, job.fix_period_s, config.align_s)
         if job.seed == 1:
             out['series'] = {'time': track.time[nav], 'error': track.error[nav][:, [DLAT, DLON]],
                              'sigma': track.sigma[nav][:, [DLAT, DLON]]}
     return out
 
 
-def _aided_figures(track: FilterTrack, rows: Any) -> dict[str, float]:
+def _aided_figures(track: FilterTrack, rows: Any, period_s: float, start_s: float
+                   ) -> dict[str, Any]:
     error = track.error[rows][:, [DLAT, DLON]]
     sigma = track.sigma[rows][:, [DLAT, DLON]]
     inside = np.abs(error) <= 3.0 * sigma
+    z2 = np.mean((error / sigma)**2, axis=0)
     return {'north_within_3sigma': float(np.mean(inside[:, 0])),
             'east_within_3sigma': float(np.mean(inside[:, 1])),
             'both_within_3sigma': float(np.mean(inside[:, 0] & inside[:, 1])),
-            'epochs': int(inside.shape[0])}
+            'epochs': int(inside.shape[0]),
+            # Mean squared normalised error: 1 for a consistent filter.
+            'north_z2': float(z2[0]), 'east_z2': float(z2[1]),
+            'intervals': within_3sigma_intervals(track.time[rows], error, sigma, period_s,
+                                                 start_s)}
 
 
 def _run_jobs(jobs: Sequence[StudyJob], work: Callable[[StudyJob], dict[str, Any]],
@@ -587,14 +598,27 @@ def study_run(args: argparse.Namespace) -> int:
                          'east_within_3sigma_min': min(f['east_within_3sigma'] for f in figures),
                          'both_within_3sigma_mean': float(np.mean(
                              [f['both_within_3sigma'] for f in figures])),
-                         'both_within_3sigma_min': min(f['both_within_3sigma'] for f in figures)})
+                         'both_within_3sigma_min': min(f['both_within_3sigma'] for f in figures),
+                         'north_z2_mean': float(np.mean([f['north_z2'] for f in figures])),
+                         'east_z2_mean': float(np.mean([f['east_z2'] for f in figures]))})
+            # The worst seed that seeds behaving like this mounting's pool give (the share
+            # is a mean over correlated fix intervals, not over independent records).
+            rows[-1]['worst_expected_median'], rows[-1]['worst_expected_p5'] = \
+                worst_share_reference([f['intervals'] for f in figures], len(figures))
         print(f'\nAided {args.hours:g} h (fix every {args.fix_period_s:g} s, sigma '
               f'{args.fix_sigma_m:g} m): share of the epochs within 3-sigma')
         print(_format(rows, (('mount', 'mount', ''), ('seeds', 'seeds', 'd'),
                              ('north_within_3sigma_min', 'North, worst seed', '.4f'),
                              ('east_within_3sigma_min', 'East, worst seed', '.4f'),
                              ('both_within_3sigma_mean', 'both, mean', '.4f'),
-                             ('both_within_3sigma_min', 'both, worst seed', '.4f'))))
+                             ('both_within_3sigma_min', 'both, worst seed', '.4f'),
+                             ('worst_expected_median', 'worst expected', '.4f'),
+                             ('worst_expected_p5', '5 %', '.4f'),
+                             ('north_z2_mean', 'z^2 N', '.3f'),
+                             ('east_z2_mean', 'z^2 E', '.3f'))))
+        print('(worst expected: median and 5th percentile of the worst of as many seeds '
+              'drawn, fix interval by fix interval, from all seeds of the mounting; z^2: mean '
+              'squared error over sigma, 1 when consistent)')
         plot_aided(results, out / 'study_aided.png', args.fix_period_s, args.fix_sigma_m)
         report['aided'] = rows
     if 'cost' in parts:

@@ -185,3 +185,54 @@ def concatenate_tracks(parts: list[FilterTrack]) -> FilterTrack:
              'nees_attitude')
     return FilterTrack(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in names},
                        labels=parts[0].labels)
+
+
+def within_3sigma_intervals(time: ArrayLike, error: ArrayLike, sigma: ArrayLike,
+                            period_s: float, start_s: float) -> IntArray:
+    """
+    Per interval between fixes: records with every component within 3-sigma, and records.
+
+    An aided run's errors are correlated over a fix interval (the error a fix leaves grows
+    until the next one), so whole intervals fall outside together: the share of the
+    records within 3-sigma is a mean over intervals, not over independent records.
+
+    Parameters
+    ----------
+    time : (E,) s; error, sigma : (E, c) arrays, the components checked (e.g. North, East)
+    period_s : s, fix period; start_s : s, the first interval's start (the navigation's)
+
+    Returns
+    -------
+    (I, 2) int array: within, records of each interval that has records, in time order
+    """
+    t = np.asarray(time, dtype=np.float64)
+    inside = np.all(np.abs(np.asarray(error)) <= 3.0 * np.asarray(sigma), axis=1)
+    # A record at a fix epoch holds the state after the fix: it opens the next interval.
+    index = np.floor((t - start_s) / period_s + 1e-9).astype(np.int64)
+    intervals = np.unique(index)
+    return np.array([[int(np.sum(inside[index == i])), int(np.sum(index == i))]
+                     for i in intervals], dtype=np.int64).reshape(-1, 2)
+
+
+def worst_share_reference(intervals: list[IntArray], runs: int, *, draws: int = 4000,
+                          seed: int = 0) -> tuple[float, float]:
+    """
+    The worst run's within-3-sigma share that runs behaving like the pooled ones give.
+
+    Synthetic runs of as many intervals as the first run are drawn, with replacement, from
+    the intervals of all runs (:func:`within_3sigma_intervals`); each share is its records
+    within over its records. Returns the median and the 5th percentile of the smallest of
+    ``runs`` such shares: what the worst of ``runs`` seeds is expected to be when every
+    seed behaves like the pool, whatever the pool's time correlation within an interval.
+    """
+    pool = np.concatenate(intervals)
+    n = intervals[0].shape[0]
+    rng = np.random.default_rng(seed)
+    worst = np.empty(draws)
+    step = 100  # draws at a time: (step, runs, n, 2) integers, some MB
+    for first in range(0, draws, step):
+        count = min(step, draws - first)
+        picks = pool[rng.integers(0, pool.shape[0], (count, runs, n))]
+        shares = picks[..., 0].sum(axis=-1) / picks[..., 1].sum(axis=-1)
+        worst[first:first + count] = shares.min(axis=1)
+    return float(np.median(worst)), float(np.percentile(worst, 5.0))
