@@ -39,15 +39,20 @@ from rins_core.strapdown import VERTICAL_CHANNELS
 MOUNTS = ('traditional', 'body_diagonal')
 
 
-def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
-    """Output options of simulate and compare (a sweep writes no bags)."""
-    parser.add_argument('--output-rate-hz', type=float,
-                        help='rate of recorded solutions, errors and bag topics (default 1)')
+def add_start_options(parser: argparse.ArgumentParser) -> None:
+    """``--start`` and ``--align-minutes``: of simulate, compare and sweep."""
     parser.add_argument('--start', choices=('truth', 'align'),
                         help='start from the true state (default) or align first at '
                         'mooring; with align, --hours counts from the end of the alignment')
     parser.add_argument('--align-minutes', type=float,
                         help='alignment time from power-on with --start align (default 30)')
+
+
+def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
+    """Output options of simulate and compare (a sweep writes no bags)."""
+    parser.add_argument('--output-rate-hz', type=float,
+                        help='rate of recorded solutions, errors and bag topics (default 1)')
+    add_start_options(parser)
     parser.add_argument('--vertical-channel', choices=tuple(VERTICAL_CHANNELS),
                         help='the vertical channel: held at the start height (default), '
                         'free (integrated, unstable) or damped by a height reference '
@@ -74,7 +79,10 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
         sink = BatchBagSink(bag_path, period_ns=sample_period_ns(config.rate_hz),
                             origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
                             record_imu=record_imu,
-                            imu_variances=_variances(config), C_m_p=config.C_m_p)
+                            imu_variances=_variances(config), C_m_p=config.C_m_p,
+                            nav_filter=config.nav_filter, output_every=config.output_every,
+                            held_sigma=(config.held_height_sigma,
+                                        config.held_vertical_velocity_sigma))
 
     def progress(done: int, total: int) -> None:
         if progress_queue is not None:

@@ -196,6 +196,8 @@ def build_run_config(config: str | Path | None, options: RunOptions) -> RunConfi
         vertical_time_constant_s=float(nav['vertical_time_constant_s']),
         height_reference_every=height_every,
         height_reference_sigma_m=float(nav['aiding_height_sigma_m']),
+        held_height_sigma=float(nav['held_height_sigma_m']),
+        held_vertical_velocity_sigma=float(nav['held_vertical_velocity_sigma_mps']),
     )
 
 
