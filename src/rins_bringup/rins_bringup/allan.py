@@ -37,7 +37,6 @@ import sys
 import time
 from typing import Any
 
-import allantools  # type: ignore[import-untyped]
 import numpy as np
 from numpy.typing import NDArray
 
@@ -145,6 +144,10 @@ def allan_curve(samples: Array, rate_hz: float) -> AllanCurve:
     EDF is Greenhall's for overlapping Allan variance, with the noise type read from the
     local slope (a first pass with the white-noise EDF gives the slope weights).
     """
+    # Imported here: allantools brings scipy.stats (over a second), which every other
+    # rins command would pay at start-up through the command table.
+    import allantools  # type: ignore[import-untyped]
+
     n = samples.shape[0]
     if not np.ptp(samples) > 0.0:
         raise AllanError('the record does not vary (the same value in every sample): '

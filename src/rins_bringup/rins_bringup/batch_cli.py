@@ -109,6 +109,16 @@ def _pump(progress_queue: Any, bar: Progress, stop: threading.Event) -> None:
         bar.update(key, done)
 
 
+class _BarQueue:
+    """The ``progress_queue`` of :func:`execute_run` for a run in this process: the bar."""
+
+    def __init__(self, bar: Progress) -> None:
+        self._bar = bar
+
+    def put(self, item: tuple[object, int]) -> None:
+        self._bar.update(*item)
+
+
 def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bool,
                  *, label: str) -> dict[str, RunResult]:
     """Run several configurations in parallel processes with one progress bar."""
@@ -116,6 +126,15 @@ def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bo
     rate = next(iter(configs.values())).rate_hz
     bar = Progress(total, rate_hz=rate, label=label, runs=len(configs))
     cores = os.cpu_count() or 1
+    if len(configs) == 1:
+        # One run: in this process (a worker process would import everything and load the
+        # compiled kernels again, about a second), its stages in threads on a second core.
+        ((name, cfg),) = configs.items()
+        result = execute_run(cfg, None if out is None else str(out / f'bag_{name}'),
+                             record_imu, _BarQueue(bar), name, threads=cores >= 2)
+        bar.update(name, cfg.n_samples)
+        bar.finish()
+        return {name: result}
     jobs = min(len(configs), cores)
     # A core free per run: each run's truth beside its navigation (the same bits).
     threads = cores >= 2 * jobs
