@@ -4,6 +4,7 @@ array of every chunk, both mountings, the plain strapdown and the filter, any ch
 """
 
 import dataclasses
+import threading
 from typing import Any
 
 import numpy as np
@@ -12,12 +13,15 @@ import pytest
 from rins_core.batch import (
     BatchRun,
     Measurements,
+    MountedTruth,
+    NonFiniteError,
     RunConfig,
     run_batch,
+    run_batch_mountings,
 )
 from rins_core.config import NAV_PARAMS, filter_settings_from_params
 from rins_core.imu_model import default_error_model
-from rins_core.params import defaults
+from rins_core.params import ConfigError, defaults
 from rins_core.schedule import builtin_scheme
 from rins_core.strapdown import StrapdownError
 from rins_core.trajectory import Scenario
@@ -138,3 +142,65 @@ def test_a_failure_in_either_stage_fails_the_threaded_run(
         for out in run.chunks(500, threads=True):
             got.append(out)
     assert len(got) == 3
+
+
+@pytest.mark.parametrize('chunk', [7777, 30_000])
+def test_mountings_side_by_side_give_the_bits_of_separate_runs(chunk: int) -> None:
+    configs = [_config('traditional'), _config('body_diagonal')]
+    separate = [list(BatchRun(c, keep_imu=True).chunks(chunk)) for c in configs]
+    got: list[list[Any]] = [[], []]
+    results = run_batch_mountings(configs, chunk=chunk, keep_imu=True,
+                                  on_chunk=[got[0].append, got[1].append])
+    for j, config in enumerate(configs):
+        _assert_same(separate[j], got[j])
+        alone = run_batch(config, chunk=chunk)
+        assert results[j].samples == alone.samples == config.n_samples
+        _assert_same([alone.time, alone.errors, alone.summary],
+                     [results[j].time, results[j].errors, results[j].summary])
+
+
+def test_mountings_side_by_side_with_the_filter() -> None:
+    configs = [_config(m, nav_filter=True, duration_s=60.0)
+               for m in ('traditional', 'body_diagonal')]
+    got: list[list[Any]] = [[], []]
+    run_batch_mountings(configs, chunk=5000, on_chunk=[got[0].append, got[1].append])
+    for j, config in enumerate(configs):
+        separate = list(BatchRun(config).chunks(5000))
+        assert any(o.filter_track is not None for o in separate)
+        _assert_same(separate, got[j])
+
+
+def test_mounted_truth_refuses_other_motions_and_chunks_out_of_order() -> None:
+    a = _config('traditional')
+    with pytest.raises(ConfigError, match='scenario, gimbals, rate'):
+        MountedTruth([a, dataclasses.replace(a, rate_hz=200.0)], chunk=100)
+    with pytest.raises(ConfigError, match='scenario, gimbals, rate'):
+        MountedTruth([a, dataclasses.replace(a, duration_s=100.0)], chunk=100)
+    truth = MountedTruth([a, _config('body_diagonal')], chunk=100)
+    try:
+        with pytest.raises(ValueError, match='computed ahead: 1..100'):
+            truth.view(0).increments(100, 200)
+    finally:
+        truth.close()
+
+
+def test_a_failing_mounting_fails_the_runs_side_by_side(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # One run's navigation fails in its third chunk: raised in the caller, never a result,
+    # and the threads stop (the test would hang otherwise).
+    navigate = BatchRun.navigate
+
+    def failing(self: BatchRun, m: Measurements) -> Any:
+        if self.config.mount == 'body_diagonal' and m.k0 >= 1000:
+            raise NonFiniteError('injected')
+        return navigate(self, m)
+
+    threads_before = threading.active_count()
+    monkeypatch.setattr(BatchRun, 'navigate', failing)
+    seen: list[Any] = []
+    with pytest.raises(NonFiniteError, match='injected'):
+        run_batch_mountings([_config('traditional', duration_s=20.0),
+                             _config('body_diagonal', duration_s=20.0)], chunk=500,
+                            on_chunk=[seen.append, None])
+    assert len(seen) == 2
+    assert threading.active_count() == threads_before

@@ -31,7 +31,7 @@ from rins_bringup.report import (
     write_json,
 )
 from rins_bringup.run_config import build_run_config
-from rins_core.batch import RunConfig, RunResult, run_batch
+from rins_core.batch import RunConfig, RunResult, run_batch, run_batch_mountings, same_truth
 from rins_core.config import sample_period_ns
 from rins_core.imu_model import imu_message_covariances
 
@@ -81,6 +81,45 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
     finally:
         if sink is not None:
             sink.close()
+
+
+def execute_mountings(configs: dict[str, RunConfig], out: Path | None, record_imu: bool,
+                      bar: Progress) -> dict[str, RunResult]:
+    """
+    Runs of one motion on several mountings in this process, from one truth.
+
+    :func:`rins_core.batch.run_batch_mountings`, each run writing its bag ``out/bag_<name>``
+    (unless ``out`` is None); the bags are closed whatever happens. The results are those
+    of :func:`execute_run` of each, bit for bit.
+    """
+    from rins_bringup.batch_bag import BatchBagSink
+
+    names = list(configs)
+    sinks: list[BatchBagSink | None] = []
+    try:
+        for name in names:
+            config = configs[name]
+            sinks.append(None if out is None else BatchBagSink(
+                str(out / f'bag_{name}'), period_ns=sample_period_ns(config.rate_hz),
+                origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
+                record_imu=record_imu, imu_variances=_variances(config), C_m_p=config.C_m_p))
+
+        def progress(j: int, done: int, total: int) -> None:
+            bar.update(names[j], done)
+
+        results = run_batch_mountings([configs[n] for n in names], on_chunk=sinks,
+                                      on_progress=progress, keep_imu=record_imu)
+    finally:
+        failure: BaseException | None = None
+        for sink in sinks:
+            if sink is not None:
+                try:
+                    sink.close()
+                except BaseException as exc:  # noqa: BLE001 - every bag is closed first
+                    failure = failure or exc
+        if failure is not None:
+            raise failure
+    return dict(zip(names, results, strict=True))
 
 
 def _budget(configs: dict[str, RunConfig], out: Path, args: argparse.Namespace) -> str:
@@ -135,6 +174,14 @@ def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bo
         bar.update(name, cfg.n_samples)
         bar.finish()
         return {name: result}
+    first = next(iter(configs.values()))
+    if cores >= 2 and all(same_truth(first, c, mounting=False)
+                          and c.n_samples == first.n_samples for c in configs.values()):
+        # The mountings of one motion (rins compare): one truth for all, each run's errors
+        # and navigation in threads of this process.
+        results = execute_mountings(configs, out, record_imu, bar)
+        bar.finish()
+        return results
     jobs = min(len(configs), cores)
     # A core free per run: each run's truth beside its navigation (the same bits).
     threads = cores >= 2 * jobs

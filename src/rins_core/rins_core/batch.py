@@ -19,6 +19,7 @@ order either way, so the results are the same bits.
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 import math
+import threading
 import time
 
 import numpy as np
@@ -234,16 +235,18 @@ def initial_state(config: RunConfig, encoder_alpha0: float, encoder_beta0: float
                                     C_m_p=config.C_m_p)
 
 
-def same_truth(a: RunConfig, b: RunConfig) -> bool:
+def same_truth(a: RunConfig, b: RunConfig, *, mounting: bool = True) -> bool:
     """
     Whether two runs have the same true IMU increments: scenario, gimbals, mounting, rate.
 
-    Seeds, IMU errors, calibration, encoder noise, duration and outputs may differ.
+    Seeds, IMU errors, calibration, encoder noise, duration and outputs may differ. With
+    ``mounting`` False the mountings may differ too (the same motion of the inner gimbal:
+    :meth:`~rins_core.imu_truth.TruthGenerator.increments_mounted` gives both at once).
     """
     return (a.scenario == b.scenario and a.turntable.scheme == b.turntable.scheme
             and a.turntable.imperfections.nonorthogonality
             == b.turntable.imperfections.nonorthogonality
-            and np.array_equal(a.C_m_p, b.C_m_p) and a.rate_hz == b.rate_hz)
+            and (not mounting or np.array_equal(a.C_m_p, b.C_m_p)) and a.rate_hz == b.rate_hz)
 
 
 class SharedTruth:
@@ -271,6 +274,96 @@ class SharedTruth:
         return self._last[1]
 
 
+class MountedTruth:
+    """
+    The truth of runs that differ at most in their mounting, computed ahead in a thread.
+
+    Chunk after chunk of ``chunk`` samples from sample ``k0`` on, the integrals in ``p`` are
+    computed once and rotated into every run's ``m``
+    (:meth:`~rins_core.imu_truth.TruthGenerator.increments_mounted`, bit for bit each
+    run's own generator), in a thread at most one chunk ahead of the runs. Each run reads
+    its mounting through :meth:`view`; the runs may read from threads of their own, in any
+    interleaving, as long as each asks for the chunks in order. :meth:`close` stops the
+    thread.
+
+    Parameters
+    ----------
+    configs : the runs (:func:`same_truth` but for the mounting), index ``j`` for ``view(j)``
+    chunk : samples per chunk, as the runs will ask for them
+    k0 : the sample the first chunk starts after
+
+    Raises
+    ------
+    ConfigError
+        If the runs differ in more than their mounting or their number of samples, or none
+        is given.
+    """
+
+    def __init__(self, configs: Sequence[RunConfig], *, chunk: int, k0: int = 0) -> None:
+        if not configs:
+            raise ConfigError('MountedTruth: allowed: at least one configuration')
+        first = configs[0]
+        for c in configs[1:]:
+            if not same_truth(first, c, mounting=False) or c.n_samples != first.n_samples:
+                raise ConfigError(f'{c.label or "run"}: allowed: the scenario, gimbals, rate '
+                                  f'and duration of {first.label or "the first run"}')
+        self.configs = list(configs)
+        generator = TruthGenerator(first.scenario, first.turntable, first.C_m_p, first.rate_hz)
+        mountings = [c.C_m_p for c in configs]
+        n_samples = first.n_samples
+
+        def chunks() -> Iterator[tuple[int, int, list[TruthChunk]]]:
+            for a in range(k0, n_samples, chunk):
+                b = min(a + chunk, n_samples)
+                # One mounting: the run's own call, exactly.
+                yield a, b, ([generator.increments(a, b)] if len(mountings) == 1
+                             else generator.increments_mounted(a, b, mountings))
+
+        self._ahead = run_ahead(chunks(), name='truth', depth=1)
+        self._lock = threading.Lock()
+        self._waiting: dict[tuple[int, int], list[TruthChunk | None]] = {}
+
+    def view(self, j: int) -> 'MountingView':
+        """The truth of run ``j`` (its ``increments``), for :class:`BatchRun`'s ``truth``."""
+        return MountingView(self, j)
+
+    def increments(self, j: int, k0: int, k1: int) -> TruthChunk:
+        """Run ``j``'s true increments of samples ``k0 + 1 .. k1`` (the next chunk it reads)."""
+        with self._lock:
+            if (k0, k1) not in self._waiting:
+                a, b, computed = next(self._ahead)
+                if (a, b) != (k0, k1):
+                    raise ValueError(f'truth of samples {k0 + 1}..{k1} asked for; computed '
+                                     f'ahead: {a + 1}..{b} (chunks in order, of the size '
+                                     'given)')
+                self._waiting[(a, b)] = list(computed)
+            parts = self._waiting[(k0, k1)]
+            part = parts[j]
+            if part is None:
+                raise ValueError(f'truth of samples {k0 + 1}..{k1}: read twice by run {j}')
+            parts[j] = None
+            if all(p is None for p in parts):
+                del self._waiting[(k0, k1)]
+            return part
+
+    def close(self) -> None:
+        """Stop the thread (the chunks not read are dropped)."""
+        self._ahead.close()
+
+
+class MountingView:
+    """One run's truth in a :class:`MountedTruth` (what :class:`BatchRun` reads)."""
+
+    def __init__(self, source: MountedTruth, j: int) -> None:
+        self._source = source
+        self._j = j
+        self.config = source.configs[j]
+
+    def increments(self, k0: int, k1: int) -> TruthChunk:
+        """:meth:`TruthGenerator.increments` of this run, from the shared computation."""
+        return self._source.increments(self._j, k0, k1)
+
+
 class BatchRun:
     """
     A run in progress: call :meth:`advance` until :attr:`done`, or iterate :meth:`chunks`.
@@ -284,7 +377,8 @@ class BatchRun:
     config : RunConfig
     keep_imu : bool, return the measured increments of every sample (for bags of
         ``/imu/data_raw``); costs memory per chunk only.
-    truth : SharedTruth of a group of runs with this one's truth (default: its own)
+    truth : SharedTruth of a group of runs with this one's truth, or its view of a
+        MountedTruth (default: its own)
 
     Raises
     ------
@@ -293,13 +387,14 @@ class BatchRun:
     """
 
     def __init__(self, config: RunConfig, *, keep_imu: bool = False,
-                 truth: SharedTruth | None = None) -> None:
+                 truth: SharedTruth | MountingView | None = None) -> None:
         self.config = config
         self._keep_imu = keep_imu
         if truth is not None and not same_truth(truth.config, config):
             raise ConfigError(f'{config.label or "run"}: the shared truth is of another '
                               'scenario, turntable, mounting or rate')
-        self._truth: TruthGenerator | SharedTruth = truth if truth is not None else \
+        self._truth: TruthGenerator | SharedTruth | MountingView = truth if truth is not None \
+            else \
             TruthGenerator(config.scenario, config.turntable, config.C_m_p, config.rate_hz)
         self._injector = ImuErrorInjector(config.errors, config.rate_hz, seed=config.seed)
         # The encoder noise stream starts with sample 0, as the turntable node publishes it.
@@ -485,20 +580,36 @@ class BatchRun:
         """
         Advance chunk by chunk until done.
 
-        With ``threads`` the next chunk is measured in another thread while this one is
-        navigated (the same bits; about twice as fast when a second core is free).
+        With ``threads`` the truth of the chunk after next and the IMU errors of the next
+        chunk are computed in two other threads while this one is navigated (the same bits;
+        about twice as fast when a second core is free).
         """
         if not threads:
             while not self.done:
                 yield self.advance(n)
             return
 
+        # Three stages: the truth (in a thread of its own unless it is shared), the IMU
+        # errors and the navigation. The truth and the errors together take longer than the
+        # navigation: apart, no stage takes more than half of the work, so two cores share
+        # it evenly.
+        own = self._truth if isinstance(self._truth, TruthGenerator) else None
+        ahead = None
+        if own is not None:
+            ahead = MountedTruth([self.config], chunk=n, k0=self._measured_k)
+            self._truth = ahead.view(0)
+
         def measured() -> Iterator[Measurements]:
             while not self.measured_all:
                 yield self.measure(n)
 
-        for m in run_ahead(measured(), name='truth and IMU errors', depth=1):
-            yield self.navigate(m)
+        try:
+            for m in run_ahead(measured(), name='IMU errors', depth=1):
+                yield self.navigate(m)
+        finally:
+            if ahead is not None and own is not None:
+                ahead.close()
+                self._truth = own
 
 
 def run_batch(
@@ -551,6 +662,61 @@ class _Collected:
                          errors=concatenate_errors(self.parts), samples=samples,
                          wall_s=wall_s, filter_track=concatenate_tracks(self.tracks)
                          if self.tracks else None)
+
+
+def run_batch_mountings(
+    configs: Sequence[RunConfig], *, chunk: int = DEFAULT_CHUNK,
+    on_chunk: Sequence[Callable[[OutputChunk], None] | None] | None = None,
+    on_progress: Callable[[int, int, int], None] | None = None, keep_imu: bool = False,
+) -> list[RunResult]:
+    """
+    Runs that differ at most in their mounting, side by side in threads on one truth.
+
+    The truth is computed once for all mountings (:class:`MountedTruth`) in a thread; every
+    run's IMU errors and its navigation run in threads of their own (the kernels release the
+    GIL, so the stages spread over the cores). Each result is bit for bit
+    :func:`run_batch` of its configuration.
+
+    Parameters
+    ----------
+    configs : the runs (:func:`same_truth` but for the mounting, the same duration)
+    chunk : samples per chunk (the results do not depend on it)
+    on_chunk : per run, called with every :class:`OutputChunk` of it (in this thread)
+    on_progress : called with (run index, samples done, samples total) after every chunk
+    keep_imu : pass the measured increments of every sample to ``on_chunk``
+
+    Raises
+    ------
+    ConfigError
+        If the runs differ in more than their mounting, or none is given.
+    NonFiniteError
+        If a run's navigation fails (the first failure, once every run has stopped).
+    """
+    callbacks = list(on_chunk) if on_chunk is not None else [None] * len(configs)
+    if len(callbacks) != len(configs):
+        raise ConfigError(f'on_chunk: {len(callbacks)} callbacks for {len(configs)} runs')
+    start = time.perf_counter()
+    truth = MountedTruth(configs, chunk=chunk)
+    runs = [BatchRun(c, keep_imu=keep_imu, truth=truth.view(j)) for j, c in enumerate(configs)]
+    collected = [_Collected() for _ in configs]
+    streams = [run_ahead(run.chunks(chunk, threads=True), name=f'navigation {j}', depth=1)
+               for j, run in enumerate(runs)]
+    try:
+        for outs in zip(*streams, strict=True):
+            for j, out in enumerate(outs):
+                collected[j].add(out)
+                callback = callbacks[j]
+                if callback is not None:
+                    callback(out)
+                if on_progress is not None:
+                    on_progress(j, runs[j].samples_done, configs[j].n_samples)
+    finally:
+        for stream in streams:
+            stream.close()
+        truth.close()
+    wall_s = time.perf_counter() - start
+    return [collected[j].result(c, runs[j].samples_done, wall_s)
+            for j, c in enumerate(configs)]
 
 
 def run_batch_group(configs: Sequence[RunConfig], *, chunk: int = DEFAULT_CHUNK

@@ -14,7 +14,7 @@ the same operations on them as the caller would, so the results are the same bit
 A failure in a stage is raised in the caller, never lost.
 """
 
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable
 import queue
 import threading
 from typing import Any, TypeVar
@@ -27,7 +27,7 @@ _POLL_S = 0.05
 """How often a stage blocked on a full queue looks whether the consumer has gone."""
 
 
-def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Iterator[T]:
+def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Generator[T, None, None]:
     """
     The items of ``items``, computed in a thread at most ``depth`` items ahead of the caller.
 
@@ -57,13 +57,20 @@ def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Iterator[T]:
         return False
 
     def produce() -> None:
+        iterator = iter(items)
         try:
-            for item in items:
+            for item in iterator:
                 if not put((_ITEM, item)):
                     return
         except BaseException as exc:  # noqa: BLE001 - handed to the caller
             put((_ERROR, exc))
             return
+        finally:
+            # A producer that is itself a pipeline (a generator over run_ahead) stops its
+            # own stages here, in its thread, not whenever it is garbage collected.
+            close = getattr(iterator, 'close', None)
+            if close is not None:
+                close()
         put((_END, None))
 
     thread = threading.Thread(target=produce, name=name, daemon=True)
