@@ -37,6 +37,10 @@ from rins_core.imu_model import imu_message_covariances
 
 MOUNTS = ('traditional', 'body_diagonal')
 
+MOUNTINGS_CHUNK = 50_000
+"""Samples per chunk of runs side by side: half the default, since each of the runs' stages
+holds a chunk or two in flight in one process (about 60 MiB instead of 120)."""
+
 
 def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
     """Output options of simulate and compare (a sweep writes no bags)."""
@@ -108,7 +112,8 @@ def execute_mountings(configs: dict[str, RunConfig], out: Path | None, record_im
             bar.update(names[j], done)
 
         results = run_batch_mountings([configs[n] for n in names], on_chunk=sinks,
-                                      on_progress=progress, keep_imu=record_imu)
+                                      on_progress=progress, keep_imu=record_imu,
+                                      chunk=MOUNTINGS_CHUNK)
     finally:
         failure: BaseException | None = None
         for sink in sinks:
@@ -119,7 +124,27 @@ def execute_mountings(configs: dict[str, RunConfig], out: Path | None, record_im
                     failure = failure or exc
         if failure is not None:
             raise failure
+    _release_freed_memory()
     return dict(zip(names, results, strict=True))
+
+
+def _release_freed_memory() -> None:
+    """
+    Hand the memory the finished runs' threads freed back to the system (glibc only).
+
+    Each thread allocates from a malloc arena of its own, and what it frees stays there:
+    the figures drawn next (in the main thread's arena) would add to it, not reuse it
+    (measured: compare's peak 530 MiB at 72 h, 400 of them before the figures).
+    """
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None)
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):
+        return  # not glibc: nothing to do
+    trim.argtypes = [ctypes.c_size_t]
+    trim(0)
 
 
 def _budget(configs: dict[str, RunConfig], out: Path, args: argparse.Namespace) -> str:

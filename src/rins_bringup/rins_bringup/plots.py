@@ -61,6 +61,42 @@ class ModulationLabels:
     attitude_unit: Mapping[str, str]
 
 
+PLOT_BUCKETS = 4096
+"""Buckets of :func:`line_envelope`: about three per pixel column of the widest figure (13 in
+at 110 dpi, 1430 px)."""
+
+
+def line_envelope(x: Array, y: Array, buckets: int = PLOT_BUCKETS) -> tuple[Array, Array]:
+    """
+    The points of a long line that its drawing shows (M4: Jugel et al. 2014, VLDB 7(10) 797).
+
+    Per bucket the first, lowest, highest and last point.
+    A line of more points than a figure has pixel columns is drawn as one vertical stroke
+    per column from its lowest to its highest point, joined at the ends; these four points
+    per bucket (a fraction of a column) draw the same strokes, the extremes and the axis
+    limits exactly, at a fraction of the memory (a 72 h run at 1 Hz: 259200 points per line,
+    about 10 MiB each inside matplotlib). Short lines are returned as they are.
+
+    Parameters
+    ----------
+    x : (N,) increasing abscissae (time)
+    y : (N,) values; NaN is kept where it is the bucket's lowest or highest (a gap)
+    buckets : int, the number of equal index ranges
+    """
+    n = y.shape[0]
+    if n <= 4 * buckets:
+        return x, y
+    size = -(-n // buckets)
+    rows = -(-n // size)
+    padded = np.concatenate([y, np.full(rows * size - n, y[-1])]).reshape(rows, size)
+    start = np.arange(rows) * size
+    keep = np.concatenate([start, np.minimum(start + size - 1, n - 1),
+                           np.minimum(start + padded.argmin(axis=1), n - 1),
+                           np.minimum(start + padded.argmax(axis=1), n - 1)])
+    index = np.unique(keep)
+    return x[index], y[index]
+
+
 def plot_comparison(results: Mapping[str, RunResult], path: Path, *,
                     window_s: tuple[float, float] | None = None, title: str = '') -> None:
     """
@@ -90,7 +126,7 @@ def plot_comparison(results: Mapping[str, RunResult], path: Path, *,
             mask = slice(None) if window_s is None else (t >= window_s[0]) & (t <= window_s[1])
             x = t[mask] if zoom else t[mask] / HOUR
             color, label = styles.get(mount, ('tab:gray', mount))
-            ax.plot(x, get(result)[mask], color=color, lw=0.9, label=label)
+            ax.plot(*line_envelope(x, get(result)[mask]), color=color, lw=0.9, label=label)
         ax.set_title(name)
         ax.set_ylabel(unit)
         ax.grid(alpha=0.3)

@@ -194,11 +194,14 @@ class Measurements:
     beta: Array
 
 
+_ERROR_SERIES = ('attitude', 'heading', 'pitch', 'roll', 'velocity', 'latitude', 'longitude',
+                 'lat_nmi', 'lon_nmi')
+
+
 def concatenate_errors(parts: list[ErrorSeries]) -> ErrorSeries:
     """One :class:`ErrorSeries` from consecutive pieces."""
-    names = ('attitude', 'heading', 'pitch', 'roll', 'velocity', 'latitude', 'longitude',
-             'lat_nmi', 'lon_nmi')
-    return ErrorSeries(**{n: np.concatenate([getattr(p, n) for p in parts]) for n in names})
+    return ErrorSeries(**{n: np.concatenate([getattr(p, n) for p in parts])
+                          for n in _ERROR_SERIES})
 
 
 @dataclass
@@ -648,20 +651,28 @@ class _Collected:
 
     def __init__(self) -> None:
         self.times: list[Array] = []
-        self.parts: list[ErrorSeries] = []
+        # Per series, so that each is joined and its pieces let go before the next: a 72 h
+        # run's series (30 MB) are never held twice over.
+        self.series: dict[str, list[Array]] = {n: [] for n in _ERROR_SERIES}
         self.tracks: list[FilterTrack] = []
 
     def add(self, out: OutputChunk) -> None:
         self.times.append(out.time)
-        self.parts.append(out.errors)
+        for name, pieces in self.series.items():
+            pieces.append(getattr(out.errors, name))
         if out.filter_track is not None:
             self.tracks.append(out.filter_track)
 
     def result(self, config: RunConfig, samples: int, wall_s: float) -> RunResult:
-        return RunResult(config=config, time=np.concatenate(self.times),
-                         errors=concatenate_errors(self.parts), samples=samples,
-                         wall_s=wall_s, filter_track=concatenate_tracks(self.tracks)
-                         if self.tracks else None)
+        def joined(pieces: list[Array]) -> Array:
+            whole = np.concatenate(pieces)
+            pieces.clear()
+            return whole
+
+        errors = ErrorSeries(**{n: joined(self.series[n]) for n in _ERROR_SERIES})
+        return RunResult(config=config, time=joined(self.times), errors=errors,
+                         samples=samples, wall_s=wall_s,
+                         filter_track=concatenate_tracks(self.tracks) if self.tracks else None)
 
 
 def run_batch_mountings(
