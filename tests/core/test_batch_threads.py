@@ -204,3 +204,16 @@ def test_a_failing_mounting_fails_the_runs_side_by_side(
                             on_chunk=[seen.append, None])
     assert len(seen) == 2
     assert threading.active_count() == threads_before
+
+
+def test_a_threaded_run_left_early_stops_its_threads() -> None:
+    # The caller stops after two chunks (a failure of its own, a break): the truth's and
+    # the errors' threads end with the iteration (what they computed ahead is dropped).
+    before = threading.active_count()
+    run = BatchRun(_config('traditional', duration_s=20.0))
+    stream = run.chunks(500, threads=True)
+    got = [next(stream), next(stream)]
+    stream.close()
+    assert threading.active_count() == before
+    assert [o.sample[-1] for o in got] == [500, 1000]
+    assert run.samples_done == 1000

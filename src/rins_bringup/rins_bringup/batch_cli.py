@@ -1,7 +1,9 @@
 """
 ``rins simulate`` (one batch run) and ``rins compare`` (the two mountings side by side).
 
-The components run composed in one process per run; runs go in parallel on the cores.
+The components run composed in this process: one run with its stages in threads (truth,
+IMU errors, navigation, bag), the mountings of a comparison side by side in threads on one
+truth; other sets of runs go to worker processes, in parallel on the cores.
 """
 
 import argparse
@@ -62,7 +64,7 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
     """
     One run, optionally writing its bag; the bag is closed whatever happens.
 
-    Runs in a worker process for compare (progress goes through ``progress_queue``). With
+    Runs here or in a worker process (progress goes through ``progress_queue``). With
     ``threads`` the truth and errors of the next chunk are made beside the navigation of
     this one (:func:`rins_core.batch.run_batch`; the same result).
     """
@@ -185,7 +187,12 @@ class _BarQueue:
 
 def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bool,
                  *, label: str) -> dict[str, RunResult]:
-    """Run several configurations in parallel processes with one progress bar."""
+    """
+    Run several configurations with one progress bar.
+
+    In this process when they are one run or the mountings of one motion
+    (:func:`execute_mountings`), else in parallel processes.
+    """
     total = sum(c.n_samples for c in configs.values())
     rate = next(iter(configs.values())).rate_hz
     bar = Progress(total, rate_hz=rate, label=label, runs=len(configs))

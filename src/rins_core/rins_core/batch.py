@@ -606,10 +606,13 @@ class BatchRun:
             while not self.measured_all:
                 yield self.measure(n)
 
+        stream = run_ahead(measured(), name='IMU errors', depth=1)
         try:
-            for m in run_ahead(measured(), name='IMU errors', depth=1):
+            for m in stream:
                 yield self.navigate(m)
         finally:
+            # The errors' thread first: it may be waiting for the truth's next chunk.
+            stream.close()
             if ahead is not None and own is not None:
                 ahead.close()
                 self._truth = own
