@@ -19,6 +19,8 @@ their difference, so that start-up and shutdown cancel; every sample must reach 
 """
 
 import argparse
+from collections.abc import Iterator
+import itertools
 import json
 import os
 from pathlib import Path
@@ -160,6 +162,13 @@ def bag_messages(bag: Path) -> list[tuple[str, int, bytes]]:
     return [(topic, stamp, data) for topic, _, stamp, data in read_raw(bag)]
 
 
+def _messages(bag: Path) -> Iterator[tuple[str, int, bytes]]:
+    from rins_bringup.bag import read_raw
+
+    for topic, _, stamp, data in read_raw(bag):
+        yield topic, stamp, data
+
+
 def same_outputs(a: Path, b: Path, kind: str) -> str:
     """Whether two runs' outputs are bit-identical; a short verdict naming what differs."""
     if kind == 'sweep':
@@ -188,10 +197,14 @@ def same_outputs(a: Path, b: Path, kind: str) -> str:
     bags = sorted({p.parent.relative_to(a) for p in a.rglob('*.mcap')})
     messages = 0
     for name in bags:
-        left, right = bag_messages(a / name), bag_messages(b / name)
-        messages += len(left)
-        if left != right:
-            differ.append(f'{name}/')
+        # Message by message, never a whole bag in memory: this process's size at a fork is
+        # what the kernel reports as the peak of the next figure's child (a 72 h compare's
+        # bags held in lists made every later figure's peak 1.6 GiB).
+        for left, right in itertools.zip_longest(_messages(a / name), _messages(b / name)):
+            if left != right:
+                differ.append(f'{name}/')
+                break
+            messages += 1
     if differ:
         return 'DIFFERENT: ' + ', '.join(differ)
     return (f'bit-identical ({len(files)} summaries, {len(bags)} bags, {messages} messages)')
