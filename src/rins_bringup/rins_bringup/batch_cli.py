@@ -1,7 +1,9 @@
 """
 ``rins simulate`` (one batch run) and ``rins compare`` (the two mountings side by side).
 
-The components run composed in one process per run; runs go in parallel on the cores.
+The components run composed in this process: one run with its stages in threads (truth,
+IMU errors, navigation, bag), the mountings of a comparison side by side in threads on one
+truth; other sets of runs go to worker processes, in parallel on the cores.
 """
 
 import argparse
@@ -31,12 +33,16 @@ from rins_bringup.report import (
     write_json,
 )
 from rins_bringup.run_config import build_run_config
-from rins_core.batch import RunConfig, RunResult, run_batch
+from rins_core.batch import RunConfig, RunResult, run_batch, run_batch_mountings, same_truth
 from rins_core.config import sample_period_ns
 from rins_core.imu_model import imu_message_covariances
 from rins_core.strapdown import VERTICAL_CHANNELS
 
 MOUNTS = ('traditional', 'body_diagonal')
+
+MOUNTINGS_CHUNK = 50_000
+"""Samples per chunk of runs side by side: half the default, since each of the runs' stages
+holds a chunk or two in flight in one process (about 60 MiB instead of 120)."""
 
 
 def add_start_options(parser: argparse.ArgumentParser) -> None:
@@ -68,7 +74,7 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
     """
     One run, optionally writing its bag; the bag is closed whatever happens.
 
-    Runs in a worker process for compare (progress goes through ``progress_queue``). With
+    Runs here or in a worker process (progress goes through ``progress_queue``). With
     ``threads`` the truth and errors of the next chunk are made beside the navigation of
     this one (:func:`rins_core.batch.run_batch`; the same result).
     """
@@ -94,6 +100,66 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
     finally:
         if sink is not None:
             sink.close()
+
+
+def execute_mountings(configs: dict[str, RunConfig], out: Path | None, record_imu: bool,
+                      bar: Progress) -> dict[str, RunResult]:
+    """
+    Runs of one motion on several mountings in this process, from one truth.
+
+    :func:`rins_core.batch.run_batch_mountings`, each run writing its bag ``out/bag_<name>``
+    (unless ``out`` is None); the bags are closed whatever happens. The results are those
+    of :func:`execute_run` of each, bit for bit.
+    """
+    from rins_bringup.batch_bag import BatchBagSink
+
+    names = list(configs)
+    sinks: list[BatchBagSink | None] = []
+    try:
+        for name in names:
+            config = configs[name]
+            sinks.append(None if out is None else BatchBagSink(
+                str(out / f'bag_{name}'), period_ns=sample_period_ns(config.rate_hz),
+                origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
+                record_imu=record_imu, imu_variances=_variances(config), C_m_p=config.C_m_p))
+
+        def progress(j: int, done: int, total: int) -> None:
+            bar.update(names[j], done)
+
+        results = run_batch_mountings([configs[n] for n in names], on_chunk=sinks,
+                                      on_progress=progress, keep_imu=record_imu,
+                                      chunk=MOUNTINGS_CHUNK)
+    finally:
+        failure: BaseException | None = None
+        for sink in sinks:
+            if sink is not None:
+                try:
+                    sink.close()
+                except BaseException as exc:  # noqa: BLE001 - every bag is closed first
+                    failure = failure or exc
+        if failure is not None:
+            raise failure
+    _release_freed_memory()
+    return dict(zip(names, results, strict=True))
+
+
+def _release_freed_memory() -> None:
+    """
+    Hand the memory the finished runs' threads freed back to the system (glibc only).
+
+    Each thread allocates from a malloc arena of its own, and what it frees stays there:
+    the figures drawn next (in the main thread's arena) would add to it, not reuse it
+    (measured: compare's peak 530 MiB at 72 h, 400 of them before the figures).
+    """
+    import ctypes
+
+    try:
+        libc = ctypes.CDLL(None)
+        trim = libc.malloc_trim
+    except (OSError, AttributeError):
+        return  # not glibc: nothing to do
+    trim.argtypes = [ctypes.c_size_t]
+    trim(0)
 
 
 def _budget(configs: dict[str, RunConfig], out: Path, args: argparse.Namespace) -> str:
@@ -122,13 +188,45 @@ def _pump(progress_queue: Any, bar: Progress, stop: threading.Event) -> None:
         bar.update(key, done)
 
 
+class _BarQueue:
+    """The ``progress_queue`` of :func:`execute_run` for a run in this process: the bar."""
+
+    def __init__(self, bar: Progress) -> None:
+        self._bar = bar
+
+    def put(self, item: tuple[object, int]) -> None:
+        self._bar.update(*item)
+
+
 def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bool,
                  *, label: str) -> dict[str, RunResult]:
-    """Run several configurations in parallel processes with one progress bar."""
+    """
+    Run several configurations with one progress bar.
+
+    In this process when they are one run or the mountings of one motion
+    (:func:`execute_mountings`), else in parallel processes.
+    """
     total = sum(c.n_samples for c in configs.values())
     rate = next(iter(configs.values())).rate_hz
     bar = Progress(total, rate_hz=rate, label=label, runs=len(configs))
     cores = os.cpu_count() or 1
+    if len(configs) == 1:
+        # One run: in this process (a worker process would import everything and load the
+        # compiled kernels again, about a second), its stages in threads on a second core.
+        ((name, cfg),) = configs.items()
+        result = execute_run(cfg, None if out is None else str(out / f'bag_{name}'),
+                             record_imu, _BarQueue(bar), name, threads=cores >= 2)
+        bar.update(name, cfg.n_samples)
+        bar.finish()
+        return {name: result}
+    first = next(iter(configs.values()))
+    if cores >= 2 and all(same_truth(first, c, mounting=False)
+                          and c.n_samples == first.n_samples for c in configs.values()):
+        # The mountings of one motion (rins compare): one truth for all, each run's errors
+        # and navigation in threads of this process.
+        results = execute_mountings(configs, out, record_imu, bar)
+        bar.finish()
+        return results
     jobs = min(len(configs), cores)
     # A core free per run: each run's truth beside its navigation (the same bits).
     threads = cores >= 2 * jobs
