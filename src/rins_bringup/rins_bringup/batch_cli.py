@@ -14,7 +14,7 @@ from pathlib import Path
 import queue
 import sys
 import threading
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rins_bringup.cli_support import (
     add_run_options,
@@ -37,6 +37,9 @@ from rins_core.batch import RunConfig, RunResult, run_batch, run_batch_mountings
 from rins_core.config import sample_period_ns
 from rins_core.imu_model import imu_message_covariances
 from rins_core.strapdown import VERTICAL_CHANNELS
+
+if TYPE_CHECKING:  # imported where a bag is written: rosbags costs start-up time
+    from rins_bringup.batch_bag import BatchBagSink
 
 MOUNTS = ('traditional', 'body_diagonal')
 
@@ -68,6 +71,19 @@ def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--no-bag', action='store_true', help='do not write bags')
 
 
+def bag_sink(path: str, config: RunConfig, record_imu: bool) -> 'BatchBagSink':
+    """The bag writer of one run: its rate, origin, mounting, IMU noise and filter."""
+    from rins_bringup.batch_bag import BatchBagSink
+
+    return BatchBagSink(path, period_ns=sample_period_ns(config.rate_hz),
+                        origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
+                        record_imu=record_imu,
+                        imu_variances=_variances(config), C_m_p=config.C_m_p,
+                        nav_filter=config.nav_filter, output_every=config.output_every,
+                        held_sigma=(config.held_height_sigma,
+                                    config.held_vertical_velocity_sigma))
+
+
 def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
                 progress_queue: Any = None, key: object = None, *,
                 threads: bool = False) -> RunResult:
@@ -78,17 +94,7 @@ def execute_run(config: RunConfig, bag_path: str | None, record_imu: bool,
     ``threads`` the truth and errors of the next chunk are made beside the navigation of
     this one (:func:`rins_core.batch.run_batch`; the same result).
     """
-    from rins_bringup.batch_bag import BatchBagSink
-
-    sink = None
-    if bag_path is not None:
-        sink = BatchBagSink(bag_path, period_ns=sample_period_ns(config.rate_hz),
-                            origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
-                            record_imu=record_imu,
-                            imu_variances=_variances(config), C_m_p=config.C_m_p,
-                            nav_filter=config.nav_filter, output_every=config.output_every,
-                            held_sigma=(config.held_height_sigma,
-                                        config.held_vertical_velocity_sigma))
+    sink = None if bag_path is None else bag_sink(bag_path, config, record_imu)
 
     def progress(done: int, total: int) -> None:
         if progress_queue is not None:
@@ -111,17 +117,13 @@ def execute_mountings(configs: dict[str, RunConfig], out: Path | None, record_im
     (unless ``out`` is None); the bags are closed whatever happens. The results are those
     of :func:`execute_run` of each, bit for bit.
     """
-    from rins_bringup.batch_bag import BatchBagSink
-
     names = list(configs)
     sinks: list[BatchBagSink | None] = []
     try:
         for name in names:
             config = configs[name]
-            sinks.append(None if out is None else BatchBagSink(
-                str(out / f'bag_{name}'), period_ns=sample_period_ns(config.rate_hz),
-                origin=tuple(float(x) for x in config.scenario.position(0.0)),  # type: ignore[arg-type]
-                record_imu=record_imu, imu_variances=_variances(config), C_m_p=config.C_m_p))
+            sinks.append(None if out is None
+                         else bag_sink(str(out / f'bag_{name}'), config, record_imu))
 
         def progress(j: int, done: int, total: int) -> None:
             bar.update(names[j], done)
