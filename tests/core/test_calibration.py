@@ -13,6 +13,7 @@ import pytest
 from scipy import stats
 
 from rins_bringup.run_config import RunOptions, build_run_config
+from rins_core import batch
 from rins_core.batch import BatchRun
 from rins_core.calibration import (
     INSTALLATION_PAIRS,
@@ -23,6 +24,7 @@ from rins_core.calibration import (
     term_state_columns,
     true_terms,
 )
+from rins_core.filter_nav import MOORING_POSITION, ZERO_VERTICAL_VELOCITY
 from rins_core.filter_track import nees
 from rins_core.imu_model import ImuErrorModel, TriadErrors
 from rins_core.ins_filter import (
@@ -161,6 +163,37 @@ def test_calibration_is_consistent_over_seeds(mount):
     assert dof == 21 * len(seeds)
     low, high = stats.chi2.ppf([0.005, 0.995], dof)
     assert low < total < high, (total, low, high)
+
+
+class _ExactMooring:
+    """The batch's aiding source without measurement noise: zero velocities, the true position."""
+
+    def __init__(self, scenario, settings, rate_hz, seed, *, t0=0.0):
+        self._scenario, self._rate_hz = scenario, rate_hz
+
+    def __call__(self, kind, k):
+        if kind == MOORING_POSITION:
+            lat, lon, _ = (float(x) for x in self._scenario.position(k / self._rate_hz))
+            return np.array([lat, lon])
+        return np.zeros(1 if kind == ZERO_VERTICAL_VELOCITY else 2)
+
+
+@pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
+def test_calibration_without_any_error_or_noise_estimates_nothing(mount, monkeypatch):
+    # No IMU error, no IMU noise, exact measurements: the one error left is the coarse
+    # alignment's heading (0.4 arcsec, 1.1e-4 of its 1 deg prior), which moves every other
+    # estimate by a like share of its sigma (measured at most 4e-4 sigma at 0.5 h); the
+    # specific-force sums' fourth-order remainder is some 1e-11 g on calib6's constant-rate
+    # turns (below 1e-4 sigma of the vertical scale factors). The midpoint rule's (w dt)^2 / 6
+    # of gravity during the 18 deg/s inner turns (1.6 micro-g) made up to 0.70 sigma here
+    # (traditional accelerometer angles; -3.2 sigma for the y and z scale factors at 2 h).
+    monkeypatch.setattr(batch, 'SimulatedAiding', _ExactMooring)
+    config = build_run_config(None, RunOptions(mount=mount, errors='none', seed=1,
+                                               start='align', scheme='calib6',
+                                               hours=1.0 / 3600.0))
+    result = run_calibration(config, 0.5)
+    for key, r in result.terms.items():
+        assert np.all(np.abs(r.estimate) < 2e-3 * r.sigma), (key, r.estimate / r.sigma)
 
 
 def test_calibration_parameters_are_the_calibration_in_param_units():

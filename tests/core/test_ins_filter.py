@@ -12,7 +12,13 @@ from numpy.testing import assert_allclose
 import pytest
 
 from rins_core import rotation
-from rins_core._filter_kernels import NAV_STATES, propagate_kernel
+from rins_core._filter_kernels import (
+    NAV_STATES,
+    SUM_C_DV,
+    SUMS_SIZE,
+    interval_sums_kernel,
+    propagate_kernel,
+)
 from rins_core.compensation import initial_state_from_truth
 from rins_core.imu_truth import TruthGenerator
 from rins_core.ins_filter import (
@@ -286,10 +292,64 @@ def test_interval_sums_of_a_fixed_attitude():
     sums = interval_sums(q, dtheta, dv, DT)
     # Exact sums of constant terms: 50 equal additions, round-off only.
     assert_allclose(sums.C_dt, C * 0.5, rtol=1e-14)
-    assert_allclose(sums.dv_n, C @ dv.sum(axis=0), rtol=1e-13)
+    # The specific-force sums' third-order terms follow the rotation dtheta says (which the
+    # fixed attitude contradicts): without rotation they are exact too.
+    still = interval_sums(q, np.zeros((50, 3)), dv, DT)
+    assert_allclose(still.dv_n, C @ dv.sum(axis=0), rtol=1e-13)
     assert_allclose(sums.C_dtheta, np.einsum('ai,j->aij', C, dtheta.sum(axis=0)),
                     rtol=1e-13, atol=1e-18)
     assert sums.duration == pytest.approx(0.5)
+
+
+def _turning_imu(t):
+    """``C_m_n``, ``w_m`` and ``f_m`` of an IMU turning at 18 deg/s about its horizontal x axis
+    on a base that sways about Up, in a specific force with a swaying horizontal part."""
+    W = math.radians(18.0)
+    a, da = 0.3 + 0.1 * np.sin(0.9 * t), 0.09 * np.cos(0.9 * t)
+    b, db = 0.2 + W * t + 0.05 * np.sin(1.3 * t), W + 0.065 * np.cos(1.3 * t)
+    zero, one = np.zeros_like(t), np.ones_like(t)
+    Rz = np.array([[np.cos(a), -np.sin(a), zero], [np.sin(a), np.cos(a), zero],
+                   [zero, zero, one]])
+    Rx = np.array([[one, zero, zero], [zero, np.cos(b), -np.sin(b)],
+                   [zero, np.sin(b), np.cos(b)]])
+    C = np.einsum('ijt,jkt->tik', Rz, Rx)
+    w_m = np.stack([db, np.sin(b) * da, np.cos(b) * da], axis=-1)  # Rx^T [0 0 a'] + [b' 0 0]
+    f_n = np.stack([0.05 * np.sin(0.5 * t), zero, 9.79 * one], axis=-1)
+    return C, w_m, np.einsum('tji,tj->ti', C, f_n)
+
+
+def test_specific_force_sums_of_a_turning_imu_are_third_order():
+    # Against the integrals by Gauss-Legendre quadrature (8 nodes a sample: round-off for
+    # these smooth motions), one interval that has a sample before it.
+    nodes, weights = np.polynomial.legendre.leggauss(8)
+    t0, n = 3.0, 100
+    dtheta, dv = np.zeros((n + 1, 3)), np.zeros((n + 1, 3))
+    exact = np.zeros((3, 3, 3))
+    for k in range(n + 1):
+        t = t0 + (k - 1) * DT + 0.5 * DT * (nodes + 1.0)
+        C, w_m, f_m = _turning_imu(t)
+        dtheta[k] = 0.5 * DT * weights @ w_m
+        dv[k] = 0.5 * DT * weights @ f_m
+        if k > 0:
+            exact += 0.5 * DT * np.einsum('q,qai,qj->aij', weights, C, f_m)
+    C_ticks = _turning_imu(t0 + DT * np.arange(n + 1))[0]
+    q = rotation.quat_from_dcm(C_ticks)
+    sums = interval_sums(q, dtheta[1:], dv[1:], DT, dtheta_prev=dtheta[0], dv_prev=dv[0])
+    g_T = 9.79 * n * DT
+    # Fourth order left: about (w dt)^3 / 12 = 2.6e-9 of g T at 18 deg/s and 100 Hz (measured
+    # 2.7e-9 for the largest entry, 1.0e-9 for the Up specific force). The midpoint rule
+    # alone leaves (w dt)^2 / 6 = 1.6e-6 of the gravity across the axis (measured 1.6e-6 on
+    # Up: a scale-factor error of 1.6 ppm of the accelerometer along gravity).
+    assert np.max(np.abs(sums.C_dv - exact)) < 5e-9 * g_T
+    assert abs(sums.dv_n[2] - np.einsum('aii->a', exact)[2]) < 2e-9 * g_T
+    midpoint = np.einsum('kai,kj->aij', 0.5 * (C_ticks[:-1] + C_ticks[1:]), dv[1:])
+    assert abs(np.einsum('aii->a', midpoint)[2] - np.einsum('aii->a', exact)[2]) > 1e-6 * g_T
+    # The bias-only sums (i = j entries) are the same numbers.
+    partial = np.zeros(SUMS_SIZE)
+    interval_sums_kernel(q[0], q[1:], dtheta[1:], dv[1:], dtheta[0], dv[0], True, DT, 0,
+                         n + 1, partial, np.zeros((1, SUMS_SIZE)), False)
+    diagonal = [SUM_C_DV + 9 * a + 4 * i for a in range(3) for i in range(3)]
+    assert np.array_equal(partial[diagonal], sums.flat()[diagonal])
 
 
 def test_grouped_time_updates_equal_the_epoch_by_epoch_ones():

@@ -130,7 +130,11 @@ def test_run_with_interval_sums_navigates_as_run_and_sums_as_interval_sums(full)
     q_all = np.concatenate([TRUE_Q[None], every_sample.q_m_n])
     for j in range(7):
         s = slice(100 * j, 100 * (j + 1))
-        expected = interval_sums(q_all[100 * j:100 * (j + 1) + 1], dtheta[s], dv[s], 0.01)
+        # The sample before the interval (none before the first of the run).
+        previous = ({} if j == 0 else
+                    {'dtheta_prev': dtheta[100 * j - 1], 'dv_prev': dv[100 * j - 1]})
+        expected = interval_sums(q_all[100 * j:100 * (j + 1) + 1], dtheta[s], dv[s], 0.01,
+                                 **previous)
         flat = expected.flat()
         if not full:
             # Bias-only sums: integral C dt and the i = j specific-force entries.

@@ -53,12 +53,25 @@ def dcm_into(C: Array, q: tuple[float, float, float, float]) -> None:
 @jit
 def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, float, float],
                              dtheta: tuple[float, float, float], dv: tuple[float, float, float],
-                             dt: float, full: bool) -> None:
+                             dtheta_prev: tuple[float, float, float],
+                             dv_prev: tuple[float, float, float], previous: bool, dt: float,
+                             full: bool) -> None:
     """
     Add one sample to the interval sums ``acc`` (the stage the strapdown kernel runs).
 
-    The sample's increments are referred to the mean of the attitudes at its two ends
-    (midpoint rule, second order as the strapdown).
+    ``integral C_m_n dt`` and ``integral C_m_n[a, i] w_m[j] dt`` take the mean of the
+    attitudes at the sample's two ends (midpoint rule: second order, enough for sums that
+    only multiply small error states). The specific-force sums are third order: the midpoint
+    rule under-reads ``integral C_m_n f_m dt`` by ``(w dt)^2 / 6`` of the specific force
+    across the rotation axis (1.6 ppm of gravity, 1.6 micro-g, at 18 deg/s and 100 Hz), and
+    their trace is the specific-force increment in ``n`` that a vertical channel integrates
+    (:meth:`rins_core.filter_nav.FilterNavigator`, calibration), where that is a scale-factor
+    error of the accelerometer along gravity. For ``C(t) f(t)^T`` over one sample the
+    midpoint rule misses ``dt^3 / 12 (C' f'^T - C'' f^T)``, with ``C' dt = C [dtheta x]``,
+    ``C'' dt^2 = C ([dtheta x]^2 + [(dtheta - dtheta_prev) x])`` and
+    ``f' dt^2 = dv - dv_prev`` (backward differences, as the strapdown's sculling term): the
+    rows ``c`` of the mean attitude become ``c - ((c . dtheta) dtheta - |dtheta|^2 c + c x
+    (dtheta - dtheta_prev)) / 12`` and gain ``(c x dtheta) (dv - dv_prev)^T / 12``.
 
     Parameters
     ----------
@@ -67,6 +80,9 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
         :func:`dcm_into`) and is replaced by the one after it
     q_new : ``q_m_n`` after the sample, ``(x, y, z, w)``
     dtheta, dv : the sample's (compensated) increments in ``m``, rad and m/s
+    dtheta_prev, dv_prev : the previous sample's, as the strapdown's corrections use them
+    previous : bool, there is a previous sample (False for the first of a run: no
+        third-order terms, as the strapdown's corrections)
     dt : float, s
     full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
         the specific-force sums (all that bias-only states need), the rest left as they are
@@ -87,18 +103,43 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
             acc[SUM_C_DTHETA + 3 * m] += c * t0
             acc[SUM_C_DTHETA + 3 * m + 1] += c * t1
             acc[SUM_C_DTHETA + 3 * m + 2] += c * t2
-            acc[SUM_C_DV + 3 * m] += c * v0
-            acc[SUM_C_DV + 3 * m + 1] += c * v1
-            acc[SUM_C_DV + 3 * m + 2] += c * v2
+    if previous:
+        u0, u1, u2 = v0 - dv_prev[0], v1 - dv_prev[1], v2 - dv_prev[2]
+        d0, d1, d2 = t0 - dtheta_prev[0], t1 - dtheta_prev[1], t2 - dtheta_prev[2]
     else:
-        for a in range(3):
-            acc[SUM_C_DV + 9 * a] += mid[3 * a] * v0
-            acc[SUM_C_DV + 9 * a + 4] += mid[3 * a + 1] * v1
-            acc[SUM_C_DV + 9 * a + 8] += mid[3 * a + 2] * v2
+        u0 = u1 = u2 = d0 = d1 = d2 = 0.0
+    tt = t0 * t0 + t1 * t1 + t2 * t2
+    scale = 1.0 / 12.0 if previous else 0.0
+    for a in range(3):
+        c0, c1, c2 = mid[3 * a], mid[3 * a + 1], mid[3 * a + 2]
+        ct = c0 * t0 + c1 * t1 + c2 * t2
+        # Row a of C - C'' dt^2 / 12 and of C' dt / 12 (see above).
+        e0 = c0 - scale * (ct * t0 - tt * c0 + c1 * d2 - c2 * d1)
+        e1 = c1 - scale * (ct * t1 - tt * c1 + c2 * d0 - c0 * d2)
+        e2 = c2 - scale * (ct * t2 - tt * c2 + c0 * d1 - c1 * d0)
+        p0 = scale * (c1 * t2 - c2 * t1)
+        p1 = scale * (c2 * t0 - c0 * t2)
+        p2 = scale * (c0 * t1 - c1 * t0)
+        base = SUM_C_DV + 9 * a
+        if full:
+            acc[base] += e0 * v0 + p0 * u0
+            acc[base + 1] += e0 * v1 + p0 * u1
+            acc[base + 2] += e0 * v2 + p0 * u2
+            acc[base + 3] += e1 * v0 + p1 * u0
+            acc[base + 4] += e1 * v1 + p1 * u1
+            acc[base + 5] += e1 * v2 + p1 * u2
+            acc[base + 6] += e2 * v0 + p2 * u0
+            acc[base + 7] += e2 * v1 + p2 * u1
+            acc[base + 8] += e2 * v2 + p2 * u2
+        else:
+            acc[base] += e0 * v0 + p0 * u0
+            acc[base + 4] += e1 * v1 + p1 * u1
+            acc[base + 8] += e2 * v2 + p2 * u2
 
 
 @jit
-def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array, dt: float,
+def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
+                         dtheta_prev: Array, dv_prev: Array, previous: bool, dt: float,
                          position: int, interval: int, acc: Array, out: Array,
                          full: bool) -> int:
     """
@@ -109,6 +150,8 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
     q_start : (4,) array, ``q_m_n`` before the first sample
     q : (N, 4) array, ``q_m_n`` after each sample
     dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s)
+    dtheta_prev, dv_prev : (3,) arrays, the increments of the sample before the first
+    previous : bool, there is one (as :func:`accumulate_interval_sums`)
     dt : float, s
     position : int, samples of the current interval already in ``acc`` (0 .. interval-1)
     interval : int, samples per interval
@@ -123,10 +166,14 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
     written = 0
     C = np.empty((2, 9))
     dcm_into(C[0], (q_start[0], q_start[1], q_start[2], q_start[3]))
+    t_prev = (dtheta_prev[0], dtheta_prev[1], dtheta_prev[2])
+    v_prev = (dv_prev[0], dv_prev[1], dv_prev[2])
     for k in range(q.shape[0]):
-        accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]),
-                                 (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2]),
-                                 (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2]), dt, full)
+        t = (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2])
+        v = (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2])
+        accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v, t_prev,
+                                 v_prev, previous or k > 0, dt, full)
+        t_prev, v_prev = t, v
         position += 1
         if position == interval:
             for m in range(SUMS_SIZE):

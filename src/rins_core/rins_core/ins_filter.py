@@ -52,7 +52,9 @@ Time update over an interval ``T`` (1 s by default) while the strapdown runs at 
 rate: ``Phi = I + A + A^2 / 2`` with ``A = integral F dt``. The terms that turn with the IMU
 (``C_m_n``, 6 deg in a second on the turntable) and the specific force are integrated at
 the full rate into :class:`IntervalSums` (``integral C_m_n dt``, ``integral C_m_n[:, i]
-w_m[j] dt``, ``integral C_m_n[:, i] f_m[j] dt``) rather than taken at the interval ends;
+w_m[j] dt``, ``integral C_m_n[:, i] f_m[j] dt``; the last to third order, since its trace is
+the specific-force increment a vertical channel integrates) rather than taken at the
+interval ends;
 the slow terms (Earth and transport rate, radii) come from the navigation state. Process
 noise: the gyro angle random walk ``N_g`` and accelerometer velocity random walk ``N_a``
 (the interval mean of ``C_m_n diag(N^2) C_m_n^T``: exact for the isotropic part) and the
@@ -325,27 +327,36 @@ class IntervalSums:
                    C_dv=r[SUM_C_DV:SUMS_SIZE].reshape(3, 3, 3))
 
 
-def interval_sums(q_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike,
-                  dt: float) -> IntervalSums:
+def interval_sums(q_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike, dt: float, *,
+                  dtheta_prev: ArrayLike | None = None,
+                  dv_prev: ArrayLike | None = None) -> IntervalSums:
     """
     :class:`IntervalSums` of ``N`` samples from the attitudes at their ``N + 1`` ticks.
 
-    Each sample's increments are referred to the mean of the attitudes at its two ends
-    (midpoint rule: second order, as the strapdown).
+    The stage the strapdown runs (:func:`rins_core._filter_kernels.accumulate_interval_sums`:
+    the attitude sums by the midpoint rule, the specific-force sums third order).
 
     Parameters
     ----------
     q_m_n : (N + 1, 4) array, ``q_m_n`` at the interval start and after each sample
     dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s) in ``m``
     dt : float, s, sample interval
+    dtheta_prev, dv_prev : (3,) arrays or None, the increments of the sample before the
+        first (None: the first sample of a run, which has none; both or neither)
     """
     q = np.ascontiguousarray(q_m_n, dtype=np.float64)
     theta = np.ascontiguousarray(dtheta_m, dtype=np.float64)
     vel = np.ascontiguousarray(dv_m, dtype=np.float64)
+    if (dtheta_prev is None) != (dv_prev is None):
+        raise FilterError('interval_sums: give both dtheta_prev and dv_prev, or neither')
+    previous = dtheta_prev is not None
+    t_prev = np.zeros(3) if dtheta_prev is None else np.asarray(dtheta_prev, dtype=np.float64)
+    v_prev = np.zeros(3) if dv_prev is None else np.asarray(dv_prev, dtype=np.float64)
     n = theta.shape[0]
     acc = np.zeros(SUMS_SIZE)
     out = np.zeros((1, SUMS_SIZE))
-    interval_sums_kernel(q[0], q[1:], theta, vel, dt, 0, n + 1, acc, out, True)
+    interval_sums_kernel(q[0], q[1:], theta, vel, t_prev.reshape(3), v_prev.reshape(3),
+                         previous, dt, 0, n + 1, acc, out, True)
     return IntervalSums.from_flat(acc, dt * n)
 
 

@@ -804,7 +804,8 @@ def strapdown_kernel(
                                      bool(coning_samples == 3 and k >= 3))
         q_m_n = attitude_update(q_m_n, phi, zeta)
         if sums_every > 0:
-            accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dt, sums_full)
+            accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dtheta_prev, dv_prev,
+                                     bool(k >= 2), dt, sums_full)
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
