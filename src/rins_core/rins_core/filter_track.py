@@ -7,8 +7,10 @@ between the IMU's true errors and the known errors the strapdown removes (the fi
 estimates fed back so far). With the strapdown compensating ``inv(M_est) (measured -
 b_est dt)`` and the IMU measuring ``M_true true + b_true dt``, the compensated rate is
 ``(I + E) true + e`` with ``E = inv(M_est) M_true - I`` and ``e = inv(M_est) (b_true -
-b_est)``: the true values of the filter's scale-factor, installation and bias states.
-After every feedback the filter's estimate is zero, so these are its estimation errors.
+b_est)``: the true values of the filter's scale-factor, installation and bias states,
+with ``M_true`` and ``b_true`` in the accelerometers' frame, the frame the filter navigates
+in (:mod:`rins_core.calibration`). After every feedback the filter's estimate is zero, so
+these are its estimation errors.
 
 The normalised estimation error squared ``NEES = e^T P^-1 e`` of a consistent filter is
 chi-square with ``n`` degrees of freedom; averaged over ``N`` independent runs, ``N`` times
@@ -23,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core.filter_nav import EpochRecords
 from rins_core.imu_model import ImuErrorModel
-from rins_core.ins_filter import DLAT, DLON, DV, GYRO, NAV_SIZE, PHI, StateLayout
+from rins_core.ins_filter import ACCEL, DLAT, DLON, DV, GYRO, NAV_SIZE, PHI, StateLayout
 from rins_core.nav_errors import attitude_error
 from rins_core.rotation import dcm_from_quat, euler_from_dcm
 from rins_core.strapdown import Calibration, error_matrix
@@ -37,27 +39,35 @@ def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
     """
     True values of the layout's sensor-error states (module docstring), in state order.
 
-    A state acting through several pairs (``k_ij = k_ji``) has their mean as true value; a
-    state acting through none (the vertical velocity error) is not a sensor error and has
-    none here (NaN).
+    The IMU's true errors are taken in the accelerometers' frame, as the calibration reports
+    them (:func:`rins_core.calibration.true_terms`): the filter's accelerometer installation
+    is symmetric, so the frame it navigates in is the accelerometers' own and the gyro
+    installation angles it sees are relative to that frame. A state acting through several
+    pairs (``k_ij = k_ji``) has their mean as true value; a state acting through none (the
+    vertical velocity error) is not a sensor error and has none here (NaN).
 
     Returns
     -------
     (n - 7,) array
     """
+    # Imported here: rins_core.calibration imports this module.
+    from rins_core.calibration import TERMS, true_terms
+
+    truth = true_terms(errors)
+    true_si = {(t.triad, t.kind): truth[t.key] * t.unit for t in TERMS}
     residual: dict[str, tuple[Array, Array]] = {}
-    for triad in ('gyro', 'accel'):
-        true = getattr(errors, triad)
+    for triad in (GYRO, ACCEL):
         M_est = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
                              getattr(calibration, f'{triad}_installation'))
-        M_true = error_matrix(true.scale_factor, true.installation)
+        M_true = error_matrix(true_si[(triad, 'scale_factor')], true_si[(triad, 'installation')])
         inverse = np.linalg.inv(M_est)
         E = inverse @ M_true - np.eye(3)
-        e = inverse @ (np.asarray(true.bias) - np.asarray(getattr(calibration, f'{triad}_bias')))
+        e = inverse @ (true_si[(triad, 'bias')] - np.asarray(getattr(calibration,
+                                                                    f'{triad}_bias')))
         residual[triad] = (E, e)
     values: list[float] = []
     for block in layout.blocks:
-        E, e = residual[GYRO if block.triad == GYRO else 'accel']
+        E, e = residual[GYRO if block.triad == GYRO else ACCEL]
         for term in block.terms:
             total = 0.0
             for i, j in term:
