@@ -17,6 +17,7 @@ from rins_core.calibration import TERMS
 
 # 3 min from power-on: the coarse alignment (2 min) and one minute of calibration.
 HOURS = '0.05'
+DETERMINISTIC = 'bias,scale_factor,installation'
 
 
 def test_calibrate_writes_the_calibration_file_summary_and_plot(tmp_path, capsys):
@@ -68,6 +69,27 @@ def test_calibrate_study_tables(tmp_path, capsys):
                      'bias,scale_factor,installation/uncalibrated',
                      'bias,scale_factor,installation/calibrated'}
     assert 'calibrated / uncalibrated' in capsys.readouterr().out
+    # Each row says whether it meets the targets; the per-seed values are kept.
+    for r in rows:
+        assert r['p95_met'] == (r['error_p95'] <= r['target_p95'])
+        assert r['consistent'] == (1 / 1.5 <= r['sigma_over_rms'] <= 1.5)
+    assert sorted((r['mount'], r['seed']) for r in data['runs']) == [
+        ('body_diagonal', 1), ('body_diagonal', 2), ('traditional', 1), ('traditional', 2)]
+    assert sum('navigation' in r for r in data['runs']) == 2
+    assert (out / 'study_terms.png').stat().st_size > 10_000
+
+
+def test_calibrate_study_navigates_the_deterministic_part_alone(tmp_path):
+    out = tmp_path / 'study'
+    assert main(['calibrate', '--study', '--seeds', '1', '--nav-seeds', '1', '--hours', HOURS,
+                 '--nav-hours', '0.01', '--nav-align-minutes', '3', '--jobs', '1',
+                 '--nav-errors', 'deterministic', '--out', str(out)]) == 0
+    data = json.loads((out / 'study.json').read_text())
+    cases = {r['case'] for r in data['navigation'] if 'final_position_nmi' in r}
+    assert cases == {'bias,scale_factor,installation/uncalibrated',
+                     'bias,scale_factor,installation/calibrated'}
+    ratios = [r for r in data['navigation'] if 'ratio_mean' in r]
+    assert len(ratios) == 2 and all(r['case'].startswith(DETERMINISTIC) for r in ratios)
 
 
 def test_parse_seeds():

@@ -56,6 +56,23 @@ from rins_core.calibration import (
 MOUNTS = ('traditional', 'body_diagonal')
 DETERMINISTIC_ERRORS = 'bias,scale_factor,installation'
 """The ``--errors`` of the deterministic part of the navigation error."""
+NAV_ERRORS = ('both', 'deterministic', 'all')
+"""Choices of ``--nav-errors``."""
+NAV_CASES = {'both': ('all', DETERMINISTIC_ERRORS), 'deterministic': (DETERMINISTIC_ERRORS,),
+             'all': ('all',)}
+"""The ``--errors`` of the navigation runs of each ``--nav-errors``."""
+
+TARGET_P95 = {'gyro_bias_deg_per_h': 0.0003, 'gyro_scale_factor_ppm': 0.5,
+              'gyro_installation_arcsec': 0.5, 'accel_bias_ug': 2.0,
+              'accel_scale_factor_ppm': 1.0, 'accel_installation_arcsec': 1.0}
+"""Issue 15's targets: the 95th percentile of the absolute estimation error, per term (its
+key's units), over 20 seeds of gaussian draws and at most 2 h of calibration."""
+CONSISTENCY_FACTOR = 1.5
+"""Issue 15's consistency target: the filter's sigma within this factor of the Monte Carlo
+spread (the error RMS), either way."""
+NAV_RATIO_TARGET = 0.2
+"""Issue 15's target: the calibrated deterministic 72 h position error at most a fifth of the
+uncalibrated one."""
 
 
 def calibrate_arguments(parser: argparse.ArgumentParser) -> None:
@@ -84,6 +101,9 @@ def calibrate_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--nav-seeds', type=int, default=5,
                         help='first seeds of the study that also navigate (default 5; 0: '
                         'none)')
+    parser.add_argument('--nav-errors', choices=NAV_ERRORS, default='both',
+                        help='IMU errors of the navigation of the study: deterministic ('
+                        f'{DETERMINISTIC_ERRORS}), all, or both (default both)')
     parser.add_argument('--nav-hours', type=float, default=72.0,
                         help='navigation hours of the study (default 72)')
     parser.add_argument('--nav-align-minutes', type=float, default=30.0,
@@ -254,7 +274,7 @@ def _navigation(args: argparse.Namespace, job: _Job, result: CalibrationResult
                 ) -> dict[str, dict[str, float]]:
     """Final and largest position error (nmi) without and with the calibration."""
     figures: dict[str, dict[str, float]] = {}
-    for errors in ('all', DETERMINISTIC_ERRORS):
+    for errors in NAV_CASES[args.nav_errors]:
         # From the own alignment: a calibrated IMU navigates in its accelerometers' frame
         # (rins_core.calibration), which the true m attitude of a start from the truth is not.
         options = RunOptions(mount=job.mount, errors=errors, error_draw=args.error_draw,
@@ -290,24 +310,75 @@ def study_term_table(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 err = error[:, index]
                 rms = float(np.sqrt(np.mean(err**2)))
                 sig = float(np.sqrt(np.mean(sigma[:, index]**2)))
+                p95 = float(np.percentile(np.abs(err), 95))
+                ratio = sig / rms if rms > 0 else float('nan')
                 rows.append({
                     'mount': mount, 'term': term.key, 'index': index, 'seeds': len(group),
                     'truth_spread': float(np.std(truth[:, index])),
                     'error_p50': float(np.percentile(np.abs(err), 50)),
-                    'error_p95': float(np.percentile(np.abs(err), 95)),
-                    'error_rms': rms, 'sigma_rms': sig,
-                    'sigma_over_rms': sig / rms if rms > 0 else float('nan')})
+                    'error_p95': p95, 'error_rms': rms, 'sigma_rms': sig,
+                    'sigma_over_rms': ratio, 'target_p95': TARGET_P95[term.key],
+                    'p95_met': p95 <= TARGET_P95[term.key],
+                    'consistent': bool(1.0 / CONSISTENCY_FACTOR <= ratio
+                                       <= CONSISTENCY_FACTOR)})
     return rows
 
 
 def format_term_table(rows: list[dict[str, Any]]) -> str:
+    """The study's term table; ``p95 met`` against the target, ``1.5`` the consistency."""
     lines = [f'{"mount":14s} {"term":28s} {"i":>2s} {"truth sd":>9s} {"|err| p50":>10s} '
-             f'{"|err| p95":>10s} {"err RMS":>9s} {"sigma":>9s} {"sig/RMS":>8s}']
+             f'{"|err| p95":>10s} {"target":>7s} {"err RMS":>9s} {"sigma":>9s} '
+             f'{"sig/RMS":>8s} {"p95 met":>7s} {"1.5":>4s}']
     for r in rows:
         lines.append(f'{r["mount"]:14s} {r["term"]:28s} {r["index"]:2d} '
                      f'{r["truth_spread"]:9.4g} {r["error_p50"]:10.4g} {r["error_p95"]:10.4g} '
-                     f'{r["error_rms"]:9.4g} {r["sigma_rms"]:9.4g} {r["sigma_over_rms"]:8.2f}')
+                     f'{r["target_p95"]:7.4g} {r["error_rms"]:9.4g} {r["sigma_rms"]:9.4g} '
+                     f'{r["sigma_over_rms"]:8.2f} {"yes" if r["p95_met"] else "no":>7s} '
+                     f'{"yes" if r["consistent"] else "no":>4s}')
     return '\n'.join(lines)
+
+
+def plot_study_terms(rows: list[dict[str, Any]], path: Path, *, title: str) -> None:
+    """
+    Per term, value and mounting: the error's p95 and RMS against the filter's sigma.
+
+    One panel per term, log scale, the target p95 as a line: a value is consistent when its
+    sigma marker sits on its RMS bar (within 1.5), and met when its p95 is under the line.
+    """
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    labels = {'bias': ('x', 'y', 'z'), 'scale_factor': ('x', 'y', 'z'),
+              'installation': ('k12', 'k13', 'k21', 'k23', 'k31', 'k32')}
+    colours = {'traditional': 'tab:blue', 'body_diagonal': 'tab:orange'}
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
+    for ax, term in zip(axes.reshape(-1), TERMS, strict=True):
+        names = labels[term.kind]
+        x = np.arange(len(names))
+        for m, mount in enumerate(MOUNTS):
+            group = sorted((r for r in rows if r['mount'] == mount and r['term'] == term.key),
+                           key=lambda r: int(r['index']))
+            if not group:
+                continue
+            offset = (m - 0.5) * 0.38
+            c = colours[mount]
+            ax.bar(x + offset, [r['error_rms'] for r in group], width=0.36, color=c,
+                   alpha=0.35, label=f'{mount}: error RMS')
+            ax.plot(x + offset, [r['error_p95'] for r in group], 'v', color=c,
+                    label=f'{mount}: |error| p95')
+            ax.plot(x + offset, [r['sigma_rms'] for r in group], '_', color='k', ms=14,
+                    mew=2, label='filter sigma' if m == 0 else None)
+        ax.axhline(TARGET_P95[term.key], color='tab:red', lw=1, ls='--', label='target p95')
+        ax.set_yscale('log')
+        ax.set_xticks(x, names)
+        ax.set_title(term.key)
+        ax.grid(alpha=0.3, which='both', axis='y')
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def study_navigation_table(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -323,14 +394,17 @@ def study_navigation_table(results: list[dict[str, Any]]) -> list[dict[str, Any]
             for key in figures[0]:
                 row[key] = float(np.mean([abs(f[key]) for f in figures]))
             rows.append(row)
-        for errors in ('all', DETERMINISTIC_ERRORS):
+        for errors in [e for e in ('all', DETERMINISTIC_ERRORS)
+                       if f'{e}/calibrated' in group[0]['navigation']]:
             ratios = [r['navigation'][f'{errors}/calibrated']['final_position_nmi']
                       / r['navigation'][f'{errors}/uncalibrated']['final_position_nmi']
                       for r in group]
             rows.append({'mount': mount, 'case': f'{errors}: calibrated / uncalibrated, '
                          'final position, per seed', 'seeds': len(group),
                          'ratio_mean': float(np.mean(ratios)),
-                         'ratio_largest': float(np.max(ratios))})
+                         'ratio_largest': float(np.max(ratios)),
+                         'seeds_within_target': int(np.sum(np.array(ratios)
+                                                           <= NAV_RATIO_TARGET))})
     return rows
 
 
@@ -339,7 +413,8 @@ def format_navigation_table(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         if 'ratio_mean' in r:
             lines.append(f'{r["mount"]:14s} {r["case"]}: mean {r["ratio_mean"]:.3f}, largest '
-                         f'{r["ratio_largest"]:.3f} ({r["seeds"]} seeds)')
+                         f'{r["ratio_largest"]:.3f}, at most {NAV_RATIO_TARGET:g} on '
+                         f'{r["seeds_within_target"]} of {r["seeds"]} seeds')
         else:
             lines.append(f'{r["mount"]:14s} {r["case"]:48s} final {r["final_position_nmi"]:.4f}'
                          f' nmi, largest {r["largest_position_nmi"]:.4f} nmi (mean |.| over '
@@ -355,7 +430,8 @@ def _study(args: argparse.Namespace) -> int:
         raise UsageError(f'--nav-seeds = {args.nav_seeds!r}: allowed: >= 0')
     for mount in MOUNTS:  # every option checked before the work starts
         calibration_run_config(args, mount=mount, seed=seeds[0])
-    out = output_folder(args.out, 'calibrate-study', reserved=['study.json'])
+    out = output_folder(args.out, 'calibrate-study', reserved=['study.json',
+                                                               'study_terms.png'])
     out.mkdir(parents=True, exist_ok=True)
     plain = {k: v for k, v in vars(args).items() if k != 'func'}
     jobs = [_Job(plain, mount, seed, navigate=seed in seeds[:args.nav_seeds])
@@ -382,10 +458,19 @@ def _study(args: argparse.Namespace) -> int:
         print(format_navigation_table(navigation))
     wall = time.perf_counter() - start
     print(f'\nwall {wall:.0f} s, load average {os.getloadavg()[0]:.1f}', file=sys.stderr)
+    plot_study_terms(terms, out / 'study_terms.png', title=(
+        f'rins calibrate --study: {len(seeds)} seeds, {args.hours:g} h, error draw '
+        f'{args.error_draw or "fixed"}: |error| p95 and RMS against the filter sigma'))
+    runs = [{'mount': r['mount'], 'seed': r['seed'],
+             'terms': {k: {name: np.asarray(v).tolist() for name, v in entry.items()}
+                       for k, entry in r['terms'].items()},
+             **({'navigation': r['navigation']} if 'navigation' in r else {})}
+            for r in results]
     write_json(out / 'study.json', {'seeds': seeds, 'hours': args.hours,
-                                    'error_draw': args.error_draw, 'terms': terms,
-                                    'navigation': navigation, 'wall_s': wall})
-    print(f'\nwritten: {out}/study.json')
+                                    'error_draw': args.error_draw,
+                                    'nav_errors': args.nav_errors, 'terms': terms,
+                                    'navigation': navigation, 'runs': runs, 'wall_s': wall})
+    print(f'\nwritten: {out}/study.json, study_terms.png')
     return 0
 
 
