@@ -19,11 +19,13 @@ term: the spread of the truth, the estimation error's 50th and 95th percentiles 
 absolute value, the filter's sigma and its ratio to the error RMS), then, for the first
 ``--nav-seeds`` of them, ``--nav-hours`` of navigation on zha16 after the navigator's own
 alignment (``--nav-align-minutes``) without and with the calibration: with all errors (noise
-on) and with the deterministic ones only (``bias,scale_factor,installation``). Not from the
+on) and with the deterministic ones only (``bias,scale_factor,installation``), or one of them
+(``--nav-errors``). Each term row says whether the issue's target is met (the p95, and sigma
+within 1.5 of the error RMS); ``study_terms.png`` shows them. Not from the
 true state: the calibration leaves both triads rotated by the accelerometers' unobservable
 rotation (:mod:`rins_core.calibration`), so the true attitude of ``m`` is an initial
 attitude error of that size for a calibrated navigator, while its own alignment finds the
-frame it navigates in. Tables printed and written to ``study.json``.
+frame it navigates in. Tables printed and written to ``study.json`` with every run's values.
 """
 
 import argparse
