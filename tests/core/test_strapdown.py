@@ -9,6 +9,7 @@ import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 import scipy.linalg
+from strapdown_oracle import plain_strapdown, turning_swaying_rates
 
 from rins_core import earth, rotation, strapdown
 from rins_core.nav_errors import attitude_error
@@ -367,64 +368,11 @@ def _motion_increments(n, rng):
     Increments of a rotating, swaying, accelerating IMU (not a consistent trajectory: both
     implementations only have to agree on the same input).
     """
-    t = (np.arange(n) + 0.5) * DT
-    w = np.stack([
-        3.0 * DEG * 2.0 * np.pi / 7.0 * np.cos(2.0 * np.pi * t / 7.0),
-        5.0 * DEG * np.pi / 6.0 * np.cos(np.pi * t / 6.0),
-        6.0 * DEG + 0.5 * DEG * np.pi / 4.0 * np.cos(np.pi * t / 4.0),
-    ], axis=-1)
+    _, w, f = turning_swaying_rates(n, DT)
     # A fast spin over 100 samples (0.08 rad a sample) exercises the large-angle branch.
     w[n // 2:n // 2 + 100] += np.array([4.0, -6.0, 2.0])
-    f = np.stack([0.3 * np.sin(0.7 * t), 0.2 * np.cos(0.5 * t), G0 + 0.1 * np.sin(t)], axis=-1)
     noise = rng.standard_normal((2, n, 3))
     return w * DT + 1e-6 * noise[0], f * DT + 1e-4 * noise[1]
-
-
-def _oracle(initial, dtheta_m, dv_m, calibration, gimbal_rate_change=None, coning=3):
-    """
-    The strapdown algorithm written plainly: DCMs, numpy 3-vectors and the vectorised
-    Earth model, full 3-D velocity update with gravity (then v_U := 0).
-    """
-    if gimbal_rate_change is None:
-        gimbal_rate_change = np.zeros_like(dtheta_m)
-    gyro_inv, accel_inv = calibration.inverse_matrices()
-    C = initial.C_m_n.copy()
-    v = np.array([initial.v_n[0], initial.v_n[1], 0.0])
-    lat, lon, h = initial.latitude, initial.longitude, initial.height
-    dtheta_prev, dtheta_prev2, dv_prev = np.zeros(3), np.zeros(3), np.zeros(3)
-    delta_v_prev, delta_lat_prev = np.zeros(3), 0.0
-    rows = []
-    for k in range(dtheta_m.shape[0]):
-        dtheta = gyro_inv @ (dtheta_m[k] - calibration.gyro_bias * DT)
-        dv = accel_inv @ (dv_m[k] - calibration.accel_bias * DT)
-        # The previous increments restated at the gimbal rate that starts at t_{k-1}.
-        dtheta_prev = dtheta_prev + gimbal_rate_change[k]
-        dtheta_prev2 = dtheta_prev2 + gimbal_rate_change[k]
-        lat_mid = lat + 0.5 * delta_lat_prev
-        v_mid = v + 0.5 * delta_v_prev
-        w_ie_n = earth.earth_rate_n(lat_mid)
-        w_en_n = earth.transport_rate_n(lat_mid, h, v_mid)
-        zeta = (w_ie_n + w_en_n) * DT
-        dv_sf_m = (dv + 0.5 * np.cross(dtheta, dv) + np.cross(dtheta, np.cross(dtheta, dv)) / 6.0
-                   + (np.cross(dtheta_prev, dv) + np.cross(dv_prev, dtheta)) / 12.0)
-        dv_sf_n = (np.eye(3) - 0.5 * rotation.skew(zeta)) @ C @ dv_sf_m
-        g_n = earth.gravity_n(lat_mid, h)
-        v_new = v + dv_sf_n + (g_n - np.cross(2.0 * w_ie_n + w_en_n, v_mid)) * DT
-        v_new[2] = 0.0
-        R_M_mid, R_N_mid = earth.radii_of_curvature(lat_mid)
-        lat_new = lat + 0.5 * (v[1] + v_new[1]) * DT / (R_M_mid + h)
-        lon = lon + 0.5 * (v[0] + v_new[0]) * DT / ((R_N_mid + h) * np.cos(lat_mid))
-        if coning == 3 and k >= 2:  # the third sample (k counts from 0 here)
-            phi = dtheta + np.cross(dtheta_prev / 6.0 - dtheta_prev2 / 24.0, dtheta)
-        else:
-            phi = dtheta + np.cross(dtheta_prev, dtheta) / 12.0
-        C = rotation.dcm_from_rotvec(-zeta) @ C @ rotation.dcm_from_rotvec(phi)
-        C = rotation.orthonormalize(C)
-        delta_v_prev, delta_lat_prev = v_new - v, lat_new - lat
-        v, lat = v_new, lat_new
-        dtheta_prev2, dtheta_prev, dv_prev = dtheta_prev, dtheta, dv
-        rows.append((C, v.copy(), lat, lon))
-    return rows
 
 
 @pytest.fixture(scope='module')
@@ -460,8 +408,9 @@ def test_kernel_matches_pure_python_oracle(motion, with_steps, coning):
     steps = _some_rate_steps(dtheta_m.shape[0]) if with_steps else None
     nav = Strapdown(initial=initial, rate_hz=RATE_HZ, calibration=calibration, coning=coning)
     out = nav.run(dtheta_m, dv_m, gimbal_rate_change=steps)
-    rows = _oracle(initial, dtheta_m, dv_m, calibration, gimbal_rate_change=steps,
-                   coning=strapdown.CONING_SAMPLES[coning])
+    rows = plain_strapdown(initial, dtheta_m, dv_m, DT, calibration=calibration,
+                           gimbal_rate_change=steps,
+                           coning=strapdown.CONING_SAMPLES[coning])
     C_oracle = np.array([r[0] for r in rows])
     v_oracle = np.array([r[1] for r in rows])
     lat_oracle = np.array([r[2] for r in rows])

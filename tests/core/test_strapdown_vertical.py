@@ -6,6 +6,7 @@ import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 import scipy.linalg
+from strapdown_oracle import plain_strapdown, turning_swaying_rates
 
 from rins_core import earth, rotation
 from rins_core.strapdown import (
@@ -239,64 +240,9 @@ def test_correct_and_validation():
 
 
 def _motion(n):
-    """Increments of a turning, swaying IMU with a varying specific force (as in
-    test_strapdown: not a consistent trajectory, both implementations get the same input)."""
-    t = (np.arange(n) + 0.5) * DT
-    w = np.stack([
-        3.0 * DEG * 2.0 * np.pi / 7.0 * np.cos(2.0 * np.pi * t / 7.0),
-        5.0 * DEG * np.pi / 6.0 * np.cos(np.pi * t / 6.0),
-        6.0 * DEG + 0.5 * DEG * np.pi / 4.0 * np.cos(np.pi * t / 4.0),
-    ], axis=-1)
-    f = np.stack([0.3 * np.sin(0.7 * t), 0.2 * np.cos(0.5 * t), G0 + 0.1 * np.sin(t)], axis=-1)
+    """Increments of a turning, swaying IMU with a varying specific force."""
+    _, w, f = turning_swaying_rates(n, DT)
     return w * DT, f * DT
-
-
-def _vertical_oracle(initial, dtheta_m, dv_m, mode, gains, reference):
-    """
-    The strapdown with an integrated vertical channel written plainly (DCMs, numpy vectors,
-    the vectorised Earth model, full 3-D velocity with gravity, two-sample coning only on
-    the second sample, three-sample after), the damped loop as in the module docstring.
-    """
-    C = initial.C_m_n.copy()
-    v = initial.v_n.copy()
-    lat, lon, h = initial.latitude, initial.longitude, initial.height
-    dtheta_prev, dtheta_prev2, dv_prev = np.zeros(3), np.zeros(3), np.zeros(3)
-    delta_v_prev, delta_lat_prev, delta_h_prev = np.zeros(3), 0.0, 0.0
-    a_c, h_ref = 0.0, None
-    rows = []
-    for k in range(dtheta_m.shape[0]):
-        dtheta, dv = dtheta_m[k], dv_m[k]
-        lat_mid = lat + 0.5 * delta_lat_prev
-        h_mid = h + 0.5 * delta_h_prev
-        v_mid = v + 0.5 * delta_v_prev
-        w_ie_n = earth.earth_rate_n(lat_mid)
-        w_en_n = earth.transport_rate_n(lat_mid, h_mid, v_mid)
-        zeta = (w_ie_n + w_en_n) * DT
-        dv_sf_m = (dv + 0.5 * np.cross(dtheta, dv) + np.cross(dtheta, np.cross(dtheta, dv)) / 6.0
-                   + (np.cross(dtheta_prev, dv) + np.cross(dv_prev, dtheta)) / 12.0)
-        dv_sf_n = (np.eye(3) - 0.5 * rotation.skew(zeta)) @ C @ dv_sf_m
-        g_n = earth.gravity_n(lat_mid, h_mid)
-        e = h - h_ref if mode == 'damped' and h_ref is not None else 0.0
-        v_new = v + dv_sf_n + (g_n - np.cross(2.0 * w_ie_n + w_en_n, v_mid)) * DT
-        v_new[2] -= (gains[1] * e + a_c) * DT
-        R_M_mid, R_N_mid = earth.radii_of_curvature(lat_mid)
-        lat_new = lat + 0.5 * (v[1] + v_new[1]) * DT / (R_M_mid + h_mid)
-        lon = lon + 0.5 * (v[0] + v_new[0]) * DT / ((R_N_mid + h_mid) * np.cos(lat_mid))
-        h_new = h + 0.5 * (v[2] + v_new[2]) * DT - gains[0] * e * DT
-        a_c += gains[2] * e * DT
-        if k >= 2:
-            phi = dtheta + np.cross(dtheta_prev / 6.0 - dtheta_prev2 / 24.0, dtheta)
-        else:
-            phi = dtheta + np.cross(dtheta_prev, dtheta) / 12.0
-        C = rotation.dcm_from_rotvec(-zeta) @ C @ rotation.dcm_from_rotvec(phi)
-        C = rotation.orthonormalize(C)
-        delta_v_prev, delta_lat_prev, delta_h_prev = v_new - v, lat_new - lat, h_new - h
-        v, lat, h = v_new, lat_new, h_new
-        if not np.isnan(reference[k]):
-            h_ref = reference[k]
-        dtheta_prev2, dtheta_prev, dv_prev = dtheta_prev, dtheta, dv
-        rows.append((v.copy(), lat, lon, h))
-    return rows
 
 
 def _references(n, rng):
@@ -318,16 +264,17 @@ def test_vertical_kernel_matches_pure_python_oracle(mode):
     nav = Strapdown(initial=initial, rate_hz=RATE_HZ, vertical_channel=mode,
                     vertical_time_constant_s=tau)
     out = nav.run(dtheta_m, dv_m, height_reference=reference)
-    rows = _vertical_oracle(initial, dtheta_m, dv_m, mode, nav.vertical_gains, reference)
-    v = np.array([r[0] for r in rows])
-    h = np.array([r[3] for r in rows])
+    rows = plain_strapdown(initial, dtheta_m, dv_m, DT, vertical=mode, gains=nav.vertical_gains,
+                           reference=reference)
+    v = np.array([r[1] for r in rows])
+    h = np.array([r[4] for r in rows])
     # As test_strapdown's oracle test: attitude round-off tilting g (8.6e-11 m/s) and 2000
     # roundings of ~10 m/s (3.6e-12 m/s); the height integrates that velocity difference
     # over 20 s (2e-9 m) and rounds 2000 times at an ulp of 30 m (7e-15 m).
     assert_allclose(out.v_n, v, rtol=0, atol=1e-10)
     assert_allclose(out.height, h, rtol=0, atol=2e-9)
-    assert_allclose(out.latitude, [r[1] for r in rows], rtol=0, atol=2.2e-13)
-    assert_allclose(out.longitude, [r[2] for r in rows], rtol=0, atol=2.2e-13)
+    assert_allclose(out.latitude, [r[2] for r in rows], rtol=0, atol=2.2e-13)
+    assert_allclose(out.longitude, [r[3] for r in rows], rtol=0, atol=2.2e-13)
     # Not trivial: the channel moved, and the damped one differs from the free one.
     assert abs(h[-1] - 30.0) > 5.0
     if mode == 'damped':
