@@ -2,7 +2,7 @@
 The IMU simulator node, in an isolated rclpy context, publishes exactly the core's samples.
 """
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 import time
 import uuid
 
@@ -11,7 +11,6 @@ from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -48,14 +47,6 @@ def isolated_topics() -> tuple[dict[str, str], list[str]]:
     for topic, name in names.items():
         args += ['-r', f'{topic}:={name}']
     return names, args
-
-
-@pytest.fixture()
-def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool],

@@ -3,7 +3,6 @@
 from rclpy.context import Context
 from rclpy.parameter import Parameter
 from test_imu_sim_node import Harness, isolated_topics
-from test_imu_sim_node import context as context  # noqa: F401 - the fixture
 
 from rins_core.config import seconds_from_ns
 from rins_core.schedule import builtin_scheme

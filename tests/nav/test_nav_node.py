@@ -6,16 +6,14 @@ turntable and IMU nodes publish), fed to the node over DDS, and its /nav/odometr
 with the batch solution at the same samples.
 """
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 import dataclasses
-import os
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 import numpy as np
 import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -49,17 +47,6 @@ NODE_PARAMETERS = [
     Parameter('calibrated_gyro_bias_deg_per_h', value=GYRO_BIAS_KNOWN_DEG_PER_H),
     Parameter('use_truth', value=True),
 ]
-
-
-@pytest.fixture()
-def context() -> Iterator[Context]:
-    # A domain of its own: the node's inputs are the run-wide topic names, and a live
-    # system of another test (or one left over) on the run's domain must not feed it.
-    run_domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=(run_domain + 50) % 101 + 1)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 @pytest.fixture(scope='module')

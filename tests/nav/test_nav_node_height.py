@@ -3,16 +3,13 @@ The nav node with the damped vertical channel over DDS: aiding/height references
 integrated height out on /nav/odometry and /nav/fix, equal to the batch run's.
 """
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 import dataclasses
-import os
 import time
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from nav_msgs.msg import Odometry
 import numpy as np
-import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -29,16 +26,6 @@ from rins_ros.topics import LOSSLESS
 PERIOD_NS = 10_000_000
 SECONDS = 20.0
 TAU_S = 5.0
-
-
-@pytest.fixture()
-def context() -> Iterator[Context]:
-    # A domain of its own, as tests/nav/test_nav_node.py does.
-    run_domain = int(os.environ.get('ROS_DOMAIN_ID', '0'))
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=(run_domain + 57) % 101 + 1)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(executor: SingleThreadedExecutor, done: Callable[[], bool],

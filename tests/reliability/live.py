@@ -16,6 +16,7 @@ import subprocess
 import sys
 import threading
 import time
+from typing import Self
 
 RINS = [sys.executable, '-m', 'rins_bringup.cli']
 MountTmpfs = Callable[..., Path]
@@ -145,7 +146,52 @@ class LiveRun:
         self.stop()
 
 
-class Witness:
+class BackgroundNode:
+    """
+    A node of the test's process in a context of its own, spun in a thread until
+    :meth:`close`: a subclass makes its publishers and subscriptions, then calls
+    :meth:`start_spinning`.
+    """
+
+    def __init__(self, name: str) -> None:
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.node import Node
+
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node(name, context=self.context)
+
+    def start_spinning(self) -> None:
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            self._executor.spin_once(timeout_sec=0.02)
+
+    def close(self) -> None:
+        import rclpy
+
+        self._stop.set()
+        self._thread.join(timeout=10)
+        self._executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+
+class Witness(BackgroundNode):
     """
     Every stamp published on some topics, as a second lossless subscriber sees them.
 
@@ -157,17 +203,10 @@ class Witness:
     """
 
     def __init__(self, topics: Sequence[str]) -> None:
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-
         from rins_bringup.recorder import stamp_of
         from rins_ros.topics import LOSSLESS, contract_type, message_class
 
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = Node('reliability_witness', context=self.context)
+        super().__init__('reliability_witness')
         self._stamps: dict[str, list[int]] = {t: [] for t in topics}
         for topic in topics:
             msgtype = contract_type(topic)
@@ -176,15 +215,7 @@ class Witness:
                 message_class(msgtype), topic,
                 lambda data, seen=self._stamps[topic]: seen.append(stamp_of(data)),
                 LOSSLESS, raw=True)
-        self._executor = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self._executor.spin_once(timeout_sec=0.02)
+        self.start_spinning()
 
     def stamps(self, topic: str) -> list[int]:
         """The stamps seen on ``topic`` so far, in arrival order."""
@@ -194,21 +225,6 @@ class Witness:
         """The newest stamp seen on ``topic`` (-1 before any)."""
         seen = self._stamps[topic]
         return seen[-1] if seen else -1
-
-    def close(self) -> None:
-        import rclpy
-
-        self._stop.set()
-        self._thread.join(timeout=10)
-        self._executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
-
-    def __enter__(self) -> 'Witness':
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self.close()
 
 
 @dataclass(frozen=True)

@@ -16,9 +16,8 @@ launch`` with ``start: align``) it never announced itself and the turntable wait
 """
 
 from pathlib import Path
-import threading
 
-from live import LiveRun
+from live import BackgroundNode, LiveRun
 import numpy as np
 
 from rins_bringup.bag import read_bag
@@ -43,7 +42,7 @@ CONFIG = f"""nav_node:
 """
 
 
-class AidingNode:
+class AidingNode(BackgroundNode):
     """
     ``aiding/fix`` and ``aiding/velocity`` at FIX_STAMPS_S: the truth plus seeded noise.
 
@@ -56,10 +55,6 @@ class AidingNode:
 
     def __init__(self, config: Path, seed: int) -> None:
         from geometry_msgs.msg import TwistWithCovarianceStamped
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
         from sensor_msgs.msg import NavSatFix
 
         from rins_bringup.run_config import RunOptions, effective_parameters
@@ -68,24 +63,14 @@ class AidingNode:
 
         self.scenario = scenario_from_params(
             effective_parameters(config, RunOptions())['imu_sim_node'])
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = Node('aiding_source', context=self.context)
+        super().__init__('aiding_source')
         self.rng = np.random.default_rng(seed)
         self.sent: list[int] = []
         self._fix_pub = self.node.create_publisher(NavSatFix, AIDING_FIX.name, AIDING_FIX.qos)
         self._velocity_pub = self.node.create_publisher(
             TwistWithCovarianceStamped, AIDING_VELOCITY.name, AIDING_VELOCITY.qos)
         self.node.create_subscription(NavSatFix, NAV_FIX.name, self._on_nav_fix, NAV_FIX.qos)
-        self._executor = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(self.node)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self._executor.spin_once(timeout_sec=0.02)
+        self.start_spinning()
 
     def _on_nav_fix(self, msg: object) -> None:
         stamp = msg.header.stamp  # type: ignore[attr-defined]
@@ -128,15 +113,6 @@ class AidingNode:
         covariance[21] = covariance[28] = covariance[35] = 1.0  # angular: unused
         velocity.twist.covariance = covariance
         self._velocity_pub.publish(velocity)
-
-    def close(self) -> None:
-        import rclpy
-
-        self._stop.set()
-        self._thread.join(timeout=10)
-        self._executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 def test_live_nav_node_takes_fixes_and_velocities_from_another_process(tmp_path: Path

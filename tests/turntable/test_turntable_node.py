@@ -2,12 +2,10 @@
 The turntable node, in an isolated rclpy context, publishes exactly the core's kinematics.
 """
 
-from collections.abc import Iterator
 import time
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -20,14 +18,6 @@ from rins_core.schedule import builtin_scheme
 from rins_core.turntable import Turntable
 from rins_ros.topics import LOSSLESS
 from rins_turntable.turntable_node import TurntableNode
-
-
-@pytest.fixture()
-def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def spin_until(executor: SingleThreadedExecutor, done: object, timeout_s: float,

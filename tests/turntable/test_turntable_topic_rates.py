@@ -2,12 +2,10 @@
 The turntable at 1 kHz: joint states at every sample, /clock and /tf on their 100 Hz grid.
 """
 
-from collections.abc import Iterator
 import time
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -22,14 +20,6 @@ from rins_ros.topics import LOSSLESS
 from rins_turntable.turntable_node import TurntableNode, decimation
 
 PERIOD_NS = 1_000_000  # 1 kHz
-
-
-@pytest.fixture()
-def context() -> Iterator[Context]:
-    ctx = Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
 
 
 def test_clock_and_tf_follow_their_rates_at_a_fast_imu(context: Context) -> None:
