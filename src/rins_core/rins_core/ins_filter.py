@@ -632,13 +632,17 @@ def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike) -> A
 
     Parameters
     ----------
-    C_b_n : (3, 3) array, navigation vehicle attitude
-    v_n : (3,) array, m/s, navigation velocity
+    C_b_n : (..., 3, 3) array, navigation vehicle attitude
+    v_n : (..., 3) array, m/s, navigation velocity
+
+    Returns
+    -------
+    (..., 3, n_states) array
     """
-    C_n_b = np.asarray(C_b_n, dtype=np.float64).T
-    H = np.zeros((3, n_states))
-    H[:, PHI] = -C_n_b @ skew(np.asarray(v_n, dtype=np.float64))
-    H[:, DV] = C_n_b[:, :2]
+    C_n_b = np.swapaxes(np.asarray(C_b_n, dtype=np.float64), -1, -2)
+    H = np.zeros(C_n_b.shape[:-2] + (3, n_states))
+    H[..., PHI] = -C_n_b @ skew(np.asarray(v_n, dtype=np.float64))
+    H[..., DV] = C_n_b[..., :2]
     return H
 
 

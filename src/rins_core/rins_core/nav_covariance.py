@@ -58,58 +58,68 @@ def gyro_error_map(layout: StateLayout, w_im_m: ArrayLike) -> Array:
 
 
 def error_maps(
-    layout: StateLayout, *, latitude: float, height: float,
+    layout: StateLayout, *, latitude: ArrayLike, height: ArrayLike,
     origin: tuple[float, float, float], C_b_n: ArrayLike, v_n: ArrayLike, C_m_b: ArrayLike,
     w_im_m: ArrayLike,
 ) -> tuple[Array, Array, Array]:
     """
     ``T`` of the pose (6, n), twist (6, n) and fix (3, n) errors: ``e = T x`` (module docstring).
 
-    Parameters as :func:`ros_covariances`.
+    Parameters as :func:`ros_covariances`, for one output or for several along leading axes
+    (``latitude`` and ``height`` of shape ``S``, ``C_b_n``, ``C_m_b`` of ``S + (3, 3)``,
+    ``v_n``, ``w_im_m`` of ``S + (3,)``); the maps then have the leading axes ``S`` too.
     """
     n = layout.size
-    C = np.asarray(C_b_n, dtype=np.float64)
-    C_n_b = C.T
-    v = np.asarray(v_n, dtype=np.float64).reshape(3)
-    C_mb = np.asarray(C_m_b, dtype=np.float64)
+    lat = np.asarray(latitude, dtype=np.float64)
+    h = np.asarray(height, dtype=np.float64)
+    lead = lat.shape
+    C = np.asarray(C_b_n, dtype=np.float64).reshape(lead + (3, 3))
+    C_n_b = np.swapaxes(C, -1, -2)
+    v = np.asarray(v_n, dtype=np.float64).reshape(lead + (3,))
+    C_mb = np.asarray(C_m_b, dtype=np.float64).reshape(lead + (3, 3))
+    w = np.asarray(w_im_m, dtype=np.float64).reshape(lead + (3,))
     lat0, _, h0 = origin
     R_M0, R_N0 = (float(r) for r in radii_of_curvature(lat0))
-    R_M, R_N = (float(r) for r in radii_of_curvature(latitude))
+    R_M, R_N = radii_of_curvature(lat)
 
-    T_pose = np.zeros((6, n))
-    T_pose[0, DLON] = (R_N0 + h0) * np.cos(lat0)
-    T_pose[1, DLAT] = R_M0 + h0
-    T_pose[3:6, PHI] = -np.eye(3)
+    T_pose = np.zeros(lead + (6, n))
+    T_pose[..., 0, DLON] = (R_N0 + h0) * np.cos(lat0)
+    T_pose[..., 1, DLAT] = R_M0 + h0
+    T_pose[..., 3:6, PHI] = -np.eye(3)
 
-    T_fix = np.zeros((3, n))
-    T_fix[0, DLON] = (R_N + height) * np.cos(latitude)
-    T_fix[1, DLAT] = R_M + height
+    T_fix = np.zeros(lead + (3, n))
+    T_fix[..., 0, DLON] = (R_N + h) * np.cos(lat)
+    T_fix[..., 1, DLAT] = R_M + h
 
+    # G is affine in the rate: G(w) = G(0) + sum_j w_j (G(e_j) - G(0)), so one map per
+    # axis serves every output.
+    G0 = gyro_error_map(layout, np.zeros(3))
+    G = G0 + np.einsum('...j,jin->...in', w, np.stack(
+        [gyro_error_map(layout, np.eye(3)[j]) - G0 for j in range(3)]))
     # Rates of n relative to i and their derivatives (earth.earth_rate_n, transport_rate_n);
     # the radii's change with latitude (~v / R^2 dR/dL) is left out.
-    w_in_n = earth_rate_n(latitude) + transport_rate_n(latitude, height, v)
-    tan = np.tan(latitude)
-    d_w_in = np.zeros((3, n))
-    d_w_in[:, DLAT] = [0.0, -OMEGA_IE * np.sin(latitude),
-                       OMEGA_IE * np.cos(latitude) + v[0] / ((R_N + height) * np.cos(latitude)**2)]
-    d_w_in[:, DV.start] = [0.0, 1.0 / (R_N + height), tan / (R_N + height)]
-    d_w_in[:, DV.start + 1] = [-1.0 / (R_M + height), 0.0, 0.0]
-    angular = C_mb @ gyro_error_map(layout, w_im_m) - C_n_b @ d_w_in
-    angular[:, PHI] += C_n_b @ skew(w_in_n)
-    T_twist = np.zeros((6, n))
-    T_twist[0:3] = C_BASELINK_B.T @ velocity_b_measurement(n, C, v)
-    T_twist[3:6] = C_BASELINK_B.T @ angular
+    w_in_n = earth_rate_n(lat) + transport_rate_n(lat, h, v)
+    d_w_in = np.zeros(lead + (3, n))
+    d_w_in[..., 1, DLAT] = -OMEGA_IE * np.sin(lat)
+    d_w_in[..., 2, DLAT] = OMEGA_IE * np.cos(lat) + v[..., 0] / ((R_N + h) * np.cos(lat)**2)
+    d_w_in[..., 1, DV.start] = 1.0 / (R_N + h)
+    d_w_in[..., 2, DV.start] = np.tan(lat) / (R_N + h)
+    d_w_in[..., 0, DV.start + 1] = -1.0 / (R_M + h)
+    angular = C_mb @ G - C_n_b @ d_w_in
+    angular[..., PHI] += C_n_b @ skew(w_in_n)
+    T_twist = np.concatenate([C_BASELINK_B.T @ velocity_b_measurement(n, C, v),
+                              C_BASELINK_B.T @ angular], axis=-2)
     return T_pose, T_twist, T_fix
 
 
 def ros_covariances(
-    P: ArrayLike, layout: StateLayout, *, latitude: float, height: float,
+    P: ArrayLike, layout: StateLayout, *, latitude: ArrayLike, height: ArrayLike,
     origin: tuple[float, float, float], C_b_n: ArrayLike, v_n: ArrayLike, C_m_b: ArrayLike,
     w_im_m: ArrayLike, gyro_arw: ArrayLike, dt: float, height_sigma: float,
     vertical_velocity_sigma: float,
 ) -> tuple[Array, Array, Array]:
     """
-    Pose, twist and fix covariances of one output (module docstring).
+    Pose, twist and fix covariances of one output (module docstring), or of several.
 
     Parameters
     ----------
@@ -124,6 +134,9 @@ def ros_covariances(
     dt : s, the interval the published rate is the mean of
     height_sigma, vertical_velocity_sigma : m and m/s, of the held vertical channel
 
+    Several outputs: ``P`` and the per-output arguments with the same leading axes, as
+    :func:`error_maps` takes them (:func:`output_covariances`).
+
     Returns
     -------
     pose : (6, 6) array, x y z (m) and rotation about x y z of ``odom`` (rad)
@@ -134,25 +147,20 @@ def ros_covariances(
     T_pose, T_twist, T_fix = error_maps(layout, latitude=latitude, height=height,
                                         origin=origin, C_b_n=C_b_n, v_n=v_n, C_m_b=C_m_b,
                                         w_im_m=w_im_m)
-    pose = T_pose @ Pm @ T_pose.T
-    pose[2, 2] += height_sigma**2
-    fix = T_fix @ Pm @ T_fix.T
-    fix[2, 2] += height_sigma**2
-    twist = T_twist @ Pm @ T_twist.T
-    C_n_b = np.asarray(C_b_n, dtype=np.float64).T
-    up_bl = C_BASELINK_B.T @ C_n_b[:, 2]
-    twist[0:3, 0:3] += vertical_velocity_sigma**2 * np.outer(up_bl, up_bl)
-    C_bl_m = C_BASELINK_B.T @ np.asarray(C_m_b, dtype=np.float64)
+    lead = T_pose.shape[:-2]
+    pose = T_pose @ Pm @ _transposed(T_pose)
+    pose[..., 2, 2] += height_sigma**2
+    fix = T_fix @ Pm @ _transposed(T_fix)
+    fix[..., 2, 2] += height_sigma**2
+    twist = T_twist @ Pm @ _transposed(T_twist)
+    C_n_b = _transposed(np.asarray(C_b_n, dtype=np.float64).reshape(lead + (3, 3)))
+    up_bl = C_BASELINK_B.T @ C_n_b[..., :, 2:3]
+    twist[..., 0:3, 0:3] += vertical_velocity_sigma**2 * (up_bl @ _transposed(up_bl))
+    C_bl_m = C_BASELINK_B.T @ np.asarray(C_m_b, dtype=np.float64).reshape(lead + (3, 3))
     white = np.asarray(gyro_arw, dtype=np.float64).reshape(3)**2 / dt
-    twist[3:6, 3:6] += C_bl_m @ np.diag(white) @ C_bl_m.T
+    twist[..., 3:6, 3:6] += (C_bl_m * white) @ _transposed(C_bl_m)
     # Symmetric to the last bit (T P T^T is only to round-off), as consumers expect.
     return _symmetric(pose), _symmetric(twist), _symmetric(fix)
-
-
-def _symmetric(A: Array) -> Array:
-    result: Array = 0.5 * (A + A.T)
-    return result
-
 
 
 def output_covariances(
@@ -164,8 +172,7 @@ def output_covariances(
     """
     :func:`ros_covariances` of ``M`` outputs at once, output ``i`` with ``P[P_index[i]]``.
 
-    The same maps (:func:`error_maps`) built for all outputs together: a batch run writes
-    one a second for days, and one call per output costs about 0.3 ms.
+    A batch run writes one a second for days, and one call per output costs about 0.3 ms.
 
     Parameters
     ----------
@@ -178,58 +185,19 @@ def output_covariances(
     -------
     pose (M, 6, 6), twist (M, 6, 6), fix (M, 3, 3) arrays
     """
-    Ps = np.asarray(P, dtype=np.float64)[np.asarray(P_index, dtype=np.int64).reshape(-1)]
-    M, n = Ps.shape[0], layout.size
-    lat = np.asarray(latitude, dtype=np.float64).reshape(M)
-    h = np.asarray(height, dtype=np.float64).reshape(M)
-    C = np.asarray(C_b_n, dtype=np.float64).reshape(M, 3, 3)
-    C_n_b = np.swapaxes(C, -1, -2)
-    v = np.asarray(v_n, dtype=np.float64).reshape(M, 3)
-    C_mb = np.asarray(C_m_b, dtype=np.float64).reshape(M, 3, 3)
-    w = np.asarray(w_im_m, dtype=np.float64).reshape(M, 3)
-    lat0, _, h0 = origin
-    R_M0, R_N0 = (float(r) for r in radii_of_curvature(lat0))
-    R_M, R_N = radii_of_curvature(lat)
-
-    T_pose = np.zeros((6, n))
-    T_pose[0, DLON] = (R_N0 + h0) * np.cos(lat0)
-    T_pose[1, DLAT] = R_M0 + h0
-    T_pose[3:6, PHI] = -np.eye(3)
-    T_fix = np.zeros((M, 3, n))
-    T_fix[:, 0, DLON] = (R_N + h) * np.cos(lat)
-    T_fix[:, 1, DLAT] = R_M + h
-
-    # G is affine in the rate: G(w) = G(0) + sum_j w_j (G(e_j) - G(0)).
-    G0 = gyro_error_map(layout, np.zeros(3))
-    G = G0 + np.einsum('mj,jin->min', w, np.stack(
-        [gyro_error_map(layout, np.eye(3)[j]) - G0 for j in range(3)]))
-    w_in_n = earth_rate_n(lat) + transport_rate_n(lat, h, v)
-    d_w_in = np.zeros((M, 3, n))
-    d_w_in[:, 1, DLAT] = -OMEGA_IE * np.sin(lat)
-    d_w_in[:, 2, DLAT] = OMEGA_IE * np.cos(lat) + v[:, 0] / ((R_N + h) * np.cos(lat)**2)
-    d_w_in[:, 1, DV.start] = 1.0 / (R_N + h)
-    d_w_in[:, 2, DV.start] = np.tan(lat) / (R_N + h)
-    d_w_in[:, 0, DV.start + 1] = -1.0 / (R_M + h)
-    angular = C_mb @ G - C_n_b @ d_w_in
-    angular[:, :, PHI] += C_n_b @ skew(w_in_n)
-    linear = np.zeros((M, 3, n))  # ins_filter.velocity_b_measurement
-    linear[:, :, PHI] = -C_n_b @ skew(v)
-    linear[:, :, DV] = C_n_b[:, :, :2]
-    T_twist = np.concatenate([C_BASELINK_B.T @ linear, C_BASELINK_B.T @ angular], axis=1)
-
-    pose = T_pose @ Ps @ T_pose.T
-    pose[:, 2, 2] += height_sigma**2
-    fix = T_fix @ Ps @ np.swapaxes(T_fix, -1, -2)
-    fix[:, 2, 2] += height_sigma**2
-    twist = T_twist @ Ps @ np.swapaxes(T_twist, -1, -2)
-    up_bl = C_BASELINK_B.T @ C_n_b[:, :, 2, None]
-    twist[:, 0:3, 0:3] += vertical_velocity_sigma**2 * (up_bl @ np.swapaxes(up_bl, -1, -2))
-    C_bl_m = C_BASELINK_B.T @ C_mb
-    white = np.asarray(gyro_arw, dtype=np.float64).reshape(3)**2 / dt
-    twist[:, 3:6, 3:6] += (C_bl_m * white) @ np.swapaxes(C_bl_m, -1, -2)
-    return _symmetric_batch(pose), _symmetric_batch(twist), _symmetric_batch(fix)
+    index = np.asarray(P_index, dtype=np.int64).reshape(-1)
+    return ros_covariances(
+        np.asarray(P, dtype=np.float64)[index], layout,
+        latitude=np.asarray(latitude, dtype=np.float64).reshape(index.shape),
+        height=height, origin=origin, C_b_n=C_b_n, v_n=v_n, C_m_b=C_m_b, w_im_m=w_im_m,
+        gyro_arw=gyro_arw, dt=dt, height_sigma=height_sigma,
+        vertical_velocity_sigma=vertical_velocity_sigma)
 
 
-def _symmetric_batch(A: Array) -> Array:
-    result: Array = 0.5 * (A + np.swapaxes(A, -1, -2))
+def _transposed(A: Array) -> Array:
+    return np.swapaxes(A, -1, -2)
+
+
+def _symmetric(A: Array) -> Array:
+    result: Array = 0.5 * (A + _transposed(A))
     return result
