@@ -34,8 +34,14 @@ from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, p
 from rins_bringup.recorder import add_split_options, split_options
 from rins_bringup.run_config import check_live_config
 from rins_bringup.system import NODES, Layout, LayoutError, Placement, layout, parse_instances
+from rins_ros.node_main import ACK_TIMEOUT_S, DRAIN_LIMIT_S, STACK_DUMP_SIGNAL
 
-STOP_TIMEOUT_S = 20.0
+STOP_TIMEOUT_S = DRAIN_LIMIT_S + ACK_TIMEOUT_S + 5.0
+"""How long a signalled process may take to stop: a node's longest drain, its wait for
+acknowledgements, and a few seconds to shut down."""
+
+STACK_DUMP_WAIT_S = 1.0
+"""Time a process that did not stop gets to print its threads' stacks before it is killed."""
 
 EXIT_MEANING = {
     ('turntable_node', 2): 'a bad parameter, or another time source on the domain',
@@ -253,8 +259,11 @@ class Launcher:
                 try:
                     child.process.wait(timeout=max(0.0, deadline - time.monotonic()))
                 except subprocess.TimeoutExpired:
-                    print(f'rins launch: {child.name} did not stop within {STOP_TIMEOUT_S:g} s; '
-                          'killing it', file=sys.stderr)
+                    # Its stacks name the line it hangs in (rins_ros.node_main).
+                    child.process.send_signal(STACK_DUMP_SIGNAL)
+                    time.sleep(STACK_DUMP_WAIT_S)
+                    print(f'rins launch: {child.name} did not stop within {STOP_TIMEOUT_S:g} s '
+                          '(the stacks of its threads are above); killing it', file=sys.stderr)
                     child.process.kill()
                     child.process.wait()
 

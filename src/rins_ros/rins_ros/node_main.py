@@ -21,9 +21,16 @@ The executor is rclpy's ``EventsExecutor`` (:func:`make_executor`): it dispatche
 message as its event comes instead of rebuilding a wait set of every entity per callback,
 which cost the nodes a quarter of their time at 1 kHz. It spins in the same
 ``spin_once(timeout)`` steps, so the stop above works unchanged.
+
+A stop that is slow says so: a node whose stop takes longer than :data:`SLOW_STOP_S` logs
+how long each phase took and why the drain ended, and every rins process prints the Python
+stack of each of its threads on :data:`STACK_DUMP_SIGNAL` (``rins launch`` sends it to a
+process that does not stop in time, before it kills it), so a hang names the line it hangs
+in.
 """
 
 from collections.abc import Callable, Sequence
+import faulthandler
 import signal
 import sys
 import time
@@ -56,6 +63,12 @@ node upstream that is itself stopping hands its last messages on well within thi
 DRAIN_LIMIT_S = 20.0
 """... or, whatever comes, this long after the stop (a bystander that never stops
 publishing must not hold a node forever)."""
+
+SLOW_STOP_S = 3.0
+"""A stop taking longer than this is logged phase by phase."""
+
+STACK_DUMP_SIGNAL = signal.SIGUSR1
+"""The signal on which a rins process prints every thread's Python stack to stderr."""
 
 DRAIN_IGNORED_TOPICS = frozenset({'/rins/progress'})
 """Subscriptions whose publishers do not hold a stopping node back (the consumers' progress
@@ -95,6 +108,7 @@ def init_without_signal_handlers(args: Sequence[str] | None = None) -> StopReque
     """``rclpy.init`` with rins' stop handling instead of rclpy's."""
     rclpy.init(args=None if args is None else list(args),
                signal_handler_options=SignalHandlerOptions.NO)
+    faulthandler.register(STACK_DUMP_SIGNAL, all_threads=True)
     return StopRequest()
 
 
@@ -105,7 +119,7 @@ def spin_until_stopped(executor: Executor, stop: StopRequest,
         executor.spin_once(timeout_sec=POLL_S)
 
 
-def drain(executor: Executor, node: Node, *, until: Callable[[], bool] | None = None) -> None:
+def drain(executor: Executor, node: Node, *, until: Callable[[], bool] | None = None) -> str:
     """
     Take and handle what is queued for ``node`` before it stops.
 
@@ -115,6 +129,10 @@ def drain(executor: Executor, node: Node, *, until: Callable[[], bool] | None = 
     :data:`DRAIN_LIMIT_S`, or ``until()``. Quiet is measured between callbacks that took
     nothing, so a process that was not scheduled for a while still looks at its queues;
     messages on :data:`DRAIN_IGNORED_TOPICS` do not count as work.
+
+    Returns
+    -------
+    str : why the drain ended, for the slow-stop log.
     """
     taken = [0]
     for subscription in node.subscriptions:
@@ -129,12 +147,14 @@ def drain(executor: Executor, node: Node, *, until: Callable[[], bool] | None = 
         subscription.callback = counted  # type: ignore[method-assign]
     start = time.monotonic()
     quiet_since: float | None = None
-    while executor.context.ok() and not (until and until()):
+    while executor.context.ok():
+        if until and until():
+            return 'the node finished'
         before = taken[0]
         executor.spin_once(timeout_sec=0.02)
         now = time.monotonic()
         if now - start >= DRAIN_LIMIT_S:
-            return
+            return f'the {DRAIN_LIMIT_S:g} s limit, {taken[0]} messages taken'
         if taken[0] != before:
             quiet_since = None
             continue
@@ -144,10 +164,14 @@ def drain(executor: Executor, node: Node, *, until: Callable[[], bool] | None = 
         quiet = now - quiet_since
         if quiet < DRAIN_QUIET_S:
             continue
-        upstream = any(s.get_publisher_count() > 0 for s in node.subscriptions
-                       if s.topic_name not in DRAIN_IGNORED_TOPICS)
-        if not upstream or quiet >= DRAIN_UPSTREAM_QUIET_S:
-            return
+        upstream = [s.topic_name for s in node.subscriptions
+                    if s.topic_name not in DRAIN_IGNORED_TOPICS and s.get_publisher_count() > 0]
+        if not upstream:
+            return f'no upstream publisher left, {taken[0]} messages taken'
+        if quiet >= DRAIN_UPSTREAM_QUIET_S:
+            return (f'{quiet:.1f} s quiet with publishers still on {upstream}, '
+                    f'{taken[0]} messages taken')
+    return 'the context shut down'
 
 
 def wait_for_acknowledgements(node: Node, timeout_s: float = ACK_TIMEOUT_S) -> list[str]:
@@ -198,23 +222,33 @@ def run_node(factory: Callable[[], Node], argv: Sequence[str] | None = None) -> 
     def finished() -> bool:
         return getattr(node, 'exit_status', None) is not None
 
+    phases: list[str] = []
+    stop_began: float | None = None
     try:
         spin_until_stopped(executor, stop, until=finished)
         if finished():
             status = int(getattr(node, 'exit_status', 0))
         elif stop.requested:
-            drain(executor, node)
+            stop_began = time.monotonic()
+            why = drain(executor, node)
+            phases.append(f'drain {time.monotonic() - stop_began:.1f} s ({why})')
     except SystemExit as exc:  # a node that has finished its work (the time source)
         status = exc.code if isinstance(exc.code, int) else 1
     except ExternalShutdownException:
         pass
     finally:
+        stop_began = time.monotonic() if stop_began is None else stop_began
         if rclpy.ok():
+            acks_began = time.monotonic()
             late = wait_for_acknowledgements(node)
+            phases.append(f'acknowledgements {time.monotonic() - acks_began:.1f} s')
             if late:
                 node.get_logger().warning(
                     f'stopping with messages not acknowledged within {ACK_TIMEOUT_S:g} s '
                     f'on {late}')
+        took_s = time.monotonic() - stop_began
+        if took_s > SLOW_STOP_S:
+            node.get_logger().warning(f'slow stop, {took_s:.1f} s: {"; ".join(phases)}')
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
