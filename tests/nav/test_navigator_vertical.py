@@ -114,10 +114,18 @@ def test_references_through_the_topic_path_equal_the_configured_ones(run) -> Non
 
 
 def test_configuration_errors(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="vertical_channel = 'free': allowed: held with the "
-                       'Kalman filter'):
-        build_run_config(_params_file(tmp_path, {'vertical_channel': 'free'}),
+    # The filter damps the free channel itself: its fixed-gain loop on top is refused.
+    with pytest.raises(ConfigError, match="vertical_channel = 'damped': allowed: held or free "
+                       'with the Kalman filter'):
+        build_run_config(_params_file(tmp_path, NAV),
                          RunOptions(hours=0.01, start='align', align_minutes=3.0))
+    # The free channel with the filter: its height states and the height measurement.
+    free = build_run_config(_params_file(tmp_path, {**NAV, 'vertical_channel': 'free'}),
+                            RunOptions(hours=0.01, start='align', align_minutes=3.0))
+    assert free.vertical_channel == 'free' and free.nav_filter is not None
+    assert free.nav_filter.vertical_channel == 'free' and free.nav_filter.layout().vertical
+    assert [(a.kind, a.period_s, a.sigma) for a in free.nav_filter.aiding] == [
+        ('height', 1.0, 1.0)]
     with pytest.raises(ConfigError, match='aiding_height_period_s = 0.0: allowed: > 0'):
         build_run_config(None, RunOptions(hours=0.01, vertical_channel='damped'))
     with pytest.raises(ConfigError, match='aiding_height_period_s = 0.015: allowed: a whole'):

@@ -64,8 +64,9 @@ def add_batch_output_options(parser: argparse.ArgumentParser) -> None:
     add_start_options(parser)
     parser.add_argument('--vertical-channel', choices=tuple(VERTICAL_CHANNELS),
                         help='the vertical channel: held at the start height (default), '
-                        'free (integrated, unstable) or damped by a height reference '
-                        '(nav_node.aiding_height_period_s, _sigma_m); plain strapdown only')
+                        'free (integrated, unstable; with --start align the filter damps it '
+                        'with the height reference) or damped by a height reference '
+                        '(nav_node.aiding_height_period_s, _sigma_m; plain strapdown only)')
     parser.add_argument('--record-imu', action='store_true',
                         help='also record /imu/data_raw at the full rate (large)')
     parser.add_argument('--no-bag', action='store_true', help='do not write bags')

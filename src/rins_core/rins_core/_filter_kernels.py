@@ -11,7 +11,8 @@ Interval sums, one row of ``SUMS_SIZE`` numbers: ``integral C_m_n dt`` (9, row-m
 ``integral C_m_n[a, i] w_m[j] dt`` (27, index ``9 + 9 a + 3 i + j``) and
 ``integral C_m_n[a, i] f_m[j] dt`` (27, index ``36 + 9 a + 3 i + j``).
 
-Sensor-error states (after the ``NAV_SIZE`` navigation states), one row per state:
+Sensor-error states (after the 7 navigation states, or 9 with the vertical channel
+integrated: the kernels take the number from the array shapes), one row per state:
 ``triad`` (0 gyro, 1 accelerometer), ``term_i`` and ``term_j`` (one column per pair the
 state acts through; ``i = -1`` marks an unused column, ``j = -1`` a bias) and the state's
 random-walk density.
@@ -23,7 +24,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rins_core._jit import jit
-from rins_core.earth import OMEGA_IE, radii_kernel
+from rins_core.earth import (
+    E2,
+    GAMMA_EQUATOR,
+    M_RATIO,
+    OMEGA_IE,
+    SOMIGLIANA_K,
+    A,
+    F,
+    radii_kernel,
+    vertical_gravity_gradient,
+)
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -33,6 +44,34 @@ SUM_C = 0
 SUM_C_DTHETA = 9
 SUM_C_DV = 36
 NAV_STATES = 7
+"""Navigation states with the vertical channel held (``rins_core.ins_filter.NAV_SIZE``)."""
+NAV_STATES_VERTICAL = 9
+"""With the vertical channel integrated: ``dv_U`` and ``dh`` follow (``DV_U``, ``DH``)."""
+DV_U = 7
+DH = 8
+
+gravity_gradient = jit(vertical_gravity_gradient)
+"""``-dg/dh`` (1/s^2) of :func:`rins_core.earth.vertical_gravity_gradient`, compiled."""
+
+
+@jit
+def gravity_latitude_derivative(latitude: float, height: float) -> float:
+    """
+    ``dg/dL`` (m/s^2 per rad) of :func:`rins_core.earth.normal_gravity_kernel`, exact.
+
+    With ``s2 = sin^2 L``: ``g = gamma0(s2) c(s2, h)``, ``dg/dL = sin 2L (gamma0' c +
+    gamma0 4 f h / a)``. About 0.045 m/s^2 per rad at 30 deg: 7e-9 m/s^2 per metre North,
+    which a few km of latitude error after hours of pure inertial navigation make a
+    micro-g on the vertical channel.
+    """
+    s2 = math.sin(latitude) ** 2
+    root = math.sqrt(1.0 - E2 * s2)
+    gamma0 = GAMMA_EQUATOR * (1.0 + SOMIGLIANA_K * s2) / root
+    d_gamma0 = GAMMA_EQUATOR * (SOMIGLIANA_K / root
+                                + 0.5 * E2 * (1.0 + SOMIGLIANA_K * s2) / (root * root * root))
+    correction = (1.0 - 2.0 / A * (1.0 + F + M_RATIO - 2.0 * F * s2) * height
+                  + 3.0 / (A * A) * height * height)
+    return math.sin(2.0 * latitude) * (d_gamma0 * correction + gamma0 * 4.0 * F * height / A)
 
 
 @jit
@@ -191,7 +230,10 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
     """
     Fill ``A = integral F dt``; see :mod:`rins_core.ins_filter`.
 
-    Writes the same entries every call (the others must be zero, as in a fresh array).
+    Writes the same entries every call (the others must be zero, as in a fresh array). With
+    ``n - len(triad)`` navigation states 9 instead of 7 the vertical rows and columns
+    (``dv_U``, ``dh``) are written too; the entries of the held layout are computed the
+    same way either way.
 
     Parameters
     ----------
@@ -202,6 +244,8 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
     triad : (n - 7,) int array; term_i, term_j : (n - 7, pairs) int arrays, the
         sensor-error states
     """
+    r = A.shape[0] - triad.shape[0]
+    vertical = r == NAV_STATES_VERTICAL
     R_M, R_N = radii_kernel(latitude)
     rm = R_M + height
     rn = R_N + height
@@ -243,10 +287,35 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
     A[5, 4] = T / rm
     A[6, 3] = T / (rn * c)
     A[6, 5] = v_e * t / (rn * c) * T
+    if vertical:
+        # The Up rows: dv_U' = (f_n x phi)_U + (C_m_n delta_f_m)_U - ((2 w_ie + w_en) x dv)_U
+        # - ((2 dw_ie + dw_en) x v_n)_U - dg/dL dL + omega_s^2 dh, dh' = dv_U (v_U = 0 in the
+        # slow terms).
+        a_north = 2.0 * OMEGA_IE * c + v_e / rn
+        A[DV_U, 0] = -f1
+        A[DV_U, 1] = f0
+        # -((2 w_ie + w_en) x dv)_U and -(dw_en x v_n)_U of the horizontal velocity errors.
+        A[DV_U, 3] = (a_north + v_e / rn) * T
+        A[DV_U, 4] = 2.0 * v_north / rm * T
+        A[DV_U, 5] = (-2.0 * OMEGA_IE * s * v_e
+                      - gravity_latitude_derivative(latitude, height)) * T
+        A[DV_U, DH] = gravity_gradient(latitude, height) * T
+        A[DH, DV_U] = T
+        # Coriolis of dv_U in the horizontal rows: -(2 w_ie + w_en) x (0, 0, dv_U).
+        A[3, DV_U] = -a_north * T
+        A[4, DV_U] = -v_north / rm * T
+        # The height in the radii: transport rate and position rates.
+        A[0, DH] = v_north / (rm * rm) * T
+        A[1, DH] = -v_e / (rn * rn) * T
+        A[2, DH] = -v_e * t / (rn * rn) * T
+        A[5, DH] = -v_north / (rm * rm) * T
+        A[6, DH] = -v_e / (rn * rn * c) * T
     for m in range(triad.shape[0]):
-        col = NAV_STATES + m
+        col = r + m
         for a in range(5):
             A[a, col] = 0.0
+        if vertical:
+            A[DV_U, col] = 0.0
         for p in range(term_i.shape[1]):
             i = term_i[m, p]
             j = term_j[m, p]
@@ -263,6 +332,8 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
                     A[a, col] -= effect
                 elif a < 2:
                     A[3 + a, col] += effect
+                elif vertical:
+                    A[DV_U, col] += effect
 
 
 @jit
@@ -275,7 +346,11 @@ def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel
     of the three axes, is that times ``I`` exactly; the rest (axes with different noise)
     uses the interval mean ``C = integral C_m_n dt / T``, which a turning IMU shrinks by
     about ``1 - a^2 / 6`` for a turn ``a`` per interval (0.1 rad at 6 deg/s and 1 s).
+    With the vertical channel integrated (``n - len(random_walk)`` navigation states 9) the
+    accelerometer noise acts on ``dv_U`` too.
     """
+    r = Q.shape[0] - random_walk.shape[0]
+    vertical = r == NAV_STATES_VERTICAL
     g_mean = (gyro_arw[0]**2 + gyro_arw[1]**2 + gyro_arw[2]**2) / 3.0
     v_mean = (accel_vrw[0]**2 + accel_vrw[1]**2 + accel_vrw[2]**2) / 3.0
     for a in range(3):
@@ -289,8 +364,10 @@ def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel
             Q[a, b] = g
             if a < 2 and b < 2:
                 Q[3 + a, 3 + b] = v
+            elif vertical:
+                Q[3 + a if a < 2 else DV_U, 3 + b if b < 2 else DV_U] = v
     for m in range(random_walk.shape[0]):
-        Q[NAV_STATES + m, NAV_STATES + m] = random_walk[m] * random_walk[m]
+        Q[r + m, r + m] = random_walk[m] * random_walk[m]
 
 
 @jit
@@ -312,10 +389,10 @@ def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> Non
     A : (n, n) array, only its first ``NAV_STATES`` rows are read
     Q : (n, n) array, only its navigation block and diagonal are read
     T : float, s
-    work : (2 NAV_STATES, n) scratch array
+    work : (2 r, n) scratch array, ``r`` the number of navigation states (7 or 9)
     """
     n = P.shape[0]
-    r = NAV_STATES
+    r = work.shape[0] // 2
     h = 0.5 * T
     Phi = work[:r]
     PM = work[r:]
@@ -382,7 +459,7 @@ def propagate_epochs_kernel(
     n = P.shape[0]
     A = np.zeros((n, n))
     Q = np.zeros((n, n))
-    work = np.empty((2 * NAV_STATES, n))
+    work = np.empty((2 * (n - triad.shape[0]), n))
     for e in range(sums.shape[0]):
         # Every entry the kernels write is rewritten each time; the rest stays zero.
         error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
@@ -397,7 +474,7 @@ def propagate_epochs_kernel(
 def _transition_rows(A: Array, Phi: Array) -> None:
     """The navigation rows of ``Phi = I + A + A^2 / 2`` (the sensor rows of ``A`` are zero)."""
     n = A.shape[0]
-    r = NAV_STATES
+    r = Phi.shape[0]
     for i in range(r):
         for j in range(n):
             acc = 0.0
@@ -438,7 +515,7 @@ def propagate_grouped_kernel(
         are left as they are)
     """
     n = P.shape[0]
-    r = NAV_STATES
+    r = n - triad.shape[0]
     A = np.zeros((n, n))
     Q = np.zeros((n, n))
     Phi = np.empty((r, n))
@@ -493,7 +570,7 @@ def propagate_grouped_kernel(
 def _apply_transition(P: Array, M: Array, Q_acc: Array) -> None:
     """``P <- M P M^T + Q_acc``, ``M = [[M_nn, M_ns], [0, I]]``, ``Q_acc`` in the nn block."""
     n = P.shape[0]
-    r = NAV_STATES
+    r = M.shape[0]
     PM = np.empty((r, n))
     for i in range(r):
         for j in range(n):

@@ -16,6 +16,10 @@ the measurement is right and its consistency can be judged:
 - ``velocity_n``: true ``[v_E, v_N]``; ``velocity_b``: ``C_n_b v_n`` of the true attitude;
 - ``zero_vertical_velocity``: ``[0]`` (the scenario holds its height), the residual motion
   as white noise like the horizontal zero velocity;
+- with the filter's vertical channel integrated (``vertical_channel='free'``): the zero
+  velocity has the Up component too (``[0, 0, 0]``), the mooring position the true height
+  plus noise of the same sigma (``[lat, lon, h]``), and ``height`` (the filter's height
+  reference) is the true height plus white noise;
 - the height reference of the damped vertical channel (:class:`SimulatedHeightReference`,
   for the strapdown rather than the filter): the true height plus white noise.
 
@@ -31,6 +35,7 @@ from numpy.typing import NDArray
 
 from rins_core.earth import radii_kernel
 from rins_core.filter_nav import (
+    HEIGHT,
     MOORING_POSITION,
     POSITION_FIX,
     VELOCITY_B,
@@ -51,6 +56,7 @@ AIDING_STREAMS: dict[str, int] = {
     VELOCITY_N: 103,
     VELOCITY_B: 104,
     ZERO_VERTICAL_VELOCITY: 105,
+    HEIGHT: 107,
 }
 """Spawn key of each measurement's noise stream under the run's seed."""
 
@@ -77,6 +83,7 @@ class SimulatedAiding:
         self._scenario = scenario
         self._rate_hz = float(rate_hz)
         self._t0 = float(t0)
+        self._vertical = settings.vertical_channel == 'free'
         self._sigma = {ZERO_VELOCITY: settings.zero_velocity_sigma,
                        MOORING_POSITION: settings.mooring_position_sigma,
                        ZERO_VERTICAL_VELOCITY: settings.vertical_velocity_sigma,
@@ -94,7 +101,7 @@ class SimulatedAiding:
         t = self._t0 + k / self._rate_hz
         sc = self._scenario
         if kind == ZERO_VELOCITY:
-            result: Array = rng.standard_normal(2) * sigma
+            result: Array = rng.standard_normal(3 if self._vertical else 2) * sigma
             return result
         if kind == ZERO_VERTICAL_VELOCITY:
             # The scenario holds its height: the true vertical velocity is zero.
@@ -104,8 +111,13 @@ class SimulatedAiding:
             lat, lon, h = (float(x) for x in sc.position(t))
             north, east = rng.standard_normal(2) * sigma
             R_M, R_N = radii_kernel(lat)
-            return np.array([lat + north / (R_M + h),
-                             lon + east / ((R_N + h) * math.cos(lat))])
+            fix = [lat + north / (R_M + h), lon + east / ((R_N + h) * math.cos(lat))]
+            if self._vertical and kind == MOORING_POSITION:
+                fix.append(h + float(rng.standard_normal()) * sigma)
+            return np.array(fix)
+        if kind == HEIGHT:
+            _, _, h = (float(x) for x in sc.position(t))
+            return np.array([h + float(rng.standard_normal()) * sigma])
         v_n = sc.velocity_n(t).reshape(3)
         if kind == VELOCITY_N:
             result = v_n[:2] + rng.standard_normal(2) * sigma

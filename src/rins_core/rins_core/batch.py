@@ -81,8 +81,8 @@ class RunConfig:
     nav_filter : FilterSettings or None, the Kalman filter (and, with ``start='align'``,
         the self-alignment before the navigation); None: the plain strapdown from the truth
     error_draw : str, how ``errors`` was drawn (``imu_sim_node.error_draw``), for reports
-    vertical_channel : str, the strapdown's vertical channel ('held', 'free', 'damped'; the
-        plain strapdown only)
+    vertical_channel : str, the strapdown's vertical channel ('held', 'free', 'damped'; with
+        ``nav_filter`` that of the filter: 'held' or 'free')
     vertical_time_constant_s : float, s, the damped loop's time constant
     height_reference_every : int, samples between simulated height references for the
         damped channel (:class:`rins_core.aiding.SimulatedHeightReference`); 0: none
@@ -121,9 +121,10 @@ class RunConfig:
                               'an alignment)')
         if self.output_every < 1:
             raise ConfigError(f'output_every = {self.output_every!r}: allowed: >= 1')
-        if self.vertical_channel != 'held' and self.nav_filter is not None:
-            raise ConfigError(f'vertical_channel = {self.vertical_channel!r}: allowed: held '
-                              'with the Kalman filter (nav_filter)')
+        if self.nav_filter is not None and \
+                self.vertical_channel != self.nav_filter.vertical_channel:
+            raise ConfigError(f'vertical_channel = {self.vertical_channel!r}: allowed: that '
+                              f'of the Kalman filter ({self.nav_filter.vertical_channel!r})')
 
     @property
     def align_s(self) -> float:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core.filter_nav import START_MODES, Aiding, FilterSettings
+from rins_core.filter_nav import HEIGHT, START_MODES, Aiding, FilterSettings
 from rins_core.imu_model import (
     ERROR_DRAWS,
     IMU_ERROR_PARAMS,
@@ -282,13 +282,17 @@ NAV_VERTICAL_PARAMS: tuple[ParamSpec, ...] = (
               'the vertical channel: held at the initial height with v_U = 0 (as the paper '
               'does), free (integrated with gravity of latitude and height: unstable, '
               'time constant about 570 s) or damped (integrated, with a third-order loop '
-              'driven by the height reference); the plain strapdown only (start: truth, '
-              'filter_enabled false)', choices=tuple(VERTICAL_CHANNELS)),
+              'driven by the height reference; the plain strapdown only). With the Kalman '
+              'filter (start: align or filter_enabled) held or free: free gives the filter '
+              'vertical velocity and height error states, damped by the zero-velocity and '
+              'mooring-height measurements of the alignment and by the height reference',
+              choices=tuple(VERTICAL_CHANNELS)),
     ParamSpec('vertical_time_constant_s', DEFAULT_VERTICAL_TIME_CONSTANT_S,
               'time constant of the damped vertical loop: its three poles at -1/tau',
               's', minimum=1.0, maximum=1e5),
     ParamSpec('aiding_height_period_s', 0.0,
-              'period of the height reference that drives the damped vertical channel (a '
+              'period of the height reference that drives the damped vertical channel, or, '
+              "with the filter and the free channel, of the filter's height measurement (a "
               'batch run simulates it: true height plus white noise from the seed; the live '
               'nav node takes aiding/height); 0: none', 's', minimum=0.0),
     ParamSpec('aiding_height_sigma_m', 1.0, 'noise of the height reference', 'm',
@@ -304,15 +308,17 @@ def check_vertical_channel(params: Mapping[str, Any]) -> None:
     Raises
     ------
     ParamError
-        An integrated vertical channel together with the Kalman filter, whose states hold
-        the vertical channel (it has no vertical velocity or height state yet).
+        The damped channel together with the Kalman filter: the filter damps the free
+        channel itself (its height measurement), and the strapdown's fixed-gain loop would
+        feed the same reference back a second time, outside the filter's model.
     """
     channel = str(params['vertical_channel'])
-    if channel != 'held' and (str(params['start']) != 'truth' or params['filter_enabled']):
-        raise ParamError(f'vertical_channel = {channel!r}: allowed: held with the Kalman '
-                         f'filter (start = {params["start"]!r}, filter_enabled = '
-                         f'{params["filter_enabled"]!r}); free and damped need the plain '
-                         'strapdown (start: truth, filter_enabled: false)')
+    if channel == 'damped' and (str(params['start']) != 'truth' or params['filter_enabled']):
+        raise ParamError(f'vertical_channel = {channel!r}: allowed: held or free with the '
+                         f'Kalman filter (start = {params["start"]!r}, filter_enabled = '
+                         f'{params["filter_enabled"]!r}: with free the filter damps the '
+                         'channel with the height reference); damped needs the plain strapdown '
+                         '(start: truth, filter_enabled: false)')
 
 
 NAV_PARAMS: tuple[ParamSpec, ...] = (
@@ -352,6 +358,10 @@ def filter_settings_from_params(params: Mapping[str, Any]) -> FilterSettings | N
                float(params[f'aiding_{kind}_sigma_{unit}']))
         for kind, unit in (('position', 'm'), ('velocity_n', 'mps'), ('velocity_b', 'mps'))
         if float(params[f'aiding_{kind}_period_s']) > 0.0)
+    channel = str(params.get('vertical_channel', 'held'))
+    if channel == 'free' and float(params.get('aiding_height_period_s', 0.0)) > 0.0:
+        aiding += (Aiding(HEIGHT, float(params['aiding_height_period_s']),
+                          float(params['aiding_height_sigma_m'])),)
 
     def triple(key: str, scale: float) -> NDArray[np.float64]:
         return np.array([float(v) * scale for v in params[key]])
@@ -380,6 +390,7 @@ def filter_settings_from_params(params: Mapping[str, Any]) -> FilterSettings | N
         zero_velocity_sigma=float(params['align_zero_velocity_sigma_mps']),
         mooring_position_sigma=float(params['align_position_sigma_m']),
         aiding=aiding,
+        vertical_channel=channel,
     )
 
 

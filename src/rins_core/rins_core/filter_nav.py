@@ -69,12 +69,13 @@ from rins_core.coarse_alignment import CoarseAlignment
 from rins_core.earth import OMEGA_IE, normal_gravity, radii_kernel, radii_of_curvature
 from rins_core.ins_filter import (
     ACCEL,
+    DH,
     DLAT,
     DLON,
     DV_E,
     DV_N,
+    DV_U,
     GYRO,
-    NAV_SIZE,
     PHI,
     VERTICAL_VELOCITY,
     ErrorStateFilter,
@@ -83,6 +84,7 @@ from rins_core.ins_filter import (
     StateBlock,
     StateLayout,
     bias_block,
+    height_measurement,
     installation_block,
     nonorthogonality_block,
     position_measurement,
@@ -106,6 +108,8 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 START_MODES = ('truth', 'align')
+VERTICAL_CHANNELS = ('held', 'free')
+"""The vertical channels the filter navigator allows (:class:`FilterSettings`)."""
 
 PHASE_COARSE = 0
 PHASE_FINE = 1
@@ -118,8 +122,9 @@ MOORING_POSITION = 'mooring_position'
 POSITION_FIX = 'position'
 VELOCITY_N = 'velocity_n'
 VELOCITY_B = 'velocity_b'
+HEIGHT = 'height'
 ZERO_VERTICAL_VELOCITY = 'zero_vertical_velocity'
-AIDING_KINDS = (POSITION_FIX, VELOCITY_N, VELOCITY_B)
+AIDING_KINDS = (POSITION_FIX, VELOCITY_N, VELOCITY_B, HEIGHT)
 MEASUREMENT_KINDS = (ZERO_VELOCITY, MOORING_POSITION, ZERO_VERTICAL_VELOCITY) + AIDING_KINDS
 
 
@@ -131,11 +136,12 @@ class Aiding:
     Attributes
     ----------
     kind : 'position' (latitude / longitude fix), 'velocity_n' (E N), 'velocity_b'
-        (3 components in the vehicle frame ``b``: a log or DVL)
+        (3 components in the vehicle frame ``b``: a log or DVL), 'height' (a height
+        reference; the vertical channel integrated, ``vertical_channel='free'``)
     period_s : float, s, a whole multiple of the filter interval; the measurements fall on
         the epochs ``k_c + j period`` (from the start of the fine alignment; from power-on
         with ``start='truth'``) after the alignment
-    sigma : float, m (position, each of North and East) or m/s (each component)
+    sigma : float, m (position, each of North and East; height) or m/s (each component)
     """
 
     kind: str
@@ -211,6 +217,14 @@ class FilterSettings:
     vertical_velocity_sigma : float, m/s, noise of that measurement (the vehicle's vertical
         residual motion, white), also the prior of the vertical velocity state
     aiding : tuple of Aiding, the navigation-phase measurements
+    vertical_channel : 'held' (default: the strapdown holds the height, the layout has no
+        vertical state and is that of before) or 'free': the strapdown integrates the
+        vertical channel and the filter has the ``dv_U`` and ``dh`` states
+        (:data:`~rins_core.ins_filter.DV_U`, :data:`~rins_core.ins_filter.DH`); the filter
+        damps it with the zero-velocity and mooring-height measurements of the alignment and
+        the ``height`` aiding afterwards. ``'damped'`` (the strapdown's fixed-gain loop) is
+        refused: it would feed the same height reference back a second time, outside the
+        filter's model
     covariance_every_s : float, s, period of the full covariance kept in the records of
         the navigation phase (every epoch during alignment)
     record_every_s : float, s, period of the epoch records of the navigation phase (every
@@ -242,12 +256,23 @@ class FilterSettings:
     vertical_measurement: bool = False
     vertical_velocity_sigma: float = 0.01
     aiding: tuple[Aiding, ...] = ()
+    vertical_channel: str = 'held'
     covariance_every_s: float = 60.0
     record_every_s: float = 10.0
 
     def __post_init__(self) -> None:
         if self.start not in START_MODES:
             raise FilterError(f'start = {self.start!r}: allowed: ' + ', '.join(START_MODES))
+        if self.vertical_channel not in VERTICAL_CHANNELS:
+            raise FilterError(f'vertical_channel = {self.vertical_channel!r}: allowed with the '
+                              'Kalman filter: ' + ', '.join(VERTICAL_CHANNELS) + ' (damped: the '
+                              'filter damps the free channel with the height measurements)')
+        if self.vertical_channel == 'free' and self.vertical_measurement:
+            raise FilterError("vertical_measurement = True: allowed only with vertical_channel "
+                              "'held' (with 'free' the filter's dv_U state replaces it)")
+        if self.vertical_channel == 'held' and any(a.kind == HEIGHT for a in self.aiding):
+            raise FilterError("height aiding: allowed only with vertical_channel 'free' (the "
+                              'held channel has no height error state)')
         for key in ('gyro_arw', 'accel_vrw', 'gyro_bias_sigma', 'accel_bias_sigma',
                     'gyro_bias_random_walk', 'accel_bias_random_walk'):
             value = np.array(getattr(self, key), dtype=np.float64).reshape(-1)
@@ -329,13 +354,15 @@ class FilterSettings:
         if self.vertical_measurement:
             blocks.append(vertical_velocity_block(
                 self.vertical_velocity_sigma, float(np.sqrt(np.mean(self.accel_vrw**2)))))
-        return StateLayout(blocks)
+        return StateLayout(blocks, vertical=self.vertical_channel == 'free')
 
 
 AidingSource = Callable[[str, int], Array]
 """``source(kind, k)``: the measured value of ``kind`` at sample ``k`` (after its interval):
 ``[latitude, longitude]`` (rad) for the positions, ``[v_E, v_N]`` (m/s) for the n-frame
-velocities (zero velocity included) and ``v_b`` (3,) for ``velocity_b``."""
+velocities (zero velocity included) and ``v_b`` (3,) for ``velocity_b``; with the vertical
+channel integrated the zero velocity is ``[v_E, v_N, v_U]``, the mooring position
+``[latitude, longitude, height]`` (m) and ``height`` ``[h]`` (m)."""
 
 
 @dataclass(frozen=True)
@@ -465,6 +492,7 @@ class FilterNavigator:
         self._nav: Strapdown | None = None
         self._filter: ErrorStateFilter | None = None
         self._full_sums = self.layout.needs_full_sums
+        self._vertical = self.layout.vertical
         # The vertical channel integrated beside the held one (vertical_measurement): its
         # velocity and G, the sum of vertical_velocity_rows (1 at the vertical velocity state).
         self._v_up = 0.0
@@ -480,7 +508,7 @@ class FilterNavigator:
         else:
             if initial is None:
                 raise FilterError("start = 'truth' needs the initial state")
-            self._start_navigation(initial, np.zeros(NAV_SIZE))
+            self._start_navigation(initial, np.zeros(self.layout.nav_size))
             self._phase = PHASE_NAVIGATION
 
     # ------------------------------------------------------------------ properties
@@ -532,12 +560,13 @@ class FilterNavigator:
 
         Parameters
         ----------
-        kind : 'position', 'velocity_n' or 'velocity_b'
+        kind : 'position', 'velocity_n', 'velocity_b' or 'height' (the vertical channel
+            integrated only)
         sample : int, the sample (from power-on) the measurement is valid at
         value : as :data:`AidingSource` gives it: ``[latitude, longitude]`` (rad), ``[v_E,
-            v_N]`` (m/s) or ``v_b`` (3,) (m/s)
-        sigma : its noise per component: ``[north, east]`` (m), ``[east, north]`` (m/s) or
-            ``b`` x y z (m/s)
+            v_N]`` (m/s), ``v_b`` (3,) (m/s) or ``[h]`` (m)
+        sigma : its noise per component: ``[north, east]`` (m), ``[east, north]`` (m/s),
+            ``b`` x y z (m/s) or ``[h]`` (m)
 
         Returns
         -------
@@ -546,7 +575,9 @@ class FilterNavigator:
         """
         if kind not in AIDING_KINDS:
             raise FilterError(f'measurement {kind!r}: allowed: ' + ', '.join(AIDING_KINDS))
-        size = 3 if kind == VELOCITY_B else 2
+        if kind == HEIGHT and not self._vertical:
+            raise FilterError("measurement 'height': allowed only with vertical_channel 'free'")
+        size = 3 if kind == VELOCITY_B else 1 if kind == HEIGHT else 2
         v = np.asarray(value, dtype=np.float64).reshape(-1)
         sd = np.asarray(sigma, dtype=np.float64).reshape(-1)
         if v.shape != (size,) or sd.shape != (size,) or not np.all(np.isfinite(v)) or not (
@@ -570,10 +601,14 @@ class FilterNavigator:
     # ------------------------------------------------------------------ set-up
 
     def _start_navigation(self, initial: NavState, nav_sigma: Array) -> None:
-        self._nav = Strapdown(initial=initial, rate_hz=self._rate_hz,
-                              calibration=self._calibration)
+        if self._vertical:
+            self._nav = Strapdown(initial=initial, rate_hz=self._rate_hz,
+                                  calibration=self._calibration, vertical_channel='free')
+        else:
+            self._nav = Strapdown(initial=initial, rate_hz=self._rate_hz,
+                                  calibration=self._calibration)
         sigma = np.zeros(self.layout.size)
-        sigma[:NAV_SIZE] = nav_sigma
+        sigma[:self.layout.nav_size] = nav_sigma
         for block in self.layout.blocks:
             sigma[self.layout.index(block.name)] = block.sigma
         self._filter = ErrorStateFilter(self.layout, np.diag(sigma**2))
@@ -588,6 +623,9 @@ class FilterNavigator:
             s.coarse_level_sigma, s.coarse_level_sigma, s.coarse_heading_sigma,
             s.initial_velocity_sigma, s.initial_velocity_sigma,
             pos / (R_M + h), pos / ((R_N + h) * math.cos(lat))])
+        if self._vertical:
+            # v_U starts at zero as the horizontal velocity, h at the known mooring height.
+            nav_sigma = np.concatenate([nav_sigma, [s.initial_velocity_sigma, pos]])
         self._start_navigation(NavState(C_m_n=self._coarse.solve(), v_n=np.zeros(3),
                                         latitude=lat, longitude=lon, height=h), nav_sigma)
         self._coarse = None
@@ -655,7 +693,7 @@ class FilterNavigator:
                     if len(last.sample) and last.sample[-1] == self._k:
                         pieces[-1] = last.without_last()
                     pieces.append(self._current_output())
-        return _collect(pieces, self._rate_hz, self._position[2])
+        return _collect(pieces, self._rate_hz, None if self._vertical else self._position[2])
 
     def _next_measurement_epoch(self) -> int | None:
         """The next sample with measurements due (None: none before the end of time)."""
@@ -673,7 +711,8 @@ class FilterNavigator:
         assert self._nav is not None
         nav = self._nav
         return _Output(np.array([self._k], dtype=np.int64), nav.q_m_n[None, :],
-                       nav.v_n[None, :], np.array([nav.latitude]), np.array([nav.longitude]))
+                       nav.v_n[None, :], np.array([nav.latitude]), np.array([nav.longitude]),
+                       np.array([nav.height]))
 
     def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int, *,
                  ends_at_measurement: bool) -> '_Output':
@@ -702,7 +741,13 @@ class FilterNavigator:
         k_abs = out.sample + self._k_coarse
         keep = (k_abs >= self._k_align) & (k_abs % output_every == 0)
         return _Output(k_abs[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
-                       out.longitude[keep])
+                       out.longitude[keep], out.height[keep])
+
+    @property
+    def _filter_height(self) -> float:
+        """The height of the slow terms of the time update: held, or the integrated one now."""
+        assert self._nav is not None
+        return self._nav.height if self._vertical else self._position[2]
 
     def _time_updates(self, epochs: EpochSums, ends_at_measurement: bool) -> None:
         """Propagate ``P`` over the intervals of ``epochs``; record them."""
@@ -728,7 +773,7 @@ class FilterNavigator:
             sigma_parts.append(self._filter.time_update(
                 epochs.sums[start:stop], duration=T, latitude=epochs.latitude[start:stop],
                 v_e=epochs.v_n[start:stop, 0], v_north=epochs.v_n[start:stop, 1],
-                height=self._position[2], noise=self._noise, apply=rec[start:stop]))
+                height=self._filter_height, noise=self._noise, apply=rec[start:stop]))
             if keep[stop - 1]:
                 P_index[stop - 1] = len(self._records.P)
                 self._records.P.append(self._filter.P.copy())
@@ -815,7 +860,8 @@ class FilterNavigator:
         n = self.layout.size
         nav = self._nav
         v_n = nav.v_n
-        lat, lon, h = nav.latitude, nav.longitude, self._position[2]
+        lat, lon, h = nav.latitude, nav.longitude, self._filter_height
+        vertical = self._vertical
         residuals: list[Array] = []
         rows: list[Array] = []
         noises: list[Array] = []
@@ -826,21 +872,39 @@ class FilterNavigator:
                 sigma = given_sigma
             elif kind == ZERO_VELOCITY:
                 sigma = np.full(3, self.settings.zero_velocity_sigma)
+            elif kind == HEIGHT:
+                sigma = np.full(1, self._aiding_sigma[kind])
             elif kind == MOORING_POSITION:
                 sigma = np.full(3, self.settings.mooring_position_sigma)
             elif kind == ZERO_VERTICAL_VELOCITY:
                 sigma = np.full(1, self.settings.vertical_velocity_sigma)
             else:
                 sigma = np.full(3, self._aiding_sigma[kind])
-            if kind in (ZERO_VELOCITY, VELOCITY_N):
+            if kind == ZERO_VELOCITY and vertical:
+                # The integrated channel: the moored ship's vertical velocity is zero too.
+                residuals.append(v_n - value)
+                rows.append(velocity_n_measurement(n, vertical=True))
+                noises.append(sigma**2)
+            elif kind in (ZERO_VELOCITY, VELOCITY_N):
                 residuals.append(v_n[:2] - value)
                 rows.append(velocity_n_measurement(n))
                 noises.append(sigma[:2]**2)
+            elif kind == MOORING_POSITION and vertical:
+                # The known mooring height too, with the mooring position's sigma.
+                residuals.append(np.array([lat - value[0], lon - value[1], h - value[2]]))
+                rows.append(np.concatenate([position_measurement(n), height_measurement(n)]))
+                noises.append(np.concatenate([
+                    np.diagonal(position_noise(float(sigma[0]), float(sigma[1]),
+                                               latitude=lat, height=h)), sigma[2:3]**2]))
             elif kind in (MOORING_POSITION, POSITION_FIX):
                 residuals.append(np.array([lat - value[0], lon - value[1]]))
                 rows.append(position_measurement(n))
                 noises.append(np.diagonal(position_noise(float(sigma[0]), float(sigma[1]),
                                                          latitude=lat, height=h)))
+            elif kind == HEIGHT:
+                residuals.append(np.array([h - value[0]]))
+                rows.append(height_measurement(n))
+                noises.append(sigma[:1]**2)
             elif kind == ZERO_VERTICAL_VELOCITY:
                 residuals.append(np.array([self._v_up - value[0]]))
                 rows.append(self._G[None, :].copy())
@@ -850,7 +914,7 @@ class FilterNavigator:
                     raise FilterError('velocity_b aiding needs C_m_b (the encoder attitude)')
                 C_b_n = nav.state.C_m_n @ C_m_b.T
                 residuals.append(C_b_n.T @ v_n - value)
-                rows.append(velocity_b_measurement(n, C_b_n, v_n))
+                rows.append(velocity_b_measurement(n, C_b_n, v_n, vertical=vertical))
                 noises.append(sigma**2)
         result = self._filter.update(np.concatenate(residuals), np.concatenate(rows),
                                      np.diag(np.concatenate(noises)))
@@ -895,10 +959,17 @@ class FilterNavigator:
         if self.settings.vertical_measurement:
             # The vertical velocity as if the new known errors had been removed all along.
             self._v_up -= float(self._G @ x)
-        self._nav.correct(attitude_error_n=x[PHI],
-                          velocity_error_n=np.array([x[DV_E], x[DV_N], 0.0]),
-                          latitude_error=float(x[DLAT]), longitude_error=float(x[DLON]))
-        if np.any(x[NAV_SIZE:]):
+        if self._vertical:
+            # v_U <- v_U - dv_U, h <- h - dh (Strapdown.correct, the integrated channel).
+            self._nav.correct(attitude_error_n=x[PHI],
+                              velocity_error_n=np.array([x[DV_E], x[DV_N], x[DV_U]]),
+                              latitude_error=float(x[DLAT]), longitude_error=float(x[DLON]),
+                              height_error=float(x[DH]))
+        else:
+            self._nav.correct(attitude_error_n=x[PHI],
+                              velocity_error_n=np.array([x[DV_E], x[DV_N], 0.0]),
+                              latitude_error=float(x[DLAT]), longitude_error=float(x[DLON]))
+        if np.any(x[self.layout.nav_size:]):
             self._calibration = _fed_back(self._calibration, self.layout, x)
             self._nav.set_calibration(self._calibration)
         self._filter.reset()
@@ -915,25 +986,29 @@ class _Output:
     v_n: Array
     latitude: Array
     longitude: Array
+    height: Array
 
     def without_last(self) -> '_Output':
         return _Output(self.sample[:-1], self.q_m_n[:-1], self.v_n[:-1], self.latitude[:-1],
-                       self.longitude[:-1])
+                       self.longitude[:-1], self.height[:-1])
 
 
-def _collect(pieces: Sequence[_Output], rate_hz: float, height: float) -> NavOutput:
+def _collect(pieces: Sequence[_Output], rate_hz: float, height: float | None) -> NavOutput:
+    """The pieces as one output; ``height`` the held one (None: the integrated heights)."""
     if pieces:
         sample = np.concatenate([p.sample for p in pieces])
         q = np.concatenate([p.q_m_n for p in pieces])
         v = np.concatenate([p.v_n for p in pieces])
         lat = np.concatenate([p.latitude for p in pieces])
         lon = np.concatenate([p.longitude for p in pieces])
+        h = np.concatenate([p.height for p in pieces])
     else:
         sample = np.zeros(0, dtype=np.int64)
         q, v = np.zeros((0, 4)), np.zeros((0, 3))
-        lat, lon = np.zeros(0), np.zeros(0)
+        lat, lon, h = np.zeros(0), np.zeros(0), np.zeros(0)
     return NavOutput(sample=sample, time=sample / rate_hz, q_m_n=q, v_n=v, latitude=lat,
-                     longitude=lon, height=np.full(sample.shape[0], height))
+                     longitude=lon, height=h if height is None else np.full(sample.shape[0],
+                                                                           height))
 
 
 def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibration:

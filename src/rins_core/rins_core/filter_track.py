@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rins_core.filter_nav import EpochRecords
 from rins_core.imu_model import ImuErrorModel
-from rins_core.ins_filter import ACCEL, DLAT, DLON, DV, GYRO, NAV_SIZE, PHI, StateLayout
+from rins_core.ins_filter import ACCEL, DLAT, DLON, DV, GYRO, PHI, VERTICAL, StateLayout
 from rins_core.nav_errors import attitude_error
 from rins_core.rotation import dcm_from_quat, euler_from_dcm
 from rins_core.strapdown import Calibration, error_matrix
@@ -172,7 +172,12 @@ def track_from_records(
     for index, calibration in enumerate(records.calibrations):
         rows = records.calibration_index == index
         if np.any(rows):
-            error[rows, NAV_SIZE:] = residual_sensor_errors(layout, calibration, errors)
+            error[rows, layout.nav_size:] = residual_sensor_errors(layout, calibration, errors)
+    if layout.vertical:
+        # The records carry no height or vertical velocity: those errors are unknown here
+        # (NaN), and nees() leaves them out (scripts/filter_vertical_study.py
+        # checks the vertical ones from the outputs).
+        error[:, VERTICAL] = np.nan
     heading_nav = euler_from_dcm(C_nav @ np.swapaxes(np.asarray(C_m_b), -1, -2))[0]
     heading_true = euler_from_dcm(np.asarray(true_C_b_n).reshape(E, 3, 3))[0]
     d_heading = heading_nav - heading_true

@@ -20,8 +20,10 @@ pairs ``(i, j)``:
 block                   size  unit       meaning
 ======================  ====  =========  ============================================
 attitude                3     rad        ``phi`` E N U
-velocity                2     m/s        ``v_nav - v_true``, E N (vertical held)
+velocity                2     m/s        ``v_nav - v_true``, E N
 position                2     rad        latitude and longitude error
+vertical                0, 2  m/s, m     ``dv_U``, ``dh``: only with the vertical channel
+                                         integrated (``StateLayout(vertical=True)``)
 gyro_bias               3     rad/s      residual gyro bias, ``m`` axes
 accel_bias              3     m/s^2      residual accelerometer bias, ``m`` axes
 gyro_scale              3                residual gyro scale factor, ``K[i, i]``
@@ -36,8 +38,9 @@ accelerometer installation enters through its symmetric part only: a rotation of
 triads together changes no velocity or position, so it is not observable from the
 measurements here and the accelerometers define ``m`` up to their non-orthogonality.
 
-Error dynamics (continuous, ``v_U = 0`` and ``h`` held, as the strapdown; Titterton &
-Weston 2004 section 12.3, Groves 2013 section 14.2.4 in the phi form of Yan's PSINS):
+Error dynamics (continuous; with the vertical channel held ``v_U = 0`` and ``h`` held, as
+the strapdown, and the first four lines are all; Titterton & Weston 2004 section 12.3,
+Groves 2013 section 14.2.4 in the phi form of Yan's PSINS):
 
     phi'  = -w_in_n x phi + delta_w_in_n - C_m_n delta_w_im_m
     dv'   = f_n x phi + C_m_n delta_f_m - (2 w_ie_n + w_en_n) x dv - (2 dw_ie + dw_en) x v_n
@@ -46,7 +49,20 @@ Weston 2004 section 12.3, Groves 2013 section 14.2.4 in the phi form of Yan's PS
 
 with ``delta_w_in_n = [-dv_N / (R_M + h), -Omega sin L dL + dv_E / (R_N + h),
 Omega cos L dL + dv_E tan L / (R_N + h) + v_E sec^2 L dL / (R_N + h)]``, horizontal
-velocity rows only. Sensor errors are random constants, optionally random walks.
+velocity rows only. With the vertical channel integrated (:data:`DV_U`, :data:`DH`) the
+same model keeps its Up row and gains the height:
+
+    dv_U' = (f_n x phi)_U + (C_m_n delta_f_m)_U + (2 Omega cos L + 2 v_E / (R_N + h)) dv_E
+            + 2 v_N / (R_M + h) dv_N - 2 Omega sin L v_E dL + omega_s^2 dh
+    dh'   = dv_U
+
+the horizontal rows gain the Coriolis terms of ``dv_U``, ``-(2 Omega cos L + v_E / (R_N +
+h)) dv_U`` (East) and ``-v_N / (R_M + h) dv_U`` (North), and the radii's ``R + h`` their
+height terms (``-v_N / (R_M + h)^2 dh`` in ``dL'`` and the like). ``omega_s^2 = -dg/dh``
+(:func:`rins_core.earth.vertical_gravity_gradient`, about ``2 g / R``) is what makes the free
+channel grow as ``cosh(omega_s t)``. Left out: ``v_U`` in the slow terms (a ship's is below
+1 m/s, its terms ``v_U / R``) and gravity's change with latitude (5e-8 (m/s^2) per metre
+North). Sensor errors are random constants, optionally random walks.
 
 Time update over an interval ``T`` (1 s by default) while the strapdown runs at the full
 rate: ``Phi = I + A + A^2 / 2`` with ``A = integral F dt``. The terms that turn with the IMU
@@ -109,7 +125,15 @@ DLAT = 5
 DLON = 6
 """Longitude error (rad)."""
 NAV_SIZE = 7
-"""Size of the navigation blocks."""
+"""Size of the navigation blocks with the vertical channel held."""
+DV_U = 7
+"""Vertical velocity error (m/s), in a layout with the vertical channel integrated."""
+DH = 8
+"""Height error (m), in a layout with the vertical channel integrated."""
+VERTICAL = slice(DV_U, DH + 1)
+"""The vertical states ``dv_U, dh``."""
+NAV_SIZE_VERTICAL = 9
+"""Size of the navigation blocks with the vertical channel integrated."""
 
 GYRO = 'gyro'
 ACCEL = 'accel'
@@ -248,21 +272,37 @@ class StateLayout:
     Parameters
     ----------
     blocks : sequence of StateBlock, the sensor-error blocks in state order
+    vertical : bool, the vertical channel is integrated: the navigation blocks gain the
+        vertical velocity and height errors (:data:`DV_U`, :data:`DH`, block ``vertical``)
+        after the position, and the sensor-error blocks start at :data:`NAV_SIZE_VERTICAL`
+        instead of :data:`NAV_SIZE`
     """
 
-    def __init__(self, blocks: Sequence[StateBlock]) -> None:
+    def __init__(self, blocks: Sequence[StateBlock], *, vertical: bool = False) -> None:
         names = [b.name for b in blocks]
-        if len(set(names)) != len(names) or {'attitude', 'velocity', 'position'} & set(names):
+        reserved = {'attitude', 'velocity', 'position', 'vertical'}
+        if len(set(names)) != len(names) or reserved & set(names):
             raise FilterError(f'state blocks {names}: names must be unique and not attitude, '
-                              'velocity or position')
+                              'velocity, position or vertical')
+        if vertical and VERTICAL_VELOCITY in names:
+            raise FilterError(f'state block {VERTICAL_VELOCITY!r}: not with the vertical '
+                              'channel integrated in the filter (its dv_U state replaces it)')
         self.blocks = tuple(blocks)
+        self.vertical = bool(vertical)
         self._slices: dict[str, slice] = {
             'attitude': PHI, 'velocity': DV, 'position': slice(DLAT, DLON + 1)}
-        start = NAV_SIZE
+        if self.vertical:
+            self._slices['vertical'] = VERTICAL
+        start = self.nav_size
         for b in self.blocks:
             self._slices[b.name] = slice(start, start + b.size)
             start += b.size
         self.size = start
+
+    @property
+    def nav_size(self) -> int:
+        """Number of navigation states (7 held, 9 with the vertical channel integrated)."""
+        return NAV_SIZE_VERTICAL if self.vertical else NAV_SIZE
 
     def index(self, name: str) -> slice:
         """The slice of block ``name`` in the state vector."""
@@ -283,6 +323,8 @@ class StateLayout:
     def labels(self) -> list[str]:
         """One label per state, e.g. ``phi_E``, ``gyro_bias[0]``."""
         out = ['phi_E', 'phi_N', 'phi_U', 'dv_E', 'dv_N', 'dlat', 'dlon']
+        if self.vertical:
+            out += ['dv_U', 'dh']
         for b in self.blocks:
             out += [f'{b.name}[{k}]' for k in range(b.size)]
         return out
@@ -493,8 +535,9 @@ class ErrorStateFilter:
         self._kernel = _kernel_layout(layout)
         # Transition and noise accumulated since P was last brought up to date (grouped
         # time updates, random-constant sensor states only).
-        self._M = np.eye(NAV_SIZE, layout.size)
-        self._Q_acc = np.zeros((NAV_SIZE, NAV_SIZE))
+        r = layout.nav_size
+        self._M = np.eye(r, layout.size)
+        self._Q_acc = np.zeros((r, r))
         self._grouping = not np.any(self._kernel.random_walk)
 
     def predict(self, Phi: Array, Qd: Array) -> None:
@@ -550,7 +593,7 @@ class ErrorStateFilter:
                 np.ascontiguousarray(noise.gyro_arw, dtype=np.float64),
                 np.ascontiguousarray(noise.accel_vrw, dtype=np.float64), mask, sigma)
             return sigma
-        if not np.array_equal(self._M, np.eye(NAV_SIZE, self.layout.size)):
+        if not np.array_equal(self._M, np.eye(self.layout.nav_size, self.layout.size)):
             raise FilterError('time_update: grouped updates pending (apply the last one)')
         propagate_epochs_kernel(
             self.P, rows, np.ascontiguousarray(latitude, dtype=np.float64).reshape(E),
@@ -571,7 +614,7 @@ class ErrorStateFilter:
         H : (m, n) array
         R : (m, m) array, measurement noise covariance
         """
-        if not np.array_equal(self._M, np.eye(NAV_SIZE, self.layout.size)):
+        if not np.array_equal(self._M, np.eye(self.layout.nav_size, self.layout.size)):
             raise FilterError('update: grouped time updates pending (P is not up to date)')
         r = np.asarray(residual, dtype=np.float64).reshape(-1)
         Hm = np.asarray(H, dtype=np.float64)
@@ -600,11 +643,17 @@ class ErrorStateFilter:
 
 # --------------------------------------------------------------------------- measurements
 
-def velocity_n_measurement(n_states: int) -> Array:
-    """``H`` of a horizontal velocity in ``n`` (zero velocity at mooring, or a velocity fix)."""
-    H = np.zeros((2, n_states))
+def velocity_n_measurement(n_states: int, *, vertical: bool = False) -> Array:
+    """
+    ``H`` of a velocity in ``n`` (zero velocity at mooring, or a velocity fix).
+
+    E N; with ``vertical`` (a layout with the ``dv_U`` state) E N U.
+    """
+    H = np.zeros((3 if vertical else 2, n_states))
     H[0, DV_E] = 1.0
     H[1, DV_N] = 1.0
+    if vertical:
+        H[2, DV_U] = 1.0
     return H
 
 
@@ -624,7 +673,8 @@ def position_noise(sigma_north: float, sigma_east: float, *, latitude: float,
                     (sigma_east / ((R_N + height) * math.cos(latitude)))**2])
 
 
-def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike) -> Array:
+def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike, *,
+                           vertical: bool = False) -> Array:
     """
     ``H`` of a velocity measured in the vehicle frame ``b`` (log, DVL), 3 components.
 
@@ -634,6 +684,7 @@ def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike) -> A
     ----------
     C_b_n : (..., 3, 3) array, navigation vehicle attitude
     v_n : (..., 3) array, m/s, navigation velocity
+    vertical : bool, the layout has the ``dv_U`` state (:attr:`StateLayout.vertical`)
 
     Returns
     -------
@@ -643,6 +694,15 @@ def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike) -> A
     H = np.zeros(C_n_b.shape[:-2] + (3, n_states))
     H[..., PHI] = -C_n_b @ skew(np.asarray(v_n, dtype=np.float64))
     H[..., DV] = C_n_b[..., :2]
+    if vertical:
+        H[..., DV_U] = C_n_b[..., 2]
+    return H
+
+
+def height_measurement(n_states: int) -> Array:
+    """``H`` of a height reference (residual navigated minus measured height, m)."""
+    H = np.zeros((1, n_states))
+    H[0, DH] = 1.0
     return H
 
 

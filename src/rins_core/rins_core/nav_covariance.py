@@ -22,16 +22,29 @@ errors) is mapped linearly, ``e = T x``, onto the errors of what the messages ca
 - ``/nav/fix`` (3 x 3, ENU at the fix, m^2): ``[dE, dN] = [(R_N + h) cos L dlambda,
   (R_M + h) dL]``.
 
-The height is held at the reference (DESIGN section 4), so the filter has no vertical
-state; its errors enter with the standard deviations given for the held height and the
-held vertical velocity (uncorrelated with the rest), so that no variance is zero.
+With the vertical channel held (DESIGN section 4) the filter has no vertical state; the
+height's and the vertical velocity's errors then enter with the standard deviations given
+for the held channel (uncorrelated with the rest), so that no variance is zero. With the
+vertical channel integrated (``layout.vertical``) the filter's own ``dh`` and ``dv_U``
+states give them: ``z`` of the pose and ``U`` of the fix are ``dh`` (the ``odom`` z is the
+height above the origin's), and the linear twist is ``C_n_b dv`` with the Up component, and
+the held sigmas are not used.
 """
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core.earth import OMEGA_IE, earth_rate_n, radii_of_curvature, transport_rate_n
-from rins_core.ins_filter import DLAT, DLON, DV, GYRO, PHI, StateLayout, velocity_b_measurement
+from rins_core.ins_filter import (
+    DH,
+    DLAT,
+    DLON,
+    DV,
+    GYRO,
+    PHI,
+    StateLayout,
+    velocity_b_measurement,
+)
 from rins_core.rep103 import C_BASELINK_B
 from rins_core.rotation import skew
 
@@ -90,6 +103,9 @@ def error_maps(
     T_fix = np.zeros(lead + (3, n))
     T_fix[..., 0, DLON] = (R_N + h) * np.cos(lat)
     T_fix[..., 1, DLAT] = R_M + h
+    if layout.vertical:
+        T_pose[..., 2, DH] = 1.0
+        T_fix[..., 2, DH] = 1.0
 
     # G is affine in the rate: G(w) = G(0) + sum_j w_j (G(e_j) - G(0)), so one map per
     # axis serves every output.
@@ -107,7 +123,8 @@ def error_maps(
     d_w_in[..., 0, DV.start + 1] = -1.0 / (R_M + h)
     angular = C_mb @ G - C_n_b @ d_w_in
     angular[..., PHI] += C_n_b @ skew(w_in_n)
-    T_twist = np.concatenate([C_BASELINK_B.T @ velocity_b_measurement(n, C, v),
+    T_twist = np.concatenate([C_BASELINK_B.T @ velocity_b_measurement(
+                                  n, C, v, vertical=layout.vertical),
                               C_BASELINK_B.T @ angular], axis=-2)
     return T_pose, T_twist, T_fix
 
@@ -132,7 +149,8 @@ def ros_covariances(
     w_im_m : (3,) rad/s, the IMU rate (interval mean, compensated)
     gyro_arw : (3,) rad/sqrt(s), gyro white noise the filter assumes
     dt : s, the interval the published rate is the mean of
-    height_sigma, vertical_velocity_sigma : m and m/s, of the held vertical channel
+    height_sigma, vertical_velocity_sigma : m and m/s, of the held vertical channel (not
+        used when ``layout.vertical``: the filter's states give them)
 
     Several outputs: ``P`` and the per-output arguments with the same leading axes, as
     :func:`error_maps` takes them (:func:`output_covariances`).
@@ -149,13 +167,14 @@ def ros_covariances(
                                         w_im_m=w_im_m)
     lead = T_pose.shape[:-2]
     pose = T_pose @ Pm @ _transposed(T_pose)
-    pose[..., 2, 2] += height_sigma**2
     fix = T_fix @ Pm @ _transposed(T_fix)
-    fix[..., 2, 2] += height_sigma**2
     twist = T_twist @ Pm @ _transposed(T_twist)
-    C_n_b = _transposed(np.asarray(C_b_n, dtype=np.float64).reshape(lead + (3, 3)))
-    up_bl = C_BASELINK_B.T @ C_n_b[..., :, 2:3]
-    twist[..., 0:3, 0:3] += vertical_velocity_sigma**2 * (up_bl @ _transposed(up_bl))
+    if not layout.vertical:
+        pose[..., 2, 2] += height_sigma**2
+        fix[..., 2, 2] += height_sigma**2
+        C_n_b = _transposed(np.asarray(C_b_n, dtype=np.float64).reshape(lead + (3, 3)))
+        up_bl = C_BASELINK_B.T @ C_n_b[..., :, 2:3]
+        twist[..., 0:3, 0:3] += vertical_velocity_sigma**2 * (up_bl @ _transposed(up_bl))
     C_bl_m = C_BASELINK_B.T @ np.asarray(C_m_b, dtype=np.float64).reshape(lead + (3, 3))
     white = np.asarray(gyro_arw, dtype=np.float64).reshape(3)**2 / dt
     twist[..., 3:6, 3:6] += (C_bl_m * white) @ _transposed(C_bl_m)

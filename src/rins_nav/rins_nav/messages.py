@@ -146,25 +146,26 @@ def feed_aiding_velocity(navigator: Navigator, msg: TwistWithCovarianceStamped, 
 def feed_aiding_height(navigator: Navigator, msg: PoseWithCovarianceStamped, *,
                        frame_prefix: str = '') -> int | None:
     """
-    An ``aiding/height`` message into the damped vertical channel; the sample stamp it goes to.
+    An ``aiding/height`` message into the vertical channel; the stamp it goes to.
 
     Frame ``odom``: ``z`` is the height above the ``odom`` origin (its height plus ``z`` is
-    the reference; the fixed-gain loop does not use the variance, which must still be
-    known). None when it is not used (:meth:`Navigator.add_height_reference` declines it).
+    the reference). The damped channel's fixed-gain loop does not use the variance, which
+    must still be known; the filter with the free channel weighs the measurement with it.
+    None when it is not used (:meth:`Navigator.add_height_reference` declines it).
 
     Raises
     ------
     ValueError
         For another frame, a non-finite z or a variance that is not > 0.
     """
-    stamp, frame_id, z, _ = aiding_height_values(msg)
+    stamp, frame_id, z, sigma = aiding_height_values(msg)
     if frame_id != frame(frame_prefix, ODOM):
         raise ValueError(f'height reference at {stamp} ns: frame_id {frame_id!r}: allowed: '
                          f'{frame(frame_prefix, ODOM)!r} (height above the odom origin)')
     origin = navigator.origin
     if origin is None:
         return None
-    return navigator.add_height_reference(stamp, origin[2] + z)
+    return navigator.add_height_reference(stamp, origin[2] + z, sigma)
 
 
 def _imu_data_arrays(solution: NavSolution, angular_velocity_covariance_m: ArrayLike,

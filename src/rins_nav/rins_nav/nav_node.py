@@ -107,8 +107,10 @@ class NavNode(Node):
                                      AIDING_FIX.qos)
             self.create_subscription(TwistWithCovarianceStamped, AIDING_VELOCITY.name,
                                      self._on_aiding_velocity, AIDING_VELOCITY.qos)
-        if params['vertical_channel'] == 'damped':
-            # Height references for the damped vertical channel (the plain strapdown's).
+        if params['vertical_channel'] == 'damped' or (
+                params['vertical_channel'] == 'free' and self._navigator.has_filter):
+            # Height references for the damped vertical channel (the plain strapdown's), or
+            # the filter's height measurement with the free channel.
             self.create_subscription(PoseWithCovarianceStamped, AIDING_HEIGHT.name,
                                      self._on_aiding_height, AIDING_HEIGHT.qos)
         # Back-pressure of the live system: tell the time source how far the navigation is.

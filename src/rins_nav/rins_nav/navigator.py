@@ -67,6 +67,7 @@ from rins_core.config import (
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.filter_nav import (
     AIDING_KINDS,
+    HEIGHT,
     PHASE_NAMES,
     PHASE_NAVIGATION,
     FilterNavigator,
@@ -226,9 +227,9 @@ class Navigator:
                  vertical_time_constant_s: float = DEFAULT_VERTICAL_TIME_CONSTANT_S,
                  height_reference_period_s: float = 0.0,
                  height_reference_sigma: float = 1.0) -> None:
-        if vertical_channel != 'held' and filter_settings is not None:
-            raise ConfigError(f'vertical_channel = {vertical_channel!r}: allowed: held with '
-                              'the Kalman filter')
+        if filter_settings is not None and vertical_channel != filter_settings.vertical_channel:
+            raise ConfigError(f'vertical_channel = {vertical_channel!r}: allowed: that of the '
+                              f'Kalman filter ({filter_settings.vertical_channel!r})')
         self._vertical = (str(vertical_channel), float(vertical_time_constant_s))
         self._height_period = (float(height_reference_period_s),
                                float(height_reference_sigma))
@@ -353,7 +354,7 @@ class Navigator:
 
         Parameters
         ----------
-        kind : 'position', 'velocity_n' or 'velocity_b'
+        kind : 'position', 'velocity_n', 'velocity_b' or 'height' (the free channel)
         stamp_ns : int, when it was valid; it is applied at the first filter epoch at or
             after it that is still to come
         value, sigma : as :meth:`FilterNavigator.add_measurement` (SI, ``b`` for
@@ -375,19 +376,32 @@ class Navigator:
         self.aiding_queued += 1
         return self._t0 + epoch * self._period_ns
 
-    def add_height_reference(self, stamp_ns: int, height: float) -> int | None:
+    def add_height_reference(self, stamp_ns: int, height: float,
+                             sigma: float | None = None) -> int | None:
         """
-        A height reference (m above the ellipsoid) from a topic for the damped channel.
+        A height reference (m above the ellipsoid, noise ``sigma`` m) from a topic.
 
-        It is given to the strapdown with the first sample at or after ``stamp_ns`` that is
-        still to come, and the loop compares the height with it from the sample after
-        that on (:meth:`rins_core.strapdown.Strapdown.run`).
+        For the damped channel it is given to the strapdown with the first sample at or
+        after ``stamp_ns`` that is still to come, and the loop compares the height with it
+        from the sample after that on (:meth:`rins_core.strapdown.Strapdown.run`; ``sigma``
+        unused). With the filter and the free channel it is the filter's ``height``
+        measurement at the first filter epoch at or after it still to come
+        (:meth:`add_aiding`).
 
         Returns
         -------
-        The stamp (ns) of the sample it goes with, or None when it is not used (the channel
-        is not damped, no sample rate yet, or halted).
+        The stamp (ns) of the sample or epoch it goes with, or None when it is not used
+        (neither damped nor the filter's free channel, no sample rate yet, halted, or
+        during the alignment).
         """
+        if self._settings is not None and self._settings.vertical_channel == 'free':
+            if sigma is None or not (np.isfinite(sigma) and sigma > 0.0) \
+                    or not np.isfinite(height):
+                raise ValueError(f'height reference at {stamp_ns} ns: {height!r} m, sigma '
+                                 f'{sigma!r} m: allowed: finite, sigma > 0 (the filter weighs '
+                                 'the measurement with it)')
+            self.height_references_received += 1
+            return self.add_aiding(HEIGHT, stamp_ns, [height], [float(sigma)])
         self.height_references_received += 1
         if (self._vertical[0] != 'damped' or self.halted or self._t0 is None
                 or self._period_ns is None or not isinstance(self._nav, Strapdown)):
