@@ -1,7 +1,9 @@
 """
-The damped vertical channel end to end, without ROS: batch run, live navigator, topic path.
+The integrated vertical channel end to end, without ROS: batch run, live navigator, topic
+path; the plain strapdown's damped channel and the filter's free one.
 """
 
+from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
@@ -10,8 +12,9 @@ import pytest
 import yaml
 
 from rins_bringup.run_config import RunOptions, build_run_config, effective_parameters
-from rins_core.aiding import SimulatedHeightReference
+from rins_core.aiding import SimulatedAiding, SimulatedHeightReference
 from rins_core.batch import BatchRun, OutputChunk, RunConfig
+from rins_core.ins_filter import DH
 from rins_core.params import ConfigError
 from rins_nav.navigator import Navigator, NavSolution, navigator_from_params
 
@@ -41,8 +44,13 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[RunConfig, tuple[Outp
 
 
 def navigate(config: RunConfig, chunks: tuple[OutputChunk, ...], nav_params: dict[str, object],
-             topic: SimulatedHeightReference | None = None) -> tuple[Navigator, NavSolution]:
-    """The batch run's inputs through the live navigator; ``topic`` feeds references."""
+             topic: SimulatedHeightReference | None = None,
+             feed: Callable[[Navigator, int], None] | None = None,
+             ) -> tuple[Navigator, NavSolution]:
+    """
+    The batch run's inputs through the live navigator; ``topic`` feeds references, ``feed``
+    is called with the navigator and ``k`` before each sample.
+    """
     params = effective_parameters(None, RunOptions())['nav_node']
     params.update(nav_params, measurement_seed=config.seed)
     nav = navigator_from_params(params)
@@ -58,6 +66,8 @@ def navigate(config: RunConfig, chunks: tuple[OutputChunk, ...], nav_params: dic
                 # The reference of sample k arrives before its IMU sample (stamped t_k).
                 value = float(topic.references(k - 1, k)[0])
                 assert nav.add_height_reference(k * PERIOD_NS, value) == k * PERIOD_NS
+            if feed is not None:
+                feed(nav, k)
             if k in imu:
                 j = imu[k]
                 nav.add_imu(k * PERIOD_NS, out.imu_dtheta_m[j] * config.rate_hz,
@@ -137,3 +147,64 @@ def test_configuration_errors(tmp_path: Path) -> None:
     # The held default still runs with the filter.
     assert build_run_config(None, RunOptions(hours=0.01, start='align', align_minutes=3.0)
                             ).vertical_channel == 'held'
+
+
+FREE = {'vertical_channel': 'free', 'aiding_height_period_s': 10.0,
+        'aiding_height_sigma_m': 0.5}
+ALIGN = {'start': 'align', 'align_duration_s': 180.0}
+
+
+@cache
+def filter_batch(tmp: str) -> tuple[RunConfig, tuple[OutputChunk, ...]]:
+    """A 3 min alignment and 2 min of navigation, the filter's free channel: inputs kept."""
+    config = build_run_config(_params_file(Path(tmp), FREE),
+                              RunOptions(hours=120.0 / 3600.0, seed=4, start='align',
+                                         align_minutes=3.0))
+    run = BatchRun(config, keep_imu=True)
+    return run.config, tuple(run.chunks(7000))
+
+
+@pytest.fixture(scope='module')
+def filter_run(tmp_path_factory: pytest.TempPathFactory
+               ) -> tuple[RunConfig, tuple[OutputChunk, ...]]:
+    return filter_batch(str(tmp_path_factory.mktemp('filter_vertical')))
+
+
+def test_filter_free_channel_live_equals_batch_and_topic_equals_configured(filter_run) -> None:
+    config, chunks = filter_run
+    assert config.nav_filter is not None and config.nav_filter.layout().vertical
+    height = np.concatenate([c.nav_height for c in chunks])
+    error = height - np.concatenate([c.true_height for c in chunks])
+    # Aligned at the known mooring height (1 m) and held by 0.5 m fixes every 10 s: the
+    # filter's height sigma, taken from the outputs' covariance (the fix's variance).
+    P = np.concatenate([c.nav_P[c.nav_P_index] for c in chunks])
+    sigma_h = np.sqrt(P[:, DH, DH])
+    assert np.all(np.abs(error) <= 4.0 * sigma_h) and np.max(sigma_h) < 1.0
+    assert np.std(height) > 0.01  # integrated, not the held height
+    _, live = navigate(config, chunks, {**FREE, **ALIGN})
+    np.testing.assert_array_equal(live.sample, np.concatenate([c.sample for c in chunks]))
+    # The batch's increments are rate * dt of the live ones (1 ulp): the filter's heading is
+    # the ill-conditioned part (1e-10 rad, test_navigator_filter); the height follows
+    # (measured 4e-11 m, the covariance 7e-12 relative); a fix at another epoch or a lost
+    # dv_U feedback would move it by centimetres.
+    np.testing.assert_allclose(live.height, height, rtol=0.0, atol=1e-9)
+    # At the fix epochs both carry the covariance kept after the update (elsewhere the
+    # batch's is that of the last kept epoch, the live one's that of the last epoch).
+    at_fix = (live.sample > 18000) & (live.sample % 1000 == 0)
+    assert np.count_nonzero(at_fix) == 12
+    np.testing.assert_allclose(live.fix_covariance[at_fix, 2, 2], P[at_fix, DH, DH],
+                               rtol=1e-9)
+    # The same height fixes through the topic path (aiding/height with its variance).
+    source = SimulatedAiding(config.scenario, config.nav_filter, config.rate_hz, config.seed)
+    fixes = {}
+
+    def topic(nav: Navigator, k: int) -> None:
+        if k > 18000 and k % 1000 == 0:
+            value = float(source('height', k)[0])
+            fixes[k] = value
+            assert nav.add_height_reference(k * PERIOD_NS, value, 0.5) == k * PERIOD_NS
+
+    nav, from_topic = navigate(config, chunks, {**FREE, **ALIGN, 'aiding_height_period_s': 0.0},
+                               feed=topic)
+    assert len(fixes) == 12 and nav.height_references_received == 12
+    np.testing.assert_allclose(from_topic.height, live.height, rtol=0.0, atol=1e-9)

@@ -144,11 +144,11 @@ nav_node:
     calibrated_accel_installation_arcsec: [0.0]
     # rate of /nav/odometry, /nav/fix and of recorded error figures (decimation of the IMU rate) [Hz]; default 1.0
     output_rate_hz: 1.0
-    # the vertical channel: held at the initial height with v_U = 0 (as the paper does), free (integrated with gravity of latitude and height: unstable, time constant about 570 s) or damped (integrated, with a third-order loop driven by the height reference); the plain strapdown only (start: truth, filter_enabled false); one of: held, free, damped; default 'held'
+    # the vertical channel: held at the initial height with v_U = 0 (as the paper does), free (integrated with gravity of latitude and height: unstable, time constant about 570 s) or damped (integrated, with a third-order loop driven by the height reference; the plain strapdown only). With the Kalman filter (start: align or filter_enabled) held or free: free gives the filter vertical velocity and height error states, damped by the zero-velocity and mooring-height measurements of the alignment and by the height reference; one of: held, free, damped; default 'held'
     vertical_channel: 'held'
     # time constant of the damped vertical loop: its three poles at -1/tau [s]; default 100.0
     vertical_time_constant_s: 100.0
-    # period of the height reference that drives the damped vertical channel (a batch run simulates it: true height plus white noise from the seed; the live nav node takes aiding/height); 0: none [s]; default 0.0
+    # period of the height reference that drives the damped vertical channel, or, with the filter and the free channel, of the filter's height measurement (a batch run simulates it: true height plus white noise from the seed; the live nav node takes aiding/height); 0: none [s]; default 0.0
     aiding_height_period_s: 0.0
     # noise of the height reference [m]; default 1.0
     aiding_height_sigma_m: 1.0
