@@ -5,6 +5,7 @@ path; the plain strapdown's damped channel and the filter's free one.
 
 from collections.abc import Callable
 from functools import cache
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -208,3 +209,32 @@ def test_filter_free_channel_live_equals_batch_and_topic_equals_configured(filte
                                feed=topic)
     assert len(fixes) == 12 and nav.height_references_received == 12
     np.testing.assert_allclose(from_topic.height, live.height, rtol=0.0, atol=1e-9)
+
+
+def _study():
+    """scripts/filter_vertical_study.py, whose per-seed run the test shares."""
+    path = Path(__file__).parents[2] / 'scripts' / 'filter_vertical_study.py'
+    spec = importlib.util.spec_from_file_location('filter_vertical_study', path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_filter_vertical_states_are_consistent_over_seeds() -> None:
+    # The study's Monte Carlo, small: 8 seeds, a 5 min alignment and 20 min with 1 m height
+    # fixes every 10 s (zha16, Table 4 errors). The NEES of (dv_U, dh) at the fix epochs,
+    # averaged per seed, is 2 for a consistent filter; over 30 seeds of this run it measured
+    # 2.01 with a standard deviation of 0.67 per seed (its errors are correlated over
+    # minutes), so the mean of 8 seeds lies within 2 +- 4 x 0.67 / sqrt(8) = 2 +- 0.95
+    # (measured 1.92). A height or v_U sigma 1.25 times too small (NEES 3.1) or 1.4 times
+    # too large (NEES 1.0) fails.
+    study = _study()
+    per_seed = []
+    for seed in range(1, 9):
+        r = study.run_seed(seed, hours=20.0 / 60.0, align_minutes=5.0, period=10.0,
+                           sigma=1.0, mount='traditional')
+        assert len(r['nees']) == 120
+        per_seed.append(float(np.mean(r['nees'])))
+    mean = float(np.mean(per_seed))
+    assert 2.0 - 0.95 < mean < 2.0 + 0.95, per_seed
