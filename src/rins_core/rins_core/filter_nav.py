@@ -13,7 +13,14 @@ IMU from power-on (``t_k = k / rate_hz``; the turntable turns and the ship sways
    velocity and the known position), the update and the feedback.
 3. Navigation, ``t > T_a``: the strapdown goes on from the aligned state and the filter's
    covariance keeps propagating (pure inertial); configured aiding measurements (position
-   fix, velocity in ``n``, velocity in ``b``) are applied at their own periods.
+   fix, velocity in ``n``, velocity in ``b``, height with the free vertical channel) are
+   applied at their own periods.
+
+The vertical channel (:class:`FilterSettings` ``vertical_channel``): held by default (the
+7 navigation states); ``'free'`` integrates it in the strapdown and gives the filter the
+``dv_U`` and ``dh`` states (:data:`~rins_core.ins_filter.DV_U`,
+:data:`~rins_core.ins_filter.DH`): the mooring's zero velocity then has the Up component and
+its known position the height, and a ``height`` aiding measures ``dh``.
 
 Navigation outputs are produced from ``T_a`` on (the state at ``T_a`` itself, after the last
 alignment update, is the first), so error figures cover the navigation phase; the
@@ -27,7 +34,8 @@ used) starts from ``P0`` with zero navigation-error variance.
 Feedback (closed loop), after every measurement update: the estimated attitude, velocity
 and position errors are removed from the strapdown's state
 (:meth:`~rins_core.strapdown.Strapdown.correct`: ``C_m_n <- exp([phi x]) C_m_n``,
-``v <- v - dv``, ``L <- L - dL``, ``lambda <- lambda - dlambda``), and the estimated sensor
+``v <- v - dv``, ``L <- L - dL``, ``lambda <- lambda - dlambda``; with the free vertical
+channel also ``v_U <- v_U - dv_U``, ``h <- h - dh``), and the estimated sensor
 errors are added to the strapdown's known-error compensation
 (:meth:`~rins_core.strapdown.Strapdown.set_calibration`: with the compensated increment
 ``inv(M) (measured - b dt) = (I + E) true + e``, the new known errors are ``M <- M (I + E)``,
