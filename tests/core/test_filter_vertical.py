@@ -4,7 +4,7 @@ The error-state filter with the vertical channel integrated: its dv_U and dh sta
 Layout, the Up rows of the error dynamics against the free strapdown itself, the height
 measurement's update against the Kalman closed form, the free channel held by height
 references over hours (where the plain free channel runs away as cosh), the covariances of
-the outputs, and the settings' checks.
+the outputs, the settings' checks and the simulated measurements.
 """
 
 import math
@@ -15,6 +15,7 @@ import pytest
 
 from rins_core import earth, rotation
 from rins_core._filter_kernels import gravity_latitude_derivative
+from rins_core.aiding import AIDING_STREAMS, SimulatedAiding
 from rins_core.filter_nav import HEIGHT, Aiding, FilterNavigator, FilterSettings
 from rins_core.ins_filter import (
     ACCEL,
@@ -43,6 +44,7 @@ from rins_core.ins_filter import (
 from rins_core.nav_covariance import ros_covariances
 from rins_core.rep103 import C_BASELINK_B
 from rins_core.strapdown import NavState, Strapdown
+from rins_core.trajectory import Scenario
 from rins_core.units import DEG, DEG_PER_H, DEG_PER_SQRT_H, HOUR, MICRO_G
 
 LAT0 = 30.58 * DEG
@@ -308,3 +310,22 @@ def test_settings_checks_name_the_parameter():
                           calibration=None, aiding_source=_height_source(1.0))
     with pytest.raises(FilterError, match="measurement 'height': allowed only"):
         nav.add_measurement(HEIGHT, 100000, [0.0], [1.0])
+
+
+def test_simulated_aiding_of_the_vertical_channel():
+    # The free channel's mooring measurements have the Up velocity and the height; the
+    # height reference draws from its own stream (spawn key 107), the truth plus noise.
+    scenario = Scenario()
+    lat, lon, h = (float(x) for x in scenario.position(0.0))
+    free = SimulatedAiding(scenario, _settings(), RATE_HZ, 7)
+    held = SimulatedAiding(scenario, _settings(vertical_channel='held', aiding=()), RATE_HZ, 7)
+    assert free('zero_velocity', 100).shape == (3,)
+    assert held('zero_velocity', 100).shape == (2,)
+    mooring = free('mooring_position', 100)
+    assert mooring.shape == (3,) and abs(mooring[2] - h) < 6.0  # 6 sigma of 1 m
+    assert held('mooring_position', 100).shape == (2,)
+    rng = np.random.default_rng(np.random.SeedSequence(7, spawn_key=(AIDING_STREAMS[HEIGHT],)))
+    expected = h + rng.standard_normal(2)  # sigma 1 m
+    assert_allclose([free(HEIGHT, 1000)[0], free(HEIGHT, 2000)[0]], expected, rtol=0.0,
+                    atol=1e-12)
+    assert len(set(AIDING_STREAMS.values())) == len(AIDING_STREAMS)
