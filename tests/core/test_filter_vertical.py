@@ -38,6 +38,7 @@ from rins_core.ins_filter import (
     discretise,
     error_dynamics,
     height_measurement,
+    interval_sums,
     process_noise,
     vertical_velocity_block,
 )
@@ -329,3 +330,45 @@ def test_simulated_aiding_of_the_vertical_channel():
     assert_allclose([free(HEIGHT, 1000)[0], free(HEIGHT, 2000)[0]], expected, rtol=0.0,
                     atol=1e-12)
     assert len(set(AIDING_STREAMS.values())) == len(AIDING_STREAMS)
+
+
+def test_compiled_time_updates_equal_the_dense_recursion():
+    # The structured kernels (navigation rows 9 instead of 7) against P <- Phi P Phi^T + Q_d
+    # with the dense A of error_dynamics, epoch by epoch and grouped; turning, tilted sums
+    # so that every Up-row term is non-zero.
+    layout = StateLayout([bias_block(GYRO, 1e-8), bias_block(ACCEL, 1e-4)], vertical=True)
+    rng = np.random.default_rng(13)
+    E = 23
+    rows = []
+    for _ in range(E):
+        q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((101, 3)) * 1e-3, axis=0)
+                                      + rng.standard_normal(3))
+        dv = rng.standard_normal((100, 3)) * 1e-3 + [0.0, 0.0, G0 * DT]
+        rows.append(interval_sums(q, rng.standard_normal((100, 3)) * 1e-3, dv, DT).flat())
+    rows = np.array(rows)
+    lat = np.full(E, 0.53)
+    v = rng.standard_normal((E, 2))
+    noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]),
+                         accel_vrw=np.array([1e-5, 2e-5, 3e-5]))
+    B = rng.standard_normal((layout.size, layout.size))
+    P0 = (B @ B.T + np.eye(layout.size)) * 1e-8
+    dense = P0.copy()
+    for e in range(E):
+        sums = IntervalSums.from_flat(rows[e], 1.0)
+        A = error_dynamics(layout, sums, latitude=float(lat[e]), height=5.0, v_n=v[e])
+        Phi, Qd = discretise(A, process_noise(layout, sums, noise), 1.0)
+        dense = Phi @ dense @ Phi.T + Qd
+    each = ErrorStateFilter(layout, P0)
+    each.time_update(rows, duration=1.0, latitude=lat, v_e=v[:, 0], v_north=v[:, 1],
+                     height=5.0, noise=noise)
+    grouped = ErrorStateFilter(layout, P0)
+    apply = np.zeros(E, dtype=bool)
+    apply[[6, 7, 22]] = True
+    grouped.time_update(rows, duration=1.0, latitude=lat, v_e=v[:, 0], v_north=v[:, 1],
+                        height=5.0, noise=noise, apply=apply)
+    # Round-off of 23 steps of O(n) sums in another order.
+    scale = float(np.max(np.abs(dense)))
+    assert_allclose(each.P, dense, rtol=0.0, atol=1e-12 * scale)
+    assert_allclose(grouped.P, dense, rtol=0.0, atol=1e-12 * scale)
+    # The vertical pair moved: not a test of untouched entries.
+    assert abs(dense[DH, DH] - P0[DH, DH]) > 1e-3 * P0[DH, DH]
