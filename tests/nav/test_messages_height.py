@@ -3,6 +3,7 @@
 from geometry_msgs.msg import PoseWithCovarianceStamped
 import pytest
 
+from rins_core.filter_nav import FilterSettings
 from rins_core.trajectory import default_scenario
 from rins_core.turntable import mounting_matrix
 from rins_nav.messages import feed_aiding_height
@@ -54,3 +55,27 @@ def test_height_reference_goes_to_the_next_sample_still_to_come() -> None:
 def test_bad_height_messages_are_refused(msg: PoseWithCovarianceStamped, text: str) -> None:
     with pytest.raises(ValueError, match=text):
         feed_aiding_height(_navigator('damped'), msg)
+
+
+def test_height_message_is_a_filter_measurement_with_the_free_channel() -> None:
+    # With the filter and the free channel the reference is the filter's height measurement,
+    # at the first filter epoch (1 Hz: every 100 samples) at or after its stamp, weighed
+    # with the message's variance (sigma 0.5 m here).
+    settings = FilterSettings(start='truth', vertical_channel='free')
+    nav = Navigator(scenario=default_scenario(), C_m_p=mounting_matrix('traditional'),
+                    calibration=None, output_rate_hz=10.0, vertical_channel='free',
+                    filter_settings=settings)
+    for k in range(3):
+        nav.add_joint_state(k * P, 0.0, 0.0, 0.0, 0.0)
+        if k:
+            nav.add_imu(k * P, [0.0, 0.0, 7.29e-5], [0.0, 0.0, 9.79])
+    nav.step()
+    assert feed_aiding_height(nav, _message(4 * P + 3, 2.0, 0.25)) == 100 * P
+    assert nav.aiding_queued == 1 and nav.height_references_received == 1
+    queued = nav._filter._external  # type: ignore[union-attr]
+    assert queued[0][1] == 'height' and queued[0][3].tolist() == [0.5]
+    # The held channel with the filter has no height state: not used.
+    held = Navigator(scenario=default_scenario(), C_m_p=mounting_matrix('traditional'),
+                     calibration=None, output_rate_hz=10.0,
+                     filter_settings=FilterSettings(start='truth'))
+    assert held.add_height_reference(4 * P, 2.0, 0.5) is None
