@@ -16,9 +16,12 @@ from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core import batch
 from rins_core.batch import BatchRun
 from rins_core.calibration import (
+    CALIBRATION_SCHEME,
     INSTALLATION_PAIRS,
+    MAX_TURN_PER_INTERVAL,
     TERMS,
     calibration_config,
+    calibration_filter_rate,
     calibration_parameters,
     run_calibration,
     term_state_columns,
@@ -31,6 +34,7 @@ from rins_core.ins_filter import (
     ACCEL,
     NAV_SIZE,
     VERTICAL_VELOCITY,
+    FilterError,
     StateLayout,
     bias_block,
     interval_sums,
@@ -40,6 +44,7 @@ from rins_core.ins_filter import (
     vertical_velocity_rows,
 )
 from rins_core.rotation import dcm_from_euler, quat_from_dcm
+from rins_core.schedule import builtin_scheme
 from rins_core.strapdown import Calibration, error_matrix
 from rins_core.units import ARCSEC, DEG, PPM
 
@@ -194,6 +199,63 @@ def test_calibration_without_any_error_or_noise_estimates_nothing(mount, monkeyp
     result = run_calibration(config, 0.5)
     for key, r in result.terms.items():
         assert np.all(np.abs(r.estimate) < 2e-3 * r.sigma), (key, r.estimate / r.sigma)
+
+
+def _noise_free_at_rate(mount, filter_rate_hz):
+    # Drawn errors, no noise, exact measurements (the caller patches the aiding), the IMU at
+    # 50 Hz, 0.25 h of calib90; every measurement sigma times sqrt(rate / 1 Hz), so the
+    # measurements carry the same information per second at every rate and only the
+    # interval's discretisation differs.
+    config = build_run_config(None, RunOptions(
+        mount=mount, errors='bias,scale_factor,installation', error_draw='gaussian', seed=1,
+        start='align', scheme='calib90', hours=1.0 / 3600.0, rate_hz=50.0))
+    f = config.nav_filter
+    k = np.sqrt(filter_rate_hz)
+    config = dataclasses.replace(config, nav_filter=dataclasses.replace(
+        f, filter_rate_hz=filter_rate_hz, zero_velocity_sigma=f.zero_velocity_sigma * k,
+        mooring_position_sigma=f.mooring_position_sigma * k,
+        vertical_velocity_sigma=f.vertical_velocity_sigma * k))
+    result = run_calibration(config, 0.25)
+    keep = np.isfinite(result.state_error)
+    return result.state_error[keep], np.sqrt(np.diag(result.covariance))[keep]
+
+
+@pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
+def test_calibration_filter_rate_leaves_no_discretisation_error(mount, monkeypatch):
+    # The rate calibration_filter_rate chooses for calib90 (2 Hz, 45 deg per interval)
+    # against 10 Hz (9 deg): every sensor-error estimate within 0.008 of its sigma. The
+    # change is second order in the turn per interval; measured 0.0036 and 0.0043 sigma at
+    # 2 Hz, 0.0118 and 0.0184 at 1 Hz (90 deg, traditional and body-diagonal): the bound
+    # fails the coarse setting.
+    monkeypatch.setattr(batch, 'SimulatedAiding', _ExactMooring)
+    config = build_run_config(None, RunOptions(start='align', scheme='calib90', rate_hz=50.0,
+                                               hours=1.0 / 3600.0))
+    chosen = calibration_config(config, 0.25).nav_filter.filter_rate_hz
+    assert chosen == 2.0
+    error, _ = _noise_free_at_rate(mount, chosen)
+    reference, sigma = _noise_free_at_rate(mount, 10.0)
+    change = np.abs(error - reference) / sigma
+    assert change.max() < 0.008, change
+
+
+def test_calibration_filter_rate_bounds_the_turn_per_interval():
+    fast, slow = builtin_scheme('calib90'), builtin_scheme('calib6')
+    assert CALIBRATION_SCHEME == 'calib90'
+    # 90 deg/s needs 2 Hz for 45 deg per interval; 18 deg/s keeps the configured 1 Hz.
+    assert calibration_filter_rate(fast, 100.0, 1.0) == 2.0
+    assert calibration_filter_rate(slow, 100.0, 1.0) == 1.0
+    assert calibration_filter_rate(fast, 100.0, 10.0) == 10.0
+    assert calibration_filter_rate(fast, 25.0, 1.0) == 5.0  # 2 Hz is 12.5 samples
+    for scheme, rate in ((fast, 100.0), (slow, 100.0), (fast, 25.0)):
+        f = calibration_filter_rate(scheme, rate, 1.0)
+        assert max(m.peak_rate for m in scheme.moves) / f <= MAX_TURN_PER_INTERVAL * (1 + 1e-9)
+    # Too slow an IMU, and one that no rate of 2 Hz or more divides into whole samples.
+    for rate in (1.0, 33.0):
+        with pytest.raises(FilterError, match='filter rate of at least 2 Hz'):
+            calibration_filter_rate(fast, rate, 1.0)
+    config = calibration_config(build_run_config(None, RunOptions(
+        seed=1, start='align', hours=1.0 / 3600.0, scheme=CALIBRATION_SCHEME)), 0.1)
+    assert config.nav_filter.filter_rate_hz == 2.0
 
 
 def test_calibration_parameters_are_the_calibration_in_param_units():

@@ -2,10 +2,11 @@
 ``rins calibrate``: system-level self-calibration of the IMU on its turntable (issue 15).
 
 One run (the default): a calibration of ``--hours`` (2) from power-on on the calibration
-scheme (``calib6`` unless ``--scheme``), on the swaying moored ship of the params file (or
-``--static`` for a still base), with the Kalman filter of :mod:`rins_core.calibration`. It
-prints per term the estimate, the filter's 1-sigma and (a simulation) the true value and the
-error, and writes into ``--out``:
+scheme (``calib90`` unless ``--scheme``; the filter at the rate the scheme needs,
+:func:`rins_core.calibration.calibration_filter_rate`), on the swaying moored ship of the
+params file (or ``--static`` for a still base), with the Kalman filter of
+:mod:`rins_core.calibration`. It prints per term the estimate, the filter's 1-sigma and (a
+simulation) the true value and the error, and writes into ``--out``:
 
 - ``calibration.yaml``: the nav node's ``calibrated_*`` parameters, a params file for
   ``--config`` of ``rins simulate`` (with the same ``--seed`` and ``--error-draw``, so the
@@ -190,6 +191,7 @@ def summary(result: CalibrationResult, config: RunConfig, hours: float) -> dict[
             'error': None if r.error is None else r.error.tolist()}
     return {'scheme': config.turntable.scheme.name, 'mount': config.mount,
             'seed': config.seed, 'error_draw': config.error_draw, 'hours': hours,
+            'filter_rate_hz': result.filter_rate_hz,
             'filter_states': list(result.track.labels), 'terms': terms}
 
 

@@ -3,8 +3,9 @@ System-level self-calibration on the turntable: the Kalman filter over a calibra
 
 The calibration is the navigator's fine alignment made long (``hours`` from power-on) on a
 scheme of many one-way turns about the vertical and about the horizontal inner axis
-(``calib6``, :data:`CALIBRATION_SCHEME`; docs/design.md 9.2 for what it can and cannot
-see), with the full sensor-error state (biases, scale
+(``calib90``, :data:`CALIBRATION_SCHEME`; docs/design.md 9.2 for what it can and cannot
+see) with the filter at a rate the scheme's gimbal rate needs
+(:func:`calibration_filter_rate`), with the full sensor-error state (biases, scale
 factors, the six gyro installation angles, the three symmetric accelerometer ones) and,
 beside the zero horizontal velocity and the known position, the vertical velocity measured
 against zero (:attr:`~rins_core.filter_nav.FilterSettings.vertical_measurement`): the held
@@ -37,13 +38,26 @@ from rins_core.filter_nav import FilterSettings
 from rins_core.filter_track import FilterTrack, concatenate_tracks
 from rins_core.imu_model import ImuErrorModel
 from rins_core.ins_filter import ACCEL, GYRO, NAV_SIZE, FilterError, StateLayout
+from rins_core.schedule import Scheme
 from rins_core.strapdown import Calibration
-from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G, PPM
+from rins_core.units import ARCSEC, DEG, DEG_PER_H, MICRO_G, PPM
 
 Array = NDArray[np.float64]
 
-CALIBRATION_SCHEME = 'calib6'
+CALIBRATION_SCHEME = 'calib90'
 """The built-in scheme of a calibration (:data:`rins_core.schedule.BUILTIN_SCHEMES`)."""
+
+MAX_TURN_PER_INTERVAL = 45.0 * DEG
+"""Largest gimbal turn in one filter interval of a calibration (rad). The transition weights
+a gyro error's effect on the velocity inside an interval as if the IMU stood at the
+interval's mean attitude (about a sixth of the turn per interval off, 22 % at 90 deg); over
+whole turns that averages out to second order: noise-free calibrations on ``calib90`` with the
+same measurement information per second move no estimate by more than 0.027 sigma at 90 deg
+per interval, 0.0055 sigma at 45 deg, 0.0008 at 18 deg, against 10 Hz (docs/design.md 9.2)."""
+
+FILTER_RATES_HZ = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
+"""The filter rates a calibration chooses from (each a whole number of the usual IMU
+rates' samples per interval)."""
 
 DEFAULT_HOURS = 2.0
 """Calibration time from power-on (h)."""
@@ -124,12 +138,48 @@ def calibration_settings(settings: FilterSettings, hours: float) -> FilterSettin
                    aiding=())
 
 
+def calibration_filter_rate(scheme: Scheme, rate_hz: float, configured_hz: float) -> float:
+    """
+    The filter rate of a calibration on ``scheme``.
+
+    At most :data:`MAX_TURN_PER_INTERVAL` of gimbal turn per filter interval:
+    ``configured_hz`` (the params file's ``filter_rate_hz``) is kept when it is fast enough;
+    otherwise the slowest of :data:`FILTER_RATES_HZ` that is, and that divides ``rate_hz``
+    (the IMU rate) into whole samples.
+
+    Raises
+    ------
+    FilterError
+        When no rate of :data:`FILTER_RATES_HZ` up to ``rate_hz`` is fast enough.
+    """
+    fastest = max(m.peak_rate for m in scheme.moves)
+    # A rounding allowance: 90 deg/s at 5 Hz is exactly the bound.
+    bound = MAX_TURN_PER_INTERVAL * (1.0 + 1e-9)
+    if fastest / configured_hz <= bound:
+        return configured_hz
+    for f in FILTER_RATES_HZ:
+        samples = rate_hz / f
+        if f <= rate_hz and fastest / f <= bound and abs(samples - round(samples)) < 1e-9:
+            return f
+    raise FilterError(
+        f'scheme {scheme.name!r}: gimbal rate {fastest / DEG:g} deg/s needs a filter rate of '
+        f'at least {fastest / MAX_TURN_PER_INTERVAL:g} Hz ({MAX_TURN_PER_INTERVAL / DEG:g} deg '
+        f'per interval); allowed: one of {FILTER_RATES_HZ} Hz that divides the IMU rate '
+        f'({rate_hz:g} Hz)')
+
+
 def calibration_config(config: RunConfig, hours: float) -> RunConfig:
-    """``config`` made a calibration run of ``hours`` (the scheme is ``config``'s)."""
+    """
+    ``config`` made a calibration run of ``hours`` (the scheme is ``config``'s).
+
+    The filter runs at :func:`calibration_filter_rate`.
+    """
     if config.nav_filter is None:
         raise FilterError('a calibration needs the filter settings (nav_filter); got None')
-    return replace(config, nav_filter=calibration_settings(config.nav_filter, hours),
-                   duration_s=0.0)
+    settings = calibration_settings(config.nav_filter, hours)
+    rate = calibration_filter_rate(config.turntable.scheme, config.rate_hz,
+                                   settings.filter_rate_hz)
+    return replace(config, nav_filter=replace(settings, filter_rate_hz=rate), duration_s=0.0)
 
 
 def term_values(calibration: Calibration, term: TermSpec) -> Array:
@@ -239,6 +289,8 @@ class CalibrationResult:
     state_error : (n,) array, the estimation error of each sensor-error state (SI: estimate
         minus truth of the term value it is), NaN for the others (navigation, vertical
         velocity); with ``covariance`` the NEES of the calibration
+    filter_rate_hz : float, the filter rate the calibration ran at
+        (:func:`calibration_filter_rate`)
     """
 
     calibration: Calibration
@@ -247,6 +299,7 @@ class CalibrationResult:
     sigma_history: dict[str, Array]
     covariance: Array
     state_error: Array
+    filter_rate_hz: float
 
 
 def run_calibration(config: RunConfig, hours: float = DEFAULT_HOURS, *,
@@ -286,10 +339,11 @@ def run_calibration(config: RunConfig, hours: float = DEFAULT_HOURS, *,
             if index >= NAV_SIZE:
                 state_error[index] = value * t.unit
     kalman = navigator.kalman
-    assert kalman is not None
+    assert kalman is not None and cfg.nav_filter is not None
     return CalibrationResult(calibration=calibration, terms=terms, track=track,
                              sigma_history=history, covariance=kalman.P.copy(),
-                             state_error=state_error)
+                             state_error=state_error,
+                             filter_rate_hz=cfg.nav_filter.filter_rate_hz)
 
 
 def calibration_parameters(calibration: Calibration) -> dict[str, list[float]]:

@@ -224,23 +224,32 @@ def _zha16_moves() -> list[dict[str, Any]]:
     return [{'gimbal': g, 'angle_deg': a} for g, a in first_half + second_half]
 
 
-def _calib6_moves() -> list[dict[str, Any]]:
-    # Fifteen turns of the outer gimbal about the vertical one way and fifteen back, then the
-    # inner gimbal on by three turns and an eighth (the vertical through the IMU in 45 deg
-    # steps), and the same with the inner gimbal back by three turns less an eighth:
-    # docs/design.md 9.1.
+def _calib6_moves(outer_deg: float = 5400.0) -> list[dict[str, Any]]:
+    # Fifteen turns (outer_deg) of the outer gimbal about the vertical one way and as many
+    # back, then the inner gimbal on by three turns and an eighth (the vertical through the
+    # IMU in 45 deg steps), and the same with the inner gimbal back by three turns less an
+    # eighth: docs/design.md 9.2.
     def stage(inner_deg: float) -> list[dict[str, Any]]:
-        return [{'gimbal': 'outer', 'angle_deg': 5400.0},
-                {'gimbal': 'outer', 'angle_deg': -5400.0},
+        return [{'gimbal': 'outer', 'angle_deg': outer_deg},
+                {'gimbal': 'outer', 'angle_deg': -outer_deg},
                 {'gimbal': 'inner', 'angle_deg': inner_deg}]
 
     return stage(1125.0) + stage(-1035.0)
 
 
 BUILTIN_SCHEMES: dict[str, dict[str, Any]] = {
+    'calib90': {
+        'name': 'calib90',
+        'description': 'Calibration scheme of rins calibrate (the default): calib6 five '
+                       'times as fast, 75 outer turns about the vertical one way and 75 back, '
+                       'the inner gimbal on by 1125 deg; the same with the inner gimbal back '
+                       'by 1035 deg; 90 deg/s, 30 s rests, 1404 s cycle.',
+        'defaults': {'rate_deg_per_s': 90.0, 'rest_s': 30.0},
+        'moves': _calib6_moves(27000.0),
+    },
     'calib6': {
         'name': 'calib6',
-        'description': 'Calibration scheme of rins calibrate: 15 outer turns about the '
+        'description': 'The first calibration scheme of rins calibrate: 15 outer turns about the '
                        'vertical one way and 15 back, the inner gimbal on by 1125 deg; the '
                        'same with the inner gimbal back by 1035 deg; 18 deg/s, 30 s rests, '
                        '1500 s cycle.',
