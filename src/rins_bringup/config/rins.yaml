@@ -52,7 +52,7 @@
 
 turntable_node:
   ros__parameters:
-    # rotation scheme: a built-in name (zha16, zha8, single_axis_continuous, single_axis_4pos, calib6) or a path to a scheme YAML file; default 'zha16'
+    # rotation scheme: a built-in name (zha16, zha8, single_axis_continuous, single_axis_4pos, calib90, calib6) or a path to a scheme YAML file; default 'zha16'
     scheme: 'zha16'
     # IMU sample rate, equal to the joint-state rate; its period must be a whole number of nanoseconds so that stamps are exact [Hz]; default 100.0
     rate_hz: 100.0

@@ -49,8 +49,8 @@ SAMPLE_RATE = ParamSpec(
 
 TURNTABLE_PARAMS: tuple[ParamSpec, ...] = (
     ParamSpec('scheme', 'zha16', 'rotation scheme: a built-in name (zha16, zha8, '
-              'single_axis_continuous, single_axis_4pos, calib6) or a path to a scheme YAML '
-              'file'),
+              'single_axis_continuous, single_axis_4pos, calib90, calib6) or a path to a '
+              'scheme YAML file'),
     SAMPLE_RATE,
     ParamSpec('axis_nonorthogonality_arcsec', 0.0,
               'tilt of the inner gimbal axis out of the plane perpendicular to the outer axis',
