@@ -103,7 +103,7 @@ def noise_free(mount: str, scheme: str, hours: float, rate: float, seed: int,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
-    parser.add_argument('--scheme', default=cal.CALIBRATION_SCHEME)
+    parser.add_argument('--scheme', default='calib90')
     parser.add_argument('--hours', type=float, default=1.0)
     parser.add_argument('--rates', default='1,2,5,10')
     parser.add_argument('--seed', type=int, default=1)

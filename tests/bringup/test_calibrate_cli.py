@@ -30,8 +30,8 @@ def test_calibrate_writes_the_calibration_file_summary_and_plot(tmp_path, capsys
         assert term.key in printed
     summary = json.loads((out / 'summary.json').read_text())
     assert summary == json.loads(summary_path.read_text())
-    assert summary['scheme'] == 'calib90' and summary['error_draw'] == 'gaussian'
-    assert summary['filter_rate_hz'] == 2.0
+    assert summary['scheme'] == 'calib6' and summary['error_draw'] == 'gaussian'
+    assert summary['filter_rate_hz'] == 1.0
     assert set(summary['terms']) == {t.key for t in TERMS}
     for term in TERMS:
         entry = summary['terms'][term.key]

@@ -16,7 +16,6 @@ from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core import batch
 from rins_core.batch import BatchRun
 from rins_core.calibration import (
-    CALIBRATION_SCHEME,
     INSTALLATION_PAIRS,
     MAX_TURN_PER_INTERVAL,
     TERMS,
@@ -240,7 +239,6 @@ def test_calibration_filter_rate_leaves_no_discretisation_error(mount, monkeypat
 
 def test_calibration_filter_rate_bounds_the_turn_per_interval():
     fast, slow = builtin_scheme('calib90'), builtin_scheme('calib6')
-    assert CALIBRATION_SCHEME == 'calib90'
     # 90 deg/s needs 2 Hz for 45 deg per interval; 18 deg/s keeps the configured 1 Hz.
     assert calibration_filter_rate(fast, 100.0, 1.0) == 2.0
     assert calibration_filter_rate(slow, 100.0, 1.0) == 1.0
@@ -254,7 +252,7 @@ def test_calibration_filter_rate_bounds_the_turn_per_interval():
         with pytest.raises(FilterError, match='filter rate of at least 2 Hz'):
             calibration_filter_rate(fast, rate, 1.0)
     config = calibration_config(build_run_config(None, RunOptions(
-        seed=1, start='align', hours=1.0 / 3600.0, scheme=CALIBRATION_SCHEME)), 0.1)
+        seed=1, start='align', hours=1.0 / 3600.0, scheme='calib90')), 0.1)
     assert config.nav_filter.filter_rate_hz == 2.0
 
 

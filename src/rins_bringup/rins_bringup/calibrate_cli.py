@@ -2,7 +2,7 @@
 ``rins calibrate``: system-level self-calibration of the IMU on its turntable (issue 15).
 
 One run (the default): a calibration of ``--hours`` (2) from power-on on the calibration
-scheme (``calib90`` unless ``--scheme``; the filter at the rate the scheme needs,
+scheme (``calib6`` unless ``--scheme``; the filter at the rate the scheme needs,
 :func:`rins_core.calibration.calibration_filter_rate`), on the swaying moored ship of the
 params file (or ``--static`` for a still base), with the Kalman filter of
 :mod:`rins_core.calibration`. It prints per term the estimate, the filter's 1-sigma and (a

@@ -3,8 +3,8 @@ System-level self-calibration on the turntable: the Kalman filter over a calibra
 
 The calibration is the navigator's fine alignment made long (``hours`` from power-on) on a
 scheme of many one-way turns about the vertical and about the horizontal inner axis
-(``calib90``, :data:`CALIBRATION_SCHEME`; docs/design.md 9.2 for what it can and cannot
-see) with the filter at a rate the scheme's gimbal rate needs
+(``calib6``, :data:`CALIBRATION_SCHEME`, or the faster ``calib90``; docs/design.md 9.2 for
+what they can and cannot see) with the filter at a rate the scheme's gimbal rate needs
 (:func:`calibration_filter_rate`), with the full sensor-error state (biases, scale
 factors, the six gyro installation angles, the three symmetric accelerometer ones) and,
 beside the zero horizontal velocity and the known position, the vertical velocity measured
@@ -44,7 +44,7 @@ from rins_core.units import ARCSEC, DEG, DEG_PER_H, MICRO_G, PPM
 
 Array = NDArray[np.float64]
 
-CALIBRATION_SCHEME = 'calib90'
+CALIBRATION_SCHEME = 'calib6'
 """The built-in scheme of a calibration (:data:`rins_core.schedule.BUILTIN_SCHEMES`)."""
 
 MAX_TURN_PER_INTERVAL = 45.0 * DEG

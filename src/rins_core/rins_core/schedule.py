@@ -240,7 +240,7 @@ def _calib6_moves(outer_deg: float = 5400.0) -> list[dict[str, Any]]:
 BUILTIN_SCHEMES: dict[str, dict[str, Any]] = {
     'calib90': {
         'name': 'calib90',
-        'description': 'Calibration scheme of rins calibrate (the default): calib6 five '
+        'description': 'Faster calibration scheme of rins calibrate: calib6 five '
                        'times as fast, 75 outer turns about the vertical one way and 75 back, '
                        'the inner gimbal on by 1125 deg; the same with the inner gimbal back '
                        'by 1035 deg; 90 deg/s, 30 s rests, 1404 s cycle.',
@@ -249,7 +249,7 @@ BUILTIN_SCHEMES: dict[str, dict[str, Any]] = {
     },
     'calib6': {
         'name': 'calib6',
-        'description': 'The first calibration scheme of rins calibrate: 15 outer turns about the '
+        'description': 'Calibration scheme of rins calibrate: 15 outer turns about the '
                        'vertical one way and 15 back, the inner gimbal on by 1125 deg; the '
                        'same with the inner gimbal back by 1035 deg; 18 deg/s, 30 s rests, '
                        '1500 s cycle.',
