@@ -31,6 +31,7 @@ def test_calibrate_writes_the_calibration_file_summary_and_plot(tmp_path, capsys
     summary = json.loads((out / 'summary.json').read_text())
     assert summary == json.loads(summary_path.read_text())
     assert summary['scheme'] == 'calib6' and summary['error_draw'] == 'gaussian'
+    assert summary['filter_rate_hz'] == 1.0
     assert set(summary['terms']) == {t.key for t in TERMS}
     for term in TERMS:
         entry = summary['terms'][term.key]
