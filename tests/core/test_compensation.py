@@ -1,6 +1,7 @@
 """Tests for rins_core.compensation: vehicle attitude and rate from the IMU's and the gimbals'."""
 
 import copy
+import itertools
 import math
 
 import numpy as np
@@ -103,6 +104,43 @@ def _chunks(sizes):
         yield k0, sizes[i % len(sizes)]
         k0 += sizes[i % len(sizes)]
         i += 1
+
+
+def _rate_steps_oracle(beta, rates, C_m_p, dt, threshold):
+    """GimbalRateSteps of one call from the start of a run, in plain numpy array algebra."""
+    seq = np.concatenate([rates[:1], rates[:1], rates])
+    change = np.diff(seq, axis=0)
+    moved = np.any(np.abs(change) > threshold, axis=1)
+    n = beta.shape[0]
+    steps = np.nonzero(moved[1:n + 1] & ~moved[:n] & ~moved[2:n + 2])[0]
+    jump = change[1:n + 1][steps]
+    changes = np.zeros((n, 3))
+    changes[steps] = turntable.w_bp_p(beta[steps], jump[:, 0], jump[:, 1]) @ C_m_p * dt
+    return changes
+
+
+def test_rate_steps_are_the_oracle_bit_for_bit_in_any_chunks():
+    # Rates that jump at random ticks, alone or at neighbouring ticks (not steps), by
+    # amounts around the threshold, either gimbal or both; chunks of 1 to 5000 samples.
+    rng = np.random.default_rng(5)
+    n = 20_000
+    jumps = rng.choice([0.0, 0.0, 0.0, 1.0], size=(n + 1, 2)) * rng.uniform(-0.01, 0.01,
+                                                                            (n + 1, 2))
+    rates = np.cumsum(jumps, axis=0)
+    beta = rng.uniform(-np.pi, np.pi, n)
+    C_m_p = turntable.mounting_matrix('body_diagonal')
+    threshold = compensation.RATE_STEP_THRESHOLD
+    expected = _rate_steps_oracle(beta, rates, C_m_p, 0.01, threshold)
+    assert 100 < np.count_nonzero(np.any(expected != 0.0, axis=1)) < n // 4
+    detector = compensation.GimbalRateSteps(C_m_p, 100.0)
+    parts, k0 = [], 0
+    for size in itertools.cycle([1, 2, 3, 5000, 1, 777]):
+        k1 = min(k0 + size, n)
+        parts.append(detector.changes(beta[k0:k1], rates[k0:k1 + 1]))
+        k0 = k1
+        if k0 == n:
+            break
+    assert_array_equal(np.concatenate(parts), expected)
 
 
 @pytest.mark.parametrize('acceleration', [6.0, 60.0, 300.0])

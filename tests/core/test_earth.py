@@ -319,3 +319,16 @@ def test_scalar_height_broadcasts_over_latitudes():
     assert g.shape == lat.shape
     # Broadcasting a scalar is the same computation element by element (an ulp at most).
     assert_allclose(g, [earth.normal_gravity(x, 250.0) for x in lat], rtol=2 * EPS, atol=0)
+
+
+def test_array_radii_and_gravity_are_the_scalar_kernels_bit_for_bit():
+    # One implementation: the array forms run the kernels the compiled navigators call, so
+    # a batch run's error figures (radii) and a kernel's gravity agree to the last bit.
+    rng = np.random.default_rng(11)
+    lat = np.concatenate([rng.uniform(-np.pi / 2, np.pi / 2, 2001), [0.0, np.pi / 2, -0.0]])
+    h = rng.uniform(-500.0, 30000.0, lat.shape)
+    R_M, R_N = earth.radii_of_curvature(lat.reshape(-1, 3))
+    g = earth.normal_gravity(lat, h)
+    for i, x in enumerate(lat):
+        assert (R_M.reshape(-1)[i], R_N.reshape(-1)[i]) == earth.radii_kernel(x)
+        assert g[i] == earth.normal_gravity_kernel(x, h[i])

@@ -14,6 +14,7 @@ from rins_core.turntable import (
     TurntableError,
     TurntableImperfections,
     compile_scheme,
+    gimbal_rates,
     gimbal_state,
     mounting_matrix,
     w_bp_p,
@@ -55,6 +56,33 @@ def _accelerated_scheme() -> Scheme:
         '  - {gimbal: inner, angle_deg: 128, rest_s: 0}\n'
         '  - {gimbal: outer, angle_deg: -37.5, acceleration_deg_per_s2: 0.7}\n'
     )
+
+
+@pytest.mark.parametrize('name', [*sorted(BUILTIN_SCHEMES), 'accelerated'])
+def test_compiled_rates_are_the_profile_formula_bit_for_bit(name: str) -> None:
+    # The rate of the segment the time falls in, as numpy indexing evaluates it: at every
+    # 100 Hz tick of several cycles (each segment start a tick), at the starts themselves, a
+    # cycle later, before 0 and at NaN. The batch run's rate steps depend on every bit.
+    scheme = _accelerated_scheme() if name == 'accelerated' else builtin_scheme(name)
+    profile = compile_scheme(scheme)
+    rng = np.random.default_rng(3)
+    t = np.concatenate([np.arange(int(3.5 * profile.period * 100) + 1) / 100.0, profile.start,
+                        profile.start + 5.0 * profile.period,
+                        rng.uniform(-2.0 * profile.period, 40.0 * profile.period, 5000),
+                        [-0.0, np.nan]])
+    cycle = np.floor(t / profile.period)
+    tau = t - cycle * profile.period
+    k = np.clip(np.searchsorted(profile.start, tau, side='right') - 1, 0,
+                len(profile.start) - 1)
+    dt = tau - profile.start[k]
+    alpha_rate, beta_rate = gimbal_rates(profile, t)
+    assert np.array_equal(alpha_rate, profile.outer_rate0[k] + profile.outer_acc[k] * dt,
+                          equal_nan=True)
+    assert np.array_equal(beta_rate, profile.inner_rate0[k] + profile.inner_acc[k] * dt,
+                          equal_nan=True)
+    # Any shape, a number for a number.
+    assert gimbal_rates(profile, t[:6].reshape(2, 3))[0].shape == (2, 3)
+    assert np.ndim(gimbal_rates(profile, 1.5)[1]) == 0
 
 
 # Kinematics of zha16 ------------------------------------------------------------------------

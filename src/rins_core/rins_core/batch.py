@@ -536,7 +536,8 @@ class BatchRun:
             nav_P, nav_P_index = self._output_covariances(records, nav.sample)
         index = nav.sample - (k0 + 1)
         t = nav.time
-        nav_C_b_n = vehicle_attitude(nav.C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
+        C_m_n = nav.C_m_n  # a property that computes the matrices: once
+        nav_C_b_n = vehicle_attitude(C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
         sc = cfg.scenario
         true_C_b_n = sc.C_b_n(t)
         true_lat, true_lon, true_h = sc.position(t)
@@ -547,7 +548,7 @@ class BatchRun:
                                                                  nav.v_n)
         # The IMU rate is the mean over (t_{k-1}, t_k]; so is the gimbal rate of the tick that
         # starts the interval (profiles change rate on ticks; the one at t_k is the next's).
-        nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, nav.C_m_n, w_in_n,
+        nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, C_m_n, w_in_n,
                                     alpha_enc[index], beta_enc[index],
                                     tick_alpha_rate[:-1][index], tick_beta_rate[:-1][index],
                                     cfg.C_m_p)

@@ -18,6 +18,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core._jit import jit
 from rins_core.params import ConfigError
 from rins_core.rotation import euler_from_dcm
 from rins_core.strapdown import NavState
@@ -25,6 +26,7 @@ from rins_core.trajectory import Scenario
 from rins_core.turntable import C_p_b, w_bp_p
 
 Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 def vehicle_attitude(
     C_m_n: ArrayLike, alpha: ArrayLike, beta: ArrayLike, C_m_p: ArrayLike
@@ -152,19 +154,48 @@ class GimbalRateSteps:
         # The two ticks before the first interval start (at the start of a run: the rate
         # held, as nothing is known before it).
         earlier = np.repeat(rates[:1], 2, axis=0) if self._earlier is None else self._earlier
-        seq = np.concatenate([earlier, rates])  # seq[i + 2] is the rate of sample i's interval
-        self._earlier = seq[-3:-1].copy()
-        # change[i + 1] is the jump at sample i's interval start, change[i] the one before,
-        # change[i + 2] the one after.
-        change = np.diff(seq, axis=0)
-        big = np.abs(change) > self.threshold
-        moved = big[:, 0] | big[:, 1]
-        steps = np.nonzero(moved[1:n + 1] & ~moved[:n] & ~moved[2:n + 2])[0]
-        jump = change[1:n + 1]
+        self._earlier = np.concatenate([earlier, rates[-3:]])[-3:-1].copy()
+        rates = np.ascontiguousarray(rates)
+        steps = np.empty(n, dtype=np.int64)
+        jump = np.empty((n, 2))
+        found = _rate_steps(np.ascontiguousarray(earlier), rates, self.threshold, steps, jump)
+        steps, jump = steps[:found], jump[:found]
         # C_m_p^T w_bp_p dt, row by row: the step of the gimbal's increment in m.
-        changes[steps] = w_bp_p(beta[steps], jump[steps, 0], jump[steps, 1]) @ self.C_m_p \
-            * self.dt
+        changes[steps] = w_bp_p(beta[steps], jump[:, 0], jump[:, 1]) @ self.C_m_p * self.dt
         return changes
+
+
+@jit
+def _rate_steps(earlier: Array, rates: Array, threshold: float, steps: IntArray, jump: Array
+                ) -> int:
+    """
+    The samples whose interval starts at a rate step, and the jumps: :class:`GimbalRateSteps`.
+
+    ``seq`` is ``earlier`` (the two ticks before) then ``rates``: ``seq[i + 2]`` is the
+    rate of sample ``i``'s interval, ``change[j] = seq[j + 1] - seq[j]``, and sample ``i``
+    is a step when ``change[i + 1]`` moved (either gimbal beyond ``threshold``) but neither
+    ``change[i]`` nor ``change[i + 2]`` did. Writes the steps' indices and their
+    ``change[i + 1]`` into the first rows of ``steps`` and ``jump``; returns how many.
+    """
+    n = rates.shape[0] - 1
+    found = 0
+    # seq rows j, j + 1 and whether change[j] moved, rolled along with j = i + 1.
+    a0, b0 = earlier[0, 0], earlier[0, 1]
+    a1, b1 = earlier[1, 0], earlier[1, 1]
+    a2, b2 = rates[0, 0], rates[0, 1]
+    moved_before = abs(a1 - a0) > threshold or abs(b1 - b0) > threshold
+    change_a, change_b = a2 - a1, b2 - b1
+    moved = abs(change_a) > threshold or abs(change_b) > threshold
+    for i in range(n):
+        next_a, next_b = rates[i + 1, 0] - rates[i, 0], rates[i + 1, 1] - rates[i, 1]
+        moved_after = abs(next_a) > threshold or abs(next_b) > threshold
+        if moved and not moved_before and not moved_after:
+            steps[found] = i
+            jump[found, 0], jump[found, 1] = change_a, change_b
+            found += 1
+        moved_before, moved = moved, moved_after
+        change_a, change_b = next_a, next_b
+    return found
 
 
 def vehicle_imu_b(

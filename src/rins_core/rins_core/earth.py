@@ -67,8 +67,23 @@ def normal_gravity_kernel(latitude: float, height: float) -> float:
     return float(gamma0 * correction)
 
 
-_radii = np.vectorize(radii_kernel, otypes=[np.float64, np.float64])
-_gravity = np.vectorize(normal_gravity_kernel, otypes=[np.float64])
+@jit
+def _radii_into(latitude: Array, R_M: Array, R_N: Array) -> None:
+    """:func:`radii_kernel` of every element, in one compiled loop (no call per element)."""
+    for i in range(latitude.shape[0]):
+        R_M[i], R_N[i] = radii_kernel(latitude[i])
+
+
+@jit
+def _gravity_into(latitude: Array, height: Array, g: Array) -> None:
+    """:func:`normal_gravity_kernel` of every element pair, in one compiled loop."""
+    for i in range(latitude.shape[0]):
+        g[i] = normal_gravity_kernel(latitude[i], height[i])
+
+
+def _flat(a: Array) -> Array:
+    flat: Array = np.ascontiguousarray(a.reshape(-1))
+    return flat
 
 
 def radii_of_curvature(latitude: ArrayLike) -> tuple[Array, Array]:
@@ -86,8 +101,10 @@ def radii_of_curvature(latitude: ArrayLike) -> tuple[Array, Array]:
     R_N : (...) array, m
         Transverse radius ``a / (1 - e^2 sin^2 L)^(1/2)``: East-West curvature.
     """
-    R_M, R_N = _radii(np.asarray(latitude, dtype=np.float64))
-    return np.asarray(R_M, dtype=np.float64), np.asarray(R_N, dtype=np.float64)
+    lat = np.asarray(latitude, dtype=np.float64)
+    R_M, R_N = np.empty(lat.size), np.empty(lat.size)
+    _radii_into(_flat(lat), R_M, R_N)
+    return R_M.reshape(lat.shape), R_N.reshape(lat.shape)
 
 
 def normal_gravity(latitude: ArrayLike, height: ArrayLike = 0.0) -> Array:
@@ -106,8 +123,11 @@ def normal_gravity(latitude: ArrayLike, height: ArrayLike = 0.0) -> Array:
     -------
     (...) array, m/s^2
     """
-    g = _gravity(np.asarray(latitude, dtype=np.float64), np.asarray(height, dtype=np.float64))
-    return np.asarray(g, dtype=np.float64)
+    lat, h = np.broadcast_arrays(np.asarray(latitude, dtype=np.float64),
+                                 np.asarray(height, dtype=np.float64))
+    g = np.empty(lat.size)
+    _gravity_into(_flat(lat), _flat(h), g)
+    return g.reshape(lat.shape)
 
 
 def vertical_gravity_gradient(latitude: float, height: float = 0.0) -> float:

@@ -1045,11 +1045,22 @@ def damped_height_noise_sigma(time_constant_s: float, *, reference_sigma_m: floa
     return float(np.sqrt(X[0, 0]))
 
 
+@jit
+def _all_finite(a: Array) -> bool:
+    """Whether every element of a C-contiguous array is finite, without temporaries."""
+    flat = a.reshape(-1)
+    finite = True
+    # No early exit: a branch-free loop that LLVM vectorises (inputs are finite anyway).
+    for i in range(flat.shape[0]):
+        finite &= math.isfinite(flat[i])
+    return finite
+
+
 def _increments(value: ArrayLike, name: str) -> Array:
     a = np.ascontiguousarray(value, dtype=np.float64)
     if a.ndim != 2 or a.shape[1] != 3:
         raise StrapdownError(f'{name}: expected shape (N, 3), got {a.shape}')
-    if not np.all(np.isfinite(a)):
+    if not _all_finite(a):
         raise StrapdownError(f'{name}: contains non-finite values')
     return a
 

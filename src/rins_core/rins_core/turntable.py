@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rins_core._jit import jit
 from rins_core.params import ConfigError, check_number
 from rins_core.rotation import dcm_from_euler, rx, ry, rz
 from rins_core.schedule import Scheme
@@ -217,7 +218,7 @@ def gimbal_state(profile: GimbalProfile, t: ArrayLike) -> GimbalState:
              + cycle * profile.net_outer)
     beta = (profile.inner0[k] + dt * (profile.inner_rate0[k] + 0.5 * profile.inner_acc[k] * dt)
             + cycle * profile.net_inner)
-    alpha_rate, beta_rate = _rates(profile, k, dt)
+    alpha_rate, beta_rate = gimbal_rates(profile, t)
     return GimbalState(
         alpha=alpha,
         beta=beta,
@@ -229,15 +230,48 @@ def gimbal_state(profile: GimbalProfile, t: ArrayLike) -> GimbalState:
 
 
 def gimbal_rates(profile: GimbalProfile, t: ArrayLike) -> tuple[Array, Array]:
-    """The outer and inner rates of :func:`gimbal_state` alone (rad/s), for less work."""
-    _, k, dt = _segment_at(profile, t)
-    return _rates(profile, k, dt)
+    """
+    The outer and inner rates of :func:`gimbal_state` (rad/s) at times ``t`` (s, any shape).
+
+    Compiled: a batch run asks for the rates at every sample tick.
+    """
+    times = np.asarray(t, dtype=np.float64)
+    flat = np.ascontiguousarray(times.reshape(-1))
+    alpha_rate = np.empty(flat.shape[0])
+    beta_rate = np.empty(flat.shape[0])
+    _rates_kernel(profile.period, profile.start, profile.outer_rate0, profile.outer_acc,
+                  profile.inner_rate0, profile.inner_acc, flat, alpha_rate, beta_rate)
+    # [()]: a number for a number, as numpy's indexing gives.
+    a: Array = alpha_rate.reshape(times.shape)[()]
+    b: Array = beta_rate.reshape(times.shape)[()]
+    return a, b
 
 
-def _rates(profile: GimbalProfile, k: IntArray, dt: Array) -> tuple[Array, Array]:
-    alpha_rate: Array = profile.outer_rate0[k] + profile.outer_acc[k] * dt
-    beta_rate: Array = profile.inner_rate0[k] + profile.inner_acc[k] * dt
-    return alpha_rate, beta_rate
+@jit
+def _rates_kernel(period: float, start: Array, outer_rate0: Array, outer_acc: Array,
+                  inner_rate0: Array, inner_acc: Array, t: Array, alpha_rate: Array,
+                  beta_rate: Array) -> None:
+    """The rates at ``t`` into ``alpha_rate``, ``beta_rate``: :func:`_segment_at`'s steps."""
+    last = start.shape[0] - 1
+    for i in range(t.shape[0]):
+        cycle = np.floor(t[i] / period)
+        tau = t[i] - cycle * period
+        # The segment: the last start <= tau (numpy's searchsorted 'right' - 1, clipped;
+        # NaN sorts after every start there).
+        if tau != tau:
+            k = last
+        else:
+            lo, hi = 0, last + 1
+            while lo < hi:
+                mid = (lo + hi) >> 1
+                if start[mid] <= tau:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            k = min(max(lo - 1, 0), last)
+        dt = tau - start[k]
+        alpha_rate[i] = outer_rate0[k] + outer_acc[k] * dt
+        beta_rate[i] = inner_rate0[k] + inner_acc[k] * dt
 
 
 def C_p_b(alpha: ArrayLike, beta: ArrayLike, *, nonorthogonality: float = 0.0) -> Array:
