@@ -80,6 +80,10 @@ def test_compiled_rates_are_the_profile_formula_bit_for_bit(name: str) -> None:
                           equal_nan=True)
     assert np.array_equal(beta_rate, profile.inner_rate0[k] + profile.inner_acc[k] * dt,
                           equal_nan=True)
+    # Into the columns of one array, as the batch run asks.
+    both = np.empty((t.shape[0], 2))
+    gimbal_rates(profile, t, out=(both[:, 0], both[:, 1]))
+    assert np.array_equal(both, np.stack([alpha_rate, beta_rate], axis=1), equal_nan=True)
     # Any shape, a number for a number.
     assert gimbal_rates(profile, t[:6].reshape(2, 3))[0].shape == (2, 3)
     assert np.ndim(gimbal_rates(profile, 1.5)[1]) == 0

@@ -517,9 +517,10 @@ class BatchRun:
                                                              self._encoder_rng)
         # Joint states at the ticks t_k0 .. t_k1 (what the turntable node publishes): those
         # at the interval starts give the gimbal rate steps.
+        tick_rates = np.empty((k1 - k0 + 1, 2))
         tick_alpha_rate, tick_beta_rate = cfg.turntable.rates(
-            np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz)
-        tick_rates = np.stack([tick_alpha_rate, tick_beta_rate], axis=1)
+            np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz,
+            out=(tick_rates[:, 0], tick_rates[:, 1]))
         beta_start = np.concatenate([[self._beta_enc_last], beta_enc[:-1]])
         self._beta_enc_last = float(beta_enc[-1])
         rate_change = self._rate_steps.changes(beta_start, tick_rates)

@@ -229,18 +229,27 @@ def gimbal_state(profile: GimbalProfile, t: ArrayLike) -> GimbalState:
     )
 
 
-def gimbal_rates(profile: GimbalProfile, t: ArrayLike) -> tuple[Array, Array]:
+def gimbal_rates(profile: GimbalProfile, t: ArrayLike, *,
+                 out: tuple[Array, Array] | None = None) -> tuple[Array, Array]:
     """
     The outer and inner rates of :func:`gimbal_state` (rad/s) at times ``t`` (s, any shape).
 
-    Compiled: a batch run asks for the rates at every sample tick.
+    Compiled: a batch run asks for the rates at every sample tick. ``out``: two 1-D arrays
+    of ``t``'s size to write them into (e.g. the columns of one ``(N, 2)`` array), returned.
     """
     times = np.asarray(t, dtype=np.float64)
     flat = np.ascontiguousarray(times.reshape(-1))
-    alpha_rate = np.empty(flat.shape[0])
-    beta_rate = np.empty(flat.shape[0])
+    if out is None:
+        alpha_rate, beta_rate = np.empty(flat.shape[0]), np.empty(flat.shape[0])
+    else:
+        alpha_rate, beta_rate = out
+        if alpha_rate.shape != flat.shape or beta_rate.shape != flat.shape:
+            raise TurntableError(f'out: shapes {alpha_rate.shape}, {beta_rate.shape}; '
+                                 f'allowed: {flat.shape} (one per time)')
     _rates_kernel(profile.period, profile.start, profile.outer_rate0, profile.outer_acc,
                   profile.inner_rate0, profile.inner_acc, flat, alpha_rate, beta_rate)
+    if out is not None:
+        return out
     # [()]: a number for a number, as numpy's indexing gives.
     a: Array = alpha_rate.reshape(times.shape)[()]
     b: Array = beta_rate.reshape(times.shape)[()]
@@ -253,13 +262,16 @@ def _rates_kernel(period: float, start: Array, outer_rate0: Array, outer_acc: Ar
                   beta_rate: Array) -> None:
     """The rates at ``t`` into ``alpha_rate``, ``beta_rate``: :func:`_segment_at`'s steps."""
     last = start.shape[0] - 1
+    k = 0
     for i in range(t.shape[0]):
         cycle = np.floor(t[i] / period)
         tau = t[i] - cycle * period
         # The segment: the last start <= tau (numpy's searchsorted 'right' - 1, clipped;
-        # NaN sorts after every start there).
+        # NaN sorts after every start there). Times in order mostly stay in the last one.
         if tau != tau:
             k = last
+        elif start[k] <= tau and (k == last or tau < start[k + 1]):
+            pass
         else:
             lo, hi = 0, last + 1
             while lo < hi:
@@ -367,9 +379,10 @@ class Turntable:
         """True gimbal angles, rates, step and cycle at times ``t`` (s)."""
         return gimbal_state(self.profile, t)
 
-    def rates(self, t: ArrayLike) -> tuple[Array, Array]:
-        """True outer and inner gimbal rates (rad/s) at times ``t``."""
-        return gimbal_rates(self.profile, t)
+    def rates(self, t: ArrayLike, *, out: tuple[Array, Array] | None = None
+              ) -> tuple[Array, Array]:
+        """True outer and inner gimbal rates (rad/s) at times ``t`` (see :func:`gimbal_rates`)."""
+        return gimbal_rates(self.profile, t, out=out)
 
     def C_p_b(self, t: ArrayLike) -> Array:
         """True ``C_p_b`` at times ``t``, shape ``(..., 3, 3)``."""
