@@ -523,8 +523,6 @@ class ImuErrorInjector:
         self.dt = 1.0 / self.rate_hz
         self.state = ImuErrorState.initial(model)
         self._prepared = {triad: self._prepare(model.triad(triad)) for triad in TRIADS}
-        # The random numbers of a chunk, used within apply only (one thread's injector).
-        self._buffers: dict[tuple[str, str], Array] = {}
 
     def _prepare(self, errors: TriadErrors) -> dict[str, Any]:
         phi = np.exp(-self.dt / errors.correlation_time)
@@ -551,28 +549,13 @@ class ImuErrorInjector:
         state: TriadState = getattr(self.state, triad)
         n = x.shape[0]
         empty = np.zeros((0, 3))
-        z_white = self._draw(state.white_rng, (triad, 'white'), n) if p['use_white'] else empty
-        z_gm = self._draw(state.gm_rng, (triad, 'gm'), n) if p['use_gm'] else empty
+        z_white = state.white_rng.standard_normal((n, 3)) if p['use_white'] else empty
+        z_gm = state.gm_rng.standard_normal((n, 3)) if p['use_gm'] else empty
         out = np.empty_like(x)
         _apply_triad(x, p['E'], p['use_matrix'], p['bias_dt'], p['white_std'], z_white,
                      p['use_white'], p['phi'], p['gm_q'], state.gm, z_gm, p['use_gm'],
                      self.dt, p['lsb'], state.remainder, p['use_quant'], out)
         return out
-
-    def _draw(self, rng: np.random.Generator, key: tuple[str, str], n: int) -> Array:
-        """
-        ``rng.standard_normal((n, 3))``, into a buffer kept for the next chunk.
-
-        The same numbers as a fresh array, without first touching 2.4 MB of new memory every
-        chunk (page faults): in isolation one triad's draws and injection took 38 instead of
-        50 ns a sample.
-        """
-        buffer = self._buffers.get(key)
-        if buffer is None or buffer.shape[0] < n:
-            buffer = self._buffers[key] = np.empty((n, 3))
-        z = buffer[:n]
-        rng.standard_normal(out=z)
-        return z
 
     def apply(self, dtheta_m: ArrayLike, dv_m: ArrayLike) -> tuple[Array, Array]:
         """
