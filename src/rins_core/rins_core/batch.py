@@ -518,9 +518,10 @@ class BatchRun:
                                                              self._encoder_rng)
         # Joint states at the ticks t_k0 .. t_k1 (what the turntable node publishes): those
         # at the interval starts give the gimbal rate steps.
+        tick_rates = np.empty((k1 - k0 + 1, 2))
         tick_alpha_rate, tick_beta_rate = cfg.turntable.rates(
-            np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz)
-        tick_rates = np.stack([tick_alpha_rate, tick_beta_rate], axis=1)
+            np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz,
+            out=(tick_rates[:, 0], tick_rates[:, 1]))
         beta_start = np.concatenate([[self._beta_enc_last], beta_enc[:-1]])
         self._beta_enc_last = float(beta_enc[-1])
         rate_change = self._rate_steps.changes(beta_start, tick_rates)
@@ -537,7 +538,8 @@ class BatchRun:
             nav_P, nav_P_index = self._output_covariances(records, nav.sample)
         index = nav.sample - (k0 + 1)
         t = nav.time
-        nav_C_b_n = vehicle_attitude(nav.C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
+        C_m_n = nav.C_m_n  # a property that computes the matrices: once
+        nav_C_b_n = vehicle_attitude(C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
         sc = cfg.scenario
         true_C_b_n = sc.C_b_n(t)
         true_lat, true_lon, true_h = sc.position(t)
@@ -548,7 +550,7 @@ class BatchRun:
                                                                  nav.v_n)
         # The IMU rate is the mean over (t_{k-1}, t_k]; so is the gimbal rate of the tick that
         # starts the interval (profiles change rate on ticks; the one at t_k is the next's).
-        nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, nav.C_m_n, w_in_n,
+        nav_w_nb_b = vehicle_rate_b(dtheta_m[index] * cfg.rate_hz, C_m_n, w_in_n,
                                     alpha_enc[index], beta_enc[index],
                                     tick_alpha_rate[:-1][index], tick_beta_rate[:-1][index],
                                     cfg.C_m_p)
