@@ -36,9 +36,7 @@ is not a consistency measure for such draws.
 
 import argparse
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 import dataclasses
-import multiprocessing
 import os
 from pathlib import Path
 import statistics
@@ -54,6 +52,7 @@ from rins_bringup.align_cli import alignment_config, run_alignment
 from rins_bringup.cli_support import UsageError, output_folder
 from rins_bringup.report import write_json
 from rins_bringup.run_config import RunOptions, build_run_config
+from rins_bringup.workers import worker_pool
 from rins_core.batch import RunConfig, run_batch
 from rins_core.filter_nav import Aiding
 from rins_core.filter_track import (
@@ -178,8 +177,7 @@ def _run_jobs(jobs: Sequence[StudyJob], work: Callable[[StudyJob], dict[str, Any
               workers: int, label: str) -> list[dict[str, Any]]:
     start = time.perf_counter()
     results: list[dict[str, Any]] = []
-    context = multiprocessing.get_context('spawn')
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+    with worker_pool(workers) as pool:
         futures = [pool.submit(work, job) for job in jobs]
         for count, future in enumerate(futures, start=1):
             results.append(future.result())

@@ -7,8 +7,6 @@ truth; other sets of runs go to worker processes, in parallel on the cores.
 """
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
-import multiprocessing
 import os
 from pathlib import Path
 import queue
@@ -33,6 +31,7 @@ from rins_bringup.report import (
     write_json,
 )
 from rins_bringup.run_config import build_run_config
+from rins_bringup.workers import worker_manager, worker_pool
 from rins_core.batch import RunConfig, RunResult, run_batch, run_batch_mountings, same_truth
 from rins_core.config import sample_period_ns
 from rins_core.imu_model import imu_message_covariances
@@ -233,14 +232,13 @@ def run_parallel(configs: dict[str, RunConfig], out: Path | None, record_imu: bo
     jobs = min(len(configs), cores)
     # A core free per run: each run's truth beside its navigation (the same bits).
     threads = cores >= 2 * jobs
-    context = multiprocessing.get_context('spawn')
-    with context.Manager() as manager:
+    with worker_manager() as manager:
         progress_queue = manager.Queue()
         stop = threading.Event()
         pump = threading.Thread(target=_pump, args=(progress_queue, bar, stop), daemon=True)
         pump.start()
         try:
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+            with worker_pool(jobs) as pool:
                 futures = {
                     name: pool.submit(
                         execute_run, cfg,

@@ -30,9 +30,7 @@ frame it navigates in. Tables printed and written to ``study.json`` with every r
 """
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 import dataclasses
-import multiprocessing
 import os
 from pathlib import Path
 import sys
@@ -46,6 +44,7 @@ from rins_bringup.cli_support import UsageError, output_file, output_folder
 from rins_bringup.progress import Progress
 from rins_bringup.report import write_json
 from rins_bringup.run_config import RunOptions, build_run_config
+from rins_bringup.workers import worker_pool
 from rins_core.batch import RunConfig, run_batch
 from rins_core.calibration import (
     CALIBRATION_SCHEME,
@@ -442,8 +441,7 @@ def _study(args: argparse.Namespace) -> int:
             for mount in MOUNTS for seed in seeds]
     start = time.perf_counter()
     results = []
-    context = multiprocessing.get_context('spawn')
-    with ProcessPoolExecutor(max_workers=args.jobs, mp_context=context) as pool:
+    with worker_pool(args.jobs) as pool:
         futures = [pool.submit(_job, job) for job in jobs]
         for count, future in enumerate(futures, start=1):
             results.append(future.result())

@@ -34,6 +34,7 @@ from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path, p
 from rins_bringup.recorder import add_split_options, split_options
 from rins_bringup.run_config import check_live_config
 from rins_bringup.system import NODES, Layout, LayoutError, Placement, layout, parse_instances
+from rins_bringup.workers import signal_when_parent_dies
 from rins_ros.node_main import ACK_TIMEOUT_S, DRAIN_LIMIT_S, STACK_DUMP_SIGNAL
 
 STOP_TIMEOUT_S = DRAIN_LIMIT_S + ACK_TIMEOUT_S + 5.0
@@ -84,15 +85,9 @@ def _is_stopped(pid: int) -> bool:
     return stat.rsplit(')', 1)[-1].split()[0] == 'T'
 
 
-PR_SET_PDEATHSIG = 1
-
-
 def _interrupt_when_parent_dies() -> None:
     """In the child, before exec: ask Linux for SIGINT when the launcher exits."""
-    import ctypes
-
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(PR_SET_PDEATHSIG, signal.SIGINT)
+    signal_when_parent_dies(signal.SIGINT)
 
 
 @dataclass
