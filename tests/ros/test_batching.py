@@ -56,3 +56,22 @@ def test_a_paced_stream_is_worked_on_sample_by_sample() -> None:
         works.append(i)
         b.added()
     assert counts == [1] * 10 and b.pending == 0
+
+
+def test_a_burst_stays_batched_when_the_work_takes_longer_than_the_gap() -> None:
+    clock, works = FakeClock(), []
+    counts: list[int] = []
+
+    def work() -> None:
+        counts.append(len(works) - sum(counts))
+        clock.now += 1e-3 * counts[-1]  # 1 ms of work per sample, far above the gap
+
+    b = SampleBatcher(FakeNode(), work, size=8, period_s=0.002, paced_gap_s=0.0002,
+                      clock=clock)  # type: ignore[arg-type]
+    for i in range(17):
+        clock.now += 20e-6  # queued meanwhile: taken back to back after the work
+        works.append(i)
+        b.added()
+    # Measured from the start of the previous call, every gap would exceed 1 ms: one at a
+    # time, 17 calls.
+    assert counts == [1, 8, 8] and b.pending == 0

@@ -118,3 +118,74 @@ def test_a_field_that_is_not_numeric_at_a_fixed_place_is_refused() -> None:
     with pytest.raises(ValueError, match='sentinel'):
         CdrTemplate(lambda: joint_state_message(0, 0.0, 0.0, 0.0, 0.0),
                     {'x': ('position[0]', 'f8'), 'y': ('position[0]', 'f8')})
+
+
+@pytest.mark.parametrize('prefix', ['', 'a', 'ins_a', 'ins_abc'])
+def test_an_imu_read_from_rclpy_bytes_has_the_messages_numbers(prefix: str) -> None:
+    from rclpy.serialization import serialize_message
+
+    from rins_ros.cdr import read_imu
+
+    # Frame ids of every length mod 8 (the doubles' padding after the string differs).
+    for _ in range(5):
+        v = RNG.normal(size=12)
+        msg = imu_message(int(RNG.integers(0, 2**40)), v[:3], v[3:6], list(v[6:9] ** 2),
+                          list(v[9:12] ** 2), frame_prefix=prefix)
+        msg.orientation.x, msg.orientation.w = 0.6, 0.8
+        for data in (serialize_message(msg), serialize_wire(msg)):
+            got = read_imu(data)
+            assert got.stamp_ns == msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            w, a, q = msg.angular_velocity, msg.linear_acceleration, msg.orientation
+            assert got.angular_velocity == (w.x, w.y, w.z)
+            assert got.linear_acceleration == (a.x, a.y, a.z)
+            assert got.orientation == (q.x, q.y, q.z, q.w)
+            assert got.angular_velocity_covariance == tuple(msg.angular_velocity_covariance)
+            assert got.linear_acceleration_covariance == tuple(
+                msg.linear_acceleration_covariance)
+            assert got.orientation_covariance == tuple(msg.orientation_covariance)
+
+
+@pytest.mark.parametrize('names', [['outer', 'inner'], ['inner', 'outer', 'x'], ['ab'], []])
+def test_a_joint_state_read_from_rclpy_bytes_has_the_messages_numbers(names: list[str]
+                                                                      ) -> None:
+    from rclpy.serialization import serialize_message
+
+    from rins_ros.cdr import read_joint_state
+
+    for frame_id in ('', 'base', 'turntable_base'):
+        msg = JointState()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = 12345, 678_901_234
+        msg.header.frame_id = frame_id
+        msg.name = names
+        msg.position = list(RNG.normal(size=len(names)))
+        msg.velocity = list(RNG.normal(size=len(names)))
+        for data in (serialize_message(msg), serialize_wire(msg)):
+            got = read_joint_state(data)
+            assert got.stamp_ns == 12345 * 10**9 + 678_901_234
+            assert got.name == names
+            assert got.position == tuple(msg.position)
+            assert got.velocity == tuple(msg.velocity)
+
+
+def test_the_turntables_template_bytes_read_back() -> None:
+    from rins_ros.cdr import read_joint_state
+
+    cdr = CdrTemplate(lambda: joint_state_message(0, 0.0, 0.0, 0.0, 0.0), JOINT_FIELDS)
+    got = read_joint_state(cdr.pack(sec=3, nanosec=5, alpha=1.5, beta=-2.5, alpha_rate=0.25,
+                                    beta_rate=-0.5))
+    assert got == (3_000_000_005, ['outer', 'inner'], (1.5, -2.5), (0.25, -0.5))
+
+
+def test_bytes_that_are_not_the_message_are_refused_by_name() -> None:
+    from rins_ros.cdr import CdrError, read_imu, read_joint_state
+
+    imu = serialize_wire(imu_message(5, ZEROS, ZEROS, [1.0] * 3, [1.0] * 3))
+    joint = serialize_wire(joint_state_message(5, 0.1, 0.2, 0.3, 0.4))
+    with pytest.raises(CdrError, match='sensor_msgs/Imu: 100 bytes'):
+        read_imu(imu[:100])
+    with pytest.raises(CdrError, match='not a little-endian CDR'):
+        read_imu(b'\x00\x00\x00\x00' + imu[4:])  # big-endian encapsulation
+    with pytest.raises(CdrError, match='sensor_msgs/JointState'):
+        read_joint_state(joint[:40])
+    with pytest.raises(CdrError, match='sensor_msgs/Imu frame_id'):
+        read_imu(imu[:12] + b'\xff\xff\x00\x00' + imu[16:])  # a string past the end

@@ -41,7 +41,15 @@ from rins_core.rep103 import odometry_arrays
 from rins_core.trajectory import scenario_from_params
 from rins_core.units import DEG
 from rins_ros.batching import SampleBatcher
-from rins_ros.cdr import FIX_FIELDS, IMU_FIELDS, ODOMETRY_FIELDS, CdrTemplate, stamp_columns
+from rins_ros.cdr import (
+    FIX_FIELDS,
+    IMU_FIELDS,
+    ODOMETRY_FIELDS,
+    CdrError,
+    CdrTemplate,
+    read_joint_state,
+    stamp_columns,
+)
 from rins_ros.live_params import IMU_SIM_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
@@ -50,10 +58,9 @@ from rins_ros.ros_conversions import (
     IMU_FRAME,
     TRUTH_COVARIANCE_36,
     diagnostic_array,
-    gimbal_angles_from_joint_state,
     imu_message,
+    joint_reading_values,
     navsatfix_message,
-    ns_from_time,
     odometry_message,
     time_from_ns,
 )
@@ -151,7 +158,7 @@ class ImuSimNode(Node):
         self._queued: list[tuple[int, tuple[float, float], tuple[float, float]]] = []
         self._batcher = SampleBatcher(self, self._work)
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
-                                 JOINT_STATES.qos)
+                                 JOINT_STATES.qos, raw=True)
         self.get_logger().info(
             f'mount {self._mount}, errors {self._selection}, error draw {self._error_draw}, '
             f'seed {self._model.seed}; '
@@ -172,8 +179,9 @@ class ImuSimNode(Node):
         """The truth generator (None until the sample period is known)."""
         return self._truth
 
-    def _on_joint_state(self, msg: JointState) -> None:
-        self._consume(msg)
+    def _on_joint_state(self, data: bytes) -> None:
+        # A raw subscription: the numbers read from the CDR bytes, no rclpy message built.
+        self._consume(data)
         self._batcher.added()
 
     def _work(self) -> None:
@@ -183,11 +191,17 @@ class ImuSimNode(Node):
             self._reported_ns = self._previous[0]
             self._progress.report(self._reported_ns)
 
-    def _consume(self, msg: JointState) -> None:
+    def _consume(self, data: bytes) -> None:
         try:
-            stamp_ns, alpha, beta = gimbal_angles_from_joint_state(msg)
+            reading = read_joint_state(data)
+        except CdrError as exc:
+            self._anomaly(self._previous[0] if self._previous else 0,
+                          f'ignored joint state: {exc}')
+            return
+        try:
+            stamp_ns, alpha, beta, _, _ = joint_reading_values(reading, rates=False)
         except ValueError as exc:
-            self._anomaly(ns_from_time(msg.header.stamp), f'ignored joint state: {exc}')
+            self._anomaly(reading.stamp_ns, f'ignored joint state: {exc}')
             return
         previous = self._previous
         if previous is None:

@@ -26,7 +26,7 @@ from rins_core.rep103 import (
     vector_base_link_to_b,
 )
 from rins_nav.navigator import Navigator, NavSolution, StreamIssue, degrees
-from rins_ros.cdr import IMU_DATA_FIELDS, CdrTemplate
+from rins_ros.cdr import IMU_DATA_FIELDS, CdrTemplate, stamp_columns
 from rins_ros.ros_conversions import (
     aiding_fix_values,
     aiding_height_values,
@@ -232,16 +232,16 @@ class ImuDataEncoder:
             return []
         orientation, w, a, w_cov, a_cov = _imu_data_arrays(
             solution, angular_velocity_covariance_m, linear_acceleration_covariance_m)
-        out = []
-        for i, stamp in enumerate(solution.stamp_ns.tolist()):
-            sec, nanosec = divmod(int(stamp), 1_000_000_000)
-            q, wi, ai, wc, ac = (orientation[i].tolist(), w[i].tolist(), a[i].tolist(),
-                                 w_cov[i].tolist(), a_cov[i].tolist())
-            out.append(self._cdr.pack(
-                sec=sec, nanosec=nanosec, qx=q[0], qy=q[1], qz=q[2], qw=q[3], wx=wi[0],
-                wy=wi[1], wz=wi[2], ax=ai[0], ay=ai[1], az=ai[2],
-                **{f'wc{j}': wc[j] for j in range(9)}, **{f'ac{j}': ac[j] for j in range(9)}))
-        return out
+        sec, nanosec = stamp_columns(solution.stamp_ns)
+        # All rows at once (the template's column fill): a pack per sample cost the node more.
+        rows = self._cdr.rows(
+            len(solution), sec=sec, nanosec=nanosec,
+            **{f'q{c}': orientation[:, j] for j, c in enumerate('xyzw')},
+            **{f'w{c}': w[:, j] for j, c in enumerate('xyz')},
+            **{f'a{c}': a[:, j] for j, c in enumerate('xyz')},
+            **{f'wc{j}': w_cov[:, j] for j in range(9)},
+            **{f'ac{j}': a_cov[:, j] for j in range(9)})
+        return [row.tobytes() for row in rows]
 
 
 def odom_transforms(navigator: Navigator, solution: NavSolution, *, frame_prefix: str = ''

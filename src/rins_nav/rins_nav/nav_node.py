@@ -31,14 +31,14 @@ from rins_nav.messages import (
 )
 from rins_nav.navigator import Navigator, TruthComparer, degrees, navigator_from_params
 from rins_ros.batching import SampleBatcher
+from rins_ros.cdr import CdrError, read_imu, read_joint_state
 from rins_ros.live_params import NAV_NODE_PARAMS
 from rins_ros.node_main import run_node
 from rins_ros.parameters import declare_and_validate
 from rins_ros.progress import ProgressReporter, full_name
 from rins_ros.ros_conversions import (
     diagnostic_array,
-    imu_vectors,
-    joint_state_values,
+    joint_reading_values,
     ns_from_time,
     tf_message,
 )
@@ -98,9 +98,9 @@ class NavNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS.name,
                                                DIAGNOSTICS.qos)
         # Every sample matters (a lost one ends the navigation): lossless inputs.
-        self.create_subscription(Imu, IMU_RAW.name, self._on_imu, IMU_RAW.qos)
+        self.create_subscription(Imu, IMU_RAW.name, self._on_imu, IMU_RAW.qos, raw=True)
         self.create_subscription(JointState, JOINT_STATES.name, self._on_joint_state,
-                                 JOINT_STATES.qos)
+                                 JOINT_STATES.qos, raw=True)
         if self._navigator.has_filter:
             # Aiding for the filter, each at its own rate and noise (from the messages).
             self.create_subscription(NavSatFix, AIDING_FIX.name, self._on_aiding_fix,
@@ -134,18 +134,23 @@ class NavNode(Node):
         """The navigator (for tests and composition)."""
         return self._navigator
 
-    def _on_imu(self, msg: Imu) -> None:
-        stamp_ns, w, a = imu_vectors(msg)
-        self._imu_covariance = (msg.angular_velocity_covariance,
-                                msg.linear_acceleration_covariance)
-        self._navigator.add_imu(stamp_ns, w, a)
-        self._last_stamp_ns = stamp_ns
+    def _on_imu(self, data: bytes) -> None:
+        # Raw subscriptions: the numbers read from the CDR bytes, no rclpy message built.
+        try:
+            imu = read_imu(data)
+        except CdrError as exc:
+            self.get_logger().error(str(exc))
+            return
+        self._imu_covariance = (imu.angular_velocity_covariance,
+                                imu.linear_acceleration_covariance)
+        self._navigator.add_imu(imu.stamp_ns, imu.angular_velocity, imu.linear_acceleration)
+        self._last_stamp_ns = imu.stamp_ns
         self._batcher.added()
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, data: bytes) -> None:
         try:
-            values = joint_state_values(msg)
-        except ValueError as exc:
+            values = joint_reading_values(read_joint_state(data))
+        except ValueError as exc:  # CdrError included
             self.get_logger().error(str(exc))
             return
         self._navigator.add_joint_state(*values)

@@ -11,9 +11,13 @@ changes: by at most the period, a small fraction of a sample period at the rates
 system runs in real time.
 
 Batching pays only in a burst (a time source at full speed, messages back to back). A
-sample that comes :data:`PACED_GAP_S` or more after the one before is part of a paced
-stream and is worked on at once: held for the timer, paced samples went out in clumps that
-a best-effort subscriber's short queue (SensorDataQoS keeps 5) dropped.
+sample that comes :data:`PACED_GAP_S` or more after the node went idle (the end of the
+previous :meth:`SampleBatcher.added`, work included) is part of a paced stream and is worked
+on at once: held for the timer, paced samples went out in clumps that a best-effort
+subscriber's short queue (SensorDataQoS keeps 5) dropped. The gap is counted from the end
+of the previous call, not its start: a node whose work on one sample takes longer than the
+gap (both simulators at 100 Hz, --rate max) found every sample of a burst "paced" that way,
+worked one at a time, and so stayed slow.
 """
 
 from collections.abc import Callable
@@ -29,9 +33,9 @@ BATCH_PERIOD_S = 0.002
 """Period of the timer that works on what waits: the longest wall time a sample waits."""
 
 PACED_GAP_S = 0.0002
-"""Wall time between two samples above which the stream is paced, not a burst: a node
-takes each message of a burst in tens of microseconds, a paced stream even at 4 kHz comes
-slower."""
+"""Wall time from the end of one sample's call to the next sample above which the stream is
+paced, not a burst: a node takes the queued messages of a burst within tens of microseconds
+of each other, a paced stream even at 4 kHz comes slower."""
 
 
 class SampleBatcher:
@@ -54,7 +58,7 @@ class SampleBatcher:
         self._size = size
         self._paced_gap_s = paced_gap_s
         self._clock = clock
-        self._last_added = -float('inf')
+        self._idle_since = -float('inf')
         self._count = 0
         # A steady wall-clock timer: with use_sim_time a ROS timer would follow /clock.
         self._timer = node.create_timer(period_s, self.flush,
@@ -68,11 +72,11 @@ class SampleBatcher:
     def added(self, count: int = 1) -> None:
         """``count`` more samples wait; work at once when the batch is full or paced."""
         self._count += count
-        now = self._clock()
-        paced = now - self._last_added >= self._paced_gap_s
-        self._last_added = now
+        paced = self._clock() - self._idle_since >= self._paced_gap_s
         if paced or self._count >= self._size:
             self.flush()
+        # Idle from here: what comes sooner than the gap waited in the queue meanwhile.
+        self._idle_since = self._clock()
 
     def flush(self) -> None:
         """Work on everything waiting now (nothing when nothing waits)."""

@@ -15,7 +15,7 @@ messages travel), the bags :func:`rins_bringup.bag.serialize` (rosbags').
 
 from collections.abc import Callable, Mapping
 import struct
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -244,3 +244,119 @@ def stamp_columns(stamps_ns: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDAr
     """``(sec, nanosec)`` of integer-nanosecond stamps (>= 0)."""
     sec, nanosec = np.divmod(np.asarray(stamps_ns, dtype=np.int64), 1_000_000_000)
     return sec, nanosec
+
+
+# The reader side: the numbers of a received message straight from its CDR bytes (a raw
+# subscription), without rclpy building a Python message of it.
+
+_U32 = struct.Struct('<I')
+_STAMP = struct.Struct('<iI')
+_IMU_BODY = struct.Struct('<37d')  # orientation 4, its covariance 9, then (3 + 9) twice
+
+
+class CdrError(ValueError):
+    """Bytes that are not a little-endian CDR message of the expected type."""
+
+
+def _check_encapsulation(data: bytes, what: str) -> None:
+    if len(data) < 16 or data[:2] != ENCAPSULATION[:2]:
+        raise CdrError(f'{what}: {len(data)} bytes starting {data[:4].hex()}: not a '
+                       'little-endian CDR message')
+
+
+def _string_end(data: bytes, offset: int, what: str) -> int:
+    """The offset after the CDR string whose length field is at ``offset``."""
+    (length,) = _U32.unpack_from(data, offset)
+    end = offset + 4 + length
+    if length == 0 or end > len(data):
+        raise CdrError(f'{what}: a string of {length} bytes at byte {offset} of '
+                       f'{len(data)}')
+    return end
+
+
+def _aligned(offset: int, size: int) -> int:
+    # Alignment counts from the end of the 4-byte encapsulation header.
+    return offset + (-(offset - 4) % size)
+
+
+class ImuReading(NamedTuple):
+    """The numbers of a ``sensor_msgs/Imu``: stamp (ns) and the 37 float64 of its body."""
+
+    stamp_ns: int
+    orientation: tuple[float, float, float, float]
+    orientation_covariance: tuple[float, ...]
+    angular_velocity: tuple[float, float, float]
+    angular_velocity_covariance: tuple[float, ...]
+    linear_acceleration: tuple[float, float, float]
+    linear_acceleration_covariance: tuple[float, ...]
+
+
+def read_imu(data: bytes) -> ImuReading:
+    """
+    A ``sensor_msgs/Imu`` from its CDR bytes (as a raw subscription receives them).
+
+    Raises
+    ------
+    CdrError
+        If the bytes are not a little-endian CDR message of that layout.
+    """
+    _check_encapsulation(data, 'sensor_msgs/Imu')
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    offset = _aligned(_string_end(data, 12, 'sensor_msgs/Imu frame_id'), 8)
+    if offset + _IMU_BODY.size > len(data):
+        raise CdrError(f'sensor_msgs/Imu: {len(data)} bytes, {offset + _IMU_BODY.size} '
+                       'needed')
+    v = _IMU_BODY.unpack_from(data, offset)
+    return ImuReading(sec * 1_000_000_000 + nanosec, v[0:4], v[4:13], v[13:16],  # type: ignore[arg-type]
+                      v[16:25], v[25:28], v[28:37])  # type: ignore[arg-type]
+
+
+class JointReading(NamedTuple):
+    """The numbers of a ``sensor_msgs/JointState``: stamp (ns), names, values per joint."""
+
+    stamp_ns: int
+    name: list[str]
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+
+
+def read_joint_state(data: bytes) -> JointReading:
+    """
+    A ``sensor_msgs/JointState`` from its CDR bytes (as a raw subscription receives them).
+
+    ``effort`` is not read (nothing here uses it). Fast CDR pads before an empty float64
+    sequence and rosbags does not, so what follows an empty sequence is read only when
+    the two agree: an empty ``position`` gives an empty ``velocity``.
+
+    Raises
+    ------
+    CdrError
+        If the bytes are not a little-endian CDR message of that layout.
+    """
+    what = 'sensor_msgs/JointState'
+    _check_encapsulation(data, what)
+    try:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        offset = _aligned(_string_end(data, 12, what + ' frame_id'), 4)
+        (count,) = _U32.unpack_from(data, offset)
+        offset += 4
+        names = []
+        for _ in range(count):
+            end = _string_end(data, offset, what + ' name')
+            names.append(data[offset + 4:end - 1].decode('utf-8'))
+            offset = _aligned(end, 4)
+        sequences: list[tuple[float, ...]] = []
+        for _ in range(2):  # position, velocity
+            (length,) = _U32.unpack_from(data, offset)
+            if length == 0:
+                break
+            offset = _aligned(offset + 4, 8)
+            if offset + 8 * length > len(data):
+                raise CdrError(f'{what}: a sequence of {length} float64 at byte {offset} '
+                               f'of {len(data)}')
+            sequences.append(struct.unpack_from(f'<{length}d', data, offset))
+            offset += 8 * length
+    except (struct.error, UnicodeDecodeError) as exc:
+        raise CdrError(f'{what}: {len(data)} bytes that do not parse: {exc}') from exc
+    sequences += [()] * (2 - len(sequences))
+    return JointReading(sec * 1_000_000_000 + nanosec, names, sequences[0], sequences[1])

@@ -22,6 +22,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState, NavSatFix, NavSatStatus
 from std_msgs.msg import String
 
+from rins_ros.cdr import JointReading
 from rins_ros.turntable_model import frame
 
 GIMBAL_JOINT_NAMES = ('outer', 'inner')
@@ -78,6 +79,14 @@ def joint_state_message(
     return msg
 
 
+def _outer_inner(names: Sequence[str]) -> tuple[int, int]:
+    """Indices of the ``outer`` and ``inner`` joints in a joint state's names."""
+    try:
+        return names.index('outer'), names.index('inner')
+    except ValueError as exc:
+        raise ValueError(f'joint state without outer/inner joints: names = {names}') from exc
+
+
 def gimbal_angles_from_joint_state(msg: JointState) -> tuple[int, float, float]:
     """
     Stamp (ns) and (alpha, beta) in rad from a joint state, by joint name.
@@ -87,11 +96,7 @@ def gimbal_angles_from_joint_state(msg: JointState) -> tuple[int, float, float]:
     ValueError
         If the message lacks the ``outer`` or ``inner`` joint.
     """
-    names = list(msg.name)
-    try:
-        outer, inner = names.index('outer'), names.index('inner')
-    except ValueError as exc:
-        raise ValueError(f'joint state without outer/inner joints: names = {names}') from exc
+    outer, inner = _outer_inner(list(msg.name))
     return ns_from_time(msg.header.stamp), float(msg.position[outer]), \
         float(msg.position[inner])
 
@@ -109,12 +114,40 @@ def joint_state_values(msg: JointState) -> tuple[int, float, float, float, float
     """
     stamp, alpha, beta = gimbal_angles_from_joint_state(msg)
     names = list(msg.name)
-    outer, inner = names.index('outer'), names.index('inner')
+    outer, inner = _outer_inner(names)
     velocity = list(msg.velocity)
     if len(velocity) != len(names):
         raise ValueError(f'joint state at {stamp} ns: {len(velocity)} velocities for '
                          f'{len(names)} joints')
     return stamp, alpha, beta, float(velocity[outer]), float(velocity[inner])
+
+
+def joint_reading_values(reading: JointReading, *, rates: bool = True
+                         ) -> tuple[int, float, float, float, float]:
+    """
+    :func:`joint_state_values` of a joint state read from its CDR bytes (a raw subscription).
+
+    Without ``rates`` the velocities are neither needed nor checked (returned as NaN).
+
+    Raises
+    ------
+    ValueError
+        If the message lacks the ``outer`` or ``inner`` joint, their positions, or (with
+        ``rates``) their velocities.
+    """
+    names, stamp = reading.name, reading.stamp_ns
+    outer, inner = _outer_inner(names)
+    position = reading.position
+    if len(position) != len(names):
+        raise ValueError(f'joint state at {stamp} ns: {len(position)} positions for '
+                         f'{len(names)} joints')
+    if not rates:
+        return stamp, position[outer], position[inner], math.nan, math.nan
+    velocity = reading.velocity
+    if len(velocity) != len(names):
+        raise ValueError(f'joint state at {stamp} ns: {len(velocity)} velocities for '
+                         f'{len(names)} joints')
+    return stamp, position[outer], position[inner], velocity[outer], velocity[inner]
 
 
 def diagnostic_array(
