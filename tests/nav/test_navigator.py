@@ -103,3 +103,17 @@ def test_a_batch_with_a_stray_integrates_only_the_samples_before_it() -> None:
     assert issues[0].kind == 'unpaired' and issues[0].stamps_ns[0] == 2 * P + 5
     # Sample 3's interval holds the stray: it and everything after stay out.
     assert nav.halted and nav.samples == 2
+
+
+def test_a_non_finite_sample_halts_at_it_as_a_tuple_or_an_array() -> None:
+    # The live node passes tuples read from the CDR bytes, rins nav numpy arrays: the same.
+    for vector in ((0.0, float('nan'), 0.0), np.array([[0.0], [np.inf], [0.0]])):
+        nav = navigator()
+        assert feed(nav, [0, P, 2 * P], [P]) == []
+        nav.add_imu(2 * P, (0.0, 0.0, 7.29e-5), vector)
+        nav.step()
+        issues = nav.take_issues()
+        # The issue, then the halt it causes.
+        assert [(i.kind, i.stamps_ns) for i in issues] == [('non_finite', (2 * P,))] * 2
+        assert issues[0].text.startswith('/imu/data_raw: non-finite value')
+        assert nav.halted and nav.samples == 1

@@ -45,6 +45,7 @@ sample.
 from collections.abc import Mapping
 import copy
 from dataclasses import dataclass, replace
+import math
 from typing import Any
 
 import numpy as np
@@ -454,7 +455,7 @@ class Navigator:
         stamp_ns = int(stamp_ns)
         if not self._accept(JOINT_TOPIC, stamp_ns):
             return
-        if not np.all(np.isfinite([alpha, beta, alpha_rate, beta_rate])):
+        if not all(map(math.isfinite, (alpha, beta, alpha_rate, beta_rate))):
             if self._t0 is None:  # nothing to start from, nothing integrated to keep
                 self._report(*self._non_finite_issue(JOINT_TOPIC, stamp_ns))
                 return
@@ -477,9 +478,8 @@ class Navigator:
                          f'{IMU_TOPIC}: sample {stamp_ns} ns ends at or before the first '
                          f'joint state ({self._t0} ns); ignored')
             return
-        w = [float(x) for x in np.asarray(angular_velocity_m, dtype=np.float64).reshape(3)]
-        a = [float(x) for x in np.asarray(linear_acceleration_m, dtype=np.float64).reshape(3)]
-        if not np.all(np.isfinite(w + a)):
+        w, a = _vector3(angular_velocity_m), _vector3(linear_acceleration_m)
+        if not all(map(math.isfinite, w + a)):
             self._non_finite[stamp_ns] = IMU_TOPIC
         self._imu[stamp_ns] = (w, a)
 
@@ -761,6 +761,16 @@ class Navigator:
         return odometry_arrays(solution.latitude, solution.longitude, solution.height,
                                solution.C_b_n, solution.v_n, solution.w_nb_b,
                                origin=self._origin)
+
+
+def _vector3(value: ArrayLike) -> list[float]:
+    """Three floats of a 3-vector; a tuple or list of three without numpy (per live sample)."""
+    if isinstance(value, (tuple, list)) and len(value) == 3:
+        try:
+            return [float(x) for x in value]
+        except TypeError:  # nested ([[x], [y], [z]]): numpy's reshape below takes it
+            pass
+    return [float(x) for x in np.asarray(value, dtype=np.float64).reshape(3)]
 
 
 def navigator_from_params(params: Mapping[str, Any], *, section: str = 'nav_node',
