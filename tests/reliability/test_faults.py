@@ -577,7 +577,11 @@ def test_a_second_launch_on_a_running_domain_is_refused_and_the_first_bag_is_com
     assert stamps[IMU] == grid(1, n)
     assert stamps[TRUTH_FIX] == grid(1, n)
     assert stamps[NAV_FIX] == grid(1, n // OUTPUT_EVERY, OUTPUT_EVERY * PERIOD_NS)
-    assert stamps[CLOCK] == grid(0, n)
+    # /clock is keep-last by contract (design 6.3): a recorder descheduled on a loaded host
+    # may miss some (35 of 4001 seen at load 10); none invented, none out of order.
+    clock = stamps[CLOCK]
+    assert clock == sorted(set(clock)) and set(clock) <= set(grid(0, n)), clock[:20]
+    assert clock[-1] == n * PERIOD_NS
 
 
 # -- crafted bags: duplicates, gaps, non-finite values --------------------------------------
