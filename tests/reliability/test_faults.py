@@ -126,7 +126,8 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
     ended: what it had sent but DDS had not yet delivered to the recorder died with it,
     while a faster subscriber (its consumer) may already hold it. So that stream's
     consumers may be ahead of the bag's copy by one burst of the killed publisher, and no
-    more: see :data:`IN_FLIGHT_AT_KILL`.
+    more: see :data:`IN_FLIGHT_AT_KILL`. The same holds for the bag's own /clock against its
+    joint states when the time source is the one killed.
     """
     joints, imu, truth, fixes = (stamps[t] for t in (JOINTS, IMU, TRUTH_FIX, NAV_FIX))
     assert joints == grid(0, len(joints) - 1)  # joint state k at k * period, k = 0..N'
@@ -142,7 +143,13 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
                  for topic in (JOINTS, IMU)}
         assert len(imu) <= len(joints) - 1 + ahead[JOINTS]
         assert len(fixes) <= (len(imu) + ahead[IMU]) // OUTPUT_EVERY
-        assert set(clock) <= set(joints)
+        # A killed time source's /clock can reach the recorder past its last burst of joint
+        # states, which died in flight (a fresh-clone CI run: clocks 145 samples past the
+        # bag's last joint state); within the joint states, every clock has its sample.
+        last_joint = joints[-1] if joints else -1
+        assert {c for c in clock if c <= last_joint} <= set(joints)
+        assert not clock or clock[-1] <= last_joint + ahead[JOINTS] * PERIOD_NS, (
+            clock[-1], last_joint)
 
 
 IN_FLIGHT_AT_KILL = {
