@@ -27,23 +27,10 @@ import numpy as np
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core import batch
 from rins_core import calibration as cal
-from rins_core.filter_nav import MOORING_POSITION, ZERO_VERTICAL_VELOCITY
+from rins_core.aiding import ExactMooring
 from rins_core.ins_filter import NAV_SIZE, StateLayout, bias_block, error_dynamics, interval_sums
 from rins_core.rotation import quat_from_dcm
 from rins_core.units import DEG
-
-
-class ExactMooring:
-    """The batch's aiding source without measurement noise (as tests/core/test_calibration)."""
-
-    def __init__(self, scenario, settings, rate_hz, seed, *, t0=0.0):
-        self._scenario, self._rate_hz = scenario, rate_hz
-
-    def __call__(self, kind, k):
-        if kind == MOORING_POSITION:
-            lat, lon, _ = (float(x) for x in self._scenario.position(k / self._rate_hz))
-            return np.array([lat, lon])
-        return np.zeros(1 if kind == ZERO_VERTICAL_VELOCITY else 2)
 
 
 def _rot_z(a: float) -> np.ndarray:

@@ -3,7 +3,8 @@ The strapdown written plainly, and the motion both oracle tests feed it.
 
 One independent reference for the compiled kernel (tests/core/test_strapdown.py for the held
 channel, test_strapdown_vertical.py for the integrated ones): DCMs, numpy 3-vectors and the
-vectorised Earth model, no state array, no chunking.
+vectorised Earth model, no state array, no chunking. Also the fixed setting (site, rate,
+IMU attitude) of those tests and tests/core/test_filter_vertical.py.
 """
 
 import numpy as np
@@ -11,8 +12,15 @@ import numpy as np
 from rins_core import earth, rotation
 from rins_core.units import DEG
 
+# The fixed setting the strapdown and filter tests share: a still IMU at the paper's site.
 LAT0 = 30.58 * DEG
+LON0 = 114.23 * DEG
+RATE_HZ = 100.0
+DT = 1.0 / RATE_HZ
+# A fixed IMU attitude with all three angles non-zero, so no axis is special.
+C_M_N = rotation.dcm_from_euler(30.0 * DEG, 2.0 * DEG, -3.0 * DEG)
 G0 = float(earth.normal_gravity(LAT0))
+OMEGA_S2 = earth.vertical_gravity_gradient(LAT0, 0.0)
 
 
 def turning_swaying_rates(n, dt):

@@ -14,6 +14,7 @@ from scipy import stats
 
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core import batch
+from rins_core.aiding import ExactMooring
 from rins_core.batch import BatchRun
 from rins_core.calibration import (
     INSTALLATION_PAIRS,
@@ -26,7 +27,6 @@ from rins_core.calibration import (
     term_state_columns,
     true_terms,
 )
-from rins_core.filter_nav import MOORING_POSITION, ZERO_VERTICAL_VELOCITY
 from rins_core.filter_track import nees
 from rins_core.imu_model import ImuErrorModel, TriadErrors
 from rins_core.ins_filter import (
@@ -169,19 +169,6 @@ def test_calibration_is_consistent_over_seeds(mount):
     assert low < total < high, (total, low, high)
 
 
-class _ExactMooring:
-    """The batch's aiding source without measurement noise: zero velocities, the true position."""
-
-    def __init__(self, scenario, settings, rate_hz, seed, *, t0=0.0):
-        self._scenario, self._rate_hz = scenario, rate_hz
-
-    def __call__(self, kind, k):
-        if kind == MOORING_POSITION:
-            lat, lon, _ = (float(x) for x in self._scenario.position(k / self._rate_hz))
-            return np.array([lat, lon])
-        return np.zeros(1 if kind == ZERO_VERTICAL_VELOCITY else 2)
-
-
 @pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
 def test_calibration_without_any_error_or_noise_estimates_nothing(mount, monkeypatch):
     # No IMU error, no IMU noise, exact measurements: the one error left is the coarse
@@ -191,7 +178,7 @@ def test_calibration_without_any_error_or_noise_estimates_nothing(mount, monkeyp
     # turns (below 1e-4 sigma of the vertical scale factors). The midpoint rule's (w dt)^2 / 6
     # of gravity during the 18 deg/s inner turns (1.6 micro-g) made up to 0.70 sigma here
     # (traditional accelerometer angles; -3.2 sigma for the y and z scale factors at 2 h).
-    monkeypatch.setattr(batch, 'SimulatedAiding', _ExactMooring)
+    monkeypatch.setattr(batch, 'SimulatedAiding', ExactMooring)
     config = build_run_config(None, RunOptions(mount=mount, errors='none', seed=1,
                                                start='align', scheme='calib6',
                                                hours=1.0 / 3600.0))
@@ -226,7 +213,7 @@ def test_calibration_filter_rate_leaves_no_discretisation_error(mount, monkeypat
     # change is second order in the turn per interval; measured 0.0036 and 0.0043 sigma at
     # 2 Hz, 0.0118 and 0.0184 at 1 Hz (90 deg, traditional and body-diagonal): the bound
     # fails the coarse setting.
-    monkeypatch.setattr(batch, 'SimulatedAiding', _ExactMooring)
+    monkeypatch.setattr(batch, 'SimulatedAiding', ExactMooring)
     config = build_run_config(None, RunOptions(start='align', scheme='calib90', rate_hz=50.0,
                                                hours=1.0 / 3600.0))
     chosen = calibration_config(config, 0.25).nav_filter.filter_rate_hz

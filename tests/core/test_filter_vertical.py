@@ -12,6 +12,7 @@ import math
 import numpy as np
 from numpy.testing import assert_allclose
 import pytest
+from strapdown_oracle import C_M_N, DT, G0, LAT0, LON0, OMEGA_S2, RATE_HZ
 
 from rins_core import earth, rotation
 from rins_core._filter_kernels import gravity_latitude_derivative
@@ -47,14 +48,6 @@ from rins_core.rep103 import C_BASELINK_B
 from rins_core.strapdown import NavState, Strapdown
 from rins_core.trajectory import Scenario
 from rins_core.units import DEG, DEG_PER_H, DEG_PER_SQRT_H, HOUR, MICRO_G
-
-LAT0 = 30.58 * DEG
-LON0 = 114.23 * DEG
-RATE_HZ = 100.0
-DT = 1.0 / RATE_HZ
-C_M_N = rotation.dcm_from_euler(30.0 * DEG, 2.0 * DEG, -3.0 * DEG)
-G0 = float(earth.normal_gravity(LAT0))
-OMEGA_S2 = earth.vertical_gravity_gradient(LAT0, 0.0)
 
 
 def _layout(vertical=True):

@@ -9,7 +9,16 @@ import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 import scipy.linalg
-from strapdown_oracle import plain_strapdown, turning_swaying_rates
+from strapdown_oracle import (
+    C_M_N,
+    DT,
+    G0,
+    LAT0,
+    LON0,
+    RATE_HZ,
+    plain_strapdown,
+    turning_swaying_rates,
+)
 
 from rins_core import earth, rotation, strapdown
 from rins_core.nav_errors import attitude_error
@@ -17,13 +26,6 @@ from rins_core.strapdown import Calibration, NavState, Strapdown, StrapdownError
 from rins_core.units import ARCSEC, DEG, DEG_PER_H, HOUR, MICRO_G, NAUTICAL_MILE
 
 EPS = np.finfo(np.float64).eps
-LAT0 = 30.58 * DEG
-LON0 = 114.23 * DEG
-RATE_HZ = 100.0
-DT = 1.0 / RATE_HZ
-# A fixed IMU attitude with all three angles non-zero, so no axis is special.
-C_M_N = rotation.dcm_from_euler(30.0 * DEG, 2.0 * DEG, -3.0 * DEG)
-G0 = float(earth.normal_gravity(LAT0))
 R_M, R_N = (float(r) for r in earth.radii_of_curvature(LAT0))
 
 

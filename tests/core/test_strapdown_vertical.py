@@ -6,7 +6,17 @@ import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
 import pytest
 import scipy.linalg
-from strapdown_oracle import plain_strapdown, turning_swaying_rates
+from strapdown_oracle import (
+    C_M_N,
+    DT,
+    G0,
+    LAT0,
+    LON0,
+    OMEGA_S2,
+    RATE_HZ,
+    plain_strapdown,
+    turning_swaying_rates,
+)
 
 from rins_core import earth, rotation
 from rins_core.strapdown import (
@@ -16,15 +26,8 @@ from rins_core.strapdown import (
     damped_height_noise_sigma,
     damped_vertical_gains,
 )
-from rins_core.units import DEG, HOUR, MICRO_G
+from rins_core.units import HOUR, MICRO_G
 
-LAT0 = 30.58 * DEG
-LON0 = 114.23 * DEG
-RATE_HZ = 100.0
-DT = 1.0 / RATE_HZ
-C_M_N = rotation.dcm_from_euler(30.0 * DEG, 2.0 * DEG, -3.0 * DEG)
-G0 = float(earth.normal_gravity(LAT0))
-OMEGA_S2 = earth.vertical_gravity_gradient(LAT0, 0.0)
 OMEGA_S = math.sqrt(OMEGA_S2)
 
 

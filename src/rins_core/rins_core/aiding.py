@@ -128,6 +128,27 @@ class SimulatedAiding:
         raise FilterError(f'measurement {kind!r}: not simulated')
 
 
+class ExactMooring:
+    """
+    The mooring measurements of :class:`SimulatedAiding` without their noise.
+
+    Zero velocities and the true position, for noise-free checks of the filter: a test or a
+    study puts it in the batch's place of :class:`SimulatedAiding` (the same arguments).
+    """
+
+    def __init__(self, scenario: Scenario, settings: FilterSettings, rate_hz: float,
+                 seed: int, *, t0: float = 0.0) -> None:
+        self._scenario = scenario
+        self._rate_hz = float(rate_hz)
+
+    def __call__(self, kind: str, k: int) -> Array:
+        """The exact value of the mooring measurement ``kind`` at sample ``k``."""
+        if kind == MOORING_POSITION:
+            lat, lon, _ = (float(x) for x in self._scenario.position(k / self._rate_hz))
+            return np.array([lat, lon])
+        return np.zeros(1 if kind == ZERO_VERTICAL_VELOCITY else 2)
+
+
 class SimulatedHeightReference:
     """
     Height references for the damped vertical channel: the truth plus white noise.
