@@ -46,7 +46,6 @@ from rins_bringup.bag import BagWriter, bag_topics, read_bag, read_raw
 from rins_bringup.cli_support import EXIT_FAILED, EXIT_USAGE
 from rins_bringup.recorder import FLUSH_PERIOD_S
 from rins_bringup.sweep.plan import MAX_SEEDS
-from rins_ros.batching import BATCH_SAMPLES
 from rins_ros.live_params import TURNTABLE_LIVE_PARAMS
 from rins_ros.progress import REPORT_INTERVAL_S
 
@@ -125,8 +124,8 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
     With ``killed`` (that node got kill -9) its stream ends where the recorder's copy
     ended: what it had sent but DDS had not yet delivered to the recorder died with it,
     while a faster subscriber (its consumer) may already hold it. So that stream's
-    consumers may be ahead of the bag's copy by one burst of the killed publisher, and no
-    more: see :data:`IN_FLIGHT_AT_KILL`. The same holds for the bag's own /clock against its
+    consumers may be ahead of the bag's copy, by no more than :data:`IN_FLIGHT_AT_KILL` allows
+    (one burst of the turntable, the flow window for the IMU simulator). The same holds for the bag's own /clock against its
     joint states when the time source is the one killed.
     """
     joints, imu, truth, fixes = (stamps[t] for t in (JOINTS, IMU, TRUTH_FIX, NAV_FIX))
@@ -155,13 +154,20 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
 IN_FLIGHT_AT_KILL = {
     'turntable_node': next(int(p.default) for p in TURNTABLE_LIVE_PARAMS
                            if p.name == 'max_samples_per_tick'),
-    'imu_sim_node': BATCH_SAMPLES,
+    'imu_sim_node': MAX_IN_FLIGHT,
     'nav_node': 0,
 }
 """Messages a publisher killed by kill -9 can have sent, and its consumer received, that the
-recorder never got: one burst, the turntable's samples per tick, the IMU simulator's batch
-(:mod:`rins_ros.batching`). Seen once in about 20 suite runs: an IMU sample in the bag whose
-joint state the dead turntable never delivered to the recorder."""
+recorder never got.
+
+- The turntable: one burst, its samples per tick. Seen once in about 20 suite runs: an IMU
+  sample in the bag whose joint state the dead turntable never delivered to the recorder.
+- The IMU simulator: the flow window. The recorder reports as its progress the last IMU
+  stamp it recorded, and the turntable publishes joint state k only while k is at most
+  ``max_in_flight`` past the slowest report (design 7.3), so the simulator cannot have made
+  more than that many samples past the bag's last one. Its batch (:mod:`rins_ros.batching`,
+  64) was taken as the bound until a fresh-clone CI run had the navigator 4 fixes (400
+  samples) in while the bag held 203 samples: the recorder lagged by nearly a window."""
 
 
 def assert_nothing_lost(stamps: Any, seen: dict[str, list[int]], *, alive: set[str]) -> None:
