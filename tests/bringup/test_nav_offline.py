@@ -37,7 +37,7 @@ def test_nav_of_a_recorded_bag_equals_the_recorded_solution(recorded: Path,
                                                              tmp_path: Path) -> None:
     config = tmp_path / 'nav.yaml'
     config.write_text('nav_node:\n  ros__parameters:\n    mount: body_diagonal\n')
-    out = tmp_path / 'nav'
+    out = tmp_path / 'not' / 'yet' / 'nav'  # the folders a new bag's path names are made
     done = subprocess.run([RINS, 'nav', '--bag', str(recorded), '--out', str(out),
                            '--config', str(config)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
@@ -67,7 +67,7 @@ def test_bad_input_exits_2_before_work(recorded: Path, tmp_path: Path) -> None:
     assert exists.returncode == 2 and 'exists already' in exists.stderr
     with BagWriter(tmp_path / 'joints_only') as bag:
         bag.add_topic('/turntable/joint_states', 'sensor_msgs/msg/JointState')
-    lacking = nav('--bag', str(tmp_path / 'joints_only'), '--out', str(tmp_path / 'b'))
+    lacking = nav('--bag', str(tmp_path / 'joints_only'), '--out', str(tmp_path / 'b' / 'c'))
     assert lacking.returncode == 2 and 'no /imu/data_raw messages' in lacking.stderr
     assert not (tmp_path / 'a').exists() and not (tmp_path / 'b').exists()
 

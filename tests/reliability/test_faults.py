@@ -124,9 +124,9 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
     With ``killed`` (that node got kill -9) its stream ends where the recorder's copy
     ended: what it had sent but DDS had not yet delivered to the recorder died with it,
     while a faster subscriber (its consumer) may already hold it. So that stream's
-    consumers may be ahead of the bag's copy, by no more than :data:`IN_FLIGHT_AT_KILL` allows
-    (one burst of the turntable, the flow window for the IMU simulator). The same holds for the bag's own /clock against its
-    joint states when the time source is the one killed.
+    consumers may be ahead of the bag's copy, by no more than :data:`IN_FLIGHT_AT_KILL`
+    allows (one burst of the turntable, the flow window for the IMU simulator). The same holds
+    for the bag's own /clock against its joint states when the time source is the one killed.
     """
     joints, imu, truth, fixes = (stamps[t] for t in (JOINTS, IMU, TRUTH_FIX, NAV_FIX))
     assert joints == grid(0, len(joints) - 1)  # joint state k at k * period, k = 0..N'

@@ -213,7 +213,7 @@ class BagWriter:
 
     Parameters
     ----------
-    path : directory to create; must not exist
+    path : directory to create (with any missing parent folders); must not exist
     storage : 'mcap' (default) or 'sqlite3'
     compress : zstd chunk compression (MCAP only)
     max_bag_size : bytes; start a new file once the current one is this large (0: never)
@@ -252,7 +252,7 @@ class BagWriter:
         self._sqlite_connections: dict[str, Connection] = {}
         self._closed = False
         try:
-            self.path.mkdir()
+            self.path.mkdir(parents=True)
         except FileExistsError:
             raise BagError(f'{self.path}: exists already; allowed: a new path') from None
         except OSError as exc:

@@ -79,9 +79,7 @@ def check_budget(*, samples: int, output_bytes: int, folder: Path, workers: int,
     import shutil
 
     wall = samples * SECONDS_PER_SAMPLE / max(1, workers)
-    existing = folder
-    while not existing.exists() and existing != existing.parent:
-        existing = existing.parent
+    existing = _nearest_existing(folder)
     free = shutil.disk_usage(existing).free
     text = (f'estimated {wall / 3600:.3g} h of wall time on {workers} worker(s) and '
             f'{output_bytes / 2**20:.4g} MiB of output ({free / 2**20:.0f} MiB free)')
@@ -101,9 +99,20 @@ def _writable_folder(folder: Path, what: str) -> None:
         raise UsageError(f'{what}: the folder {str(folder)!r} is not writable')
 
 
+def _nearest_existing(path: Path) -> Path:
+    existing = path
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    return existing if str(existing) else Path('.')
+
+
 def new_output_path(path: str | Path, *, option: str) -> Path:
     """
-    A path to create (a bag or an output folder): it must not exist, its folder must.
+    A path to create (a bag or an output folder): it must not exist.
+
+    It may be nested in folders that do not exist yet (``runs/today/bag``, as ``ros2 bag
+    record -o`` allows): the nearest one that exists must be a writable folder, and the
+    writer creates the rest. Nothing is created here, so input refused later leaves nothing.
 
     Raises
     ------
@@ -115,7 +124,7 @@ def new_output_path(path: str | Path, *, option: str) -> Path:
     if out.exists():
         raise UsageError(f'{what} exists already; allowed: a new path (choose another or '
                          'remove it)')
-    _writable_folder(out.parent if str(out.parent) else Path('.'), what)
+    _writable_folder(_nearest_existing(out.parent if str(out.parent) else Path('.')), what)
     return out
 
 
@@ -160,10 +169,7 @@ def output_folder(given: str | None, command: str, *, reserved: list[str] = ()) 
             raise UsageError(f'--out {given!r} exists and is not a folder')
         # A new --out may be nested (out/run1): the nearest folder that exists must be
         # writable; the run creates the rest.
-        existing = out
-        while not existing.exists() and existing != existing.parent:
-            existing = existing.parent
-        _writable_folder(existing if str(existing) else Path('.'), f'--out {given!r}')
+        _writable_folder(_nearest_existing(out), f'--out {given!r}')
         for name in reserved:
             if (out / name).exists():
                 raise UsageError(f'--out {given!r}: {name} exists already; choose another '
