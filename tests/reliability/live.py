@@ -203,7 +203,7 @@ class Witness(BackgroundNode):
     """
 
     def __init__(self, topics: Sequence[str]) -> None:
-        from rins_bringup.recorder import stamp_of
+        from rins_ros.cdr import stamp_ns
         from rins_ros.topics import LOSSLESS, contract_type, message_class
 
         super().__init__('reliability_witness')
@@ -213,7 +213,7 @@ class Witness(BackgroundNode):
             assert msgtype is not None, topic
             self.node.create_subscription(
                 message_class(msgtype), topic,
-                lambda data, seen=self._stamps[topic]: seen.append(stamp_of(data)),
+                lambda data, seen=self._stamps[topic]: seen.append(stamp_ns(data)),
                 LOSSLESS, raw=True)
         self.start_spinning()
 

@@ -31,7 +31,6 @@ way, the bag left for ``rins bag reindex``.
 import argparse
 from collections.abc import Sequence
 from pathlib import Path
-import struct
 import sys
 import time
 
@@ -42,6 +41,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile
 
 from rins_bringup.bag import RECORDER_CHUNK_BYTES, STORAGES, TYPESTORE, BagError, BagWriter
 from rins_bringup.cli_support import EXIT_FAILED, UsageError, new_output_path
+from rins_ros.cdr import stamp_ns
 from rins_ros.node_main import (
     drain,
     init_without_signal_handlers,
@@ -63,9 +63,6 @@ TIME_SOURCE_TOPIC = JOINT_STATES.resolve()
 
 FLUSH_PERIOD_S = 0.5
 """Wall seconds between two hand-overs of the bag's open chunk to the operating system."""
-
-_STAMP = struct.Struct('<iI')  # sec, nanosec right after the 4-byte CDR encapsulation
-
 
 _STAMPED = ('std_msgs/msg/Header', 'builtin_interfaces/msg/Time')
 
@@ -97,12 +94,6 @@ def stamp_offset(msgtype: str) -> int | None:
             _first_field_type(first) == ('std_msgs/msg/Header', False):
         return 8
     return None
-
-
-def stamp_of(data: bytes, offset: int = 4) -> int:
-    """The stamp (ns) of a serialised message at ``offset`` (see :func:`stamp_offset`)."""
-    sec, nanosec = _STAMP.unpack_from(data, offset)
-    return sec * 1_000_000_000 + nanosec
 
 
 class Recorder(Node):
@@ -172,7 +163,7 @@ class Recorder(Node):
             # empty TFMessage) gets the newest stamp recorded so far, so the bag stays in
             # simulated time.
             if offset is not None and len(data) >= offset + 8:
-                stamp = stamp_of(data, offset)
+                stamp = stamp_ns(data, offset)
                 self._newest = max(self._newest, stamp)
             else:
                 stamp = self._newest

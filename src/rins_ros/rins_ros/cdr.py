@@ -258,6 +258,17 @@ class CdrError(ValueError):
     """Bytes that are not a little-endian CDR message of the expected type."""
 
 
+def stamp_ns(data: bytes, offset: int = 4) -> int:
+    """
+    The stamp (ns) of a serialised message whose ``builtin_interfaces/Time`` is at ``offset``.
+
+    At 4, right after the encapsulation header, for a message that begins with a Header or
+    a Time (the recorder also reads the first transform's at 8 of a ``tf2_msgs/TFMessage``).
+    """
+    sec, nanosec = _STAMP.unpack_from(data, offset)
+    return int(sec) * 1_000_000_000 + int(nanosec)
+
+
 def _check_encapsulation(data: bytes, what: str) -> None:
     if len(data) < 16 or data[:2] != ENCAPSULATION[:2]:
         raise CdrError(f'{what}: {len(data)} bytes starting {data[:4].hex()}: not a '
@@ -301,13 +312,13 @@ def read_imu(data: bytes) -> ImuReading:
         If the bytes are not a little-endian CDR message of that layout.
     """
     _check_encapsulation(data, 'sensor_msgs/Imu')
-    sec, nanosec = _STAMP.unpack_from(data, 4)
+    stamp = stamp_ns(data)
     offset = _aligned(_string_end(data, 12, 'sensor_msgs/Imu frame_id'), 8)
     if offset + _IMU_BODY.size > len(data):
         raise CdrError(f'sensor_msgs/Imu: {len(data)} bytes, {offset + _IMU_BODY.size} '
                        'needed')
     v = _IMU_BODY.unpack_from(data, offset)
-    return ImuReading(sec * 1_000_000_000 + nanosec, v[0:4], v[4:13], v[13:16],  # type: ignore[arg-type]
+    return ImuReading(stamp, v[0:4], v[4:13], v[13:16],  # type: ignore[arg-type]
                       v[16:25], v[25:28], v[28:37])  # type: ignore[arg-type]
 
 
@@ -336,7 +347,7 @@ def read_joint_state(data: bytes) -> JointReading:
     what = 'sensor_msgs/JointState'
     _check_encapsulation(data, what)
     try:
-        sec, nanosec = _STAMP.unpack_from(data, 4)
+        stamp = stamp_ns(data)
         offset = _aligned(_string_end(data, 12, what + ' frame_id'), 4)
         (count,) = _U32.unpack_from(data, offset)
         offset += 4
@@ -359,4 +370,4 @@ def read_joint_state(data: bytes) -> JointReading:
     except (struct.error, UnicodeDecodeError) as exc:
         raise CdrError(f'{what}: {len(data)} bytes that do not parse: {exc}') from exc
     sequences += [()] * (2 - len(sequences))
-    return JointReading(sec * 1_000_000_000 + nanosec, names, sequences[0], sequences[1])
+    return JointReading(stamp, names, sequences[0], sequences[1])
