@@ -381,6 +381,26 @@ class BagWriter:
             self._after_write(int(stamps.size), topic, int(stamps.min()), int(stamps.max()))
             self._check_space()
 
+    def write_batch(self, topic: str, stamps_ns: NDArray[np.int64], batch: CdrTemplate,
+                    **values: Any) -> None:
+        """
+        Write messages of one layout at ``stamps_ns``: ``batch``'s template with ``values``.
+
+        The rows of :meth:`CdrBatch.serialize`, built straight into the MCAP chunk.
+        """
+        stamps = np.asarray(stamps_ns, dtype=np.int64)
+        if stamps.size == 0:
+            return
+        if self._sqlite is not None:
+            self.write_rows(topic, stamps, batch.rows(int(stamps.size), **values))
+            return
+        assert self._mcap is not None
+        with self._writing():
+            self._mcap.write_template_rows(self._topics[topic][0], stamps, batch.template,
+                                           batch.fields(int(stamps.size), **values))
+            self._after_write(int(stamps.size), topic, int(stamps.min()), int(stamps.max()))
+            self._check_space()
+
     def flush(self) -> None:
         """Hand everything written so far to the operating system (closes the MCAP chunk)."""
         if self._mcap is not None:

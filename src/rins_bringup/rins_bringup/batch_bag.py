@@ -212,13 +212,13 @@ class BatchBagSink:
             self._imu = CdrBatch(lambda: imu_message(0, zeros, zeros, gyro_var, accel_var),
                                  IMU_FIELDS)
 
-    def _odometry(self, batch: CdrBatch, out: OutputChunk, lat: NDArray[np.float64],
-                  lon: NDArray[np.float64], h: NDArray[np.float64], C_b_n: NDArray[np.float64],
-                  v_n: NDArray[np.float64], w_nb_b: NDArray[np.float64], sec: object,
-                  nanosec: object) -> NDArray[np.uint8]:
+    def _odometry(self, topic: str, stamp_ns: NDArray[np.int64], batch: CdrBatch,
+                  lat: NDArray[np.float64], lon: NDArray[np.float64], h: NDArray[np.float64],
+                  C_b_n: NDArray[np.float64], v_n: NDArray[np.float64],
+                  w_nb_b: NDArray[np.float64], sec: object, nanosec: object) -> None:
         p, q, v, w = odometry_arrays(lat, lon, h, C_b_n, v_n, w_nb_b, origin=self._origin)
-        return batch.serialize(
-            len(out.sample), sec=sec, nanosec=nanosec,
+        self._bag.write_batch(
+            topic, stamp_ns, batch, sec=sec, nanosec=nanosec,
             px=p[:, 0], py=p[:, 1], pz=p[:, 2], qx=q[:, 0], qy=q[:, 1], qz=q[:, 2], qw=q[:, 3],
             vx=v[:, 0], vy=v[:, 1], vz=v[:, 2], wx=w[:, 0], wy=w[:, 1], wz=w[:, 2])
 
@@ -239,10 +239,9 @@ class BatchBagSink:
             rate = 1e9 / self._period_ns
             w = out.imu_dtheta_m * rate
             a = out.imu_dv_m * rate
-            rows = self._imu.serialize(len(stamp_ns), sec=sec, nanosec=nanosec,
-                                       wx=w[:, 0], wy=w[:, 1], wz=w[:, 2],
-                                       ax=a[:, 0], ay=a[:, 1], az=a[:, 2])
-            self._bag.write_rows(IMU_TOPIC, stamp_ns, rows)
+            self._bag.write_batch(IMU_TOPIC, stamp_ns, self._imu, sec=sec, nanosec=nanosec,
+                                  wx=w[:, 0], wy=w[:, 1], wz=w[:, 2],
+                                  ax=a[:, 0], ay=a[:, 1], az=a[:, 2])
         if self._record_imu and out.joint_sample is not None:
             self._write_joints(out.joint_sample, out.joint_alpha, out.joint_beta,
                                out.joint_alpha_rate, out.joint_beta_rate)
@@ -264,27 +263,29 @@ class BatchBagSink:
                 **{f'pc{i}': pose.reshape(n, 36)[:, i] for i in range(36)},
                 **{f'tc{i}': twist.reshape(n, 36)[:, i] for i in range(36)}}
             fix_covariance = {f'c{i}': fix.reshape(n, 9)[:, i] for i in range(9)}
-        self._bag.write_rows(NAV_ODOMETRY_TOPIC, stamp_ns, self._nav_odometry.serialize(
-            n, sec=sec, nanosec=nanosec,
+        self._bag.write_batch(
+            NAV_ODOMETRY_TOPIC, stamp_ns, self._nav_odometry, sec=sec, nanosec=nanosec,
             px=nav_p[:, 0], py=nav_p[:, 1], pz=nav_p[:, 2], qx=nav_q[:, 0], qy=nav_q[:, 1],
             qz=nav_q[:, 2], qw=nav_q[:, 3], vx=nav_v[:, 0], vy=nav_v[:, 1], vz=nav_v[:, 2],
-            wx=nav_w[:, 0], wy=nav_w[:, 1], wz=nav_w[:, 2], **odometry_covariance))
+            wx=nav_w[:, 0], wy=nav_w[:, 1], wz=nav_w[:, 2], **odometry_covariance)
         (_, _, q_outer), (_, _, q_inner) = gimbal_transforms(out.encoder_alpha, out.encoder_beta)
         quaternions = {f'q{i}{a}': q[:, j] for i, q in enumerate((q_outer, q_inner, nav_q))
                        for j, a in enumerate('xyzw')}
-        self._bag.write_rows(TF.resolve(), stamp_ns, self._tf.serialize(
-            n, **{f'{part}{i}': value for i in range(3)
-                  for part, value in (('sec', sec), ('nanosec', nanosec))},
-            **quaternions, p2x=nav_p[:, 0], p2y=nav_p[:, 1], p2z=nav_p[:, 2]))
-        self._bag.write_rows(NAV_FIX_TOPIC, stamp_ns, self._nav_fix.serialize(
-            n, sec=sec, nanosec=nanosec, lat=out.nav_latitude / DEG,
-            lon=out.nav_longitude / DEG, alt=out.nav_height, **fix_covariance))
-        self._bag.write_rows(TRUTH_ODOMETRY_TOPIC, stamp_ns, self._odometry(
-            self._truth_odometry, out, out.true_latitude, out.true_longitude, out.true_height,
-            out.true_C_b_n, out.true_v_n, out.true_w_nb_b, sec, nanosec))
-        self._bag.write_rows(TRUTH_FIX_TOPIC, stamp_ns, self._truth_fix.serialize(
-            n, sec=sec, nanosec=nanosec, lat=out.true_latitude / DEG,
-            lon=out.true_longitude / DEG, alt=out.true_height))
+        self._bag.write_batch(
+            TF.resolve(), stamp_ns, self._tf,
+            **{f'{part}{i}': value for i in range(3)
+               for part, value in (('sec', sec), ('nanosec', nanosec))},
+            **quaternions, p2x=nav_p[:, 0], p2y=nav_p[:, 1], p2z=nav_p[:, 2])
+        self._bag.write_batch(
+            NAV_FIX_TOPIC, stamp_ns, self._nav_fix, sec=sec, nanosec=nanosec,
+            lat=out.nav_latitude / DEG, lon=out.nav_longitude / DEG, alt=out.nav_height,
+            **fix_covariance)
+        self._odometry(TRUTH_ODOMETRY_TOPIC, stamp_ns, self._truth_odometry, out.true_latitude,
+                       out.true_longitude, out.true_height, out.true_C_b_n, out.true_v_n,
+                       out.true_w_nb_b, sec, nanosec)
+        self._bag.write_batch(
+            TRUTH_FIX_TOPIC, stamp_ns, self._truth_fix, sec=sec, nanosec=nanosec,
+            lat=out.true_latitude / DEG, lon=out.true_longitude / DEG, alt=out.true_height)
         if out.joint_sample is None:
             self._write_joints(out.sample, out.encoder_alpha, out.encoder_beta,
                                out.gimbal_alpha_rate, out.gimbal_beta_rate)
@@ -324,15 +325,15 @@ class BatchBagSink:
             msg.status.status = msg.status.STATUS_NO_FIX
             return msg
 
-        self._bag.write_rows(NAV_FIX_TOPIC, stamp_ns, CdrBatch(template, FIX_FIELDS).serialize(
-            samples.size, sec=sec, nanosec=nanosec))
+        self._bag.write_batch(NAV_FIX_TOPIC, stamp_ns, CdrBatch(template, FIX_FIELDS),
+                              sec=sec, nanosec=nanosec)
 
     def _write_joints(self, sample: NDArray[np.int64], alpha: object, beta: object,
                       alpha_rate: object, beta_rate: object) -> None:
         stamp_ns, sec, nanosec = _stamps(sample, self._period_ns)
-        self._bag.write_rows(JOINT_STATES_TOPIC, stamp_ns, self._joints.serialize(
-            len(stamp_ns), sec=sec, nanosec=nanosec, alpha=alpha, beta=beta,
-            alpha_rate=alpha_rate, beta_rate=beta_rate))
+        self._bag.write_batch(JOINT_STATES_TOPIC, stamp_ns, self._joints, sec=sec,
+                              nanosec=nanosec, alpha=alpha, beta=beta, alpha_rate=alpha_rate,
+                              beta_rate=beta_rate)
 
     def close(self) -> None:
         """Write what is queued, then finish the bag (whatever happened before)."""

@@ -33,6 +33,9 @@ except ImportError:
 import numpy as np
 from numpy.typing import NDArray
 
+from rins_core._jit import jit
+from rins_ros.cdr import CdrFields, fill_rows
+
 MAGIC = b'\x89MCAP0\r\n'
 PROFILE = 'ros2'
 
@@ -59,6 +62,24 @@ MESSAGE_OVERHEAD = _MESSAGE_HEAD.size
 """Bytes of a message record before its data (31)."""
 
 
+@jit
+def _fill_heads(records: NDArray[np.uint8], channel: int, length: int,
+                log_times: NDArray[np.int64]) -> None:
+    """The message record heads (``_MESSAGE_HEAD``, sequence 0, publish = log time)."""
+    for i in range(records.shape[0]):
+        records[i, 0] = OP_MESSAGE
+        time = np.uint64(log_times[i])
+        for b in range(8):
+            shift = np.uint64(8 * b)
+            records[i, 1 + b] = np.uint8((np.uint64(length) >> shift) & np.uint64(0xFF))
+            records[i, 15 + b] = np.uint8((time >> shift) & np.uint64(0xFF))
+            records[i, 23 + b] = np.uint8((time >> shift) & np.uint64(0xFF))
+        records[i, 9] = np.uint8(channel & 0xFF)
+        records[i, 10] = np.uint8((channel >> 8) & 0xFF)
+        for b in range(4):
+            records[i, 11 + b] = 0
+
+
 class McapError(Exception):
     """A file that is not MCAP, or not recoverable."""
 
@@ -70,6 +91,10 @@ def _string(text: str) -> bytes:
 
 def _record(opcode: int, body: bytes) -> bytes:
     return _RECORD.pack(opcode, len(body)) + body
+
+
+def _record_head(opcode: int, length: int) -> bytes:
+    return _RECORD.pack(opcode, length)
 
 
 def _string_map(values: Mapping[str, str]) -> bytes:
@@ -207,7 +232,10 @@ class McapFileWriter:
         self._pending_definitions: list[bytes] = []
         self._chunks: list[_ChunkIndex] = []
         self._stats = _Stats()
-        self._buffer = io.BytesIO()
+        # The open chunk's records, built in place (no copy until zstd reads them).
+        self._data = np.empty(2 * chunk_size + (1 << 16), dtype=np.uint8)
+        self._view = self._data.data
+        self._used = 0
         self._index: dict[int, list[NDArray[np.uint64]]] = {}
         self._chunk_start = 2**63 - 1
         self._chunk_end = 0
@@ -216,7 +244,7 @@ class McapFileWriter:
     @property
     def size(self) -> int:
         """Bytes written to the file so far plus the open chunk (uncompressed)."""
-        return self._file.tell() + self._buffer.tell()
+        return self._file.tell() + self._used
 
     @property
     def message_count(self) -> int:
@@ -250,24 +278,37 @@ class McapFileWriter:
         self._channels.append(channel)
         self._pending_definitions.append(channel.record())
 
-    def _open_chunk(self) -> None:
-        for record in self._pending_definitions:
-            self._buffer.write(record)
-        self._pending_definitions = []
+    def _reserve(self, size: int) -> int:
+        """Room for ``size`` more bytes in the open chunk; its offset (opens the chunk)."""
+        if self._used == 0 and self._pending_definitions:
+            definitions = b''.join(self._pending_definitions)
+            self._pending_definitions = []
+            self._append(definitions)
+        start = self._used
+        if start + size > self._data.size:
+            grown = np.empty(max(2 * self._data.size, start + size), dtype=np.uint8)
+            grown[:start] = self._data[:start]
+            self._data, self._view = grown, grown.data
+        self._used = start + size
+        return start
+
+    def _append(self, data: bytes | memoryview) -> None:
+        start = self._reserve(len(data))
+        self._view[start:start + len(data)] = data
 
     def write(self, channel: int, log_time: int, data: bytes | memoryview) -> None:
         """One message."""
-        if self._buffer.tell() == 0:
-            self._open_chunk()
-        offset = self._buffer.tell()
-        self._buffer.write(_MESSAGE_HEAD.pack(OP_MESSAGE, 22 + len(data), channel, 0,
-                                              log_time, log_time))
-        self._buffer.write(data)
+        if self._used == 0:
+            self._reserve(0)  # the pending schemas and channels lead the chunk
+        offset = self._used
+        self._append(_MESSAGE_HEAD.pack(OP_MESSAGE, 22 + len(data), channel, 0, log_time,
+                                        log_time))
+        self._append(data)
         self._index.setdefault(channel, []).append(
             np.array([[log_time, offset]], dtype=np.uint64))
         self._chunk_start = min(self._chunk_start, log_time)
         self._chunk_end = max(self._chunk_end, log_time)
-        if self._buffer.tell() >= self._chunk_size:
+        if self._used >= self._chunk_size:
             self.flush()
 
     def write_rows(self, channel: int, log_times: NDArray[np.int64],
@@ -275,55 +316,77 @@ class McapFileWriter:
         """
         Many messages of one size at once: row ``i`` of ``rows`` is a message's data.
 
-        Builds the records with numpy (no Python work per message), split into chunks of
-        about ``chunk_size`` bytes.
+        The records are built in the chunk (compiled, no Python work per message), split
+        into chunks of about ``chunk_size`` bytes.
         """
         count, size = rows.shape
-        if count == 0:
-            return
-        per_chunk = max(1, self._chunk_size // (MESSAGE_OVERHEAD + size))
-        for first in range(0, count, per_chunk):
-            last = min(count, first + per_chunk)
-            self._write_rows(channel, log_times[first:last], rows[first:last])
+        for first, last in self._pieces(count, size):
+            records = self._records(channel, log_times[first:last], size)
+            records[:, MESSAGE_OVERHEAD:] = rows[first:last]
+            self._after_records(channel, log_times[first:last], records)
 
-    def _write_rows(self, channel: int, log_times: NDArray[np.int64],
-                    rows: NDArray[np.uint8]) -> None:
-        count, size = rows.shape
-        if self._buffer.tell() == 0:
-            self._open_chunk()
-        head = np.zeros(count, dtype=np.dtype([
-            ('op', 'u1'), ('length', '<u8'), ('channel', '<u2'), ('sequence', '<u4'),
-            ('log', '<u8'), ('publish', '<u8')]))
-        head['op'] = OP_MESSAGE
-        head['length'] = 22 + size
-        head['channel'] = channel
-        head['log'] = log_times
-        head['publish'] = log_times
-        records = np.empty((count, MESSAGE_OVERHEAD + size), dtype=np.uint8)
-        records[:, :MESSAGE_OVERHEAD] = head.view(np.uint8).reshape(count, MESSAGE_OVERHEAD)
-        records[:, MESSAGE_OVERHEAD:] = rows
-        base = self._buffer.tell()
-        self._buffer.write(records.tobytes())
-        offsets = base + np.arange(count, dtype=np.uint64) * np.uint64(MESSAGE_OVERHEAD + size)
+    def write_template_rows(self, channel: int, log_times: NDArray[np.int64],
+                            template: NDArray[np.uint8], fields: CdrFields) -> None:
+        """
+        Many messages of one layout at once, built in the chunk.
+
+        Message ``i`` is ``template`` with the numbers ``fields.bits[:, i]``
+        (:meth:`rins_ros.cdr.CdrTemplate.fields`).
+
+        The same bytes as :meth:`write_rows` of :meth:`~rins_ros.cdr.CdrTemplate.rows`,
+        written into the chunk in one compiled pass.
+        """
+        size = template.shape[0]
+        for first, last in self._pieces(log_times.shape[0], size):
+            records = self._records(channel, log_times[first:last], size)
+            fill_rows(records[:, MESSAGE_OVERHEAD:], template, fields.offsets, fields.sizes,
+                      fields.bits[:, first:last])
+            self._after_records(channel, log_times[first:last], records)
+
+    def _pieces(self, count: int, size: int) -> list[tuple[int, int]]:
+        per_chunk = max(1, self._chunk_size // (MESSAGE_OVERHEAD + size))
+        return [(first, min(count, first + per_chunk)) for first in range(0, count, per_chunk)]
+
+    def _records(self, channel: int, log_times: NDArray[np.int64], size: int
+                 ) -> NDArray[np.uint8]:
+        """``(count, MESSAGE_OVERHEAD + size)``: the next records in the chunk, heads filled."""
+        if self._used == 0:
+            self._reserve(0)
+        count = log_times.shape[0]
+        width = MESSAGE_OVERHEAD + size
+        start = self._reserve(count * width)
+        records = self._data[start:start + count * width].reshape(count, width)
+        _fill_heads(records, channel, 22 + size, np.ascontiguousarray(log_times,
+                                                                       dtype=np.int64))
+        return records
+
+    def _after_records(self, channel: int, log_times: NDArray[np.int64],
+                       records: NDArray[np.uint8]) -> None:
+        count, width = records.shape
+        base = self._used - count * width
+        offsets = base + np.arange(count, dtype=np.uint64) * np.uint64(width)
         self._index.setdefault(channel, []).append(
             np.stack([log_times.astype(np.uint64), offsets], axis=1))
         self._chunk_start = min(self._chunk_start, int(log_times.min()))
         self._chunk_end = max(self._chunk_end, int(log_times.max()))
-        if self._buffer.tell() >= self._chunk_size:
+        if self._used >= self._chunk_size:
             self.flush()
 
     def flush(self) -> None:
         """Write the open chunk (if any) and its message indexes, and hand them to the OS."""
-        if self._buffer.tell() == 0:
+        if self._used == 0:
             return
-        body = self._buffer.getvalue()
+        body = self._view[:self._used]
         crc = zlib.crc32(body)
         # Level 1: the fastest, and within a few per cent of the default's size on CDR.
-        compressed = zstd.compress(body, level=1) if self._compression else body
+        compressed = zstd.compress(body, level=1) if self._compression else bytes(body)
         start = self._file.tell()
-        self._file.write(_record(OP_CHUNK, _U64.pack(self._chunk_start) + _U64.pack(
-            self._chunk_end) + _U64.pack(len(body)) + _U32.pack(crc)
-            + _string(self._compression) + _U64.pack(len(compressed)) + compressed))
+        self._file.write(_record_head(OP_CHUNK, 8 + 8 + 8 + 4 + 4 + len(self._compression)
+                                      + 8 + len(compressed)))
+        self._file.write(_U64.pack(self._chunk_start) + _U64.pack(self._chunk_end)
+                         + _U64.pack(self._used) + _U32.pack(crc) + _string(self._compression)
+                         + _U64.pack(len(compressed)))
+        self._file.write(compressed)
         end = self._file.tell()
         index_offsets: dict[int, int] = {}
         for channel, parts in self._index.items():
@@ -338,9 +401,9 @@ class McapFileWriter:
                             int(entries[-1, 0]))
         self._chunks.append(_ChunkIndex(
             self._chunk_start, self._chunk_end, start, end - start, index_offsets,
-            self._file.tell() - end, self._compression, len(compressed), len(body)))
+            self._file.tell() - end, self._compression, len(compressed), self._used))
         self._file.flush()
-        self._buffer = io.BytesIO()
+        self._used = 0
         self._index = {}
         self._chunk_start, self._chunk_end = 2**63 - 1, 0
 

@@ -7,7 +7,8 @@ found once from a probe message with a sentinel in each field. One message is th
 of the template with its numbers packed in (:meth:`CdrTemplate.pack`, for a node
 publishing sample by sample: rclpy publishes bytes as they are, without converting and
 serialising a Python message), and many are a numpy array filled column by column
-(:meth:`CdrTemplate.rows`, for the batch bags).
+(:meth:`CdrTemplate.rows`, for the batch bags) by a compiled kernel (:func:`fill_rows`), or
+written by it straight into a bag's chunk (:meth:`CdrTemplate.fields` gives it the numbers).
 
 The serialiser is given: the live nodes use :func:`serialize_wire` (rclpy's, as the
 messages travel), the bags :func:`rins_bringup.bag.serialize` (rosbags').
@@ -20,7 +21,10 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-KINDS = {'f8': np.dtype('<f8'), 'i4': np.dtype('<i4'), 'u4': np.dtype('<u4')}
+from rins_core._jit import jit
+
+KINDS: dict[str, np.dtype[Any]] = {
+    'f8': np.dtype('<f8'), 'i4': np.dtype('<i4'), 'u4': np.dtype('<u4')}
 """Field kinds: float64, int32 (a stamp's sec) and uint32 (its nanosec), little-endian."""
 
 _STRUCT = {'f8': struct.Struct('<d'), 'i4': struct.Struct('<i'), 'u4': struct.Struct('<I')}
@@ -117,6 +121,46 @@ def _set_field(msg: Any, path: str, value: Any) -> None:
         setattr(msg, last, value)
 
 
+class CdrFields(NamedTuple):
+    """
+    The numbers of many messages as :func:`fill_rows` writes them into the template.
+
+    Attributes
+    ----------
+    offsets : (F,) int64, byte offset of each field in a message
+    sizes : (F,) int64, its size in bytes (8 or 4)
+    bits : (F, count) uint64, the field's little-endian bytes of each message, as an integer
+        (a float64's bit pattern; an int32 or uint32 in the low 4 bytes)
+    """
+
+    offsets: NDArray[np.int64]
+    sizes: NDArray[np.int64]
+    bits: NDArray[np.uint64]
+
+
+@jit
+def fill_rows(out: NDArray[np.uint8], template: NDArray[np.uint8], offsets: NDArray[np.int64],
+              sizes: NDArray[np.int64], bits: NDArray[np.uint64]) -> None:
+    """
+    Fill each row of ``out`` with the template and the numbers of its message.
+
+    Row i (its first ``len(template)`` columns) is the template with field f's ``sizes[f]``
+    low bytes of ``bits[f, i]`` at ``offsets[f]`` (little-endian).
+
+    ``out`` may be a strided view (the data part of a bag chunk's records): one pass over
+    the bytes, no Python per message.
+    """
+    size = template.shape[0]
+    for i in range(out.shape[0]):
+        for j in range(size):
+            out[i, j] = template[j]
+        for f in range(offsets.shape[0]):
+            value = bits[f, i]
+            at = offsets[f]
+            for b in range(sizes[f]):
+                out[i, at + b] = np.uint8((value >> np.uint64(8 * b)) & np.uint64(0xFF))
+
+
 class CdrTemplate:
     """
     Serialise messages of one fixed layout, varying named numeric fields.
@@ -176,20 +220,40 @@ class CdrTemplate:
             pack_into(buffer, offset, value)
         return bytes(buffer)
 
+    @property
+    def template(self) -> NDArray[np.uint8]:
+        """The template's bytes (every message's constant part)."""
+        return self._template
+
+    def fields(self, count: int, **values: Any) -> CdrFields:
+        """
+        The numbers of ``count`` messages for :func:`fill_rows`.
+
+        ``values[name][i]`` is message i's; a scalar is broadcast, fields not given keep the
+        template's value.
+        """
+        names = list(values)
+        bits = np.empty((len(names), count), dtype=np.uint64)
+        sizes = np.empty(len(names), dtype=np.int64)
+        offsets = np.empty(len(names), dtype=np.int64)
+        for f, name in enumerate(names):
+            dtype = KINDS[self._fields[name][1]]
+            column = np.broadcast_to(np.asarray(values[name]).astype(dtype), (count,))
+            # The field's bytes as an integer: a float's bit pattern, an integer's (low 4
+            # bytes of the 64 for the 4-byte kinds: two's complement, as the cast wraps).
+            bits[f] = column.view(np.uint64) if dtype.itemsize == 8 else column
+            sizes[f] = dtype.itemsize
+            offsets[f] = self._offsets[name]
+        return CdrFields(offsets, sizes, bits)
+
     def rows(self, count: int, **values: Any) -> NDArray[np.uint8]:
         """
         ``(count, message_size)`` bytes: row i is the message with ``values[name][i]`` set.
 
         Fields not given keep the template's value; a scalar is broadcast.
         """
-        out = np.tile(self._template, (count, 1))
-        for name, value in values.items():
-            dtype = KINDS[self._fields[name][1]]
-            offset = self._offsets[name]
-            column = np.ascontiguousarray(
-                np.broadcast_to(np.asarray(value).astype(dtype), (count,)))
-            out[:, offset:offset + dtype.itemsize] = column.view(np.uint8).reshape(
-                count, dtype.itemsize)
+        out = np.empty((count, self.message_size), dtype=np.uint8)
+        fill_rows(out, self._template, *self.fields(count, **values))
         return out
 
 
