@@ -5,7 +5,7 @@ import threading
 
 import pytest
 
-from rins_core.pipeline import BackgroundWorker, run_ahead
+from rins_core.pipeline import BackgroundWorker, map_ahead, run_ahead
 
 
 class InjectedError(RuntimeError):
@@ -87,3 +87,29 @@ def test_a_failure_is_raised_in_the_caller_and_the_rest_is_dropped() -> None:
         late.put(i)
     with pytest.raises(InjectedError):
         late.close()
+
+
+def test_map_ahead_gives_the_results_in_order_from_several_threads() -> None:
+    def work(i: int) -> tuple[int, str]:
+        return i * i, threading.current_thread().name
+
+    seen = list(map_ahead(work, list(range(101)), name='squares', workers=3, depth=1))
+    assert [v for v, _ in seen] == [i * i for i in range(101)]
+    # Item i is worker i % 3's.
+    assert [name for _, name in seen] == [f'squares {i % 3}' for i in range(101)]
+
+
+def test_map_ahead_raises_a_failure_at_its_item_and_stops_its_threads() -> None:
+    def work(i: int) -> int:
+        if i == 7:
+            raise InjectedError('at 7')
+        return i
+
+    got = []
+    with pytest.raises(InjectedError, match='at 7'):
+        for v in map_ahead(work, list(range(50)), name='failing map', workers=2):
+            got.append(v)
+    assert got == list(range(7))
+    assert not any(t.name.startswith('failing map') for t in threading.enumerate())
+    with pytest.raises(ValueError, match='workers = 0'):
+        next(map_ahead(work, [1], name='none', workers=0))

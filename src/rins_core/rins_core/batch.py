@@ -39,7 +39,7 @@ from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
 from rins_core.imu_truth import TruthChunk, TruthGenerator
 from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
 from rins_core.params import ConfigError
-from rins_core.pipeline import run_ahead
+from rins_core.pipeline import map_ahead, run_ahead
 from rins_core.strapdown import (
     DEFAULT_VERTICAL_TIME_CONSTANT_S,
     Calibration,
@@ -58,6 +58,9 @@ class NonFiniteError(RuntimeError):
 
 
 DEFAULT_CHUNK = 100_000
+
+TRUTH_WORKERS = 2
+"""Threads computing a threaded run's truth (:class:`MountedTruth`), chunks in turn."""
 """Samples per chunk: ~20 MB of working arrays, large enough to amortise the call costs."""
 
 
@@ -314,15 +317,15 @@ class SharedTruth:
 
 class MountedTruth:
     """
-    The truth of runs that differ at most in their mounting, computed ahead in a thread.
+    The truth of runs that differ at most in their mounting, computed ahead in threads.
 
     Chunk after chunk of ``chunk`` samples from sample ``k0`` on, the integrals in ``p`` are
     computed once and rotated into every run's ``m``
     (:meth:`~rins_core.imu_truth.TruthGenerator.increments_mounted`, bit for bit each
-    run's own generator), in a thread at most one chunk ahead of the runs. Each run reads
-    its mounting through :meth:`view`; the runs may read from threads of their own, in any
-    interleaving, as long as each asks for the chunks in order. :meth:`close` stops the
-    thread.
+    run's own generator), by :data:`TRUTH_WORKERS` threads taking the chunks in turn, each
+    at most a chunk ahead of the runs. Each run reads its mounting through :meth:`view`; the
+    runs may read from threads of their own, in any interleaving, as long as each asks for
+    the chunks in order. :meth:`close` stops the threads.
 
     Parameters
     ----------
@@ -350,14 +353,17 @@ class MountedTruth:
         mountings = [c.C_m_p for c in configs]
         n_samples = first.n_samples
 
-        def chunks() -> Iterator[tuple[int, int, list[TruthChunk]]]:
-            for a in range(k0, n_samples, chunk):
-                b = min(a + chunk, n_samples)
-                # One mounting: the run's own call, exactly.
-                yield a, b, ([generator.increments(a, b)] if len(mountings) == 1
-                             else generator.increments_mounted(a, b, mountings))
+        def truth(span: tuple[int, int]) -> tuple[int, int, list[TruthChunk]]:
+            a, b = span
+            # One mounting: the run's own call, exactly.
+            return a, b, ([generator.increments(a, b)] if len(mountings) == 1
+                          else generator.increments_mounted(a, b, mountings))
 
-        self._ahead = run_ahead(chunks(), name='truth', depth=1)
+        spans = [(a, min(a + chunk, n_samples)) for a in range(k0, n_samples, chunk)]
+        # The truth is the largest stage of a run (about a third of its work): in two
+        # threads, chunk about chunk, no thread of the run needs more than a core's half.
+        # Each chunk is a function of its samples alone, so the bits are the same.
+        self._ahead = map_ahead(truth, spans, name='truth', workers=TRUTH_WORKERS, depth=1)
         self._lock = threading.Lock()
         self._waiting: dict[tuple[int, int], list[TruthChunk | None]] = {}
 

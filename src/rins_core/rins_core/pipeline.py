@@ -8,18 +8,21 @@ the same operations on them as the caller would, so the results are the same bit
 
 - :func:`run_ahead`: iterate a producer in a thread, a bounded number of items ahead of the
   consumer (the truth and errors of the next chunk while the caller navigates this one);
+- :func:`map_ahead`: a function of independent items in several threads, in order (the
+  truth, a function of the sample index alone, whose chunks need no state from the last);
 - :class:`BackgroundWorker`: hand items to a consumer in a thread (a bag written while the
   run goes on).
 
 A failure in a stage is raised in the caller, never lost.
 """
 
-from collections.abc import Callable, Generator, Iterable
+from collections.abc import Callable, Generator, Iterable, Sequence
 import queue
 import threading
 from typing import Any, TypeVar
 
 T = TypeVar('T')
+A = TypeVar('A')
 
 _ITEM, _END, _ERROR = 'item', 'end', 'error'
 _STOP = object()
@@ -86,6 +89,42 @@ def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Generator[T, 
     finally:
         stop.set()
         thread.join()
+
+
+def map_ahead(function: Callable[[A], T], items: Sequence[A], *, name: str, workers: int = 2,
+              depth: int = 1) -> Generator[T, None, None]:
+    """
+    ``function(item)`` of every item, computed in ``workers`` threads ahead of the caller.
+
+    Worker ``w`` computes items ``w, w + workers, ...`` (each a :func:`run_ahead` of its
+    share), so the threads share a stage that one thread alone would make the slowest of a
+    pipeline; the caller gets the results in order. For items that need nothing of each
+    other: the results are those of calling ``function`` on each in turn.
+
+    Parameters
+    ----------
+    function : the work on one item (run in the threads; it must not change shared state)
+    items : the items, in the order of the results
+    name : the threads' name (worker ``w`` is ``name`` and `` w``)
+    workers : threads (>= 1)
+    depth : finished items per thread that may wait for the caller
+
+    Yields
+    ------
+    ``function(items[i])`` for i in order. A failure is raised here at its item; a caller
+    that stops early stops every thread.
+    """
+    if workers < 1:
+        raise ValueError(f'workers = {workers!r}: allowed: >= 1')
+    streams = [run_ahead((function(item) for item in items[w::workers]),
+                         name=f'{name} {w}' if workers > 1 else name, depth=depth)
+               for w in range(workers)]
+    try:
+        for i in range(len(items)):
+            yield next(streams[i % workers])
+    finally:
+        for stream in streams:
+            stream.close()
 
 
 class BackgroundWorker:
