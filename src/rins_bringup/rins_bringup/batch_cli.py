@@ -7,6 +7,7 @@ truth; other sets of runs go to worker processes, in parallel on the cores.
 """
 
 import argparse
+from collections.abc import Callable, Sequence
 import os
 from pathlib import Path
 import queue
@@ -162,6 +163,40 @@ def _release_freed_memory() -> None:
         return  # not glibc: nothing to do
     trim.argtypes = [ctypes.c_size_t]
     trim(0)
+
+
+def draw_side_by_side(figures: Sequence[tuple[Path, Callable[[], None]]]) -> None:
+    """
+    Draw independent figures at once: the first here, each other one in a forked process.
+
+    matplotlib holds the GIL while it draws, so threads would take turns; a forked child
+    has the results already (its pages are the parent's until written) and writes its file
+    itself. On one core, or without ``fork``, the figures are drawn in turn.
+
+    Raises
+    ------
+    RuntimeError
+        If a child failed (its traceback is on stderr), naming its figure.
+    """
+    import multiprocessing
+
+    if (os.cpu_count() or 1) < 2 or 'fork' not in multiprocessing.get_all_start_methods():
+        for _, draw in figures:
+            draw()
+        return
+    context = multiprocessing.get_context('fork')
+    children = [(path, context.Process(target=draw, name=f'figure {path.name}'))
+                for path, draw in figures[1:]]
+    for _, child in children:
+        child.start()
+    try:
+        figures[0][1]()
+    finally:
+        for _, child in children:
+            child.join()
+    failed = [f'{path} (exit {child.exitcode})' for path, child in children if child.exitcode]
+    if failed:
+        raise RuntimeError(f'drawing failed: {", ".join(failed)}; its error is above')
 
 
 def _budget(configs: dict[str, RunConfig], out: Path, args: argparse.Namespace) -> str:
@@ -327,10 +362,14 @@ def compare_run(args: argparse.Namespace) -> int:
     print(format_comparison(rows, title='rins compare: ' + title))
     (out / 'compare.csv').write_text(rows_to_csv(rows))
     write_json(out / 'compare.json', {'runs': summaries, 'comparison': rows})
-    plot_comparison(results, out / 'errors.png', title=f'Navigation errors: {title}')
     cycle = first.turntable.profile.period
-    plot_comparison(results, out / 'errors_first_cycle.png', window_s=(0.0, cycle),
-                    title=f'First rotation cycle ({cycle:g} s): {title}')
+    draw_side_by_side([
+        (out / 'errors.png', lambda: plot_comparison(
+            results, out / 'errors.png', title=f'Navigation errors: {title}')),
+        (out / 'errors_first_cycle.png', lambda: plot_comparison(
+            results, out / 'errors_first_cycle.png', window_s=(0.0, cycle),
+            title=f'First rotation cycle ({cycle:g} s): {title}')),
+    ])
     print(f'\nwritten: {out}/compare.csv, compare.json, errors.png, errors_first_cycle.png'
           + ('' if args.no_bag else ', ' + ', '.join(f'bag_{m}/' for m in MOUNTS)))
     return 0
