@@ -238,9 +238,11 @@ class CdrTemplate:
         offsets = np.empty(len(names), dtype=np.int64)
         for f, name in enumerate(names):
             dtype = KINDS[self._fields[name][1]]
-            column = np.broadcast_to(np.asarray(values[name]).astype(dtype), (count,))
+            # Cast as astype does (a float64 column is used as it is, without a copy).
+            column = np.asarray(values[name]).astype(dtype, copy=False)
             # The field's bytes as an integer: a float's bit pattern, an integer's (low 4
-            # bytes of the 64 for the 4-byte kinds: two's complement, as the cast wraps).
+            # bytes of the 64 for the 4-byte kinds: two's complement, as the cast wraps);
+            # a scalar is broadcast by the assignment.
             bits[f] = column.view(np.uint64) if dtype.itemsize == 8 else column
             sizes[f] = dtype.itemsize
             offsets[f] = self._offsets[name]
