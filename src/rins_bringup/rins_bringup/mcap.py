@@ -61,6 +61,12 @@ _MESSAGE_HEAD = struct.Struct('<BQHIQQ')  # opcode, length, channel, sequence, l
 MESSAGE_OVERHEAD = _MESSAGE_HEAD.size
 """Bytes of a message record before its data (31)."""
 
+ZSTD_LEVEL = 2
+"""Chunk compression level. On a default batch bag's chunks (1 MiB of CDR each) level 2 took
+0.85 ms/MiB against level 1's 0.82 and compressed 12.8:1 against 10.3:1: bags 20 % smaller
+for 4 % more zstd time (about 0.4 ns per IMU sample). Level 3 was slower for the same ratio,
+5 four times slower for 14:1, -3 30 % faster for 9.2:1 (``scripts/zstd_levels.py``)."""
+
 
 @jit
 def _fill_heads(records: NDArray[np.uint8], channel: int, length: int,
@@ -378,8 +384,7 @@ class McapFileWriter:
             return
         body = self._view[:self._used]
         crc = zlib.crc32(body)
-        # Level 1: the fastest, and within a few per cent of the default's size on CDR.
-        compressed = zstd.compress(body, level=1) if self._compression else bytes(body)
+        compressed = zstd.compress(body, level=ZSTD_LEVEL) if self._compression else bytes(body)
         start = self._file.tell()
         self._file.write(_record_head(OP_CHUNK, 8 + 8 + 8 + 4 + 4 + len(self._compression)
                                       + 8 + len(compressed)))
