@@ -91,6 +91,7 @@ def test_launch_file_starts_the_launchers_nodes_and_recorder(
     assert recorder.kwargs['executable'] == 'rins'
     assert recorder.kwargs['arguments'] == ['record', '--out', str(tmp_path / 'bag'),
                                             '--progress-topic', '/imu/data_raw',
+                                            '/turntable/joint_states',
                                             '--topics', *RECORDED_TOPICS]
     started = [(n.kwargs['package'], n.kwargs['executable'], n.kwargs['name'])
                for n in nodes if n.kwargs['name'] != 'recorder']

@@ -125,8 +125,8 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
     ended: what it had sent but DDS had not yet delivered to the recorder died with it,
     while a faster subscriber (its consumer) may already hold it. So that stream's
     consumers may be ahead of the bag's copy, by no more than :data:`IN_FLIGHT_AT_KILL`
-    allows (one burst of the turntable, the flow window for the IMU simulator). The same holds
-    for the bag's own /clock against its joint states when the time source is the one killed.
+    allows (the flow window). The same holds for the bag's own /clock against its joint
+    states when the time source is the one killed.
     """
     joints, imu, truth, fixes = (stamps[t] for t in (JOINTS, IMU, TRUTH_FIX, NAV_FIX))
     assert joints == grid(0, len(joints) - 1)  # joint state k at k * period, k = 0..N'
@@ -142,9 +142,9 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
                  for topic in (JOINTS, IMU)}
         assert len(imu) <= len(joints) - 1 + ahead[JOINTS]
         assert len(fixes) <= (len(imu) + ahead[IMU]) // OUTPUT_EVERY
-        # A killed time source's /clock can reach the recorder past its last burst of joint
-        # states, which died in flight (a fresh-clone CI run: clocks 145 samples past the
-        # bag's last joint state); within the joint states, every clock has its sample.
+        # A killed time source's /clock can reach the recorder past the joint states that
+        # died in flight (a fresh-clone CI run: clocks 145 samples past the bag's last joint
+        # state), within the window; within the joint states, every clock has its sample.
         last_joint = joints[-1] if joints else -1
         assert {c for c in clock if c <= last_joint} <= set(joints)
         assert not clock or clock[-1] <= last_joint + ahead[JOINTS] * PERIOD_NS, (
@@ -152,22 +152,22 @@ def assert_contiguous_prefixes(stamps: Any, *, recording_cut: bool = False,
 
 
 IN_FLIGHT_AT_KILL = {
-    'turntable_node': next(int(p.default) for p in TURNTABLE_LIVE_PARAMS
-                           if p.name == 'max_samples_per_tick'),
+    'turntable_node': MAX_IN_FLIGHT,
     'imu_sim_node': MAX_IN_FLIGHT,
     'nav_node': 0,
 }
 """Messages a publisher killed by kill -9 can have sent, and its consumer received, that the
-recorder never got.
+recorder never got: the flow window. The recorder reports as its progress the stamp up to
+which it has recorded every IMU stream and the joint states, and the turntable publishes
+joint state k only while k is at most ``max_in_flight`` past the slowest report (design 7.3),
+so neither the turntable nor the IMU simulator can have made more than that many samples
+past the bag's copy of its stream.
 
-- The turntable: one burst, its samples per tick. Seen once in about 20 suite runs: an IMU
-  sample in the bag whose joint state the dead turntable never delivered to the recorder.
-- The IMU simulator: the flow window. The recorder reports as its progress the last IMU
-  stamp it recorded, and the turntable publishes joint state k only while k is at most
-  ``max_in_flight`` past the slowest report (design 7.3), so the simulator cannot have made
-  more than that many samples past the bag's last one. Its batch (:mod:`rins_ros.batching`,
-  64) was taken as the bound until a fresh-clone CI run had the navigator 4 fixes (400
-  samples) in while the bag held 203 samples: the recorder lagged by nearly a window."""
+One burst was the bound before (the turntable's 200 per tick, the IMU simulator's batch of
+64), with the recorder reporting its IMU stream alone: a fresh-clone CI run had the navigator
+400 samples in while the bag held 203, and a loaded run had 402 IMU samples in the bag
+against 202 joint states (the recorder's joint states were in no report, so nothing held
+the time source back from them)."""
 
 
 def assert_nothing_lost(stamps: Any, seen: dict[str, list[int]], *, alive: set[str]) -> None:

@@ -86,9 +86,17 @@ class Layout:
 
     @property
     def progress_topics(self) -> list[str]:
-        """The IMU topics whose recording the recorder reports as its progress."""
-        return [IMU_RAW.resolve('/' + p.namespace) for p in self.placements
+        """
+        The streams whose recording the recorder reports as its progress.
+
+        Every IMU's, and the time source's joint states when they are recorded: the time
+        source then keeps within its flow window of the recorder's copy of its own stream
+        too, so a killed time source takes at most that window with it (design 7.3).
+        """
+        imus = [IMU_RAW.resolve('/' + p.namespace) for p in self.placements
                 if p.node.name == 'imu_sim_node']
+        joints = JOINT_STATES.resolve('/' + self.time_source.namespace)
+        return imus + ([joints] if joints in self.recorded else [])
 
     @property
     def consumers(self) -> list[Placement]:
