@@ -73,18 +73,110 @@ def load() -> str:
         return '?'
 
 
+PEAK_POLL_S = 0.25
+"""Interval of the per-process peak poll: a worker lives for the whole sweep, so its
+high-water mark (VmHWM, kept by the kernel) is read long before it exits."""
+
+
+def _process_tree(root: int) -> list[int]:
+    """``root`` and its living descendants (from the parent fields of /proc/PID/stat)."""
+    children: dict[int, list[int]] = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+        except OSError:
+            continue
+        # The name in parentheses may hold spaces: the fields after its ')' are fixed.
+        ppid = int(stat[stat.rindex(')') + 2:].split()[1])
+        children.setdefault(ppid, []).append(int(entry.name))
+    tree, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        tree.append(pid)
+        todo.extend(children.get(pid, []))
+    return tree
+
+
+def _process_peak(pid: int) -> tuple[str, float] | None:
+    """A process's role (its command line, shortened) and its VmHWM (MiB), or None if gone."""
+    try:
+        status = Path(f'/proc/{pid}/status').read_text()
+        argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
+    except OSError:
+        return None
+    for line in status.splitlines():
+        if line.startswith('VmHWM:'):
+            words = [a.decode(errors='replace') for a in argv if a]
+            # 'python -m rins_bringup.cli sweep ...' -> 'rins sweep'; a spawned worker
+            # shows its multiprocessing entry point.
+            if '-m' in words and words.index('-m') + 1 < len(words):
+                module = words[words.index('-m') + 1]
+                rest = words[words.index('-m') + 2:]
+                role = ('rins ' + rest[0] if module == 'rins_bringup.cli' and rest
+                        else module)
+            elif '-c' in words:
+                code = words[words.index('-c') + 1]
+                role = ('dask worker (spawned)' if 'multiprocessing' in code
+                        else 'python -c')
+            else:
+                role = Path(words[0]).name if words else '?'
+            return role, int(line.split()[1]) / 1024.0
+    return None
+
+
+class ProcessPeaks:
+    """
+    The peak resident set of every process of a command's tree, polled while it runs.
+
+    ``ru_maxrss`` of the waited child says how large the largest process grew, not which
+    it was; this names it (the sweep's client, a Dask worker, ...).
+    """
+
+    def __init__(self, pid: int) -> None:
+        import threading
+
+        self.peaks: dict[int, tuple[str, float]] = {}
+        self._pid = pid
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._poll, name='peaks', daemon=True)
+        self._thread.start()
+
+    def _poll(self) -> None:
+        while not self._stop.wait(PEAK_POLL_S):
+            for pid in _process_tree(self._pid):
+                found = _process_peak(pid)
+                if found is not None and found[1] >= self.peaks.get(pid, ('', 0.0))[1]:
+                    self.peaks[pid] = found
+
+    def stop(self) -> list[tuple[str, float]]:
+        """Stop polling; (role, peak MiB) of every process seen, largest first."""
+        self._stop.set()
+        self._thread.join()
+        return sorted(self.peaks.values(), key=lambda p: -p[1])
+
+
 def timed_child(argv: list[str], *, env: dict[str, str] | None = None,
-                log: Path | None = None) -> tuple[float, float, int]:
+                log: Path | None = None,
+                processes: list[tuple[str, float]] | None = None
+                ) -> tuple[float, float, int]:
     """
     Run a command; return wall seconds, peak RSS (MiB) and exit status.
 
     The peak is the largest resident set of the child or of any descendant it waited for
-    (the kernel's ``ru_maxrss`` of the waited child).
+    (the kernel's ``ru_maxrss`` of the waited child). ``processes``, if given, receives
+    (role, peak MiB) of every process of the tree (:class:`ProcessPeaks`), largest first.
     """
     out = log.open('ab') if log is not None else subprocess.DEVNULL
     start = time.perf_counter()
     try:
         process = subprocess.Popen(argv, stdout=out, stderr=out, env=env)
+        poll = ProcessPeaks(process.pid) if processes is not None else None
+        # The peaks are read before the wait reaps the child (its /proc entry goes).
+        os.waitid(os.P_PID, process.pid, os.WEXITED | os.WNOWAIT)
+        if poll is not None and processes is not None:
+            processes.extend(poll.stop())
         _, status, usage = os.wait4(process.pid, 0)
     finally:
         if log is not None:
@@ -245,6 +337,14 @@ def _median_range(values: list[float], fmt: str = '.2f') -> str:
             f'max {max(values):{fmt}}, {len(values)} runs)')
 
 
+def _roles(peaks: dict[str, float]) -> str:
+    """'rins sweep 250 MiB, dask worker (spawned) 380 MiB, ...', largest first."""
+    if not peaks:
+        return 'none seen'
+    return ', '.join(f'{role} {mib:.0f} MiB' for role, mib in
+                     sorted(peaks.items(), key=lambda item: -item[1]))
+
+
 def _verdict(key: str, value: float, default_workload: bool) -> str:
     if key not in TARGETS or not default_workload:
         return ''
@@ -277,12 +377,18 @@ class Bench:
         peaks: dict[str, list[float]] = {t.label: [] for t in self.trees}
         loads: list[str] = []
         kept: dict[str, Path] = {}
+        # Per tree, the largest peak of each kind of process (over its runs).
+        roles: dict[str, dict[str, float]] = {t.label: {} for t in self.trees}
         for i in range(pairs):
             for tree in self.trees:
                 out = self.folder / f'{key}_{len(kept)}_{i}_{time.monotonic_ns()}'
                 loads.append(load())
+                found: list[tuple[str, float]] = []
                 wall, rss, status = timed_child(tree.rins(*argv, '--out', str(out)),
-                                                env=tree.env, log=self.folder / 'log.txt')
+                                                env=tree.env, log=self.folder / 'log.txt',
+                                                processes=found)
+                for role, mib in found:
+                    roles[tree.label][role] = max(roles[tree.label].get(role, 0.0), mib)
                 if status != 0:
                     raise SystemExit(f'rins bench: {tree.label}: rins {" ".join(argv)} '
                                      f'exited {status} (see {self.folder}/log.txt)')
@@ -296,14 +402,17 @@ class Bench:
         line += _verdict(key, value, self.default_workload)
         if max(peaks[this]) > PEAK_RSS_TARGET_MIB:
             line += f'  [peak RSS above {PEAK_RSS_TARGET_MIB:g} MiB]'
-        data: dict[str, Any] = {'wall_s': walls, 'peak_rss_mib': peaks, 'load': loads}
+        line += '\n    peak per process: ' + _roles(roles[this])
+        data: dict[str, Any] = {'wall_s': walls, 'peak_rss_mib': peaks, 'load': loads,
+                                'peak_per_process_mib': roles}
         if len(self.trees) > 1:
             ref = self.trees[1].label
             ratios = [a / b for a, b in zip(walls[this], walls[ref], strict=True)]
             identical = same_outputs(kept[this], kept[ref], outputs)
             line += (f'\n    reference: {_median_range(walls[ref])} s wall, peak RSS '
                      f'{max(peaks[ref]):.0f} MiB; this/reference {_median_range(ratios, ".3f")}'
-                     f' (pair by pair); outputs {identical}')
+                     f' (pair by pair); outputs {identical}'
+                     f'\n    reference peak per process: {_roles(roles[ref])}')
             data.update(ratio=ratios, outputs=identical)
         self.report(key, line, data)
 
