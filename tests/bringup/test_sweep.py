@@ -272,6 +272,27 @@ def test_truth_groups_hold_one_truth_and_give_every_worker_work() -> None:
         assert sorted(s.run_id for g in groups for s in g) == sorted(s.run_id for s in specs)
 
 
+def test_runs_that_reduce_their_series_go_in_larger_groups() -> None:
+    import dataclasses
+
+    from rins_bringup.run_config import build_run_config
+    from rins_bringup.sweep.execute import MAX_GROUP, MAX_REDUCED_GROUP, truth_groups
+    from rins_core.filter_nav import FilterSettings
+
+    def specs(**changes: object) -> list[sweep.RunSpec]:
+        return [sweep.RunSpec(scheme='zha16', mount='traditional', errors='all',
+                              error_draw='fixed', seed=s, hours=0.02, rate_hz=100.0,
+                              config_sha256='', config=dataclasses.replace(build_run_config(
+                                  None, RunOptions(seed=s, hours=0.02)), **changes))
+                for s in range(1, 51)]
+
+    # One worker: the group's size is its cap alone (50 runs, one truth).
+    assert [len(g) for g in truth_groups(specs(), 1)] == [MAX_REDUCED_GROUP] * 2 + [10]
+    # Runs with a filter keep their series: the smaller cap.
+    assert [len(g) for g in truth_groups(specs(nav_filter=FilterSettings()), 1)] == \
+        [MAX_GROUP] * 5
+
+
 # A short alignment (20 s coarse, 60 s in all), then 36 s of navigation: CI size.
 SHORT_ALIGN = ('nav_node:\n  ros__parameters:\n    coarse_align_duration_s: 20.0\n'
                '    align_duration_s: 60.0\n')

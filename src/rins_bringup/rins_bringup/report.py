@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from rins_core.batch import RunResult
+from rins_core.batch import ReducedResult, RunResult
 from rins_core.imu_model import INSTALLATION_ORDER, ImuErrorModel, deterministic_error_values
 from rins_core.ins_filter import PHI_E, PHI_N, PHI_U
 from rins_core.units import ARCSEC, HOUR
@@ -41,11 +41,15 @@ TRUE_ERROR_COLUMNS: tuple[str, ...] = tuple(true_error_columns(ImuErrorModel()))
 installation per angle, both triads)."""
 
 
-def summary_dict(result: RunResult) -> dict[str, Any]:
-    """Flat summary of one run: configuration, error figures (with units), size, timing."""
+def summary_dict(result: RunResult | ReducedResult) -> dict[str, Any]:
+    """
+    Flat summary of one run: configuration, error figures (with units), size, timing.
+
+    A :class:`~rins_core.batch.ReducedResult` (a sweep's run without its series) gives the
+    same figures as the :class:`~rins_core.batch.RunResult` of the same run.
+    """
     cfg = result.config
     figures = result.summary.as_dict()
-    v = result.errors.velocity[:, :2]
     return {
         'scheme': cfg.turntable.scheme.name,
         'mount': cfg.mount,
@@ -56,14 +60,14 @@ def summary_dict(result: RunResult) -> dict[str, Any]:
         'error_draw': cfg.error_draw,
         **true_error_columns(cfg.errors),
         **figures,
-        'velocity_error_rms_horizontal_mps': float(np.sqrt(np.mean(np.sum(v * v, axis=1)))),
+        'velocity_error_rms_horizontal_mps': result.horizontal_velocity_rms,
         'samples': result.samples,
         'wall_s': result.wall_s,
         'microseconds_per_sample': 1e6 * result.wall_s / max(result.samples, 1),
     }
 
 
-def alignment_figures(result: RunResult) -> dict[str, Any]:
+def alignment_figures(result: RunResult | ReducedResult) -> dict[str, Any]:
     """
     The alignment's figures at its end (runs with ``start: align``; else empty).
 

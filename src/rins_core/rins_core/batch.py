@@ -33,6 +33,7 @@ from rins_core.compensation import (
     vehicle_rate_b,
 )
 from rins_core.earth import earth_rate_n, transport_rate_n
+from rins_core.error_reduce import ReducedErrors, ReducedSeries
 from rins_core.filter_nav import VELOCITY_B, EpochRecords, FilterNavigator, FilterSettings
 from rins_core.filter_track import FilterTrack, concatenate_tracks, track_from_records
 from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
@@ -258,6 +259,12 @@ class RunResult:
 
     def __post_init__(self) -> None:
         self.summary = self.errors.summary()
+
+    @property
+    def horizontal_velocity_rms(self) -> float:
+        """m/s, the RMS of the horizontal velocity error, ``sqrt(mean(vE^2 + vN^2))``."""
+        v = self.errors.velocity[:, :2]
+        return float(np.sqrt(np.mean(np.sum(v * v, axis=1))))
 
 
 def initial_state(config: RunConfig, encoder_alpha0: float, encoder_beta0: float
@@ -820,12 +827,21 @@ def run_batch_group(configs: Sequence[RunConfig], *, chunk: int = DEFAULT_CHUNK
     ConfigError
         If the configurations do not share their truth, or none is given.
     """
+    collected = [_Collected() for _ in configs]
+    runs, failed, wall_s = _step_group(configs, chunk, [c.add for c in collected])
+    return [failed[i] if i in failed else collected[i].result(c, runs[i].samples_done, wall_s)
+            for i, c in enumerate(configs)]
+
+
+def _step_group(configs: Sequence[RunConfig], chunk: int,
+                take: Sequence[Callable[[OutputChunk], None]]
+                ) -> tuple[list[BatchRun], dict[int, Exception], float]:
+    """The runs of a group chunk by chunk on one truth; (runs, failures, wall s per run)."""
     if not configs:
         raise ConfigError('run_batch_group: allowed: at least one configuration')
     shared = SharedTruth(configs[0])
     start = time.perf_counter()
     runs = [BatchRun(c, truth=shared) for c in configs]
-    collected = [_Collected() for _ in configs]
     failed: dict[int, Exception] = {}
     while True:
         active = [i for i, run in enumerate(runs) if i not in failed and not run.done]
@@ -833,9 +849,74 @@ def run_batch_group(configs: Sequence[RunConfig], *, chunk: int = DEFAULT_CHUNK
             break
         for i in active:
             try:
-                collected[i].add(runs[i].advance(chunk))
+                take[i](runs[i].advance(chunk))
             except NonFiniteError as exc:
                 failed[i] = exc
-    wall_s = (time.perf_counter() - start) / len(configs)
-    return [failed[i] if i in failed else collected[i].result(c, runs[i].samples_done, wall_s)
+    return runs, failed, (time.perf_counter() - start) / len(configs)
+
+
+@dataclass(frozen=True)
+class ReducedResult:
+    """
+    A run's outcome without its error series: their summary and the samples it kept.
+
+    Attributes
+    ----------
+    config, samples, wall_s : as :class:`RunResult`
+    reduced : ReducedSeries, the summary (bit for bit :attr:`RunResult.summary`), the
+        horizontal velocity RMS and the kept samples of the latitude and longitude errors
+    """
+
+    config: RunConfig
+    reduced: ReducedSeries
+    samples: int
+    wall_s: float
+    filter_track: None = None
+
+    @property
+    def summary(self) -> ErrorSummary:
+        """The error summary, bit for bit that of the whole series."""
+        return self.reduced.summary
+
+    @property
+    def horizontal_velocity_rms(self) -> float:
+        """m/s, bit for bit :attr:`RunResult.horizontal_velocity_rms`."""
+        return self.reduced.horizontal_velocity_rms
+
+
+def run_batch_group_reduced(configs: Sequence[RunConfig],
+                            keep: Callable[[int, float], IntArray], *,
+                            chunk: int = DEFAULT_CHUNK) -> list[ReducedResult | Exception]:
+    """
+    :func:`run_batch_group`, each run's error series reduced as its chunks come.
+
+    A run keeps a few hundred numbers per series instead of every output
+    (:class:`~rins_core.error_reduce.ReducedErrors`), so a group's memory does not grow with
+    its runs' length; the summaries are bit for bit those of :func:`run_batch`.
+
+    Parameters
+    ----------
+    configs : the runs (:func:`same_truth`), strapdown runs only (``nav_filter`` None: the
+        number of outputs, ``n_samples // output_every``, is known before they start)
+    keep : ``keep(outputs, dt)``, the output indices of which to keep the time and the
+        latitude and longitude errors (``dt``: between the first two output times)
+
+    Raises
+    ------
+    ConfigError
+        For a run with a filter, or as :func:`run_batch_group`.
+    """
+    for c in configs:
+        if c.nav_filter is not None:
+            raise ConfigError(f'{c.label or "run"}: nav_filter: allowed: None (a filter run '
+                              'has outputs at its epochs; run_batch_group keeps its series)')
+    reducers = [ReducedErrors(c.n_samples // c.output_every, keep) for c in configs]
+
+    def taker(reducer: ReducedErrors) -> Callable[[OutputChunk], None]:
+        return lambda out: reducer.add(out.time, out.errors)
+
+    runs, failed, wall_s = _step_group(configs, chunk, [taker(r) for r in reducers])
+    return [failed[i] if i in failed else
+            ReducedResult(config=c, reduced=reducers[i].result(),
+                          samples=runs[i].samples_done, wall_s=wall_s)
             for i, c in enumerate(configs)]

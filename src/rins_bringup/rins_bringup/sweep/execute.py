@@ -17,8 +17,14 @@ MAX_ATTEMPTS = 2
 """A failing run is tried this many times (once, then one retry) before it is recorded."""
 
 MAX_GROUP = 10
-"""Most runs one task steps together on one truth: 72 h error series at 1 Hz are about
-19 MB per run, so a group of 10 stays within the 400 MiB a process may take."""
+"""Most runs with a filter one task steps together on one truth: they keep their error
+series (27 MB per 72 h run at 1 Hz), so a group of 10 stays within the 400 MiB a process may
+take."""
+
+MAX_REDUCED_GROUP = 20
+"""Most runs without a filter one task steps together: they reduce their series as they go
+(kilobytes per run, :func:`rins_core.batch.run_batch_group_reduced`), so the group's size
+only bounds one task's length; 20 lets the 20 seeds of a mounting share one truth."""
 
 
 def truth_groups(specs: Sequence[RunSpec], workers: int) -> list[list[RunSpec]]:
@@ -28,8 +34,9 @@ def truth_groups(specs: Sequence[RunSpec], workers: int) -> list[list[RunSpec]]:
     Runs that differ only in seed (and drawn errors) have the same truth
     (:func:`rins_core.batch.same_truth`): one task computes it once for its group. A group
     holds at most ``ceil(runs / workers)`` runs (no worker idles while another has two
-    groups' share) and at most :data:`MAX_GROUP` (each run keeps its error series in
-    memory until the group ends).
+    groups' share) and at most :data:`MAX_REDUCED_GROUP` (runs without a filter) or
+    :data:`MAX_GROUP` (runs with one: each keeps its error series in memory until the
+    group ends).
     """
     groups: list[list[RunSpec]] = []
     for spec in specs:
@@ -39,8 +46,14 @@ def truth_groups(specs: Sequence[RunSpec], workers: int) -> list[list[RunSpec]]:
                 break
         else:
             groups.append([spec])
-    size = max(1, min(MAX_GROUP, -(-len(specs) // max(workers, 1))))
-    return [group[i:i + size] for group in groups for i in range(0, len(group), size)]
+    share = -(-len(specs) // max(workers, 1))
+    split = []
+    for group in groups:
+        reduced = all(s.config.nav_filter is None for s in group)
+        most = MAX_REDUCED_GROUP if reduced else MAX_GROUP
+        size = max(1, min(most, share))
+        split.extend(group[i:i + size] for i in range(0, len(group), size))
+    return split
 
 
 def _base_row(spec: RunSpec) -> dict[str, Any]:

@@ -5,11 +5,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from rins_bringup.batch_cli import execute_run
 from rins_bringup.report import summary_dict
 from rins_bringup.run_config import RunOptions, build_run_config
-from rins_core.batch import RunConfig, RunResult, run_batch_group
+from rins_core.batch import (
+    ReducedResult,
+    RunConfig,
+    RunResult,
+    run_batch_group,
+    run_batch_group_reduced,
+)
 from rins_core.units import HOUR
 
 SERIES_STEP_S = 600.0
@@ -55,25 +62,40 @@ def flatten_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def decimated_series(result: RunResult) -> dict[str, list[float]]:
+def decimation_index(n: int, dt: float) -> NDArray[np.int64]:
     """
-    The |lat| and |lon| error series every :data:`SERIES_STEP_S` (nmi), with times in hours.
+    The output indices of the decimated series: every :data:`SERIES_STEP_S` and the last.
 
-    The last output sample is always kept; runs too short for :data:`MIN_SERIES_POINTS` at
+    ``n`` outputs ``dt`` seconds apart; runs too short for :data:`MIN_SERIES_POINTS` at
     that spacing keep that many points.
     """
-    t = result.time
-    n = t.shape[0]
-    dt = float(t[1] - t[0]) if n > 1 else 1.0
     every = max(1, round(SERIES_STEP_S / dt))
     if n // every < MIN_SERIES_POINTS:
         every = max(1, n // MIN_SERIES_POINTS)
     index = np.arange(every - 1, n, every)
     if index.size == 0 or index[-1] != n - 1:
         index = np.append(index, n - 1)
-    return {'series_t_h': (t[index] / HOUR).tolist(),
-            'series_lat_abs_nmi': np.abs(result.errors.lat_nmi[index]).tolist(),
-            'series_lon_abs_nmi': np.abs(result.errors.lon_nmi[index]).tolist()}
+    return index.astype(np.int64)
+
+
+def decimated_series(result: RunResult | ReducedResult) -> dict[str, list[float]]:
+    """
+    The |lat| and |lon| error series every :data:`SERIES_STEP_S` (nmi), with times in hours.
+
+    The last output sample is always kept (:func:`decimation_index`); a reduced result has
+    kept those samples as it ran.
+    """
+    if isinstance(result, ReducedResult):
+        kept = result.reduced
+        t, lat, lon = kept.time, kept.lat_nmi, kept.lon_nmi
+    else:
+        t = result.time
+        n = t.shape[0]
+        index = decimation_index(n, float(t[1] - t[0]) if n > 1 else 1.0)
+        t, lat, lon = t[index], result.errors.lat_nmi[index], result.errors.lon_nmi[index]
+    return {'series_t_h': (t / HOUR).tolist(),
+            'series_lat_abs_nmi': np.abs(lat).tolist(),
+            'series_lon_abs_nmi': np.abs(lon).tolist()}
 
 
 def run_task(config: RunConfig) -> dict[str, Any]:
@@ -87,7 +109,7 @@ def run_task(config: RunConfig) -> dict[str, Any]:
     return run_figures(execute_run(config, None, False))
 
 
-def run_figures(result: RunResult) -> dict[str, Any]:
+def run_figures(result: RunResult | ReducedResult) -> dict[str, Any]:
     """A run's row figures: the flattened summary and the decimated error series."""
     return {**flatten_summary(summary_dict(result)), **decimated_series(result)}
 
@@ -97,11 +119,19 @@ def run_group_task(configs: list[RunConfig]) -> list[dict[str, Any] | str]:
     The worker's side of runs that share their truth (seeds of one scheme and mounting).
 
     :func:`rins_core.batch.run_batch_group` computes each chunk of the truth once for all
-    of them; every run's figures are bit for bit those :func:`run_task` gives it.
+    of them; every run's figures are bit for bit those :func:`run_task` gives it. Runs
+    without a filter reduce their error series as they go
+    (:func:`~rins_core.batch.run_batch_group_reduced`), so a group's memory does not grow
+    with its runs' length.
 
     Returns
     -------
     per run, its figures, or the text of its failure (``Type: message``)
     """
+    results: list[RunResult | ReducedResult | Exception] = []
+    if all(c.nav_filter is None for c in configs):
+        results.extend(run_batch_group_reduced(configs, decimation_index))
+    else:
+        results.extend(run_batch_group(configs))
     return [f'{type(r).__name__}: {r}' if isinstance(r, Exception) else run_figures(r)
-            for r in run_batch_group(configs)]
+            for r in results]
