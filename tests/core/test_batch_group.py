@@ -24,7 +24,7 @@ from rins_core.imu_model import default_error_model, draw_errors
 from rins_core.params import ConfigError
 from rins_core.schedule import builtin_scheme
 from rins_core.trajectory import Scenario
-from rins_core.turntable import Turntable, mounting_matrix
+from rins_core.turntable import Turntable, TurntableImperfections, mounting_matrix
 
 CHUNK = 6000
 """Samples per chunk: a 200 s run is 4 chunks, the last one short."""
@@ -105,3 +105,29 @@ def test_a_run_that_fails_leaves_the_others_to_finish(monkeypatch: pytest.Monkey
     for i in (0, 2):
         assert isinstance(results[i], RunResult)
         _assert_same(results[i], run_batch(configs[i], chunk=CHUNK))  # type: ignore[arg-type]
+
+
+def test_noisy_encoders_are_shared_only_with_their_seed() -> None:
+    # Encoder noise (2 arcsec) and resolution: the group's one stream gives the runs of
+    # encoder seed 5 their readings; the run of seed 6 draws its own.
+    noisy = Turntable(builtin_scheme('zha16'), TurntableImperfections(
+        encoder_resolution=1e-6, encoder_noise=1e-5))
+    configs = [_config('traditional', seed, turntable=noisy, encoder_seed=encoder)
+               for seed, encoder in ((1, 5), (2, 5), (3, 6))]
+    grouped = run_batch_group(configs, chunk=CHUNK)
+    for config, result in zip(configs, grouped, strict=True):
+        assert isinstance(result, RunResult)
+        _assert_same(result, run_batch(config, chunk=CHUNK))
+    shared = SharedTruth(configs[0])
+    assert shared.gimbals(configs[1]) is shared.gimbals(configs[0]) is not None
+    assert shared.gimbals(configs[2]) is None
+
+
+def test_the_gimbals_of_a_group_are_computed_once_per_chunk() -> None:
+    configs = [_config('traditional', seed) for seed in (1, 2, 3)]
+    shared = SharedTruth(configs[0])
+    runs = [BatchRun(c, truth=shared) for c in configs]
+    for run in runs:
+        run.advance(CHUNK)
+    gimbals = shared.gimbals(configs[0])
+    assert gimbals is not None and gimbals.computed == 1 and shared.computed == 1

@@ -294,6 +294,89 @@ def same_truth(a: RunConfig, b: RunConfig, *, mounting: bool = True) -> bool:
             and (not mounting or np.array_equal(a.C_m_p, b.C_m_p)) and a.rate_hz == b.rate_hz)
 
 
+@dataclass(frozen=True)
+class ChunkGimbals:
+    """
+    What the navigation of one chunk takes from the turntable (samples ``k0 + 1 .. k1``).
+
+    Attributes
+    ----------
+    alpha_enc, beta_enc : (N,) encoder readings at ``t_k`` (rad)
+    tick_rates : (N + 1, 2) joint-state velocities at the ticks ``t_k0 .. t_k1`` (rad/s)
+    rate_change : (N, 3) the strapdown's ``gimbal_rate_change`` rows
+    """
+
+    alpha_enc: Array
+    beta_enc: Array
+    tick_rates: Array
+    rate_change: Array
+
+
+class GimbalStream:
+    """
+    The encoder readings, joint-state rates and rate steps of a run's chunks, in order.
+
+    The encoder noise stream starts with sample 0 (drawn here, as the turntable node
+    publishes it first); :attr:`alpha0`, :attr:`beta0` are its readings.
+    """
+
+    def __init__(self, config: RunConfig) -> None:
+        self.config = config
+        self._rng = np.random.default_rng(config.encoder_seed)
+        gimbal0 = config.turntable.state(0.0)
+        alpha0, beta0 = config.turntable.encoder_readings(gimbal0.alpha, gimbal0.beta,
+                                                          self._rng)
+        self.alpha0, self.beta0 = float(alpha0), float(beta0)
+        self._rate_steps = GimbalRateSteps(config.C_m_p, config.rate_hz)
+        self._beta_enc_last = self.beta0
+        self._k = 0
+
+    def chunk(self, k0: int, k1: int, alpha: Array, beta: Array) -> ChunkGimbals:
+        """The next chunk's (true angles ``alpha``, ``beta`` at ``t_k0+1 .. t_k1``)."""
+        if k0 != self._k:
+            raise ValueError(f'gimbals of samples {k0 + 1}..{k1} asked for; the stream is '
+                             f'at sample {self._k} (chunks in order)')
+        self._k = k1
+        cfg = self.config
+        # Encoder readings of every sample are drawn (as the turntable node does), so the
+        # noise stream is the same whatever the output rate.
+        alpha_enc, beta_enc = cfg.turntable.encoder_readings(alpha, beta, self._rng)
+        # Joint states at the ticks t_k0 .. t_k1 (what the turntable node publishes): those
+        # at the interval starts give the gimbal rate steps.
+        tick_rates = np.empty((k1 - k0 + 1, 2))
+        cfg.turntable.rates(np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz,
+                            out=(tick_rates[:, 0], tick_rates[:, 1]))
+        beta_start = np.concatenate([[self._beta_enc_last], beta_enc[:-1]])
+        self._beta_enc_last = float(beta_enc[-1])
+        rate_change = self._rate_steps.changes(beta_start, tick_rates)
+        return ChunkGimbals(alpha_enc=alpha_enc, beta_enc=beta_enc, tick_rates=tick_rates,
+                            rate_change=rate_change)
+
+
+class SharedGimbals:
+    """A :class:`GimbalStream` read by the runs of a group: each chunk computed once."""
+
+    def __init__(self, stream: GimbalStream) -> None:
+        self.stream = stream
+        self.alpha0, self.beta0 = stream.alpha0, stream.beta0
+        self._last: tuple[tuple[int, int], ChunkGimbals] | None = None
+        self.computed = 0
+        """Chunks computed (the others were shared)."""
+
+    def chunk(self, k0: int, k1: int, alpha: Array, beta: Array) -> ChunkGimbals:
+        """:meth:`GimbalStream.chunk`, once per chunk for the whole group (in order)."""
+        if self._last is None or self._last[0] != (k0, k1):
+            self._last = ((k0, k1), self.stream.chunk(k0, k1, alpha, beta))
+            self.computed += 1
+        return self._last[1]
+
+
+def same_gimbals(a: RunConfig, b: RunConfig) -> bool:
+    """Whether two runs of one truth read the same encoders (the same noise, the same steps)."""
+    return (same_truth(a, b) and a.encoder_seed == b.encoder_seed
+            and a.turntable.imperfections == b.turntable.imperfections)
+
+
 class SharedTruth:
     """
     One truth stream for the runs of a group (:func:`same_truth`): each chunk made once.
@@ -310,6 +393,9 @@ class SharedTruth:
         self._last: tuple[tuple[int, int], TruthChunk] | None = None
         self.computed = 0
         """Chunks computed (the others were shared)."""
+        self._gimbals: SharedGimbals | None = None
+        self._outputs: tuple[tuple[int, int], Array,
+                             tuple[Array, Array, Array, Array, Array, Array]] | None = None
 
     def increments(self, k0: int, k1: int) -> TruthChunk:
         """:meth:`TruthGenerator.increments`, once per chunk for the whole group."""
@@ -317,6 +403,38 @@ class SharedTruth:
             self._last = ((k0, k1), self._generator.increments(k0, k1))
             self.computed += 1
         return self._last[1]
+
+    def gimbals(self, config: RunConfig) -> SharedGimbals | None:
+        """
+        The group's gimbal stream for a run with these encoders, or None for other ones.
+
+        The runs of a group read the same encoders unless their encoder seeds or
+        imperfections differ (:func:`same_gimbals`): one stream, of its own noise
+        generator, serves them all, each chunk computed once.
+        """
+        if not same_gimbals(self.config, config):
+            return None
+        if self._gimbals is None:
+            self._gimbals = SharedGimbals(GimbalStream(self.config))
+        return self._gimbals
+
+    def at_outputs(self, k0: int, k1: int, t: Array
+                   ) -> tuple[Array, Array, Array, Array, Array, Array]:
+        """
+        The truth at the output times ``t`` of chunk ``k0 .. k1``, once for the group.
+
+        ``(C_b_n, latitude, longitude, height, v_n, w_nb_b)`` of the scenario; runs whose
+        outputs fall at other times (another ``output_every``) get their own.
+        """
+        last = self._outputs
+        if last is not None and last[0] == (k0, k1) and np.array_equal(last[1], t):
+            return last[2]
+        sc = self.config.scenario
+        lat, lon, h = sc.position(t)
+        truth = (sc.C_b_n(t), np.asarray(lat), np.asarray(lon), np.asarray(h),
+                 sc.velocity_n(t), sc.w_nb_b(t))
+        self._outputs = ((k0, k1), t.copy(), truth)
+        return truth
 
 
 class MountedTruth:
@@ -442,12 +560,13 @@ class BatchRun:
             else \
             TruthGenerator(config.scenario, config.turntable, config.C_m_p, config.rate_hz)
         self._injector = ImuErrorInjector(config.errors, config.rate_hz, seed=config.seed)
-        # The encoder noise stream starts with sample 0, as the turntable node publishes it.
-        self._encoder_rng = np.random.default_rng(config.encoder_seed)
-        gimbal0 = config.turntable.state(0.0)
-        alpha0, beta0 = config.turntable.encoder_readings(gimbal0.alpha, gimbal0.beta,
-                                                          self._encoder_rng)
-        initial = initial_state(config, float(alpha0), float(beta0))
+        # The encoders: the group's stream when the runs of a shared truth read the same.
+        shared = truth.gimbals(config) if isinstance(truth, SharedTruth) else None
+        self._gimbals: GimbalStream | SharedGimbals = shared if shared is not None \
+            else GimbalStream(config)
+        self._shared_outputs = truth if isinstance(truth, SharedTruth) else None
+        alpha0, beta0 = self._gimbals.alpha0, self._gimbals.beta0
+        initial = initial_state(config, alpha0, beta0)
         self._filter_nav: FilterNavigator | None = None
         self._height_reference: SimulatedHeightReference | None = None
         if config.nav_filter is None:
@@ -469,8 +588,6 @@ class BatchRun:
                 aiding_source=SimulatedAiding(sc, config.nav_filter, config.rate_hz,
                                               config.seed),
                 initial=initial)
-        self._rate_steps = GimbalRateSteps(config.C_m_p, config.rate_hz)
-        self._beta_enc_last = float(beta0)
         # The last covariance the filter kept (outputs before the next kept one carry it).
         self._last_P: Array | None = None
         self._k = 0
@@ -519,19 +636,10 @@ class BatchRun:
         cfg = self.config
         k0, k1 = m.k0, m.k1
         dtheta_m, dv_m = m.dtheta_m, m.dv_m
-        # Encoder readings of every sample are drawn (as the turntable node does), so the
-        # noise stream is the same whatever the output rate; only the recorded ones are used.
-        alpha_enc, beta_enc = cfg.turntable.encoder_readings(m.alpha, m.beta,
-                                                             self._encoder_rng)
-        # Joint states at the ticks t_k0 .. t_k1 (what the turntable node publishes): those
-        # at the interval starts give the gimbal rate steps.
-        tick_rates = np.empty((k1 - k0 + 1, 2))
-        tick_alpha_rate, tick_beta_rate = cfg.turntable.rates(
-            np.arange(k0, k1 + 1, dtype=np.int64) / cfg.rate_hz,
-            out=(tick_rates[:, 0], tick_rates[:, 1]))
-        beta_start = np.concatenate([[self._beta_enc_last], beta_enc[:-1]])
-        self._beta_enc_last = float(beta_enc[-1])
-        rate_change = self._rate_steps.changes(beta_start, tick_rates)
+        gimbals = self._gimbals.chunk(k0, k1, m.alpha, m.beta)
+        alpha_enc, beta_enc = gimbals.alpha_enc, gimbals.beta_enc
+        tick_alpha_rate, tick_beta_rate = gimbals.tick_rates[:, 0], gimbals.tick_rates[:, 1]
+        rate_change = gimbals.rate_change
         track = None
         nav_P = nav_P_index = None
         if self._filter_nav is None:
@@ -548,9 +656,14 @@ class BatchRun:
         C_m_n = nav.C_m_n  # a property that computes the matrices: once
         nav_C_b_n = vehicle_attitude(C_m_n, alpha_enc[index], beta_enc[index], cfg.C_m_p)
         sc = cfg.scenario
-        true_C_b_n = sc.C_b_n(t)
-        true_lat, true_lon, true_h = sc.position(t)
-        true_v = sc.velocity_n(t)
+        if self._shared_outputs is not None:
+            true_C_b_n, true_lat, true_lon, true_h, true_v, true_w_nb_b = \
+                self._shared_outputs.at_outputs(k0, k1, t)
+        else:
+            true_C_b_n = sc.C_b_n(t)
+            true_lat, true_lon, true_h = sc.position(t)
+            true_v = sc.velocity_n(t)
+            true_w_nb_b = sc.w_nb_b(t)
         gimbal_rate_alpha = tick_alpha_rate[1:][index]
         gimbal_rate_beta = tick_beta_rate[1:][index]
         w_in_n = earth_rate_n(nav.latitude) + transport_rate_n(nav.latitude, nav.height,
@@ -588,7 +701,7 @@ class BatchRun:
             nav_latitude=nav.latitude, nav_longitude=nav.longitude, nav_height=nav.height,
             true_C_b_n=true_C_b_n, true_v_n=true_v, true_latitude=np.asarray(true_lat),
             true_longitude=np.asarray(true_lon), true_height=np.asarray(true_h),
-            true_w_nb_b=sc.w_nb_b(t), encoder_alpha=alpha_enc[index],
+            true_w_nb_b=true_w_nb_b, encoder_alpha=alpha_enc[index],
             encoder_beta=beta_enc[index], gimbal_alpha_rate=gimbal_rate_alpha,
             gimbal_beta_rate=gimbal_rate_beta, nav_w_nb_b=nav_w_nb_b, errors=errors,
             filter_track=track, nav_P=nav_P, nav_P_index=nav_P_index,
