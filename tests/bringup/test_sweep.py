@@ -340,3 +340,18 @@ def test_start_align_rows_have_the_alignment_figures_shared_or_not(
     for key, value in flat.items():
         if key not in TIMING | {'scheme', 'mount'}:
             assert row[key] == value, key  # JSON floats are repr: exact
+
+
+def test_local_workers_reuse_their_heap() -> None:
+    import argparse
+    import os
+
+    from rins_bringup.sweep.execute import WORKER_MALLOC, _start_client
+
+    client = _start_client(argparse.Namespace(scheduler=None, workers=1))
+    try:
+        seen = client.run(lambda: {k: os.environ.get(k) for k in WORKER_MALLOC})
+    finally:
+        client.close()
+        client.cluster.close()
+    assert list(seen.values()) == [WORKER_MALLOC]

@@ -61,14 +61,28 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
             'scheme_name': spec.config.turntable.scheme.name}
 
 
+WORKER_MALLOC = {'MALLOC_MMAP_THRESHOLD_': str(32 * 2**20),
+                 'MALLOC_TRIM_THRESHOLD_': str(64 * 2**20)}
+"""glibc's allocator settings of the local cluster's workers. Dask gives its workers
+``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back), which also pins the mmap
+threshold at 128 KiB: every chunk's temporaries of a few MB were mapped and unmapped again,
+about 33 page faults per 1000 samples of a run (measured: 141 000 minor faults and 0.2 s of
+system time for 4 runs of 3 h, against 6 400 and 0.01 s with these). Freed chunks are
+reused from the heap instead, and at most 64 MiB of it is kept unreturned."""
+
+
 def _start_client(args: argparse.Namespace) -> Any:
+    import dask
     from distributed import Client, LocalCluster
 
     if args.scheduler:
         return Client(args.scheduler)
     workers = args.workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    # The nannies read it as they start and set it before they spawn their worker.
+    environ = {**dask.config.get('distributed.nanny.pre-spawn-environ', {}), **WORKER_MALLOC}
+    with dask.config.set({'distributed.nanny.pre-spawn-environ': environ}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
     return Client(cluster)
 
 
