@@ -159,14 +159,16 @@ class ProcessPeaks:
 
 def timed_child(argv: list[str], *, env: dict[str, str] | None = None,
                 log: Path | None = None,
-                processes: list[tuple[str, float]] | None = None
-                ) -> tuple[float, float, int]:
+                processes: list[tuple[str, float]] | None = None,
+                cpu: list[float] | None = None) -> tuple[float, float, int]:
     """
     Run a command; return wall seconds, peak RSS (MiB) and exit status.
 
     The peak is the largest resident set of the child or of any descendant it waited for
     (the kernel's ``ru_maxrss`` of the waited child). ``processes``, if given, receives
-    (role, peak MiB) of every process of the tree (:class:`ProcessPeaks`), largest first.
+    (role, peak MiB) of every process of the tree (:class:`ProcessPeaks`), largest first;
+    ``cpu``, if given, the CPU seconds (user and system) of the child and the descendants
+    it waited for: on a shared machine a steadier figure of the work than the wall time.
     """
     out = log.open('ab') if log is not None else subprocess.DEVNULL
     start = time.perf_counter()
@@ -182,6 +184,8 @@ def timed_child(argv: list[str], *, env: dict[str, str] | None = None,
         if log is not None:
             out.close()  # type: ignore[union-attr]
     wall = time.perf_counter() - start
+    if cpu is not None:
+        cpu.append(usage.ru_utime + usage.ru_stime)
     # ru_maxrss is in KiB on Linux.
     return wall, usage.ru_maxrss / 1024.0, os.waitstatus_to_exitcode(status)
 
@@ -379,6 +383,7 @@ class Bench:
         kept: dict[str, Path] = {}
         # Per tree, the largest peak of each kind of process (over its runs).
         roles: dict[str, dict[str, float]] = {t.label: {} for t in self.trees}
+        cpus: dict[str, list[float]] = {t.label: [] for t in self.trees}
         for i in range(pairs):
             for tree in self.trees:
                 out = self.folder / f'{key}_{len(kept)}_{i}_{time.monotonic_ns()}'
@@ -386,7 +391,7 @@ class Bench:
                 found: list[tuple[str, float]] = []
                 wall, rss, status = timed_child(tree.rins(*argv, '--out', str(out)),
                                                 env=tree.env, log=self.folder / 'log.txt',
-                                                processes=found)
+                                                processes=found, cpu=cpus[tree.label])
                 for role, mib in found:
                     roles[tree.label][role] = max(roles[tree.label].get(role, 0.0), mib)
                 if status != 0:
@@ -402,18 +407,22 @@ class Bench:
         line += _verdict(key, value, self.default_workload)
         if max(peaks[this]) > PEAK_RSS_TARGET_MIB:
             line += f'  [peak RSS above {PEAK_RSS_TARGET_MIB:g} MiB]'
-        line += '\n    peak per process: ' + _roles(roles[this])
+        line += (f'\n    CPU {_median_range(cpus[this], ".1f")} s (user + system, all its '
+                 'processes); peak per process: ' + _roles(roles[this]))
         data: dict[str, Any] = {'wall_s': walls, 'peak_rss_mib': peaks, 'load': loads,
-                                'peak_per_process_mib': roles}
+                                'peak_per_process_mib': roles, 'cpu_s': cpus}
         if len(self.trees) > 1:
             ref = self.trees[1].label
             ratios = [a / b for a, b in zip(walls[this], walls[ref], strict=True)]
+            cpu_ratios = [a / b for a, b in zip(cpus[this], cpus[ref], strict=True)]
             identical = same_outputs(kept[this], kept[ref], outputs)
             line += (f'\n    reference: {_median_range(walls[ref])} s wall, peak RSS '
                      f'{max(peaks[ref]):.0f} MiB; this/reference {_median_range(ratios, ".3f")}'
                      f' (pair by pair); outputs {identical}'
-                     f'\n    reference peak per process: {_roles(roles[ref])}')
-            data.update(ratio=ratios, outputs=identical)
+                     f'\n    reference CPU {_median_range(cpus[ref], ".1f")} s; this/reference '
+                     f'{_median_range(cpu_ratios, ".3f")}; peak per process: '
+                     f'{_roles(roles[ref])}')
+            data.update(ratio=ratios, outputs=identical, cpu_ratio=cpu_ratios)
         self.report(key, line, data)
 
     def live_figure(self, rate_hz: float) -> None:
