@@ -21,8 +21,11 @@ Results store, under ``--out DIR``:
 The runs that differ only in seed (and drawn errors) share their truth: they go to a
 worker in groups (:func:`~rins_bringup.sweep.execute.truth_groups`) that compute each chunk
 of the truth once (:func:`rins_core.batch.run_batch_group`), with each run's figures bit
-for bit those of its own run (``--no-shared-truth`` runs them one by one). A group's rows
-are stored when it ends.
+for bit those of its own run (``--no-shared-truth`` runs them one by one). The runs of a
+group also share their encoder readings and the truth at the output times, and (without a
+filter) reduce their error series as the chunks come
+(:func:`rins_core.batch.run_batch_group_reduced`), so a worker's memory does not grow with
+the runs' length. A group's rows are stored when it ends.
 
 A run that fails is resubmitted once; if it fails again it is recorded with ``status`` =
 ``failed``, its error text and ``attempts`` = 2, and the sweep carries on.
