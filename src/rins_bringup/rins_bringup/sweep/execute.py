@@ -17,8 +17,14 @@ MAX_ATTEMPTS = 2
 """A failing run is tried this many times (once, then one retry) before it is recorded."""
 
 MAX_GROUP = 10
-"""Most runs one task steps together on one truth: 72 h error series at 1 Hz are about
-19 MB per run, so a group of 10 stays within the 400 MiB a process may take."""
+"""Most runs with a filter one task steps together on one truth: they keep their error
+series (27 MB per 72 h run at 1 Hz), so a group of 10 stays within the 400 MiB a process may
+take."""
+
+MAX_REDUCED_GROUP = 20
+"""Most runs without a filter one task steps together: they reduce their series as they go
+(kilobytes per run, :func:`rins_core.batch.run_batch_group_reduced`), so the group's size
+only bounds one task's length; 20 lets the 20 seeds of a mounting share one truth."""
 
 
 def truth_groups(specs: Sequence[RunSpec], workers: int) -> list[list[RunSpec]]:
@@ -28,8 +34,9 @@ def truth_groups(specs: Sequence[RunSpec], workers: int) -> list[list[RunSpec]]:
     Runs that differ only in seed (and drawn errors) have the same truth
     (:func:`rins_core.batch.same_truth`): one task computes it once for its group. A group
     holds at most ``ceil(runs / workers)`` runs (no worker idles while another has two
-    groups' share) and at most :data:`MAX_GROUP` (each run keeps its error series in
-    memory until the group ends).
+    groups' share) and at most :data:`MAX_REDUCED_GROUP` (runs without a filter) or
+    :data:`MAX_GROUP` (runs with one: each keeps its error series in memory until the
+    group ends).
     """
     groups: list[list[RunSpec]] = []
     for spec in specs:
@@ -39,8 +46,14 @@ def truth_groups(specs: Sequence[RunSpec], workers: int) -> list[list[RunSpec]]:
                 break
         else:
             groups.append([spec])
-    size = max(1, min(MAX_GROUP, -(-len(specs) // max(workers, 1))))
-    return [group[i:i + size] for group in groups for i in range(0, len(group), size)]
+    share = -(-len(specs) // max(workers, 1))
+    split = []
+    for group in groups:
+        reduced = all(s.config.nav_filter is None for s in group)
+        most = MAX_REDUCED_GROUP if reduced else MAX_GROUP
+        size = max(1, min(most, share))
+        split.extend(group[i:i + size] for i in range(0, len(group), size))
+    return split
 
 
 def _base_row(spec: RunSpec) -> dict[str, Any]:
@@ -48,14 +61,28 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
             'scheme_name': spec.config.turntable.scheme.name}
 
 
+WORKER_MALLOC = {'MALLOC_MMAP_THRESHOLD_': str(32 * 2**20),
+                 'MALLOC_TRIM_THRESHOLD_': str(64 * 2**20)}
+"""glibc's allocator settings of the local cluster's workers. Dask gives its workers
+``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back), which also pins the mmap
+threshold at 128 KiB: every chunk's temporaries of a few MB were mapped and unmapped again,
+about 33 page faults per 1000 samples of a run (measured: 141 000 minor faults and 0.2 s of
+system time for 4 runs of 3 h, against 6 400 and 0.01 s with these). Freed chunks are
+reused from the heap instead, and at most 64 MiB of it is kept unreturned."""
+
+
 def _start_client(args: argparse.Namespace) -> Any:
+    import dask
     from distributed import Client, LocalCluster
 
     if args.scheduler:
         return Client(args.scheduler)
     workers = args.workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    # The nannies read it as they start and set it before they spawn their worker.
+    environ = {**dask.config.get('distributed.nanny.pre-spawn-environ', {}), **WORKER_MALLOC}
+    with dask.config.set({'distributed.nanny.pre-spawn-environ': environ}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None)
     return Client(cluster)
 
 
