@@ -3,9 +3,10 @@
 The calibration filter rate's figures (docs/design.md 9.2), printed as tables.
 
 1. The transition of one filter interval against a product of one-sample transitions: an IMU
-   turning about the vertical at rest, gyro-bias states, the velocity rows of
-   ``I + A + A^2 / 2`` (the filter's) against the product of the 100 Hz steps, relative error
-   per turn per interval.
+   turning about the vertical at rest, gyro-bias states, the velocity rows of the filter's
+   transition (with the first-moment sums) and of ``I + A + A^2 / 2`` (the IMU taken at its
+   mean attitude, the filter before the first moments) against the product of the 100 Hz
+   steps, relative error per turn per interval.
 2. Noise-free calibrations (drawn errors, ``bias,scale_factor,installation``, gaussian draw,
    no noise, exact mooring measurements) on a scheme at several filter rates, every
    measurement sigma times ``sqrt(rate / 1 Hz)`` so that the measurements carry the same
@@ -28,7 +29,15 @@ from rins_bringup.run_config import RunOptions, build_run_config
 from rins_core import batch
 from rins_core import calibration as cal
 from rins_core.aiding import ExactMooring
-from rins_core.ins_filter import NAV_SIZE, StateLayout, bias_block, error_dynamics, interval_sums
+from rins_core.ins_filter import (
+    NAV_SIZE,
+    StateLayout,
+    bias_block,
+    discretise,
+    error_dynamics,
+    interval_sums,
+    sensor_moments,
+)
 from rins_core.rotation import quat_from_dcm
 from rins_core.units import DEG
 
@@ -51,13 +60,17 @@ def transition_table(rate_hz: float = 100.0) -> None:
         dv = np.array([_rot_z(w * (t + dt / 2)).T @ [0.0, 0.0, g * dt] for t in ts[:-1]])
         return interval_sums(q, dtheta, dv, dt)
 
-    def step(s):
+    def step(s, mean_attitude=False):
         A = error_dynamics(layout, s, latitude=30.0 * DEG, height=0.0, v_n=[0.0, 0.0])
-        return eye + A + A @ A / 2
+        if mean_attitude:
+            return eye + A + A @ A / 2
+        return discretise(A, np.zeros_like(A), s.duration, B=sensor_moments(layout, s),
+                          nav_size=NAV_SIZE)[0]
 
     print('1. one-interval transition against the product of one-sample steps '
-          '(velocity rows, gyro-bias columns)')
-    print(f'{"deg/s":>6s} {"T s":>5s} {"deg/interval":>13s} {"rel. error":>11s}')
+          '(velocity rows, gyro-bias columns), relative error')
+    print(f'{"deg/s":>6s} {"T s":>5s} {"deg/interval":>13s} {"first moments":>14s} '
+          f'{"mean attitude":>14s}')
     block = (slice(3, 5), slice(NAV_SIZE, NAV_SIZE + 3))
     for w_deg, T in ((90.0, 1.0), (90.0, 0.5), (90.0, 0.2), (18.0, 1.0), (6.0, 1.0)):
         w = w_deg * DEG
@@ -65,9 +78,11 @@ def transition_table(rate_hz: float = 100.0) -> None:
         fine = eye
         for k in range(n):
             fine = step(sums(w, k * dt, 1)) @ fine
-        one = step(sums(w, 0.0, n))
-        rel = np.abs(one[block] - fine[block]).max() / np.abs(fine[block]).max()
-        print(f'{w_deg:6.0f} {T:5.1f} {w_deg * T:13.1f} {rel:11.3g}')
+        rel = []
+        for mean_attitude in (False, True):
+            one = step(sums(w, 0.0, n), mean_attitude)
+            rel.append(np.abs(one[block] - fine[block]).max() / np.abs(fine[block]).max())
+        print(f'{w_deg:6.0f} {T:5.1f} {w_deg * T:13.1f} {rel[0]:14.3g} {rel[1]:14.3g}')
 
 
 def noise_free(mount: str, scheme: str, hours: float, rate: float, seed: int,
@@ -95,9 +110,13 @@ def main() -> None:
     parser.add_argument('--rates', default='1,2,5,10')
     parser.add_argument('--seed', type=int, default=1)
     parser.add_argument('--imu-rate-hz', type=float, default=None)
+    parser.add_argument('--transition-only', action='store_true',
+                        help='table 1 only')
     args = parser.parse_args()
     rates = [float(r) for r in args.rates.split(',')]
     transition_table()
+    if args.transition_only:
+        return
     batch.SimulatedAiding = ExactMooring  # type: ignore[misc]
     # The rate as given, not the calibration's own choice.
     cal.calibration_filter_rate = lambda scheme, rate_hz, configured_hz: configured_hz

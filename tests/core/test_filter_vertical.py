@@ -41,6 +41,7 @@ from rins_core.ins_filter import (
     height_measurement,
     interval_sums,
     process_noise,
+    sensor_moments,
     vertical_velocity_block,
 )
 from rins_core.nav_covariance import ros_covariances
@@ -66,8 +67,11 @@ def _stationary(n, accel_bias_up=0.0):
 def _static_sums(T=1.0, f_n=(0.0, 0.0, G0)):
     """Interval sums of an IMU at rest in attitude C_M_N with specific force f_n."""
     f_m = C_M_N.T @ np.asarray(f_n)
-    return IntervalSums(duration=T, C_dt=C_M_N * T, C_dtheta=np.zeros((3, 3, 3)),
-                        C_dv=np.einsum('ai,j->aij', C_M_N, f_m) * T)
+    C_dv = np.einsum('ai,j->aij', C_M_N, f_m) * T
+    # Constant integrands: each first moment is T / 2 times its sum.
+    return IntervalSums(duration=T, C_dt=C_M_N * T, C_dtheta=np.zeros((3, 3, 3)), C_dv=C_dv,
+                        C_dt_moment=C_M_N * T * T / 2, C_dtheta_moment=np.zeros((3, 3, 3)),
+                        C_dv_moment=C_dv * T / 2)
 
 
 def test_layout_places_the_vertical_states_after_the_position():
@@ -153,7 +157,8 @@ def test_linear_model_follows_the_free_strapdown():
         sums = IntervalSums.from_flat(epochs.sums[e], 1.0)
         A = error_dynamics(layout, sums, latitude=float(epochs.latitude[e]), height=0.0,
                            v_n=epochs.v_n[e])
-        Phi, _ = discretise(A, np.zeros_like(A), 1.0)
+        Phi, _ = discretise(A, np.zeros_like(A), 1.0, B=sensor_moments(layout, sums),
+                            nav_size=layout.nav_size)
         x = Phi @ x
         linear.append(x.copy())
     linear = np.array(linear)
@@ -349,7 +354,8 @@ def test_compiled_time_updates_equal_the_dense_recursion():
     for e in range(E):
         sums = IntervalSums.from_flat(rows[e], 1.0)
         A = error_dynamics(layout, sums, latitude=float(lat[e]), height=5.0, v_n=v[e])
-        Phi, Qd = discretise(A, process_noise(layout, sums, noise), 1.0)
+        Phi, Qd = discretise(A, process_noise(layout, sums, noise), 1.0,
+                             B=sensor_moments(layout, sums), nav_size=layout.nav_size)
         dense = Phi @ dense @ Phi.T + Qd
     each = ErrorStateFilter(layout, P0)
     each.time_update(rows, duration=1.0, latitude=lat, v_e=v[:, 0], v_north=v[:, 1],

@@ -44,6 +44,7 @@ from rins_core.ins_filter import (
     nonorthogonality_block,
     process_noise,
     scale_factor_block,
+    sensor_moments,
     velocity_b_measurement,
 )
 from rins_core.nav_errors import attitude_error
@@ -102,7 +103,8 @@ def _propagate_linear_and_nonlinear(seconds, x0, *, layout, gyro_E=None, accel_E
         q_last = out.q_m_n[-1]
         A = error_dynamics(layout, sums, latitude=before.latitude, height=0.0,
                            v_n=before.v_n)
-        Phi, _ = discretise(A, np.zeros_like(A), 1.0)
+        Phi, _ = discretise(A, np.zeros_like(A), 1.0, B=sensor_moments(layout, sums),
+                            nav_size=layout.nav_size)
         x = Phi @ x
         if (j + 1) % 10 == 0:
             a, r = nav.state, ref.state
@@ -169,10 +171,13 @@ def test_structured_time_update_equals_the_dense_formula(layout):
     Q[NAV_STATES:, NAV_STATES:] = np.diag(rng.random(n - NAV_STATES))
     L = rng.standard_normal((n, n))
     P = L @ L.T
-    Phi, Qd = discretise(A, Q, 1.0)
+    # The first moments' columns: any numbers (the kernel reads their sensor columns).
+    W = np.zeros((n, n))
+    W[:NAV_STATES] = rng.standard_normal((NAV_STATES, n)) * 0.05
+    Phi, Qd = discretise(A, Q, 1.0, B=W, nav_size=NAV_STATES)
     expected = Phi @ P @ Phi.T + Qd
     got = P.copy()
-    propagate_kernel(got, A.copy(), Q, 1.0, np.empty((2 * NAV_STATES, n)))
+    propagate_kernel(got, A.copy(), W, Q, 1.0, np.empty((2 * NAV_STATES, n)))
     # Same sums in another order: round-off of O(n) operations on O(1) numbers.
     assert_allclose(got, expected, rtol=0.0, atol=1e-13 * np.max(np.abs(expected)))
     assert np.array_equal(got, got.T)
@@ -192,7 +197,8 @@ def test_time_update_matches_single_steps():
     sigma = f.time_update(sums.flat()[None], duration=1.0, latitude=[0.5], v_e=[1.0],
                           v_north=[-2.0], height=10.0, noise=noise)
     A = error_dynamics(layout, sums, latitude=0.5, height=10.0, v_n=[1.0, -2.0])
-    Phi, Qd = discretise(A, process_noise(layout, sums, noise), 1.0)
+    Phi, Qd = discretise(A, process_noise(layout, sums, noise), 1.0,
+                         B=sensor_moments(layout, sums), nav_size=layout.nav_size)
     expected = Phi @ P0 @ Phi.T + Qd
     assert_allclose(f.P, expected, rtol=0.0, atol=1e-13 * np.max(np.abs(expected)))
     assert_allclose(sigma[0], np.sqrt(np.diagonal(f.P)), rtol=1e-15)
@@ -279,7 +285,7 @@ def test_time_update_refuses_an_error_state_not_fed_back():
     f = ErrorStateFilter(layout, np.eye(layout.size))
     f.x[0] = 1.0
     with pytest.raises(FilterError, match='not zero'):
-        f.time_update(np.zeros((1, 63)), duration=1.0, latitude=[0.5], v_e=[0.0],
+        f.time_update(np.zeros((1, SUMS_SIZE)), duration=1.0, latitude=[0.5], v_e=[0.0],
                       v_north=[0.0], height=0.0,
                       noise=ProcessNoise(gyro_arw=np.zeros(3), accel_vrw=np.zeros(3)))
 
@@ -299,6 +305,71 @@ def test_interval_sums_of_a_fixed_attitude():
     assert_allclose(sums.C_dtheta, np.einsum('ai,j->aij', C, dtheta.sum(axis=0)),
                     rtol=1e-13, atol=1e-18)
     assert sums.duration == pytest.approx(0.5)
+    # First moments of a constant: integral t dt = T^2 / 2 times it, i.e. T / 2 times the
+    # sum (the midpoints k + 1/2 sum to N^2 / 2 exactly), round-off only.
+    assert_allclose(sums.C_dt_moment, sums.C_dt * 0.25, rtol=1e-14)
+    assert_allclose(still.C_dv_moment, still.C_dv * 0.25, rtol=1e-13)
+
+
+def _rot_z(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _turning_about_up_sums(w, t0, n, g=9.79):
+    """Interval sums of ``n`` samples from ``t0`` of an IMU turning at ``w`` about Up."""
+    ts = t0 + DT * np.arange(n + 1)
+    q = np.array([rotation.quat_from_dcm(_rot_z(w * t)) for t in ts])
+    dtheta = np.tile([0.0, 0.0, w * DT], (n, 1))
+    dv = np.array([_rot_z(w * (t + DT / 2)).T @ [0.0, 0.0, g * DT] for t in ts[:-1]])
+    return interval_sums(q, dtheta, dv, DT)
+
+
+@pytest.mark.parametrize('w_deg', [90.0, 6.0])
+def test_transition_of_a_turning_imu_equals_the_fine_step_product(w_deg):
+    # An IMU at rest turning about Up at w (calib90's 90 deg/s, zha16's 6 deg/s), 1 s filter
+    # interval: the one-interval transition against the product of its 100 one-sample
+    # transitions, the sensor columns of the attitude and velocity rows.
+    layout = StateLayout([bias_block(GYRO, 1.0), scale_factor_block(GYRO, 1.0),
+                          bias_block(ACCEL, 1.0)])
+    eye = np.eye(layout.size)
+    w = w_deg * math.pi / 180.0
+
+    def transition(sums, *, mean_attitude=False):
+        A = error_dynamics(layout, sums, latitude=0.5, height=0.0, v_n=[0.0, 0.0])
+        # The transition before the first moments: the IMU taken at its mean attitude.
+        B = A * sums.duration / 2.0 if mean_attitude else sensor_moments(layout, sums)
+        return discretise(A, np.zeros_like(A), sums.duration, B=B,
+                          nav_size=layout.nav_size)[0]
+
+    fine = eye
+    for k in range(INTERVAL):
+        fine = transition(_turning_about_up_sums(w, k * DT, 1)) @ fine
+    sums = _turning_about_up_sums(w, 0.0, INTERVAL)
+    block = (slice(0, 5), slice(NAV_STATES, None))
+    scale = np.max(np.abs(fine[block]), axis=1, keepdims=True)
+
+    def relative(Phi):
+        return float(np.max(np.abs(Phi[block] - fine[block]) / scale))
+
+    # Left out of a second-order transition: the third-order terms, of relative size
+    # Omega T / 2 = 3.6e-5 (the Earth rate in A_nn; measured 3.6e-5 to 4.1e-5 at 6 and
+    # 90 deg/s); 1e-4 bounds them. Taken at its mean attitude the IMU is off by about a
+    # sixth of its turn per interval (0.21 at 90 deg, 0.017 at 6 deg): it fails.
+    assert relative(transition(sums)) < 1e-4
+    assert relative(transition(sums, mean_attitude=True)) > 0.01
+    # The closed form of the gyro-bias columns' velocity rows: dv_E' = -g phi_N,
+    # dv_N' = g phi_E and phi' = -C_m_n b, so Phi_v,b = g integral (T - s) C(s) ds rows N,
+    # -E, with integral (T - s) cos(w s) ds = (1 - cos wT) / w^2, the sine (wT - sin wT)
+    # / w^2.
+    T, g = INTERVAL * DT, 9.79
+    c, s_ = (1.0 - math.cos(w * T)) / w**2, (w * T - math.sin(w * T)) / w**2
+    W = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, T * T / 2.0]])
+    gyro = layout.index('gyro_bias')
+    # The midpoint sums' quadrature, (w dt)^2 / 24 = 1e-5 at 90 deg/s and 100 Hz, and the
+    # Earth-rate terms as above (measured 3.3e-5 at 90 deg/s): 1e-4 of g T^2 / 2.
+    exact = np.vstack([g * W[1], -g * W[0]])
+    assert_allclose(transition(sums)[DV, gyro], exact, rtol=0.0, atol=1e-4 * g * T * T / 2)
 
 
 def _turning_imu(t):

@@ -9,6 +9,7 @@ from numpy.testing import assert_allclose
 import pytest
 
 from rins_core import earth, rotation
+from rins_core._filter_kernels import SUM_MOMENT, SUMS_SIZE
 from rins_core.ins_filter import interval_sums
 from rins_core.nav_errors import attitude_error
 from rins_core.strapdown import Calibration, NavState, Strapdown, StrapdownError, perturbed_state
@@ -138,9 +139,11 @@ def test_run_with_interval_sums_navigates_as_run_and_sums_as_interval_sums(full)
         flat = expected.flat()
         if not full:
             # Bias-only sums: integral C dt and the i = j specific-force entries.
-            mask = np.zeros(63, dtype=bool)
+            # Bias-only sums and their first moments (the same entries SUM_MOMENT on).
+            mask = np.zeros(SUMS_SIZE, dtype=bool)
             mask[:9] = True
             mask[[36 + 9 * a + 4 * i for a in range(3) for i in range(3)]] = True
+            mask[SUM_MOMENT:] = mask[:SUM_MOMENT]
             flat = np.where(mask, flat, 0.0)
         assert np.array_equal(rows[j], flat), j
     sample = np.concatenate([e.sample for e in epochs])

@@ -9,7 +9,9 @@ Flat layouts
 ------------
 Interval sums, one row of ``SUMS_SIZE`` numbers: ``integral C_m_n dt`` (9, row-major),
 ``integral C_m_n[a, i] w_m[j] dt`` (27, index ``9 + 9 a + 3 i + j``) and
-``integral C_m_n[a, i] f_m[j] dt`` (27, index ``36 + 9 a + 3 i + j``).
+``integral C_m_n[a, i] f_m[j] dt`` (27, index ``36 + 9 a + 3 i + j``), then the same 63
+integrals weighted by the time since the interval's start, ``integral (t - t0) X dt``, at
+``SUM_MOMENT + index`` (the first moments: the transition's second-order term, below).
 
 Sensor-error states (after the 7 navigation states, or 9 with the vertical channel
 integrated: the kernels take the number from the array shapes), one row per state:
@@ -39,10 +41,12 @@ from rins_core.earth import (
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-SUMS_SIZE = 63
 SUM_C = 0
 SUM_C_DTHETA = 9
 SUM_C_DV = 36
+SUM_MOMENT = 63
+"""Offset of the first moments ``integral (t - t0) X dt`` of the 63 sums before it."""
+SUMS_SIZE = 126
 NAV_STATES = 7
 """Navigation states with the vertical channel held (``rins_core.ins_filter.NAV_SIZE``)."""
 NAV_STATES_VERTICAL = 9
@@ -94,7 +98,7 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
                              dtheta: tuple[float, float, float], dv: tuple[float, float, float],
                              dtheta_prev: tuple[float, float, float],
                              dv_prev: tuple[float, float, float], previous: bool, dt: float,
-                             full: bool) -> None:
+                             full: bool, t_mid: float) -> None:
     """
     Add one sample to the interval sums ``acc`` (the stage the strapdown kernel runs).
 
@@ -125,23 +129,34 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
     dt : float, s
     full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
         the specific-force sums (all that bias-only states need), the rest left as they are
+    t_mid : float, s, the sample's midpoint from the interval's start: the first moments
+        ``integral (t - t0) X dt`` add each increment times it (midpoint rule, exact for
+        an ``X`` linear across the sample)
     """
     before = C[0]
     mid = C[1]
     dcm_into(mid, q_new)
+    mo = SUM_MOMENT
     for m in range(9):
         after = mid[m]
         mid[m] = 0.5 * (before[m] + after)
         before[m] = after
-        acc[SUM_C + m] += mid[m] * dt
+        x = mid[m] * dt
+        acc[SUM_C + m] += x
+        acc[mo + SUM_C + m] += t_mid * x
     t0, t1, t2 = dtheta
     v0, v1, v2 = dv
     if full:
         for m in range(9):
             c = mid[m]
-            acc[SUM_C_DTHETA + 3 * m] += c * t0
-            acc[SUM_C_DTHETA + 3 * m + 1] += c * t1
-            acc[SUM_C_DTHETA + 3 * m + 2] += c * t2
+            base = SUM_C_DTHETA + 3 * m
+            x0, x1, x2 = c * t0, c * t1, c * t2
+            acc[base] += x0
+            acc[base + 1] += x1
+            acc[base + 2] += x2
+            acc[mo + base] += t_mid * x0
+            acc[mo + base + 1] += t_mid * x1
+            acc[mo + base + 2] += t_mid * x2
     if previous:
         u0, u1, u2 = v0 - dv_prev[0], v1 - dv_prev[1], v2 - dv_prev[2]
         d0, d1, d2 = t0 - dtheta_prev[0], t1 - dtheta_prev[1], t2 - dtheta_prev[2]
@@ -161,19 +176,26 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
         p2 = scale * (c0 * t1 - c1 * t0)
         base = SUM_C_DV + 9 * a
         if full:
-            acc[base] += e0 * v0 + p0 * u0
-            acc[base + 1] += e0 * v1 + p0 * u1
-            acc[base + 2] += e0 * v2 + p0 * u2
-            acc[base + 3] += e1 * v0 + p1 * u0
-            acc[base + 4] += e1 * v1 + p1 * u1
-            acc[base + 5] += e1 * v2 + p1 * u2
-            acc[base + 6] += e2 * v0 + p2 * u0
-            acc[base + 7] += e2 * v1 + p2 * u1
-            acc[base + 8] += e2 * v2 + p2 * u2
+            _add_sum(acc, base, e0 * v0 + p0 * u0, t_mid)
+            _add_sum(acc, base + 1, e0 * v1 + p0 * u1, t_mid)
+            _add_sum(acc, base + 2, e0 * v2 + p0 * u2, t_mid)
+            _add_sum(acc, base + 3, e1 * v0 + p1 * u0, t_mid)
+            _add_sum(acc, base + 4, e1 * v1 + p1 * u1, t_mid)
+            _add_sum(acc, base + 5, e1 * v2 + p1 * u2, t_mid)
+            _add_sum(acc, base + 6, e2 * v0 + p2 * u0, t_mid)
+            _add_sum(acc, base + 7, e2 * v1 + p2 * u1, t_mid)
+            _add_sum(acc, base + 8, e2 * v2 + p2 * u2, t_mid)
         else:
-            acc[base] += e0 * v0 + p0 * u0
-            acc[base + 4] += e1 * v1 + p1 * u1
-            acc[base + 8] += e2 * v2 + p2 * u2
+            _add_sum(acc, base, e0 * v0 + p0 * u0, t_mid)
+            _add_sum(acc, base + 4, e1 * v1 + p1 * u1, t_mid)
+            _add_sum(acc, base + 8, e2 * v2 + p2 * u2, t_mid)
+
+
+@jit
+def _add_sum(acc: Array, index: int, increment: float, t_mid: float) -> None:
+    """Add one sample's ``increment`` to sum ``index`` and its first moment."""
+    acc[index] += increment
+    acc[SUM_MOMENT + index] += t_mid * increment
 
 
 @jit
@@ -211,7 +233,7 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
         t = (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2])
         v = (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2])
         accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v, t_prev,
-                                 v_prev, previous or k > 0, dt, full)
+                                 v_prev, previous or k > 0, dt, full, (position + 0.5) * dt)
         t_prev, v_prev = t, v
         position += 1
         if position == interval:
@@ -310,6 +332,42 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
         A[2, DH] = -v_e * t / (rn * rn) * T
         A[5, DH] = -v_north / (rm * rm) * T
         A[6, DH] = -v_e / (rn * rn * c) * T
+    _sensor_columns(A, sums, T, triad, term_i, term_j, False)
+
+
+@jit
+def sensor_moments_kernel(B: Array, sums: Array, T: float, triad: IntArray, term_i: IntArray,
+                          term_j: IntArray) -> None:
+    """
+    Fill the sensor columns of ``B = integral (T - s) F(s) ds`` (navigation rows).
+
+    With ``A_nn`` the interval's navigation block the transition's second-order term of the
+    sensor columns is ``integral F_nn(t) integral_0^t F_ns(s) ds dt = (A_nn / T) B_ns`` when
+    ``F_nn`` is taken constant over the interval (its turning part is the sensor columns';
+    the navigation block's own terms are slow at rest). ``A_nn A_ns / 2``, the same with
+    the IMU at its mean attitude, is this for a constant ``F_ns`` (``B_ns = A_ns T / 2``).
+    Only the sensor columns are written (the same entries as :func:`error_dynamics_kernel`).
+
+    Parameters
+    ----------
+    B : (n, n) array
+    sums : (SUMS_SIZE,) array, the interval sums with their first moments
+    T : float, s, interval duration
+    triad, term_i, term_j : the sensor-error states, as :func:`error_dynamics_kernel`
+    """
+    _sensor_columns(B, sums, T, triad, term_i, term_j, True)
+
+
+@jit
+def _sensor_columns(A: Array, sums: Array, T: float, triad: IntArray, term_i: IntArray,
+                    term_j: IntArray, moment: bool) -> None:
+    """
+    The sensor columns of ``integral F dt`` (``moment`` False) or of ``integral (T - s) F ds``.
+
+    The weighted integral is ``T integral X dt - integral (t - t0) X dt`` of each sum ``X``.
+    """
+    r = A.shape[0] - triad.shape[0]
+    vertical = r == NAV_STATES_VERTICAL
     for m in range(triad.shape[0]):
         col = r + m
         for a in range(5):
@@ -323,11 +381,14 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
                 continue
             for a in range(3):
                 if j < 0:
-                    effect = sums[SUM_C + 3 * a + i]
+                    index = SUM_C + 3 * a + i
                 elif triad[m] == 0:
-                    effect = sums[SUM_C_DTHETA + 9 * a + 3 * i + j]
+                    index = SUM_C_DTHETA + 9 * a + 3 * i + j
                 else:
-                    effect = sums[SUM_C_DV + 9 * a + 3 * i + j]
+                    index = SUM_C_DV + 9 * a + 3 * i + j
+                effect = sums[index]
+                if moment:
+                    effect = T * effect - sums[SUM_MOMENT + index]
                 if triad[m] == 0:
                     A[a, col] -= effect
                 elif a < 2:
@@ -371,14 +432,15 @@ def process_noise_kernel(Q: Array, sums: Array, T: float, gyro_arw: Array, accel
 
 
 @jit
-def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> None:
+def propagate_kernel(P: Array, A: Array, B: Array, Q: Array, T: float, work: Array) -> None:
     """
-    ``Phi = I + A + A^2 / 2``; ``P <- Phi P Phi^T + (Phi Q Phi^T + Q) T / 2``, symmetrised.
+    ``P <- Phi P Phi^T + (Phi Q Phi^T + Q) T / 2``, symmetrised, ``Phi`` second order.
 
     Written for the filter's structure: the sensor-error states are random constants or
     random walks, so the rows of ``A`` below the ``NAV_STATES`` navigation states are zero
     and ``Phi = [[Phi_nn, Phi_ns], [0, I]]`` with ``Phi_nn = I + A_nn + A_nn^2 / 2``,
-    ``Phi_ns = A_ns + A_nn A_ns / 2``, and ``Q`` has a navigation block and a diagonal.
+    ``Phi_ns = A_ns + A_nn B_ns / T`` (:func:`sensor_moments_kernel`; ``A_nn A_ns / 2``
+    when the IMU stands still), and ``Q`` has a navigation block and a diagonal.
     With ``M = P + Q T / 2``: ``P_nn <- (Phi M)_nn Phi_nn^T + (Phi M)_ns Phi_ns^T +
     Q_nn T / 2``, ``P_ns <- (Phi M)_ns``, ``P_ss <- P_ss + Q_ss T``: some ``7 n^2``
     multiplications instead of the dense ``3 n^3``.
@@ -387,6 +449,8 @@ def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> Non
     ----------
     P : (n, n) array, updated in place
     A : (n, n) array, only its first ``NAV_STATES`` rows are read
+    B : (n, n) array, ``integral (T - s) F ds``: only the sensor columns of its navigation
+        rows are read
     Q : (n, n) array, only its navigation block and diagonal are read
     T : float, s
     work : (2 r, n) scratch array, ``r`` the number of navigation states (7 or 9)
@@ -396,13 +460,7 @@ def propagate_kernel(P: Array, A: Array, Q: Array, T: float, work: Array) -> Non
     h = 0.5 * T
     Phi = work[:r]
     PM = work[r:]
-    for i in range(r):
-        for j in range(n):
-            acc = 0.0
-            for k in range(r):
-                acc += A[i, k] * A[k, j]
-            Phi[i, j] = A[i, j] + 0.5 * acc
-        Phi[i, i] += 1.0
+    _transition_rows(A, B, T, Phi)
     # M = P + Q T / 2 where Q is non-zero: the navigation block and the diagonal.
     for i in range(r):
         for j in range(r):
@@ -458,29 +516,41 @@ def propagate_epochs_kernel(
     """
     n = P.shape[0]
     A = np.zeros((n, n))
+    B = np.zeros((n, n))
     Q = np.zeros((n, n))
     work = np.empty((2 * (n - triad.shape[0]), n))
     for e in range(sums.shape[0]):
         # Every entry the kernels write is rewritten each time; the rest stays zero.
         error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
                               term_i, term_j)
+        sensor_moments_kernel(B, sums[e], T, triad, term_i, term_j)
         process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, random_walk)
-        propagate_kernel(P, A, Q, T, work)
+        propagate_kernel(P, A, B, Q, T, work)
         for r in range(n):
             out_sigma[e, r] = math.sqrt(max(P[r, r], 0.0))
 
 
 @jit
-def _transition_rows(A: Array, Phi: Array) -> None:
-    """The navigation rows of ``Phi = I + A + A^2 / 2`` (the sensor rows of ``A`` are zero)."""
+def _transition_rows(A: Array, B: Array, T: float, Phi: Array) -> None:
+    """
+    The navigation rows of the second-order transition (the sensor rows of ``A`` are zero).
+
+    ``Phi_nn = I + A_nn + A_nn^2 / 2`` and ``Phi_ns = A_ns + A_nn B_ns / T``
+    (:func:`propagate_kernel`).
+    """
     n = A.shape[0]
     r = Phi.shape[0]
     for i in range(r):
         for j in range(n):
             acc = 0.0
-            for k in range(r):
-                acc += A[i, k] * A[k, j]
-            Phi[i, j] = A[i, j] + 0.5 * acc
+            if j < r:
+                for k in range(r):
+                    acc += A[i, k] * A[k, j]
+                Phi[i, j] = A[i, j] + 0.5 * acc
+            else:
+                for k in range(r):
+                    acc += A[i, k] * B[k, j]
+                Phi[i, j] = A[i, j] + acc / T
         Phi[i, i] += 1.0
 
 
@@ -517,6 +587,7 @@ def propagate_grouped_kernel(
     n = P.shape[0]
     r = n - triad.shape[0]
     A = np.zeros((n, n))
+    B = np.zeros((n, n))
     Q = np.zeros((n, n))
     Phi = np.empty((r, n))
     new_M = np.empty((r, n))
@@ -526,8 +597,9 @@ def propagate_grouped_kernel(
     for e in range(sums.shape[0]):
         error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
                               term_i, term_j)
+        sensor_moments_kernel(B, sums[e], T, triad, term_i, term_j)
         process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, no_walk)
-        _transition_rows(A, Phi)
+        _transition_rows(A, B, T, Phi)
         # M <- Phi M: [Phi_nn M_nn, Phi_nn M_ns + Phi_ns].
         for i in range(r):
             for j in range(n):

@@ -65,12 +65,17 @@ channel grow as ``cosh(omega_s t)``. Left out: ``v_U`` in the slow terms (a ship
 North). Sensor errors are random constants, optionally random walks.
 
 Time update over an interval ``T`` (1 s by default) while the strapdown runs at the full
-rate: ``Phi = I + A + A^2 / 2`` with ``A = integral F dt``. The terms that turn with the IMU
+rate: ``Phi = I + A + A^2 / 2`` with ``A = integral F dt``, but in the sensor-error columns
+``Phi_ns = A_ns + A_nn B_ns / T`` with ``B = integral (T - s) F(s) ds``
+(:func:`sensor_moments`): the second-order term ``integral F_nn(t) integral_0^t F_ns(s) ds
+dt`` with the slow ``F_nn`` constant. ``A_nn A_ns / 2`` would take the IMU at its mean
+attitude over the interval, 21 % off at 90 deg of turn per interval and 1.7 % at 6 deg
+(``scripts/calibration_rate_study.py``, table 1). The terms that turn with the IMU
 (``C_m_n``, 6 deg in a second on the turntable) and the specific force are integrated at
 the full rate into :class:`IntervalSums` (``integral C_m_n dt``, ``integral C_m_n[:, i]
 w_m[j] dt``, ``integral C_m_n[:, i] f_m[j] dt``; the last to third order, since its trace is
-the specific-force increment a vertical channel integrates) rather than taken at the
-interval ends;
+the specific-force increment a vertical channel integrates; and the first moments
+``integral (t - t0) X dt`` of each) rather than taken at the interval ends;
 the slow terms (Earth and transport rate, radii) come from the navigation state. Process
 noise: the gyro angle random walk ``N_g`` and accelerometer velocity random walk ``N_a``
 (the interval mean of ``C_m_n diag(N^2) C_m_n^T``: exact for the isotropic part) and the
@@ -99,12 +104,14 @@ from rins_core._filter_kernels import (
     SUM_C,
     SUM_C_DTHETA,
     SUM_C_DV,
+    SUM_MOMENT,
     SUMS_SIZE,
     error_dynamics_kernel,
     interval_sums_kernel,
     process_noise_kernel,
     propagate_epochs_kernel,
     propagate_grouped_kernel,
+    sensor_moments_kernel,
 )
 from rins_core.earth import radii_kernel
 from rins_core.params import ConfigError
@@ -342,12 +349,18 @@ class IntervalSums:
     C_dtheta : (3, 3, 3) array, rad: ``[a, i, j] = integral C_m_n[a, i] w_m[j] dt``
     C_dv : (3, 3, 3) array, m/s: ``[a, i, j] = integral C_m_n[a, i] f_m[j] dt``;
         its trace over ``i = j`` is the specific-force increment in ``n``
+    C_dt_moment, C_dtheta_moment, C_dv_moment : the same integrals weighted by the time
+        since the interval's start, ``integral (t - t0) X dt`` (units times s): the
+        transition's second-order term of the sensor-error states (module docstring)
     """
 
     duration: float
     C_dt: Array
     C_dtheta: Array
     C_dv: Array
+    C_dt_moment: Array
+    C_dtheta_moment: Array
+    C_dv_moment: Array
 
     @property
     def dv_n(self) -> Array:
@@ -358,15 +371,21 @@ class IntervalSums:
     def flat(self) -> Array:
         """The row of :mod:`rins_core._filter_kernels` (``SUMS_SIZE`` numbers)."""
         return np.concatenate([self.C_dt.reshape(-1), self.C_dtheta.reshape(-1),
-                               self.C_dv.reshape(-1)])
+                               self.C_dv.reshape(-1), self.C_dt_moment.reshape(-1),
+                               self.C_dtheta_moment.reshape(-1),
+                               self.C_dv_moment.reshape(-1)])
 
     @classmethod
     def from_flat(cls, row: ArrayLike, duration: float) -> 'IntervalSums':
         """The inverse of :meth:`flat`."""
         r = np.asarray(row, dtype=np.float64)
+        m = r[SUM_MOMENT:SUMS_SIZE]
         return cls(duration=duration, C_dt=r[SUM_C:SUM_C_DTHETA].reshape(3, 3),
                    C_dtheta=r[SUM_C_DTHETA:SUM_C_DV].reshape(3, 3, 3),
-                   C_dv=r[SUM_C_DV:SUMS_SIZE].reshape(3, 3, 3))
+                   C_dv=r[SUM_C_DV:SUM_MOMENT].reshape(3, 3, 3),
+                   C_dt_moment=m[SUM_C:SUM_C_DTHETA].reshape(3, 3),
+                   C_dtheta_moment=m[SUM_C_DTHETA:SUM_C_DV].reshape(3, 3, 3),
+                   C_dv_moment=m[SUM_C_DV:SUM_MOMENT].reshape(3, 3, 3))
 
 
 def interval_sums(q_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike, dt: float, *,
@@ -467,6 +486,24 @@ def error_dynamics(layout: StateLayout, sums: IntervalSums, *, latitude: float,
     return A
 
 
+def sensor_moments(layout: StateLayout, sums: IntervalSums) -> Array:
+    """
+    ``B = integral (T - s) F(s) ds`` over one interval, its sensor columns (the rest zero).
+
+    The second-order term of the transition's sensor columns is ``A_nn B_ns / T``
+    (:func:`discretise`): the order in which a sensor error's effect and the navigation
+    dynamics act inside the interval, which the IMU's turning changes.
+
+    Returns
+    -------
+    (n, n) array
+    """
+    k = _kernel_layout(layout)
+    B = np.zeros((layout.size, layout.size))
+    sensor_moments_kernel(B, sums.flat(), sums.duration, k.triad, k.term_i, k.term_j)
+    return B
+
+
 def process_noise(layout: StateLayout, sums: IntervalSums, noise: ProcessNoise) -> Array:
     """
     Continuous-time noise covariance ``G Q G^T`` (per second), interval-mean ``C_m_n``.
@@ -482,16 +519,29 @@ def process_noise(layout: StateLayout, sums: IntervalSums, noise: ProcessNoise) 
     return Q
 
 
-def discretise(A: Array, Q: Array, duration: float) -> tuple[Array, Array]:
+def discretise(A: Array, Q: Array, duration: float, *, B: Array,
+               nav_size: int) -> tuple[Array, Array]:
     """
-    ``Phi = I + A + A^2 / 2`` and ``Q_d = (Phi Q Phi^T + Q) T / 2``.
+    The second-order ``Phi`` and ``Q_d = (Phi Q Phi^T + Q) T / 2``.
 
+    ``Phi = I + A + A^2 / 2`` but in the sensor columns, whose second-order term is
+    ``A_nn B_ns / T`` (:func:`sensor_moments`; ``A_nn A_ns / 2`` only for an IMU at rest).
     What :func:`rins_core._filter_kernels.propagate_kernel` applies to ``P``, spelled out
     for a single step (tests, diagnostics).
+
+    Parameters
+    ----------
+    A : (n, n) array, :func:`error_dynamics` (its sensor rows zero)
+    Q : (n, n) array, :func:`process_noise`
+    duration : float, s, ``T``
+    B : (n, n) array, :func:`sensor_moments` (only its sensor columns are read)
+    nav_size : int, the navigation states (:attr:`StateLayout.nav_size`)
     """
-    Phi = np.eye(A.shape[0]) + A + 0.5 * (A @ A)
-    Qd = 0.5 * (Phi @ Q @ Phi.T + Q) * duration
-    return Phi, Qd
+    r = nav_size
+    Phi = np.eye(A.shape[0]) + A
+    Phi[:, :r] += 0.5 * (A @ A[:, :r])
+    Phi[:, r:] += A[:, :r] @ B[:r, r:] / duration
+    return Phi, 0.5 * (Phi @ Q @ Phi.T + Q) * duration
 
 
 @dataclass(frozen=True)

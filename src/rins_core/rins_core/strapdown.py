@@ -921,8 +921,11 @@ def strapdown_kernel(
                                      bool(coning_samples == 3 and k >= 3))
         q_m_n = attitude_update(q_m_n, phi, zeta)
         if sums_every > 0:
+            # An interval ends after sample k with k % sums_every == 0: this sample is
+            # (k - 1) % sums_every samples into its interval.
             accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dtheta_prev, dv_prev,
-                                     bool(k >= 2), dt, sums_full)
+                                     bool(k >= 2), dt, sums_full,
+                                     ((k - 1) % sums_every + 0.5) * dt)
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
