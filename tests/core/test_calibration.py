@@ -209,10 +209,10 @@ def _noise_free_at_rate(mount, filter_rate_hz):
 @pytest.mark.parametrize('mount', ['traditional', 'body_diagonal'])
 def test_calibration_filter_rate_leaves_no_discretisation_error(mount, monkeypatch):
     # The rate calibration_filter_rate chooses for calib90 (2 Hz, 45 deg per interval)
-    # against 10 Hz (9 deg): every sensor-error estimate within 0.008 of its sigma. The
-    # change is second order in the turn per interval; measured 0.0036 and 0.0043 sigma at
-    # 2 Hz, 0.0118 and 0.0184 at 1 Hz (90 deg, traditional and body-diagonal): the bound
-    # fails the coarse setting.
+    # against 10 Hz (9 deg): every sensor-error estimate within 0.002 of its sigma. With the
+    # first-moment transition measured 0.0005 and 0.0001 sigma at 2 Hz (0.0011 and 0.0003 at
+    # 1 Hz); the transition that took the IMU at its mean attitude gave 0.0036 and 0.0043
+    # at 2 Hz (0.0118 and 0.0184 at 1 Hz), which the bound fails.
     monkeypatch.setattr(batch, 'SimulatedAiding', ExactMooring)
     config = build_run_config(None, RunOptions(start='align', scheme='calib90', rate_hz=50.0,
                                                hours=1.0 / 3600.0))
@@ -221,7 +221,7 @@ def test_calibration_filter_rate_leaves_no_discretisation_error(mount, monkeypat
     error, _ = _noise_free_at_rate(mount, chosen)
     reference, sigma = _noise_free_at_rate(mount, 10.0)
     change = np.abs(error - reference) / sigma
-    assert change.max() < 0.008, change
+    assert change.max() < 0.002, change
 
 
 def test_calibration_filter_rate_bounds_the_turn_per_interval():

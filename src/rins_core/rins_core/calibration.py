@@ -48,12 +48,15 @@ CALIBRATION_SCHEME = 'calib6'
 """The built-in scheme of a calibration (:data:`rins_core.schedule.BUILTIN_SCHEMES`)."""
 
 MAX_TURN_PER_INTERVAL = 45.0 * DEG
-"""Largest gimbal turn in one filter interval of a calibration (rad). The transition weights
-a gyro error's effect on the velocity inside an interval as if the IMU stood at the
-interval's mean attitude (about a sixth of the turn per interval off, 22 % at 90 deg); over
-whole turns that averages out to second order: noise-free calibrations on ``calib90`` with the
-same measurement information per second move no estimate by more than 0.027 sigma at 90 deg
-per interval, 0.0055 sigma at 45 deg, 0.0008 at 18 deg, against 10 Hz (docs/design.md 9.2)."""
+"""Largest gimbal turn in one filter interval of a calibration (rad). Chosen when the
+transition weighted a gyro error's effect on the velocity inside an interval as if the IMU
+stood at the interval's mean attitude (about a sixth of the turn per interval off, 22 % at
+90 deg): noise-free calibrations on ``calib90`` with the same measurement information per
+second then moved an estimate by up to 0.027 sigma at 90 deg per interval and 0.0055 at 45
+deg against 10 Hz. With the first-moment sums (:func:`rins_core._filter_kernels.
+sensor_moments_kernel`) the transition is 4e-5 off at 90 deg, and the same comparison moves
+no estimate by more than 0.0011 sigma at 90 deg and 0.0005 at 45 (0.25 h, docs/design.md
+9.2): the bound is kept, not needed by the transition any more."""
 
 FILTER_RATES_HZ = (1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)
 """The filter rates a calibration chooses from (each a whole number of the usual IMU
