@@ -7,8 +7,11 @@ calibration estimates and the true values of every term in the accelerometers' f
 deterministic 72 h navigation of the study (``--errors bias,scale_factor,installation``,
 zha16, from its own 30 min alignment) is run with the calibration's estimates (the study's
 calibrated run), then with one term's estimate replaced by its true value (that term's
-estimation error removed, the others kept), and with every term true. The term whose truth
-removes most of the final position error is what decides the residual.
+estimation error removed, the others kept), with every term true, and without any IMU error
+(``--errors none``, uncalibrated: what the own alignment's measurement noise and the
+navigation leave). The term whose truth removes most of the final position error is what
+decides the residual, unless every term true leaves about as much: then it is not the
+calibration.
 
 Usage: .venv/bin/python scripts/calibrated_residual_study.py STUDY_JSON [STUDY_JSON ...]
     [--mount traditional|body_diagonal] [--seeds 1,2,3] [--worst N] [--hours 72]
@@ -38,14 +41,17 @@ def _calibration(terms: dict[str, Any], true_keys: set[str]) -> Calibration:
     return Calibration(**values)
 
 
-def _final_position_nmi(run: dict[str, Any], true_keys: set[str], hours: float,
+def _final_position_nmi(run: dict[str, Any], true_keys: set[str] | None, hours: float,
                         align_minutes: float) -> tuple[float, float, float]:
-    options = RunOptions(mount=run['mount'], errors=DETERMINISTIC_ERRORS,
+    """72 h final position error; ``true_keys`` None: no IMU error and no calibration."""
+    options = RunOptions(mount=run['mount'],
+                         errors='none' if true_keys is None else DETERMINISTIC_ERRORS,
                          error_draw='gaussian', seed=run['seed'], hours=hours, start='align',
                          align_minutes=align_minutes)
     base = build_run_config(None, options)
-    result = run_batch(dataclasses.replace(base, calibration=_calibration(run['terms'],
-                                                                           true_keys)))
+    if true_keys is not None:
+        base = dataclasses.replace(base, calibration=_calibration(run['terms'], true_keys))
+    result = run_batch(base)
     e = result.errors
     return (float(np.hypot(e.lat_nmi[-1], e.lon_nmi[-1])), float(e.lat_nmi[-1]),
             float(e.lon_nmi[-1]))
@@ -60,6 +66,8 @@ def main() -> None:
                         help='the seeds with the largest calibrated final error per mounting')
     parser.add_argument('--hours', type=float, default=72.0)
     parser.add_argument('--align-minutes', type=float, default=30.0)
+    parser.add_argument('--cases', help='comma list of case numbers to run (default all: '
+                        '0 the estimates, 1-6 one term true, 7 every term, 8 no IMU error)')
     args = parser.parse_args()
     runs = [r for path in args.studies for r in json.load(open(path))['runs']
             if 'navigation' in r]
@@ -79,9 +87,11 @@ def main() -> None:
             print(f'{mount:14s} {run["seed"]:4d} {"study: calibrated":30s} '
                   f'{study["final_position_nmi"]:10.4f} {study["final_latitude_nmi"]:9.4f} '
                   f'{study["final_longitude_nmi"]:9.4f}', flush=True)
-            cases = [('estimates (rerun)', set())] + [
-                (f'{t.key} true', {t.key}) for t in TERMS] + [
-                ('every term true', {t.key for t in TERMS})]
+            cases: list[tuple[str, set[str] | None]] = [('estimates (rerun)', set())]
+            cases += [(f'{t.key} true', {t.key}) for t in TERMS]
+            cases += [('every term true', {t.key for t in TERMS}), ('no IMU error', None)]
+            if args.cases:
+                cases = [cases[int(c)] for c in args.cases.split(',')]
             for label, true_keys in cases:
                 start = time.perf_counter()
                 final, lat, lon = _final_position_nmi(run, true_keys, args.hours,
