@@ -53,8 +53,8 @@ transition weighted a gyro error's effect on the velocity inside an interval as 
 stood at the interval's mean attitude (about a sixth of the turn per interval off, 22 % at
 90 deg): noise-free calibrations on ``calib90`` with the same measurement information per
 second then moved an estimate by up to 0.027 sigma at 90 deg per interval and 0.0055 at 45
-deg against 10 Hz. With the first-moment sums (:func:`rins_core._filter_kernels.
-sensor_moments_kernel`) the transition is 4e-5 off at 90 deg, and the same comparison moves
+deg against 10 Hz. With the first-moment sums (``_filter_kernels.sensor_moments_kernel``)
+the transition is 4e-5 off at 90 deg, and the same comparison moves
 no estimate by more than 0.0011 sigma at 90 deg and 0.0005 at 45 (0.25 h, docs/design.md
 9.2): the bound is kept, not needed by the transition any more."""
 
