@@ -59,10 +59,10 @@ class NonFiniteError(RuntimeError):
 
 
 DEFAULT_CHUNK = 100_000
+"""Samples per chunk: ~20 MB of working arrays, large enough to amortise the call costs."""
 
 TRUTH_WORKERS = 2
 """Threads computing a threaded run's truth (:class:`MountedTruth`), chunks in turn."""
-"""Samples per chunk: ~20 MB of working arrays, large enough to amortise the call costs."""
 
 
 @dataclass(frozen=True)
