@@ -41,11 +41,18 @@ def rins(*args: str, timeout: float = 120.0, cwd: Path | None = None
 
 
 def wait_for(condition: Callable[[], object], *, timeout_s: float, what: str,
-             poll_s: float = 0.05) -> None:
-    """Poll ``condition`` until it holds; fail naming ``what`` after ``timeout_s``."""
+             poll_s: float = 0.05, context: Callable[[], str] | None = None) -> None:
+    """
+    Poll ``condition`` until it holds; fail naming ``what`` after ``timeout_s``.
+
+    ``context`` gives text for the failure message (a run's output), so that a timeout
+    says what the processes were doing.
+    """
     deadline = time.monotonic() + timeout_s
     while not condition():
-        assert time.monotonic() < deadline, f'{what}: not within {timeout_s:g} s'
+        if time.monotonic() >= deadline:
+            detail = f'\n{context()}' if context is not None else ''
+            raise AssertionError(f'{what}: not within {timeout_s:g} s{detail}')
         time.sleep(poll_s)
 
 

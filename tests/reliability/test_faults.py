@@ -302,7 +302,8 @@ def test_sigstop_of_the_nav_node_is_named_by_the_watchdog_and_the_run_stops_clea
             stopped = time.monotonic()
             wait_for(lambda: 'consumer nav_node has made no progress' in run.output(),
                      timeout_s=STALL_TIMEOUT_S + NAMED_SLACK_S,
-                     what='the watchdog naming nav_node')
+                     what='the watchdog naming nav_node',
+                     context=lambda: run.output()[-6000:])
             named_after = time.monotonic() - stopped
             status = run.wait(RUN_TIMEOUT_S)
     text = run.output()
