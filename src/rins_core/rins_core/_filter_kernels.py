@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from rins_core._jit import jit
+from rins_core._jit import jit, jit_inline
 from rins_core.earth import (
     E2,
     GAMMA_EQUATOR,
@@ -40,6 +40,8 @@ from rins_core.earth import (
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+Dcm = tuple[float, float, float, float, float, float, float, float, float]
+"""A row-major direction cosine matrix held as numbers (in registers inside a kernel)."""
 
 SUM_C = 0
 SUM_C_DTHETA = 9
@@ -78,27 +80,43 @@ def gravity_latitude_derivative(latitude: float, height: float) -> float:
     return math.sin(2.0 * latitude) * (d_gamma0 * correction + gamma0 * 4.0 * F * height / A)
 
 
-@jit
-def dcm_into(C: Array, q: tuple[float, float, float, float]) -> None:
-    """Write the row-major ``C_m_n`` of the unit quaternion ``(x, y, z, w)`` into ``C[:9]``."""
+@jit_inline
+def dcm_of(q: tuple[float, float, float, float]) -> Dcm:
+    """The row-major ``C_m_n`` of the unit quaternion ``(x, y, z, w)``."""
     x, y, z, w = q
-    C[0] = 1.0 - 2.0 * (y * y + z * z)
-    C[1] = 2.0 * (x * y - z * w)
-    C[2] = 2.0 * (x * z + y * w)
-    C[3] = 2.0 * (x * y + z * w)
-    C[4] = 1.0 - 2.0 * (x * x + z * z)
-    C[5] = 2.0 * (y * z - x * w)
-    C[6] = 2.0 * (x * z - y * w)
-    C[7] = 2.0 * (y * z + x * w)
-    C[8] = 1.0 - 2.0 * (x * x + y * y)
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w),
+            2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w),
+            2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
+
+
+@jit_inline
+def _corrected_row(c0: float, c1: float, c2: float, t0: float, t1: float, t2: float,
+                   d0: float, d1: float, d2: float, tt: float, scale: float
+                   ) -> tuple[float, float, float, float, float, float]:
+    """
+    Row ``c`` of the mean attitude as the specific-force sums weight ``dv`` and ``dv - dv_prev``.
+
+    ``(e, p)``: ``c - ((c . dtheta) dtheta - |dtheta|^2 c + c x (dtheta - dtheta_prev)) *
+    scale`` and ``(c x dtheta) * scale`` (:func:`accumulate_interval_sums`), with ``tt =
+    |dtheta|^2`` and ``d = dtheta - dtheta_prev``.
+    """
+    ct = c0 * t0 + c1 * t1 + c2 * t2
+    e0 = c0 - scale * (ct * t0 - tt * c0 + c1 * d2 - c2 * d1)
+    e1 = c1 - scale * (ct * t1 - tt * c1 + c2 * d0 - c0 * d2)
+    e2 = c2 - scale * (ct * t2 - tt * c2 + c0 * d1 - c1 * d0)
+    p0 = scale * (c1 * t2 - c2 * t1)
+    p1 = scale * (c2 * t0 - c0 * t2)
+    p2 = scale * (c0 * t1 - c1 * t0)
+    return e0, e1, e2, p0, p1, p2
 
 
 @jit
-def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, float, float],
+def accumulate_interval_sums(acc: Array, before: Dcm,
+                             q_new: tuple[float, float, float, float],
                              dtheta: tuple[float, float, float], dv: tuple[float, float, float],
                              dtheta_prev: tuple[float, float, float],
                              dv_prev: tuple[float, float, float], previous: bool, dt: float,
-                             full: bool, t_mid: float) -> None:
+                             full: bool, t_mid: float) -> Dcm:
     """
     Add one sample to the interval sums ``acc`` (the stage the strapdown kernel runs).
 
@@ -119,8 +137,7 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
     Parameters
     ----------
     acc : (SUMS_SIZE,) array, updated in place
-    C : (2, 9) scratch array; row 0 holds ``C_m_n`` before the sample (row-major, from
-        :func:`dcm_into`) and is replaced by the one after it
+    before : ``C_m_n`` before the sample, row-major (:func:`dcm_of`)
     q_new : ``q_m_n`` after the sample, ``(x, y, z, w)``
     dtheta, dv : the sample's (compensated) increments in ``m``, rad and m/s
     dtheta_prev, dv_prev : the previous sample's, as the strapdown's corrections use them
@@ -132,15 +149,20 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
     t_mid : float, s, the sample's midpoint from the interval's start: the first moments
         ``integral (t - t0) X dt`` add each increment times it (midpoint rule, exact for
         an ``X`` linear across the sample)
+
+    Returns
+    -------
+    ``C_m_n`` after the sample (the next sample's ``before``)
     """
-    before = C[0]
-    mid = C[1]
-    dcm_into(mid, q_new)
+    # The attitudes as numbers, not arrays: they stay in registers across the kernel's loop.
+    after = dcm_of(q_new)
+    mid = (0.5 * (before[0] + after[0]), 0.5 * (before[1] + after[1]),
+           0.5 * (before[2] + after[2]), 0.5 * (before[3] + after[3]),
+           0.5 * (before[4] + after[4]), 0.5 * (before[5] + after[5]),
+           0.5 * (before[6] + after[6]), 0.5 * (before[7] + after[7]),
+           0.5 * (before[8] + after[8]))
     mo = SUM_MOMENT
     for m in range(9):
-        after = mid[m]
-        mid[m] = 0.5 * (before[m] + after)
-        before[m] = after
         x = mid[m] * dt
         acc[SUM_C + m] += x
         acc[mo + SUM_C + m] += t_mid * x
@@ -165,15 +187,9 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
     tt = t0 * t0 + t1 * t1 + t2 * t2
     scale = 1.0 / 12.0 if previous else 0.0
     for a in range(3):
-        c0, c1, c2 = mid[3 * a], mid[3 * a + 1], mid[3 * a + 2]
-        ct = c0 * t0 + c1 * t1 + c2 * t2
         # Row a of C - C'' dt^2 / 12 and of C' dt / 12 (see above).
-        e0 = c0 - scale * (ct * t0 - tt * c0 + c1 * d2 - c2 * d1)
-        e1 = c1 - scale * (ct * t1 - tt * c1 + c2 * d0 - c0 * d2)
-        e2 = c2 - scale * (ct * t2 - tt * c2 + c0 * d1 - c1 * d0)
-        p0 = scale * (c1 * t2 - c2 * t1)
-        p1 = scale * (c2 * t0 - c0 * t2)
-        p2 = scale * (c0 * t1 - c1 * t0)
+        e0, e1, e2, p0, p1, p2 = _corrected_row(mid[3 * a], mid[3 * a + 1], mid[3 * a + 2],
+                                                t0, t1, t2, d0, d1, d2, tt, scale)
         base = SUM_C_DV + 9 * a
         if full:
             _add_sum(acc, base, e0 * v0 + p0 * u0, t_mid)
@@ -189,6 +205,7 @@ def accumulate_interval_sums(acc: Array, C: Array, q_new: tuple[float, float, fl
             _add_sum(acc, base, e0 * v0 + p0 * u0, t_mid)
             _add_sum(acc, base + 4, e1 * v1 + p1 * u1, t_mid)
             _add_sum(acc, base + 8, e2 * v2 + p2 * u2, t_mid)
+    return after
 
 
 @jit
@@ -225,15 +242,15 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
     int, rows written (completed intervals)
     """
     written = 0
-    C = np.empty((2, 9))
-    dcm_into(C[0], (q_start[0], q_start[1], q_start[2], q_start[3]))
+    C = dcm_of((q_start[0], q_start[1], q_start[2], q_start[3]))
     t_prev = (dtheta_prev[0], dtheta_prev[1], dtheta_prev[2])
     v_prev = (dv_prev[0], dv_prev[1], dv_prev[2])
     for k in range(q.shape[0]):
         t = (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2])
         v = (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2])
-        accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v, t_prev,
-                                 v_prev, previous or k > 0, dt, full, (position + 0.5) * dt)
+        C = accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v,
+                                     t_prev, v_prev, previous or k > 0, dt, full,
+                                     (position + 0.5) * dt)
         t_prev, v_prev = t, v
         position += 1
         if position == interval:

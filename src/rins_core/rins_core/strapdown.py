@@ -118,7 +118,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core._filter_kernels import SUMS_SIZE, accumulate_interval_sums, dcm_into
+from rins_core._filter_kernels import SUMS_SIZE, accumulate_interval_sums, dcm_of
 from rins_core._jit import jit, jit_inline
 from rins_core.earth import (
     OMEGA_IE,
@@ -874,10 +874,8 @@ def strapdown_kernel(
     accel_bias = _triad_at(accel_bias_increment, 0)
     n_out = 0
     n_sums = 0
-    # The attitude before the next sample, and a scratch row, for the interval sums.
-    sums_C = np.empty((2, 9))
-    if sums_every > 0:
-        dcm_into(sums_C[0], q_m_n)
+    # The attitude before the next sample, for the interval sums.
+    sums_C = dcm_of(q_m_n)
     for i in range(dtheta_m.shape[0]):
         k += 1
         # The gimbal rate steps at t_{k-1}: restate the previous increments at the new
@@ -923,9 +921,9 @@ def strapdown_kernel(
         if sums_every > 0:
             # An interval ends after sample k with k % sums_every == 0: this sample is
             # (k - 1) % sums_every samples into its interval.
-            accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dtheta_prev, dv_prev,
-                                     bool(k >= 2), dt, sums_full,
-                                     ((k - 1) % sums_every + 0.5) * dt)
+            sums_C = accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dtheta_prev,
+                                              dv_prev, bool(k >= 2), dt, sums_full,
+                                              ((k - 1) % sums_every + 0.5) * dt)
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
