@@ -8,6 +8,7 @@ import sys
 import time
 from typing import Any
 
+from rins_bringup import allocator
 from rins_bringup.sweep.plan import RunSpec
 from rins_bringup.sweep.store import read_rows, write_row
 from rins_bringup.sweep.task import run_group_task, run_task
@@ -61,14 +62,12 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
             'scheme_name': spec.config.turntable.scheme.name}
 
 
-WORKER_MALLOC = {'MALLOC_MMAP_THRESHOLD_': str(32 * 2**20),
-                 'MALLOC_TRIM_THRESHOLD_': str(64 * 2**20)}
-"""glibc's allocator settings of the local cluster's workers. Dask gives its workers
-``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back), which also pins the mmap
-threshold at 128 KiB: every chunk's temporaries of a few MB were mapped and unmapped again,
-about 33 page faults per 1000 samples of a run (measured: 141 000 minor faults and 0.2 s of
-system time for 4 runs of 3 h, against 6 400 and 0.01 s with these). Freed chunks are
-reused from the heap instead, and at most 64 MiB of it is kept unreturned."""
+WORKER_MALLOC = allocator.ENVIRONMENT
+"""glibc's allocator settings of the local cluster's workers (:mod:`rins_bringup.allocator`).
+Dask gives its workers ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back), which
+also pins the mmap threshold at 128 KiB: every chunk's temporaries of a few MB were mapped and
+unmapped again, about 33 page faults per 1000 samples of a run (measured: 141 000 minor faults
+and 0.2 s of system time for 4 runs of 3 h, against 6 400 and 0.01 s with these)."""
 
 
 def _start_client(args: argparse.Namespace) -> Any:
