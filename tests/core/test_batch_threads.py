@@ -188,15 +188,16 @@ def test_a_failing_mounting_fails_the_runs_side_by_side(
         monkeypatch: pytest.MonkeyPatch) -> None:
     # One run's navigation fails in its third chunk: raised in the caller, never a result,
     # and the threads stop (the test would hang otherwise).
-    navigate = BatchRun.navigate
+    # (The integration is where a non-finite solution is found: in the navigation's thread.)
+    integrate = BatchRun.integrate
 
     def failing(self: BatchRun, m: Measurements) -> Any:
         if self.config.mount == 'body_diagonal' and m.k0 >= 1000:
             raise NonFiniteError('injected')
-        return navigate(self, m)
+        return integrate(self, m)
 
     threads_before = threading.active_count()
-    monkeypatch.setattr(BatchRun, 'navigate', failing)
+    monkeypatch.setattr(BatchRun, 'integrate', failing)
     seen: list[Any] = []
     with pytest.raises(NonFiniteError, match='injected'):
         run_batch_mountings([_config('traditional', duration_s=20.0),

@@ -533,6 +533,17 @@ class MountingView:
         return self._source.increments(self._j, k0, k1)
 
 
+@dataclass(frozen=True)
+class Integrated:
+    """A chunk the navigator has integrated (:meth:`BatchRun.integrate`), before its outputs."""
+
+    measurements: Measurements
+    gimbals: ChunkGimbals
+    nav: NavOutput
+    records: EpochRecords | None
+    """The filter's epoch records of the chunk (None without the filter)."""
+
+
 class BatchRun:
     """
     A run in progress: call :meth:`advance` until :attr:`done`, or iterate :meth:`chunks`.
@@ -597,6 +608,7 @@ class BatchRun:
         # The last covariance the filter kept (outputs before the next kept one carry it).
         self._last_P: Array | None = None
         self._k = 0
+        self._output_k = 0
         self._measured_k = 0
 
     @property
@@ -606,8 +618,8 @@ class BatchRun:
 
     @property
     def samples_done(self) -> int:
-        """Samples integrated so far."""
-        return self._k
+        """Samples whose outputs are made (the navigation may be a chunk further on)."""
+        return self._output_k
 
     @property
     def done(self) -> bool:
@@ -636,27 +648,62 @@ class BatchRun:
 
     def navigate(self, m: Measurements) -> OutputChunk:
         """Navigate measured samples (the next ones: chunks in order) and return the outputs."""
+        return self.outputs(self.integrate(m))
+
+    def integrate(self, m: Measurements) -> 'Integrated':
+        """
+        The navigation's part of :meth:`navigate`: the navigator (and filter) over ``m``.
+
+        What is left (:meth:`outputs`: the errors against the truth, the filter track, the
+        covariances the outputs carry) needs no state of the navigator, so a thread of its
+        own can do it while this one integrates the next chunk.
+        """
         if m.k0 != self._k:
             raise ValueError(f'measurements of samples {m.k0 + 1}..{m.k1}: the navigation is '
                              f'at sample {self._k}; chunks must be navigated in order')
         cfg = self.config
         k0, k1 = m.k0, m.k1
-        dtheta_m, dv_m = m.dtheta_m, m.dv_m
         gimbals = self._gimbals.chunk(k0, k1, m.alpha, m.beta)
-        alpha_enc, beta_enc = gimbals.alpha_enc, gimbals.beta_enc
-        tick_alpha_rate, tick_beta_rate = gimbals.tick_rates[:, 0], gimbals.tick_rates[:, 1]
-        rate_change = gimbals.rate_change
-        track = None
-        nav_P = nav_P_index = None
+        records = None
         if self._filter_nav is None:
             reference = (None if self._height_reference is None
                          else self._height_reference.references(k0, k1))
-            nav = self._nav.run(dtheta_m, dv_m, output_every=cfg.output_every,
-                                gimbal_rate_change=rate_change, height_reference=reference)
+            nav = self._nav.run(m.dtheta_m, m.dv_m, output_every=cfg.output_every,
+                                gimbal_rate_change=gimbals.rate_change,
+                                height_reference=reference)
         else:
-            nav, track, records = self._filter_advance(k0, dtheta_m, dv_m, rate_change,
-                                                       alpha_enc, beta_enc)
-            nav_P, nav_P_index = self._output_covariances(records, nav.sample)
+            nav, records = self._filter_advance(m.dtheta_m, m.dv_m, gimbals)
+        # Once NaN, always NaN: the state at the end of the chunk tells for every sample
+        # before it. Garbage out is a failure, whatever produced it.
+        if not self._state_finite() or not (
+                np.all(np.isfinite(nav.latitude)) and np.all(np.isfinite(nav.v_n))):
+            bad = np.flatnonzero(~np.isfinite(nav.latitude) | ~np.all(np.isfinite(nav.v_n),
+                                                                      axis=1))
+            when = (f't = {nav.time[bad[0]]:.9g} s' if bad.size
+                    else f'between t = {k0 / cfg.rate_hz:.9g} and {k1 / cfg.rate_hz:.9g} s')
+            raise NonFiniteError(f'{cfg.label or "run"}: the navigation solution became '
+                                 f'non-finite ({when}); the IMU errors or the scenario are '
+                                 'beyond what the navigator can integrate')
+        self._k = k1
+        return Integrated(m, gimbals, nav, records)
+
+    def outputs(self, done: 'Integrated') -> OutputChunk:
+        """The outputs of a chunk :meth:`integrate` has navigated (chunks in order)."""
+        cfg = self.config
+        m, gimbals, nav = done.measurements, done.gimbals, done.nav
+        k0, k1 = m.k0, m.k1
+        if k0 != self._output_k:
+            raise ValueError(f'outputs of samples {k0 + 1}..{k1} asked for; they are made '
+                             f'up to sample {self._output_k} (chunks in order)')
+        self._output_k = k1
+        dtheta_m, dv_m = m.dtheta_m, m.dv_m
+        alpha_enc, beta_enc = gimbals.alpha_enc, gimbals.beta_enc
+        tick_alpha_rate, tick_beta_rate = gimbals.tick_rates[:, 0], gimbals.tick_rates[:, 1]
+        track = None
+        nav_P = nav_P_index = None
+        if done.records is not None:
+            track = self._filter_track(k0, done.records, alpha_enc, beta_enc)
+            nav_P, nav_P_index = self._output_covariances(done.records, nav.sample)
         index = nav.sample - (k0 + 1)
         t = nav.time
         C_m_n = nav.C_m_n  # a property that computes the matrices: once
@@ -680,23 +727,11 @@ class BatchRun:
                                     alpha_enc[index], beta_enc[index],
                                     tick_alpha_rate[:-1][index], tick_beta_rate[:-1][index],
                                     cfg.C_m_p)
-        # Once NaN, always NaN: the state at the end of the chunk tells for every sample
-        # before it. Garbage out is a failure, whatever produced it.
-        if not self._state_finite() or not (
-                np.all(np.isfinite(nav.latitude)) and np.all(np.isfinite(nav.v_n))):
-            bad = np.flatnonzero(~np.isfinite(nav.latitude) | ~np.all(np.isfinite(nav.v_n),
-                                                                      axis=1))
-            when = (f't = {nav.time[bad[0]]:.9g} s' if bad.size
-                    else f'between t = {k0 / cfg.rate_hz:.9g} and {k1 / cfg.rate_hz:.9g} s')
-            raise NonFiniteError(f'{cfg.label or "run"}: the navigation solution became '
-                                 f'non-finite ({when}); the IMU errors or the scenario are '
-                                 'beyond what the navigator can integrate')
         errors = navigation_errors(
             C_b_n_nav=nav_C_b_n, v_n_nav=nav.v_n, latitude_nav=nav.latitude,
             longitude_nav=nav.longitude, C_b_n_true=true_C_b_n, v_n_true=true_v,
             latitude_true=true_lat, longitude_true=true_lon,
         )
-        self._k = k1
         # Joint states of every sample for bags that can be navigated again; the first chunk
         # leads with sample 0 (lead = 1).
         lead = 1 if k0 == 0 else 0
@@ -749,18 +784,24 @@ class BatchRun:
             self._last_P = P[-1]
         return P, index
 
-    def _filter_advance(self, k0: int, dtheta_m: Array, dv_m: Array, rate_change: Array,
-                        alpha_enc: Array, beta_enc: Array
-                        ) -> tuple[NavOutput, FilterTrack, EpochRecords]:
-        """The filter navigator over one chunk, its epochs against the truth, its records."""
+    def _filter_advance(self, dtheta_m: Array, dv_m: Array, gimbals: ChunkGimbals
+                        ) -> tuple[NavOutput, EpochRecords]:
+        """The filter navigator over one chunk, and its epoch records."""
         cfg = self.config
         nav_filter = self._filter_nav
         assert nav_filter is not None and cfg.nav_filter is not None
         needs_C_m_b = any(a.kind == VELOCITY_B for a in cfg.nav_filter.aiding)
-        C_m_b = C_p_b(alpha_enc, beta_enc) @ cfg.C_m_p if needs_C_m_b else None
+        C_m_b = (C_p_b(gimbals.alpha_enc, gimbals.beta_enc) @ cfg.C_m_p if needs_C_m_b
+                 else None)
         nav = nav_filter.run(dtheta_m, dv_m, output_every=cfg.output_every,
-                             gimbal_rate_change=rate_change, C_m_b=C_m_b)
-        records = nav_filter.take_records()
+                             gimbal_rate_change=gimbals.rate_change, C_m_b=C_m_b)
+        return nav, nav_filter.take_records()
+
+    def _filter_track(self, k0: int, records: EpochRecords, alpha_enc: Array,
+                      beta_enc: Array) -> FilterTrack:
+        """A chunk's filter epochs against the truth."""
+        cfg = self.config
+        assert self._filter_nav is not None
         sample = records.sample
         t = sample / cfg.rate_hz
         # An epoch at the chunk's start (the fine-alignment start k_c = k0) has its encoder
@@ -768,13 +809,12 @@ class BatchRun:
         index = np.maximum(sample - (k0 + 1), 0)
         true_C_b_n = cfg.scenario.C_b_n(t)
         true_lat, true_lon, _ = cfg.scenario.position(t)
-        track = track_from_records(
-            records, nav_filter.layout, rate_hz=cfg.rate_hz,
+        return track_from_records(
+            records, self._filter_nav.layout, rate_hz=cfg.rate_hz,
             true_C_m_n=true_C_b_n @ cfg.turntable.C_p_b(t) @ cfg.C_m_p,
             true_C_b_n=true_C_b_n, true_v_n=cfg.scenario.velocity_n(t),
             true_latitude=true_lat, true_longitude=true_lon,
             C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors)
-        return nav, track, records
 
     def chunks(self, n: int = DEFAULT_CHUNK, *, threads: bool = False
                ) -> Iterator[OutputChunk]:
@@ -804,13 +844,23 @@ class BatchRun:
             while not self.measured_all:
                 yield self.measure(n)
 
-        stream = run_ahead(measured(), name='IMU errors', depth=1)
+        def integrated() -> Iterator[Integrated]:
+            stream = run_ahead(measured(), name='IMU errors', depth=1)
+            try:
+                for m in stream:
+                    yield self.integrate(m)
+            finally:
+                # The errors' thread first: it may be waiting for the truth's next chunk.
+                stream.close()
+
+        # The outputs of a chunk (its errors, and with the filter its track) here while the
+        # navigation integrates the next one in a thread of its own.
+        navigation = run_ahead(integrated(), name='navigation', depth=1)
         try:
-            for m in stream:
-                yield self.navigate(m)
+            for done in navigation:
+                yield self.outputs(done)
         finally:
-            # The errors' thread first: it may be waiting for the truth's next chunk.
-            stream.close()
+            navigation.close()
             if ahead is not None and own is not None:
                 ahead.close()
                 self._truth = own
