@@ -876,8 +876,12 @@ def strapdown_kernel(
     n_sums = 0
     # The attitude before the next sample, for the interval sums.
     sums_C = dcm_of(q_m_n)
+    # Countdowns instead of k % every at each sample: a 64-bit division costs tens of cycles.
+    to_output = output_every - k % output_every
+    into_interval = k % sums_every if sums_every > 0 else 0
     for i in range(dtheta_m.shape[0]):
         k += 1
+        to_output -= 1
         # The gimbal rate steps at t_{k-1}: restate the previous increments at the new
         # rate, so that the corrections extrapolate a motion smooth across t_{k-1}.
         rate_step = _row(gimbal_rate_change, i)
@@ -920,16 +924,18 @@ def strapdown_kernel(
         q_m_n = attitude_update(q_m_n, phi, zeta)
         if sums_every > 0:
             # An interval ends after sample k with k % sums_every == 0: this sample is
-            # (k - 1) % sums_every samples into its interval.
+            # (k - 1) % sums_every (into_interval) samples into its interval.
             sums_C = accumulate_interval_sums(sums_acc, sums_C, q_m_n, dtheta, dv, dtheta_prev,
                                               dv_prev, bool(k >= 2), dt, sums_full,
-                                              ((k - 1) % sums_every + 0.5) * dt)
+                                              (into_interval + 0.5) * dt)
+            into_interval += 1
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
         v_n = v_new
         dtheta_prev2, dtheta_prev, dv_prev = dtheta_prev, dtheta, dv
-        if k % output_every == 0:
+        if to_output == 0:
+            to_output = output_every
             out_sample[n_out] = k
             out_q[n_out, 0], out_q[n_out, 1], out_q[n_out, 2], out_q[n_out, 3] = q_m_n
             out_v[n_out, 0], out_v[n_out, 1], out_v[n_out, 2] = v_n
@@ -937,7 +943,8 @@ def strapdown_kernel(
             out_lon[n_out] = longitude
             out_height[n_out] = height
             n_out += 1
-        if sums_every > 0 and k % sums_every == 0:
+        if sums_every > 0 and into_interval == sums_every:
+            into_interval = 0
             for m in range(SUMS_SIZE):
                 out_sums[n_sums, m] = sums_acc[m]
                 sums_acc[m] = 0.0
