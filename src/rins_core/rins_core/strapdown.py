@@ -877,8 +877,8 @@ def strapdown_kernel(
     # The attitude before the next sample, for the interval sums.
     sums_C = dcm_of(q_m_n)
     # Countdowns instead of k % every at each sample: a 64-bit division costs tens of cycles.
-    to_output = output_every - k % output_every
-    into_interval = k % sums_every if sums_every > 0 else 0
+    to_output = output_every - int(k) % output_every
+    into_interval = int(k) % sums_every if sums_every > 0 else 0
     for i in range(dtheta_m.shape[0]):
         k += 1
         to_output -= 1
