@@ -16,7 +16,7 @@ both stages' kernels release the GIL); each stage runs the same operations in th
 order either way, so the results are the same bits.
 """
 
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import dataclass, field
 import math
 import threading
@@ -844,7 +844,7 @@ class BatchRun:
             while not self.measured_all:
                 yield self.measure(n)
 
-        def integrated() -> Iterator[Integrated]:
+        def integrated() -> Generator[Integrated, None, None]:
             stream = run_ahead(measured(), name='IMU errors', depth=1)
             try:
                 for m in stream:
@@ -853,9 +853,12 @@ class BatchRun:
                 # The errors' thread first: it may be waiting for the truth's next chunk.
                 stream.close()
 
-        # The outputs of a chunk (its errors, and with the filter its track) here while the
-        # navigation integrates the next one in a thread of its own.
-        navigation = run_ahead(integrated(), name='navigation', depth=1)
+        # With the filter, the navigation thread is the run's critical path: the outputs of
+        # a chunk (its errors, its filter track) are made here while it integrates the next
+        # one. Without, the stages share the cores evenly already, and one thread and a
+        # chunk in flight more cost more than they give (rins compare: 1.06 CPU, 400 MiB).
+        navigation = (run_ahead(integrated(), name='navigation', depth=1)
+                      if self._filter_nav is not None else integrated())
         try:
             for done in navigation:
                 yield self.outputs(done)
