@@ -4,21 +4,22 @@ glibc's allocator settings for the processes of the batch commands.
 A run works in chunks whose temporaries are arrays of a few MB. glibc maps a block above its
 mmap threshold (128 KiB at first, raised by each mapped block freed, but pinned there by a
 trim threshold set in the environment, as Dask does for its workers) straight from the
-kernel and hands it back when freed, so every chunk's arrays were page-faulted in again: on
-these machines, where a fault costs about 2 microseconds, that is measurable (a 24 h
-``rins simulate --no-bag``: 129 000 minor faults and 0.35 s of system time, against 51 000
-and 0.21 s with these settings). With them, freed chunks are reused from the heap, and at
-most :data:`TRIM_THRESHOLD` bytes of it are kept unreturned per arena; :data:`ARENA_MAX`
-arenas keep the threads of a run from holding a heap each (``rins compare``, two mountings
-in four threads: peak 424 MiB with an arena per thread, 374 MiB before and with two).
+kernel and hands it back when freed, and trims its heaps as soon as their top is free, so a
+chunk's arrays were page-faulted in again chunk after chunk: a 72 h ``rins simulate`` with
+its bag had 332 000 minor faults and 0.58 s of system time, against 63 000 and 0.32 s with
+these settings (quiet machine). With them, freed chunks are reused from the heap; at most
+:data:`TRIM_THRESHOLD` bytes of a heap's top are kept unreturned, and :data:`ARENA_MAX`
+heaps serve all threads, so the memory kept stays small (peak 316 against 305 MiB for that
+run, ``rins compare`` 394 against 368 MiB; with thresholds of 32 MiB and 64 MiB,
+411 MiB).
 """
 
 import ctypes
 import ctypes.util
 
-MMAP_THRESHOLD = 32 * 2**20
+MMAP_THRESHOLD = 8 * 2**20
 """Blocks from this size on are mapped from the kernel; smaller ones come from the heap."""
-TRIM_THRESHOLD = 64 * 2**20
+TRIM_THRESHOLD = 16 * 2**20
 """Free memory at a heap's top beyond this is returned to the kernel."""
 ARENA_MAX = 2
 """Heaps the threads share (glibc's default: eight per core)."""

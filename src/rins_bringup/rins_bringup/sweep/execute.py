@@ -67,7 +67,8 @@ WORKER_MALLOC = allocator.ENVIRONMENT
 Dask gives its workers ``MALLOC_TRIM_THRESHOLD_=65536`` (to hand freed memory back), which
 also pins the mmap threshold at 128 KiB: every chunk's temporaries of a few MB were mapped and
 unmapped again, about 33 page faults per 1000 samples of a run (measured: 141 000 minor faults
-and 0.2 s of system time for 4 runs of 3 h, against 6 400 and 0.01 s with these)."""
+and 0.2 s of system time for 4 runs of 3 h, against 6 400 and 0.01 s with thresholds of 32
+MiB and 64 MiB)."""
 
 
 def _start_client(args: argparse.Namespace) -> Any:
