@@ -157,6 +157,65 @@ def test_fed_back_sensor_errors_compose_with_the_known_ones():
     assert np.array_equal(new.accel_bias, known.accel_bias)
 
 
+def _fed_back_loop(calibration, layout, x):
+    """The feedback of the module docstring, state by state (the oracle of _fed_back)."""
+    out = {}
+    for triad in (GYRO, ACCEL):
+        M = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
+                         getattr(calibration, f'{triad}_installation'))
+        E = np.zeros((3, 3))
+        e = np.zeros(3)
+        for block in layout.blocks:
+            if block.triad == triad:
+                for value, term in zip(x[layout.index(block.name)], block.terms, strict=True):
+                    for i, j in term:
+                        if j is None:
+                            e[i] += value
+                        else:
+                            E[i, j] += value
+        out[f'{triad}_bias'] = getattr(calibration, f'{triad}_bias') + M @ e
+        if np.any(E):
+            M_new = M @ (np.eye(3) + E)
+            out[f'{triad}_scale_factor'] = np.diagonal(M_new) - 1.0
+            out[f'{triad}_installation'] = np.array(
+                [M_new[i, j] for i, j in ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))])
+        else:
+            out[f'{triad}_scale_factor'] = getattr(calibration, f'{triad}_scale_factor')
+            out[f'{triad}_installation'] = getattr(calibration, f'{triad}_installation')
+    return out
+
+
+@pytest.mark.parametrize('blocks', [
+    # The full layout of FilterSettings: every entry of E and e from one state.
+    [bias_block(GYRO, 1.0), bias_block(ACCEL, 1.0), scale_factor_block(GYRO, 1.0),
+     scale_factor_block(ACCEL, 1.0), installation_block(GYRO, 1.0),
+     nonorthogonality_block(ACCEL, 1.0)],
+    # Entries from two states (installation and non-orthogonality of one triad): summed.
+    [bias_block(ACCEL, 1.0), installation_block(ACCEL, 1.0),
+     nonorthogonality_block(ACCEL, 1.0)],
+    [bias_block(GYRO, 1.0)],
+])
+def test_fed_back_equals_the_state_by_state_feedback_bit_for_bit(blocks):
+    layout = StateLayout(blocks)
+    rng = np.random.default_rng(7)
+    known = Calibration(gyro_bias=rng.normal(0, 1e-8, 3),
+                        gyro_scale_factor=rng.normal(0, 1e-5, 3),
+                        gyro_installation=rng.normal(0, 1e-5, 6),
+                        accel_bias=rng.normal(0, 1e-4, 3),
+                        accel_scale_factor=rng.normal(0, 1e-5, 3),
+                        accel_installation=rng.normal(0, 1e-5, 6))
+    for _ in range(20):
+        x = rng.normal(0.0, 1e-6, layout.size)
+        x[:layout.nav_size] = 0.0
+        x[rng.random(layout.size) < 0.2] = -0.0
+        new = _fed_back(known, layout, x)
+        for name, value in _fed_back_loop(known, layout, x).items():
+            # The same floating-point operations: equal to the last bit, zeros' signs too.
+            assert np.array_equal(getattr(new, name), value), name
+            assert np.array_equal(np.signbit(getattr(new, name)), np.signbit(value)), name
+        known = new
+
+
 def test_start_from_truth_runs_the_filter_without_alignment():
     settings = _settings(start='truth')
     scenario, dtheta, dv, steps = _inputs(20.0)

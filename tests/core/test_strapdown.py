@@ -513,3 +513,31 @@ def test_validation():
         Strapdown(initial=nav.state, rate_hz=RATE_HZ, coning='four_sample')
     # Scalars broadcast to all axes.
     assert_array_equal(Calibration(accel_scale_factor=1e-5).accel_scale_factor, [1e-5] * 3)
+
+
+@pytest.mark.parametrize('scale_factor, installation, singular', [
+    (1e-5, 3e-5, False),
+    # Frobenius norm of K + A above the 0.5 of the cheap bound, yet I + K + A = 1.6 I is
+    # perfectly conditioned: the SVD must decide, and accept it.
+    (0.6, 0.0, False),
+    # Near singular (cond about 2e4), far beyond the bound: refused.
+    ([-0.99995, 0.0, 0.0], 0.0, True),
+    # Singular through the installation angles: rows (1, 1, 0), (1, 1, 0), (0, 0, 1).
+    (0.0, [1.0, 0.0, 1.0, 0.0, 0.0, 0.0], True),
+])
+def test_inverse_matrices_refuse_exactly_the_ill_conditioned(scale_factor, installation,
+                                                            singular):
+    for triad in ('gyro', 'accel'):
+        cal = Calibration(**{f'{triad}_scale_factor': scale_factor,
+                             f'{triad}_installation': installation})
+        M = dict(zip(('gyro', 'accel'), cal.error_matrices(), strict=True))[triad]
+        assert np.array_equal(M, strapdown.error_matrix(getattr(cal, f'{triad}_scale_factor'),
+                                                        getattr(cal, f'{triad}_installation')))
+        assert (np.linalg.cond(M) > 1e3) == singular
+        if singular:
+            with pytest.raises(StrapdownError, match=f'{triad} scale factor / installation'):
+                cal.inverse_matrices()
+        else:
+            gyro_inv, accel_inv = cal.inverse_matrices()
+            inv = gyro_inv if triad == 'gyro' else accel_inv
+            assert np.array_equal(inv, np.linalg.inv(M))

@@ -66,6 +66,7 @@ same epoch are applied in turn in the same update (independent noises).
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+import functools
 import math
 from typing import Any
 
@@ -96,7 +97,7 @@ from rins_core.ins_filter import (
     installation_block,
     nonorthogonality_block,
     position_measurement,
-    position_noise,
+    position_noise_diagonal,
     scale_factor_block,
     velocity_b_measurement,
     velocity_n_measurement,
@@ -109,7 +110,6 @@ from rins_core.strapdown import (
     NavOutput,
     NavState,
     Strapdown,
-    error_matrix,
 )
 
 Array = NDArray[np.float64]
@@ -508,6 +508,9 @@ class FilterNavigator:
         if settings.vertical_measurement:
             self._G[self.layout.index(VERTICAL_VELOCITY)] = 1.0
         self._external: list[tuple[int, str, Array, Array]] = []
+        self._rows_cache: dict[tuple[str, ...], Array] = {}
+        """H of each set of measurement kinds that does not depend on the state."""
+        self._sigma_cache: dict[str, Array] = {}
         """Queued external measurements: (epoch sample, kind, value, sigma), by epoch."""
         if settings.start == 'align':
             self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
@@ -873,59 +876,70 @@ class FilterNavigator:
         residuals: list[Array] = []
         rows: list[Array] = []
         noises: list[Array] = []
+        # H of the measurements due is the same at every epoch (all of the fine alignment)
+        # unless one depends on the state: made once per set of kinds.
+        key = tuple(kind for kind, _, _ in due)
+        H = self._rows_cache.get(key)
+        build = H is None
         for kind, given, given_sigma in due:
             value = (np.asarray(self._source(kind, self._k), dtype=np.float64) if given is None
                      else given)
-            if given_sigma is not None:
-                sigma = given_sigma
-            elif kind == ZERO_VELOCITY:
-                sigma = np.full(3, self.settings.zero_velocity_sigma)
-            elif kind == HEIGHT:
-                sigma = np.full(1, self._aiding_sigma[kind])
-            elif kind == MOORING_POSITION:
-                sigma = np.full(3, self.settings.mooring_position_sigma)
-            elif kind == ZERO_VERTICAL_VELOCITY:
-                sigma = np.full(1, self.settings.vertical_velocity_sigma)
-            else:
-                sigma = np.full(3, self._aiding_sigma[kind])
+            sigma = given_sigma if given_sigma is not None else self._configured_sigma(kind)
             if kind == ZERO_VELOCITY and vertical:
                 # The integrated channel: the moored ship's vertical velocity is zero too.
                 residuals.append(v_n - value)
-                rows.append(velocity_n_measurement(n, vertical=True))
+                if build:
+                    rows.append(velocity_n_measurement(n, vertical=True))
                 noises.append(sigma**2)
             elif kind in (ZERO_VELOCITY, VELOCITY_N):
                 residuals.append(v_n[:2] - value)
-                rows.append(velocity_n_measurement(n))
+                if build:
+                    rows.append(velocity_n_measurement(n))
                 noises.append(sigma[:2]**2)
             elif kind == MOORING_POSITION and vertical:
                 # The known mooring height too, with the mooring position's sigma.
                 residuals.append(np.array([lat - value[0], lon - value[1], h - value[2]]))
-                rows.append(np.concatenate([position_measurement(n), height_measurement(n)]))
+                if build:
+                    rows.append(np.concatenate([position_measurement(n),
+                                                height_measurement(n)]))
                 noises.append(np.concatenate([
-                    np.diagonal(position_noise(float(sigma[0]), float(sigma[1]),
-                                               latitude=lat, height=h)), sigma[2:3]**2]))
+                    position_noise_diagonal(float(sigma[0]), float(sigma[1]), latitude=lat,
+                                            height=h), sigma[2:3]**2]))
             elif kind in (MOORING_POSITION, POSITION_FIX):
                 residuals.append(np.array([lat - value[0], lon - value[1]]))
-                rows.append(position_measurement(n))
-                noises.append(np.diagonal(position_noise(float(sigma[0]), float(sigma[1]),
-                                                         latitude=lat, height=h)))
+                if build:
+                    rows.append(position_measurement(n))
+                noises.append(position_noise_diagonal(float(sigma[0]), float(sigma[1]),
+                                                      latitude=lat, height=h))
             elif kind == HEIGHT:
                 residuals.append(np.array([h - value[0]]))
-                rows.append(height_measurement(n))
+                if build:
+                    rows.append(height_measurement(n))
                 noises.append(sigma[:1]**2)
             elif kind == ZERO_VERTICAL_VELOCITY:
                 residuals.append(np.array([self._v_up - value[0]]))
-                rows.append(self._G[None, :].copy())
+                if build:
+                    rows.append(self._G[None, :].copy())
                 noises.append(sigma[:1]**2)
             else:
                 if C_m_b is None:
                     raise FilterError('velocity_b aiding needs C_m_b (the encoder attitude)')
                 C_b_n = nav.state.C_m_n @ C_m_b.T
                 residuals.append(C_b_n.T @ v_n - value)
-                rows.append(velocity_b_measurement(n, C_b_n, v_n, vertical=vertical))
+                if build:
+                    rows.append(velocity_b_measurement(n, C_b_n, v_n, vertical=vertical))
                 noises.append(sigma**2)
-        result = self._filter.update(np.concatenate(residuals), np.concatenate(rows),
+        if build:
+            H = np.concatenate(rows)
+            if not {VELOCITY_B, ZERO_VERTICAL_VELOCITY} & set(key):
+                H.setflags(write=False)
+                self._rows_cache[key] = H
+        assert H is not None
+        result = self._filter.update(np.concatenate(residuals), H,
                                      np.diag(np.concatenate(noises)))
+        if len(residuals) == 1:
+            # The one block's S and innovation are the whole ones: the same solve.
+            return [result.nis]
         nis = []
         start = 0
         for r in residuals:
@@ -935,6 +949,24 @@ class FilterNavigator:
             nis.append(float(innovation @ np.linalg.solve(S, innovation)))
             start = stop
         return nis
+
+    def _configured_sigma(self, kind: str) -> Array:
+        """The noise sigma per component the settings give a simulated measurement."""
+        sigma = self._sigma_cache.get(kind)
+        if sigma is None:
+            if kind == ZERO_VELOCITY:
+                sigma = np.full(3, self.settings.zero_velocity_sigma)
+            elif kind == HEIGHT:
+                sigma = np.full(1, self._aiding_sigma[kind])
+            elif kind == MOORING_POSITION:
+                sigma = np.full(3, self.settings.mooring_position_sigma)
+            elif kind == ZERO_VERTICAL_VELOCITY:
+                sigma = np.full(1, self.settings.vertical_velocity_sigma)
+            else:
+                sigma = np.full(3, self._aiding_sigma[kind])
+            sigma.setflags(write=False)
+            self._sigma_cache[kind] = sigma
+        return sigma
 
     def _integrate_vertical(self, epochs: EpochSums) -> None:
         """
@@ -1019,30 +1051,74 @@ def _collect(pieces: Sequence[_Output], rate_hz: float, height: float | None) ->
                                                                            height))
 
 
+@dataclass(frozen=True)
+class _TriadTerms:
+    """Where a layout's sensor-error states enter one triad's ``E`` and ``e`` (see below)."""
+
+    bias_state: IntArray
+    bias_axis: IntArray
+    matrix_state: IntArray
+    matrix_row: IntArray
+    matrix_column: IntArray
+    unique: bool
+    """No entry of ``E`` or ``e`` gets two states (every layout built by FilterSettings)."""
+
+
+@functools.lru_cache(maxsize=16)
+def _triad_terms(layout: StateLayout, triad: str) -> _TriadTerms:
+    """The pairs ``(i, j)`` of the triad's states, flattened in state order."""
+    bias: list[tuple[int, int]] = []
+    matrix: list[tuple[int, int, int]] = []
+    for block in layout.blocks:
+        if block.triad != triad:
+            continue
+        first = layout.index(block.name).start
+        for s, term in enumerate(block.terms, start=first):
+            for i, j in term:
+                if j is None:
+                    bias.append((s, i))
+                else:
+                    matrix.append((s, i, j))
+    unique = (len({i for _, i in bias}) == len(bias)
+              and len({(i, j) for _, i, j in matrix}) == len(matrix))
+
+    def column(rows: Sequence[tuple[int, ...]], c: int) -> IntArray:
+        return np.array([r[c] for r in rows], dtype=np.int64)
+
+    return _TriadTerms(column(bias, 0), column(bias, 1), column(matrix, 0), column(matrix, 1),
+                       column(matrix, 2), unique)
+
+
+_OFF_DIAGONAL = (np.array([0, 0, 1, 1, 2, 2]), np.array([1, 2, 0, 2, 0, 1]))
+"""``k12 k13 k21 k23 k31 k32`` (:func:`rins_core.strapdown.error_matrix`) as indices."""
+_EYE3 = np.eye(3)
+_EYE3.setflags(write=False)
+
+
 def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibration:
     """The known errors with the filter's sensor-error estimates ``x`` added (see above)."""
     triads: dict[str, dict[str, Array]] = {}
+    matrices = dict(zip((GYRO, ACCEL), calibration.error_matrices(), strict=True))
     for triad in (GYRO, ACCEL):
-        M = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
-                         getattr(calibration, f'{triad}_installation'))
+        M = matrices[triad]
+        terms = _triad_terms(layout, triad)
         E = np.zeros((3, 3))
         e = np.zeros(3)
-        for block in layout.blocks:
-            if block.triad != triad:
-                continue
-            for value, term in zip(x[layout.index(block.name)], block.terms, strict=True):
-                for i, j in term:
-                    if j is None:
-                        e[i] += value
-                    else:
-                        E[i, j] += value
+        if terms.unique:
+            # Each entry is 0 + its one state, as the accumulation below gives it (+ 0.0
+            # turns a -0.0 into 0.0 as that sum does).
+            E[terms.matrix_row, terms.matrix_column] = x[terms.matrix_state] + 0.0
+            e[terms.bias_axis] = x[terms.bias_state] + 0.0
+        else:
+            # Unbuffered, in state order: the sums of a per-state loop, bit for bit.
+            np.add.at(E, (terms.matrix_row, terms.matrix_column), x[terms.matrix_state])
+            np.add.at(e, terms.bias_axis, x[terms.bias_state])
         bias = np.asarray(getattr(calibration, f'{triad}_bias')) + M @ e
         entry = {'bias': bias}
-        if np.any(E):
-            M_new = M @ (np.eye(3) + E)
+        if E.any():
+            M_new = M @ (_EYE3 + E)
             entry['scale_factor'] = np.diagonal(M_new) - 1.0
-            entry['installation'] = np.array([M_new[i, j] for i, j in
-                                              ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))])
+            entry['installation'] = M_new[_OFF_DIAGONAL]
         else:
             entry['scale_factor'] = np.asarray(getattr(calibration, f'{triad}_scale_factor'))
             entry['installation'] = np.asarray(getattr(calibration, f'{triad}_installation'))

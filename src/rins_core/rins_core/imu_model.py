@@ -69,6 +69,8 @@ INSTALLATION_ORDER = ('k12', 'k13', 'k21', 'k23', 'k31', 'k32')
 """Order of the six installation angles; ``kij`` is ``A[i-1, j-1]``."""
 
 _INSTALLATION_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
+_INSTALLATION_ROWS = np.array([i for i, _ in _INSTALLATION_INDEX])
+_INSTALLATION_COLUMNS = np.array([j for _, j in _INSTALLATION_INDEX])
 
 RANDOM_STREAMS: dict[str, int] = {
     'gyro_white_noise': 0,
@@ -125,9 +127,8 @@ def scale_installation_matrix(scale_factor: ArrayLike, installation: ArrayLike) 
     error injector applies ``I + K + A``, the navigator inverts it for calibrated errors.
     """
     E = np.diag(np.asarray(scale_factor, dtype=np.float64))
-    for (i, j), k in zip(_INSTALLATION_INDEX, np.asarray(installation, dtype=np.float64),
-                         strict=True):
-        E[i, j] = k
+    # One fancy assignment rather than six (a filter's feedback builds these per update).
+    E[_INSTALLATION_ROWS, _INSTALLATION_COLUMNS] = np.asarray(installation, dtype=np.float64)
     return E
 
 

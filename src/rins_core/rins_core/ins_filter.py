@@ -95,6 +95,7 @@ Yan Gongmin, PSINS toolbox (``kfft15``, ``alignvn``): the phi-angle error model 
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -553,13 +554,20 @@ class UpdateResult:
     ----------
     innovation : (m,) array, measurement residual before the update
     innovation_covariance : (m, m) array
-    nis : float, normalised innovation squared (chi-square with m degrees of freedom for a
-        consistent filter)
     """
 
     innovation: Array
     innovation_covariance: Array
-    nis: float
+
+    @functools.cached_property
+    def nis(self) -> float:
+        """
+        Normalised innovation squared, chi-square with m degrees of freedom if consistent.
+
+        Computed when first asked (a navigator with several measurements wants theirs).
+        """
+        return float(self.innovation @ np.linalg.solve(self.innovation_covariance,
+                                                       self.innovation))
 
 
 class ErrorStateFilter:
@@ -587,6 +595,11 @@ class ErrorStateFilter:
         # time updates, random-constant sensor states only).
         r = layout.nav_size
         self._M = np.eye(r, layout.size)
+        # What _M is with nothing pending, and the identity of an update: made once.
+        self._M_clear = np.eye(r, layout.size)
+        self._identity = np.eye(layout.size)
+        self._M_clear.setflags(write=False)
+        self._identity.setflags(write=False)
         self._Q_acc = np.zeros((r, r))
         self._grouping = not np.any(self._kernel.random_walk)
 
@@ -664,7 +677,7 @@ class ErrorStateFilter:
         H : (m, n) array
         R : (m, m) array, measurement noise covariance
         """
-        if not np.array_equal(self._M, np.eye(self.layout.nav_size, self.layout.size)):
+        if not np.array_equal(self._M, self._M_clear):
             raise FilterError('update: grouped time updates pending (P is not up to date)')
         r = np.asarray(residual, dtype=np.float64).reshape(-1)
         Hm = np.asarray(H, dtype=np.float64)
@@ -674,11 +687,10 @@ class ErrorStateFilter:
         S = Hm @ PHt + Rm
         K = np.linalg.solve(S, PHt.T).T
         self.x = self.x + K @ innovation
-        IKH = np.eye(self.layout.size) - K @ Hm
+        IKH = self._identity - K @ Hm
         P = IKH @ self.P @ IKH.T + K @ Rm @ K.T
         self.P = np.ascontiguousarray(0.5 * (P + P.T))
-        nis = float(innovation @ np.linalg.solve(S, innovation))
-        return UpdateResult(innovation=innovation, innovation_covariance=S, nis=nis)
+        return UpdateResult(innovation=innovation, innovation_covariance=S)
 
     def reset(self) -> None:
         """Zero the error state after its feedback into the navigator (``P`` unchanged)."""
@@ -718,9 +730,16 @@ def position_measurement(n_states: int) -> Array:
 def position_noise(sigma_north: float, sigma_east: float, *, latitude: float,
                    height: float) -> Array:
     """Covariance (rad^2) of a fix whose North and East errors have these sigmas (m)."""
+    return np.diag(position_noise_diagonal(sigma_north, sigma_east, latitude=latitude,
+                                           height=height))
+
+
+def position_noise_diagonal(sigma_north: float, sigma_east: float, *, latitude: float,
+                            height: float) -> Array:
+    """The diagonal of :func:`position_noise` (its only non-zero elements), (2,) rad^2."""
     R_M, R_N = radii_kernel(latitude)
-    return np.diag([(sigma_north / (R_M + height))**2,
-                    (sigma_east / ((R_N + height) * math.cos(latitude)))**2])
+    return np.array([(sigma_north / (R_M + height))**2,
+                     (sigma_east / ((R_N + height) * math.cos(latitude)))**2])
 
 
 def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike, *,

@@ -307,7 +307,8 @@ def _triple(value: ArrayLike, name: str, length: int = 3) -> Array:
     a = np.array(value, dtype=np.float64).reshape(-1)
     if a.size == 1:
         a = np.full(length, a[0])
-    if a.shape != (length,) or not np.all(np.isfinite(a)):
+    # On Python floats: a filter's feedback makes a calibration at every update.
+    if a.shape != (length,) or not all(map(math.isfinite, a.tolist())):
         raise StrapdownError(f'{name} = {value!r}: expected 1 or {length} finite numbers')
     a.setflags(write=False)
     return a
@@ -357,12 +358,35 @@ class Calibration:
         object.__setattr__(self, 'accel_installation',
                            _triple(accel_installation, 'accel_installation', 6))
 
+    def error_matrices(self) -> tuple[Array, Array]:
+        """
+        ``I + K + A`` of the gyro and the accelerometer triad (:func:`error_matrix`).
+
+        Computed once per calibration (read-only arrays): a Kalman filter's feedback reads
+        those of the calibration it replaces at every update.
+        """
+        cached: tuple[Array, Array] | None = getattr(self, '_error_matrices', None)
+        if cached is None:
+            gyro = error_matrix(self.gyro_scale_factor, self.gyro_installation)
+            accel = error_matrix(self.accel_scale_factor, self.accel_installation)
+            gyro.setflags(write=False)
+            accel.setflags(write=False)
+            cached = (gyro, accel)
+            object.__setattr__(self, '_error_matrices', cached)
+        return cached
+
     def inverse_matrices(self) -> tuple[Array, Array]:
         """``inv(I + K + A)`` of the gyro and the accelerometer triad."""
-        gyro = error_matrix(self.gyro_scale_factor, self.gyro_installation)
-        accel = error_matrix(self.accel_scale_factor, self.accel_installation)
-        for name, M in (('gyro', gyro), ('accel', accel)):
-            if np.linalg.cond(M) > 1e3:
+        gyro, accel = self.error_matrices()
+        for name, M, K, k in (
+                ('gyro', gyro, self.gyro_scale_factor, self.gyro_installation),
+                ('accel', accel, self.accel_scale_factor, self.accel_installation)):
+            # cond(I + S) <= (1 + |S|) / (1 - |S|) with |S|_2 <= |S|_F: below 3 for a
+            # Frobenius norm up to 0.5, far under the limit whatever the rounding, so the
+            # SVD (tens of microseconds, at every feedback of a filter) decides only larger
+            # errors, with the same outcome as before.
+            frobenius = math.sqrt(float(K @ K) + float(k @ k))
+            if not frobenius <= 0.5 and np.linalg.cond(M) > 1e3:
                 raise StrapdownError(f'{name} scale factor / installation: I + K + A is '
                                      'near singular; allowed: small errors')
         inverse_gyro = np.asarray(np.linalg.inv(gyro), dtype=np.float64)
@@ -1226,10 +1250,16 @@ class Strapdown:
         latitude_error, longitude_error : float, rad
         height_error : float, m; must be 0 with the channel held
         """
-        phi = np.asarray(attitude_error_n, dtype=np.float64)
-        dv = np.asarray(velocity_error_n, dtype=np.float64)
-        if phi.shape != (3,) or dv.shape != (3,) or not (
-                np.all(np.isfinite(phi)) and np.all(np.isfinite(dv))):
+        phi_a = np.asarray(attitude_error_n, dtype=np.float64)
+        dv_a = np.asarray(velocity_error_n, dtype=np.float64)
+        if phi_a.shape != (3,) or dv_a.shape != (3,):
+            raise StrapdownError('attitude_error_n and velocity_error_n: expected 3 finite '
+                                 'numbers each')
+        # As Python floats: the checks and the arithmetic below on scalars (at every filter
+        # update, where numpy's per-call cost would dominate).
+        phi: list[float] = phi_a.tolist()
+        dv: list[float] = dv_a.tolist()
+        if not all(map(math.isfinite, phi + dv)):
             raise StrapdownError('attitude_error_n and velocity_error_n: expected 3 finite '
                                  'numbers each')
         for name, value in (('latitude_error', latitude_error),
@@ -1241,10 +1271,9 @@ class Strapdown:
                                  "vertical channel 'held'")
         s = self._state
         # Zero errors leave every bit as it is (no renormalisation, no summation step).
-        if np.any(phi):
+        if phi[0] != 0.0 or phi[1] != 0.0 or phi[2] != 0.0:
             # The kernel's stages on tuples: a few microseconds, at every filter update.
-            q = _quat_multiply(_quat_from_rotvec((float(phi[0]), float(phi[1]),
-                                                  float(phi[2]))),
+            q = _quat_multiply(_quat_from_rotvec((phi[0], phi[1], phi[2])),
                                (float(s[QX]), float(s[QY]), float(s[QZ]), float(s[QW])))
             norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
             s[QX], s[QY], s[QZ], s[QW] = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
