@@ -4,6 +4,7 @@ stationary INS, chunking, an independent pure-Python oracle and error compensati
 """
 
 import math
+import pickle
 
 import numpy as np
 from numpy.testing import assert_allclose, assert_array_equal
@@ -541,3 +542,14 @@ def test_inverse_matrices_refuse_exactly_the_ill_conditioned(scale_factor, insta
             gyro_inv, accel_inv = cal.inverse_matrices()
             inv = gyro_inv if triad == 'gyro' else accel_inv
             assert np.array_equal(inv, np.linalg.inv(M))
+
+
+def test_calibration_cache_is_read_only_and_left_out_of_pickles():
+    cal = Calibration(gyro_scale_factor=[1e-5, 2e-5, 3e-5], accel_installation=1e-5)
+    gyro, accel = cal.error_matrices()
+    assert cal.error_matrices()[0] is gyro
+    assert not gyro.flags.writeable and not accel.flags.writeable
+    again = pickle.loads(pickle.dumps(cal))
+    assert '_error_matrices' not in vars(again)
+    assert np.array_equal(again.error_matrices()[1], accel)
+    assert not again.error_matrices()[1].flags.writeable

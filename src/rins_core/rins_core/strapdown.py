@@ -114,6 +114,7 @@ position). Groves 2013, section 5.5 (the local-navigation-frame equations).
 
 from dataclasses import dataclass
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -357,6 +358,10 @@ class Calibration:
                            _triple(accel_scale_factor, 'accel_scale_factor'))
         object.__setattr__(self, 'accel_installation',
                            _triple(accel_installation, 'accel_installation', 6))
+
+    def __getstate__(self) -> dict[str, Any]:
+        # The cached matrices stay out of a pickle (they would come back writable).
+        return {k: v for k, v in self.__dict__.items() if k != '_error_matrices'}
 
     def error_matrices(self) -> tuple[Array, Array]:
         """
