@@ -508,10 +508,11 @@ class FilterNavigator:
         if settings.vertical_measurement:
             self._G[self.layout.index(VERTICAL_VELOCITY)] = 1.0
         self._external: list[tuple[int, str, Array, Array]] = []
+        """Queued external measurements: (epoch sample, kind, value, sigma), by epoch."""
         self._rows_cache: dict[tuple[str, ...], Array] = {}
         """H of each set of measurement kinds that does not depend on the state."""
         self._sigma_cache: dict[str, Array] = {}
-        """Queued external measurements: (epoch sample, kind, value, sigma), by epoch."""
+        """The configured noise sigma of each simulated measurement kind."""
         if settings.start == 'align':
             self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
                                            calibration=calibration)
