@@ -7,7 +7,7 @@ import numpy as np
 from numpy.testing import assert_allclose
 
 from rins_core.calibration import TERMS, true_terms
-from rins_core.filter_track import residual_sensor_errors
+from rins_core.filter_track import nees, nees_of, residual_sensor_errors, residual_sensor_errors_of
 from rins_core.imu_model import ImuErrorModel, TriadErrors
 from rins_core.ins_filter import (
     ACCEL,
@@ -19,7 +19,7 @@ from rins_core.ins_filter import (
     scale_factor_block,
 )
 from rins_core.strapdown import Calibration
-from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G, PPM
+from rins_core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_SQRT_H, MICRO_G, PPM
 
 LAYOUT = StateLayout([
     bias_block(GYRO, 1.0), bias_block(ACCEL, 1.0), scale_factor_block(GYRO, 1.0),
@@ -74,3 +74,59 @@ def test_the_calibration_truth_fed_back_leaves_no_residual():
     assert_allclose(_block(values, 'accel_scale'), 0.0, atol=2e-8)
     assert_allclose(_block(values, 'gyro_bias'), 0.0, atol=1e-24)
     assert_allclose(_block(values, 'accel_bias'), 0.0, atol=1e-18)
+
+
+def _fine_alignment_records():
+    """The records of a short fine alignment: a fed-back calibration and a P every epoch."""
+    from rins_core.aiding import SimulatedAiding
+    from rins_core.filter_nav import FilterNavigator, FilterSettings
+    from rins_core.imu_model import ImuErrorInjector, default_error_model
+    from rins_core.imu_truth import TruthGenerator
+    from rins_core.schedule import builtin_scheme
+    from rins_core.trajectory import Scenario
+    from rins_core.turntable import BODY_DIAGONAL_C_M_P, Turntable
+
+    rate_hz = 100.0
+    settings = FilterSettings(
+        start='align', coarse_align_duration_s=10.0, align_duration_s=30.0,
+        gyro_arw=0.0003 * DEG_PER_SQRT_H, accel_vrw=1.0 * MICRO_G,
+        gyro_bias_sigma=0.001 * DEG_PER_H, accel_bias_sigma=10 * MICRO_G,
+        scale_factor_states=True, gyro_scale_factor_sigma=5 * PPM,
+        accel_scale_factor_sigma=10 * PPM, installation_states=True,
+        gyro_installation_sigma=5 * ARCSEC, accel_installation_sigma=10 * ARCSEC,
+        coarse_level_sigma=60 * ARCSEC, coarse_heading_sigma=1.0 * DEG)
+    scenario = Scenario()
+    inc = TruthGenerator(scenario, Turntable(builtin_scheme('zha16')), BODY_DIAGONAL_C_M_P,
+                         rate_hz).increments(0, 3000)
+    errors = default_error_model()
+    dtheta, dv = ImuErrorInjector(errors, rate_hz, seed=3).apply(inc.dtheta_m, inc.dv_m)
+    lat, lon, h = (float(x) for x in scenario.position(0.0))
+    nav = FilterNavigator(settings=settings, rate_hz=rate_hz, latitude=lat, longitude=lon,
+                          height=h, calibration=None,
+                          aiding_source=SimulatedAiding(scenario, settings, rate_hz, 3))
+    nav.run(dtheta, dv)
+    return nav.layout, nav.take_records(), errors
+
+
+def test_stacked_residuals_and_nees_are_the_per_epoch_ones_to_the_bit():
+    # The track computes these for all of a chunk's epochs in stacked calls; the stacked
+    # LAPACK / BLAS calls must give each epoch the very bits of its own call, so that a
+    # track does not depend on how its epochs were grouped (no tolerance: exact equality).
+    layout, records, errors = _fine_alignment_records()
+    assert len(records.calibrations) == 21  # the start and one per epoch's feedback
+    stacked = residual_sensor_errors_of(layout, records.calibrations, errors)
+    for c, calibration in enumerate(records.calibrations):
+        alone = residual_sensor_errors_of(layout, (calibration,), errors)[0]
+        assert alone.tobytes() == stacked[c].tobytes()
+        assert alone.tobytes() == residual_sensor_errors(layout, calibration, errors).tobytes()
+    rng = np.random.default_rng(5)
+    P = records.P[records.P_index]
+    error = rng.normal(size=(P.shape[0], layout.size)) * np.sqrt(np.diagonal(P, axis1=1,
+                                                                               axis2=2))
+    error[::4, 8] = np.nan  # another pattern of unknown states in some rows
+    P[7] = 0.0  # a singular covariance: that row alone is NaN
+    got = nees_of(error, P)
+    want = np.array([nees(e, C) for e, C in zip(error, P, strict=True)])
+    assert np.isnan(got[7]) and np.isnan(want[7])
+    assert got.tobytes() == want.tobytes()
+    assert np.all(np.isfinite(np.delete(got, 7)))

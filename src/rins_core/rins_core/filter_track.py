@@ -17,6 +17,7 @@ chi-square with ``n`` degrees of freedom; averaged over ``N`` independent runs, 
 the average is chi-square with ``N n`` (Bar-Shalom, Li & Kirubarajan 2001, section 5.4).
 """
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 
@@ -50,30 +51,56 @@ def residual_sensor_errors(layout: StateLayout, calibration: Calibration,
     -------
     (n - 7,) array
     """
+    values: Array = residual_sensor_errors_of(layout, (calibration,), errors)[0]
+    return values
+
+
+def residual_sensor_errors_of(layout: StateLayout, calibrations: Sequence[Calibration],
+                              errors: ImuErrorModel) -> Array:
+    """
+    :func:`residual_sensor_errors` of each calibration, stacked (the same numbers).
+
+    One set of stacked numpy calls for all of them: a fine alignment feeds its estimates
+    back at every epoch, so a chunk of it holds hundreds of calibrations.
+
+    Returns
+    -------
+    (C, n - 7) array
+    """
     # Imported here: rins_core.calibration imports this module.
     from rins_core.calibration import TERMS, true_terms
 
     truth = true_terms(errors)
     true_si = {(t.triad, t.kind): truth[t.key] * t.unit for t in TERMS}
-    residual: dict[str, tuple[Array, Array]] = {}
+    count = len(calibrations)
+    # Per triad, the columns E (row-major, 9) then e (3) of every calibration.
+    residual: dict[str, Array] = {}
     for triad in (GYRO, ACCEL):
-        M_est = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
-                             getattr(calibration, f'{triad}_installation'))
+        M_est = np.empty((count, 3, 3))
+        bias = np.empty((count, 3))
+        for c, calibration in enumerate(calibrations):
+            M_est[c] = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
+                                    getattr(calibration, f'{triad}_installation'))
+            bias[c] = getattr(calibration, f'{triad}_bias')
         M_true = error_matrix(true_si[(triad, 'scale_factor')], true_si[(triad, 'installation')])
+        # A stacked inverse and product give each matrix the LAPACK / BLAS result of its own
+        # call (the same bits: tests/core/test_filter_track.py).
         inverse = np.linalg.inv(M_est)
         E = inverse @ M_true - np.eye(3)
-        e = inverse @ (true_si[(triad, 'bias')] - np.asarray(getattr(calibration,
-                                                                    f'{triad}_bias')))
-        residual[triad] = (E, e)
-    values: list[float] = []
+        e = (inverse @ (true_si[(triad, 'bias')] - bias)[..., None])[..., 0]
+        residual[triad] = np.concatenate([E.reshape(count, 9), e], axis=1)
+    values = np.empty((count, layout.size - layout.nav_size))
+    column = 0
     for block in layout.blocks:
-        E, e = residual[GYRO if block.triad == GYRO else ACCEL]
+        terms = residual[GYRO if block.triad == GYRO else ACCEL]
         for term in block.terms:
-            total = 0.0
+            # Summed pair by pair in order from zero, as the mean of the pairs is defined.
+            total = np.zeros(count)
             for i, j in term:
-                total += float(e[i]) if j is None else float(E[i, j])
-            values.append(total / len(term) if term else math.nan)
-    return np.array(values)
+                total += terms[:, 9 + i] if j is None else terms[:, 3 * i + j]
+            values[:, column] = total / len(term) if term else math.nan
+            column += 1
+    return values
 
 
 def nees(error: ArrayLike, P: ArrayLike) -> float:
@@ -92,6 +119,34 @@ def nees(error: ArrayLike, P: ArrayLike) -> float:
         return float(e @ np.linalg.solve(C, e))
     except np.linalg.LinAlgError:
         return float('nan')
+
+
+def nees_of(error: ArrayLike, P: ArrayLike) -> Array:
+    """
+    :func:`nees` of each row (``error`` (K, n), ``P`` (K, n, n)): the same numbers, stacked.
+
+    Rows with the same unknown (NaN) states share one stacked solve, which gives each
+    matrix the LAPACK result of its own call; a stack with a singular matrix falls back to
+    row by row, where that row alone is NaN.
+    """
+    e = np.asarray(error, dtype=np.float64)
+    C = np.asarray(P, dtype=np.float64)
+    out = np.full(e.shape[0], np.nan)
+    known = np.isfinite(e)
+    patterns, group = np.unique(known, axis=0, return_inverse=True)
+    for g, pattern in enumerate(patterns):
+        rows = np.flatnonzero(group.reshape(-1) == g)
+        e_g = e[np.ix_(rows, pattern)]
+        C_g = C[np.ix_(rows, pattern, pattern)]
+        try:
+            x = np.linalg.solve(C_g, e_g[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            out[rows] = [nees(e_g[r], C_g[r]) for r in range(rows.size)]
+            continue
+        # A stack of (1, n) @ (n, 1) products is the dot product of nees()'s 1-D @ 1-D
+        # per row (einsum would sum in another order).
+        out[rows] = (e_g[:, None, :] @ x[..., None])[:, 0, 0]
+    return out
 
 
 def chi2_band(dof: int, runs: int, confidence: float = 0.95) -> tuple[float, float]:
@@ -169,10 +224,9 @@ def track_from_records(
     error[:, DV] = records.v_n - np.asarray(true_v_n).reshape(E, 3)[:, :2]
     error[:, DLAT] = records.latitude - np.asarray(true_latitude)
     error[:, DLON] = records.longitude - np.asarray(true_longitude)
-    for index, calibration in enumerate(records.calibrations):
-        rows = records.calibration_index == index
-        if np.any(rows):
-            error[rows, layout.nav_size:] = residual_sensor_errors(layout, calibration, errors)
+    if E:
+        error[:, layout.nav_size:] = residual_sensor_errors_of(
+            layout, records.calibrations, errors)[records.calibration_index]
     if layout.vertical:
         # The records carry no height or vertical velocity: those errors are unknown here
         # (NaN), and nees() leaves them out (scripts/filter_vertical_study.py
@@ -184,10 +238,11 @@ def track_from_records(
     d_heading = d_heading - 2.0 * np.pi * np.round(d_heading / (2.0 * np.pi))
     full = np.full(E, np.nan)
     att = np.full(E, np.nan)
-    for e in np.nonzero(records.P_index >= 0)[0]:
-        P = records.P[records.P_index[e]]
-        full[e] = nees(error[e], P)
-        att[e] = nees(error[e, PHI], P[PHI, PHI])
+    kept = np.flatnonzero(records.P_index >= 0)
+    if kept.size:
+        P = records.P[records.P_index[kept]]
+        full[kept] = nees_of(error[kept], P)
+        att[kept] = nees_of(error[kept][:, PHI], P[:, PHI, PHI])
     return FilterTrack(
         sample=records.sample, time=records.sample / rate_hz, phase=records.phase,
         sigma=records.sigma, error=error, heading_error=d_heading, nees=full,
