@@ -461,3 +461,51 @@ def test_grouped_time_updates_equal_the_epoch_by_epoch_ones():
                             v_north=v[:3, 1], height=5.0, noise=noise,
                             apply=np.zeros(3, dtype=bool))
         pending.update([0.0, 0.0], np.eye(2, layout.size, 3), np.eye(2))
+
+
+@pytest.mark.parametrize('random_walk', [0.0, 1e-9], ids=['grouped', 'epoch by epoch'])
+def test_time_update_keeping_is_the_time_updates_split_at_the_kept_epochs(random_walk):
+    # The navigator keeps P at some epochs in one call; before, it made one time_update per
+    # run of epochs up to each kept one and copied P after it. The same arithmetic in the
+    # same order, so the same bits (no tolerance), for both kernels (a random walk makes the
+    # filter propagate epoch by epoch).
+    layout = StateLayout([bias_block(GYRO, 0.001 * DEG_PER_H, random_walk),
+                          bias_block(ACCEL, 10 * MICRO_G), scale_factor_block(GYRO, 5 * PPM),
+                          installation_block(GYRO, 5 * ARCSEC)])
+    rng = np.random.default_rng(12)
+    E = 41
+    rows = []
+    for _ in range(E):
+        q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((101, 3)) * 1e-3, axis=0)
+                                      + rng.standard_normal(3))
+        rows.append(interval_sums(q, rng.standard_normal((100, 3)) * 1e-3,
+                                  rng.standard_normal((100, 3)) * 1e-3 + [0, 0, 0.098],
+                                  DT).flat())
+    rows = np.array(rows)
+    lat = np.full(E, 0.53)
+    v = rng.standard_normal((E, 2))
+    noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]), accel_vrw=np.full(3, 1e-5))
+    P0 = np.diag(np.linspace(1.0, 3.0, layout.size) * 1e-9)
+    apply = np.zeros(E, dtype=bool)
+    apply[[4, 9, 19, 20, 30, 40]] = True
+    keep = np.zeros(E, dtype=bool)
+    keep[[9, 20, 40]] = True
+    split = ErrorStateFilter(layout, P0)
+    sigma_parts, kept_split = [], []
+    for start, stop in [(0, 10), (10, 21), (21, 41)]:
+        sigma_parts.append(split.time_update(
+            rows[start:stop], duration=1.0, latitude=lat[start:stop], v_e=v[start:stop, 0],
+            v_north=v[start:stop, 1], height=5.0, noise=noise, apply=apply[start:stop]))
+        kept_split.append(split.P.copy())
+    one = ErrorStateFilter(layout, P0)
+    sigma, kept = one.time_update_keeping(rows, duration=1.0, latitude=lat, v_e=v[:, 0],
+                                          v_north=v[:, 1], height=5.0, noise=noise,
+                                          apply=apply, keep=keep)
+    assert kept.shape == (3, layout.size, layout.size)
+    assert np.concatenate(sigma_parts).tobytes() == sigma.tobytes()
+    assert np.array(kept_split).tobytes() == kept.tobytes()
+    assert one.P.tobytes() == split.P.tobytes()
+    with pytest.raises(FilterError, match='apply does not'):
+        ErrorStateFilter(layout, P0).time_update_keeping(
+            rows[:3], duration=1.0, latitude=lat[:3], v_e=v[:3, 0], v_north=v[:3, 1],
+            height=5.0, noise=noise, apply=[False, False, True], keep=[False, True, True])

@@ -559,6 +559,7 @@ def propagate_grouped_kernel(
     P: Array, M: Array, Q_acc: Array, sums: Array, latitude: Array, v_e: Array,
     v_north: Array, height: float, T: float, triad: IntArray, term_i: IntArray,
     term_j: IntArray, gyro_arw: Array, accel_vrw: Array, apply: Array, out_sigma: Array,
+    keep: Array, out_P: Array,
 ) -> None:
     """
     Time updates over ``E`` intervals with the covariance updated only where ``apply`` says.
@@ -583,9 +584,14 @@ def propagate_grouped_kernel(
     apply : (E,) array of 0/1, update ``P`` after this interval
     out_sigma : (E, n) array, ``sqrt(diag P)`` after each applying interval (other rows
         are left as they are)
+    keep : (E,) array of 0/1, copy ``P`` into ``out_P`` after this interval (applying
+        intervals only: elsewhere ``P`` is not up to date)
+    out_P : (K, n, n) array, ``P`` after each kept interval in order (``K`` of them), so
+        that a caller keeping covariances needs no call per kept one
     """
     n = P.shape[0]
     r = n - triad.shape[0]
+    kept = 0
     A = np.zeros((n, n))
     B = np.zeros((n, n))
     Q = np.zeros((n, n))
@@ -636,6 +642,11 @@ def propagate_grouped_kernel(
                     Q_acc[i, j] = 0.0
             for i in range(n):
                 out_sigma[e, i] = math.sqrt(max(P[i, i], 0.0))
+            if keep[e]:
+                for i in range(n):
+                    for j in range(n):
+                        out_P[kept, i, j] = P[i, j]
+                kept += 1
 
 
 @jit

@@ -770,28 +770,20 @@ class FilterNavigator:
         # only (grouped time updates), and kept at some.
         rec = fine | (epoch % self._record_every == 0)
         rec[-1] |= ends_at_measurement
-        # Split after each epoch that keeps its covariance.
-        cuts = np.nonzero(keep)[0] + 1
-        start = 0
-        sigma_parts = []
+        # One compiled call; it hands back P after each epoch that keeps it.
+        sigma, kept = self._filter.time_update_keeping(
+            epochs.sums, duration=T, latitude=epochs.latitude, v_e=epochs.v_n[:, 0],
+            v_north=epochs.v_n[:, 1], height=self._filter_height, noise=self._noise,
+            apply=rec, keep=keep)
         P_index = np.full(len(k), -1, dtype=np.int64)
-        for stop in [*cuts.tolist(), len(k)]:
-            if stop <= start:
-                continue
-            sigma_parts.append(self._filter.time_update(
-                epochs.sums[start:stop], duration=T, latitude=epochs.latitude[start:stop],
-                v_e=epochs.v_n[start:stop, 0], v_north=epochs.v_n[start:stop, 1],
-                height=self._filter_height, noise=self._noise, apply=rec[start:stop]))
-            if keep[stop - 1]:
-                P_index[stop - 1] = len(self._records.P)
-                self._records.P.append(self._filter.P.copy())
-            start = stop
+        P_index[keep] = len(self._records.P) + np.arange(kept.shape[0])
+        self._records.P.extend(kept)
         phase = np.where(fine, PHASE_FINE, PHASE_NAVIGATION)
         cal = self._records.calibration_index(self._calibration)
         self._records.add(
             sample=k[rec].astype(np.int64), phase=phase[rec].astype(np.int64),
             q_m_n=epochs.q_m_n[rec], v_n=epochs.v_n[rec], latitude=epochs.latitude[rec],
-            longitude=epochs.longitude[rec], sigma=np.concatenate(sigma_parts)[rec],
+            longitude=epochs.longitude[rec], sigma=sigma[rec],
             P_index=P_index[rec], calibration_index=np.full(int(rec.sum()), cal,
                                                             dtype=np.int64))
 

@@ -624,35 +624,81 @@ class ErrorStateFilter:
         -------
         (E, n) array, ``sqrt(diag P)`` after each interval (NaN after those not applied)
         """
+        return self._time_update(sums, duration=duration, latitude=latitude, v_e=v_e,
+                                 v_north=v_north, height=height, noise=noise, apply=apply,
+                                 keep=None)[0]
+
+    def time_update_keeping(self, sums: ArrayLike, *, duration: float, latitude: ArrayLike,
+                            v_e: ArrayLike, v_north: ArrayLike, height: float,
+                            noise: ProcessNoise, apply: ArrayLike, keep: ArrayLike
+                            ) -> tuple[Array, Array]:
+        """
+        :meth:`time_update` that also returns ``P`` after the intervals marked in ``keep``.
+
+        The same numbers as one :meth:`time_update` per run of intervals up to each kept
+        one with a copy of ``P`` after it, in one compiled call.
+
+        Parameters
+        ----------
+        sums, duration, latitude, v_e, v_north, height, noise, apply : as :meth:`time_update`
+        keep : (E,) bool array, the intervals after which ``P`` is returned (marked in
+            ``apply`` too)
+
+        Returns
+        -------
+        sigma : (E, n) array, as :meth:`time_update`
+        P : (K, n, n) array, ``P`` after each of the ``K`` kept intervals, in order
+        """
+        return self._time_update(sums, duration=duration, latitude=latitude, v_e=v_e,
+                                 v_north=v_north, height=height, noise=noise, apply=apply,
+                                 keep=keep)
+
+    def _time_update(self, sums: ArrayLike, *, duration: float, latitude: ArrayLike,
+                     v_e: ArrayLike, v_north: ArrayLike, height: float, noise: ProcessNoise,
+                     apply: ArrayLike | None, keep: ArrayLike | None
+                     ) -> tuple[Array, Array]:
         if np.any(self.x):
             raise FilterError('time_update: the error state is not zero (feed it back first)')
         rows = np.ascontiguousarray(sums, dtype=np.float64).reshape(-1, SUMS_SIZE)
         E = rows.shape[0]
-        sigma = np.full((E, self.layout.size), np.nan)
+        n = self.layout.size
+        sigma = np.full((E, n), np.nan)
+        keep_mask = np.zeros(E, dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+        if keep_mask.shape != (E,):
+            raise FilterError(f'time_update: keep {keep_mask.shape}: expected ({E},)')
+        if apply is not None and np.any(keep_mask & ~np.asarray(apply, dtype=bool)):
+            raise FilterError('time_update: keep marks an interval that apply does not (P is '
+                              'not up to date there)')
+        kept = np.empty((int(np.count_nonzero(keep_mask)), n, n))
         if E == 0:
-            return sigma
+            return sigma, kept
         k = self._kernel
+        lat = np.ascontiguousarray(latitude, dtype=np.float64).reshape(E)
+        ve = np.ascontiguousarray(v_e, dtype=np.float64).reshape(E)
+        vn = np.ascontiguousarray(v_north, dtype=np.float64).reshape(E)
+        gyro_arw = np.ascontiguousarray(noise.gyro_arw, dtype=np.float64)
+        accel_vrw = np.ascontiguousarray(noise.accel_vrw, dtype=np.float64)
         if apply is not None and self._grouping:
             mask = np.asarray(apply, dtype=np.float64).reshape(E)
             propagate_grouped_kernel(
-                self.P, self._M, self._Q_acc, rows,
-                np.ascontiguousarray(latitude, dtype=np.float64).reshape(E),
-                np.ascontiguousarray(v_e, dtype=np.float64).reshape(E),
-                np.ascontiguousarray(v_north, dtype=np.float64).reshape(E), float(height),
-                float(duration), k.triad, k.term_i, k.term_j,
-                np.ascontiguousarray(noise.gyro_arw, dtype=np.float64),
-                np.ascontiguousarray(noise.accel_vrw, dtype=np.float64), mask, sigma)
-            return sigma
+                self.P, self._M, self._Q_acc, rows, lat, ve, vn, float(height),
+                float(duration), k.triad, k.term_i, k.term_j, gyro_arw, accel_vrw, mask, sigma,
+                keep_mask.astype(np.float64), kept)
+            return sigma, kept
         if not np.array_equal(self._M, np.eye(self.layout.nav_size, self.layout.size)):
             raise FilterError('time_update: grouped updates pending (apply the last one)')
-        propagate_epochs_kernel(
-            self.P, rows, np.ascontiguousarray(latitude, dtype=np.float64).reshape(E),
-            np.ascontiguousarray(v_e, dtype=np.float64).reshape(E),
-            np.ascontiguousarray(v_north, dtype=np.float64).reshape(E), float(height),
-            float(duration), k.triad, k.term_i, k.term_j,
-            np.ascontiguousarray(noise.gyro_arw, dtype=np.float64),
-            np.ascontiguousarray(noise.accel_vrw, dtype=np.float64), k.random_walk, sigma)
-        return sigma
+        # P is up to date after every interval here: one call per run up to a kept one.
+        start = 0
+        for j, stop in enumerate([*(np.flatnonzero(keep_mask) + 1).tolist(), E]):
+            if stop > start:
+                propagate_epochs_kernel(
+                    self.P, rows[start:stop], lat[start:stop], ve[start:stop],
+                    vn[start:stop], float(height), float(duration), k.triad, k.term_i,
+                    k.term_j, gyro_arw, accel_vrw, k.random_walk, sigma[start:stop])
+            if j < kept.shape[0]:
+                kept[j] = self.P
+            start = stop
+        return sigma, kept
 
     def update(self, residual: ArrayLike, H: ArrayLike, R: ArrayLike) -> UpdateResult:
         """
