@@ -509,3 +509,54 @@ def test_time_update_keeping_is_the_time_updates_split_at_the_kept_epochs(random
         ErrorStateFilter(layout, P0).time_update_keeping(
             rows[:3], duration=1.0, latitude=lat[:3], v_e=v[:3, 0], v_north=v[:3, 1],
             height=5.0, noise=noise, apply=[False, False, True], keep=[False, True, True])
+
+
+def _dot(x, y):
+    """A dot product summed in order from +0 in Python floats (IEEE, no fused multiply-add)."""
+    acc = 0.0
+    for a, b in zip(x, y, strict=True):
+        acc += float(a) * float(b)
+    return acc
+
+
+def test_kernel_products_are_the_in_order_sums_to_the_bit():
+    # The kernels form their products row by row and skip zero factors (faster); each entry
+    # must still be the plain in-order sum of its terms, the bits of the per-entry loops
+    # they replaced: checked against Python floats, no tolerance.
+    from rins_core._filter_kernels import _apply_transition, _transition_rows
+
+    layout = _full_layout()
+    rng = np.random.default_rng(13)
+    q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((101, 3)) * 1e-3, axis=0)
+                                  + rng.standard_normal(3))
+    sums = interval_sums(q, rng.standard_normal((100, 3)) * 1e-3,
+                         rng.standard_normal((100, 3)) * 1e-3 + [0, 0, 0.098], DT)
+    A = error_dynamics(layout, sums, latitude=0.53, height=5.0, v_n=[0.3, -0.2])
+    B = sensor_moments(layout, sums)
+    n, r = layout.size, NAV_STATES
+    T = sums.duration
+    Phi = np.empty((r, n))
+    _transition_rows(A, B, T, Phi)
+    for i in range(r):
+        for j in range(n):
+            if j < r:
+                want = A[i, j] + 0.5 * _dot(A[i, :r], A[:r, j])
+            else:
+                want = A[i, j] + _dot(A[i, :r], B[:r, j]) / T
+            want += 1.0 if i == j else 0.0
+            assert Phi[i, j] == want, (i, j)
+    assert np.count_nonzero(A[:r, :r]) < r * r // 2  # the zeros skipped are there
+    M = np.concatenate([Phi[:, :r] @ Phi[:, :r], Phi[:, r:] * 3.0], axis=1)
+    M[:, 6] = np.eye(r)[6]  # the longitude column stays a unit column (zeros skipped)
+    L = rng.standard_normal((n, n)) * 1e-4
+    P = L @ L.T
+    Q_acc = np.diag(rng.random(r)) * 1e-9
+    out = P.copy()
+    _apply_transition(out, M, Q_acc)
+    PM = np.array([[_dot(M[i], P[:, j]) for j in range(n)] for i in range(r)])
+    for i in range(r):
+        for j in range(i, r):
+            want = 0.5 * (_dot(PM[i], M[j]) + _dot(PM[j], M[i])) + Q_acc[i, j]
+            assert out[i, j] == want and out[j, i] == want, (i, j)
+        assert np.array_equal(out[i, r:], PM[i, r:]) and np.array_equal(out[r:, i], PM[i, r:])
+    assert np.array_equal(out[r:, r:], P[r:, r:])

@@ -536,22 +536,43 @@ def _transition_rows(A: Array, B: Array, T: float, Phi: Array) -> None:
     The navigation rows of the second-order transition (the sensor rows of ``A`` are zero).
 
     ``Phi_nn = I + A_nn + A_nn^2 / 2`` and ``Phi_ns = A_ns + A_nn B_ns / T``
-    (:func:`propagate_kernel`).
+    (:func:`propagate_kernel`). The products run row by row (:func:`_row_times`).
     """
     n = A.shape[0]
     r = Phi.shape[0]
+    acc = np.empty(n)
     for i in range(r):
-        for j in range(n):
-            acc = 0.0
-            if j < r:
-                for k in range(r):
-                    acc += A[i, k] * A[k, j]
-                Phi[i, j] = A[i, j] + 0.5 * acc
-            else:
-                for k in range(r):
-                    acc += A[i, k] * B[k, j]
-                Phi[i, j] = A[i, j] + acc / T
+        acc[:] = 0.0
+        for k in range(r):
+            a = A[i, k]
+            if a != 0.0:
+                for j in range(r):
+                    acc[j] += a * A[k, j]
+                for j in range(r, n):
+                    acc[j] += a * B[k, j]
+        for j in range(r):
+            Phi[i, j] = A[i, j] + 0.5 * acc[j]
+        for j in range(r, n):
+            Phi[i, j] = A[i, j] + acc[j] / T
         Phi[i, i] += 1.0
+
+
+@jit
+def _row_times(X: Array, i: int, Y: Array, out: Array) -> None:
+    """
+    ``out = X[i, :r] @ Y[:r]`` (``r`` the rows of ``Y``), summed over ``k`` in order.
+
+    Row by row (``out += X[i, k] Y[k]``, which compiles to vector instructions) instead of
+    a dot product per entry: each entry is the same sum in the same order, so the same bits.
+    A zero ``X[i, k]`` is skipped: a sum that starts at +0 never holds -0, so leaving out a
+    term that is +-0 changes nothing (a transition row is mostly zeros).
+    """
+    out[:] = 0.0
+    for k in range(Y.shape[0]):
+        x = X[i, k]
+        if x != 0.0:
+            for j in range(Y.shape[1]):
+                out[j] += x * Y[k, j]
 
 
 @jit
@@ -599,6 +620,8 @@ def propagate_grouped_kernel(
     new_M = np.empty((r, n))
     X = np.empty((r, r))
     no_walk = np.zeros(n - r)
+    W = np.empty((r, r))
+    row = np.empty(n)
     h = 0.5 * T
     for e in range(sums.shape[0]):
         error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
@@ -608,21 +631,20 @@ def propagate_grouped_kernel(
         _transition_rows(A, B, T, Phi)
         # M <- Phi M: [Phi_nn M_nn, Phi_nn M_ns + Phi_ns].
         for i in range(r):
-            for j in range(n):
-                acc = 0.0
-                for k in range(r):
-                    acc += Phi[i, k] * M[k, j]
-                new_M[i, j] = acc + (Phi[i, j] if j >= r else 0.0)
+            _row_times(Phi, i, M, row)
+            for j in range(r):
+                new_M[i, j] = row[j]
+            for j in range(r, n):
+                new_M[i, j] = row[j] + Phi[i, j]
         for i in range(r):
             for j in range(n):
                 M[i, j] = new_M[i, j]
         # Q_acc <- Phi_nn (Q_acc + Q T / 2) Phi_nn^T + Q T / 2.
         for i in range(r):
             for j in range(r):
-                acc = 0.0
-                for k in range(r):
-                    acc += Phi[i, k] * (Q_acc[k, j] + h * Q[k, j])
-                X[i, j] = acc
+                W[i, j] = Q_acc[i, j] + h * Q[i, j]
+        for i in range(r):
+            _row_times(Phi, i, W, X[i])
         for i in range(r):
             for j in range(i, r):
                 a = 0.0
@@ -656,11 +678,7 @@ def _apply_transition(P: Array, M: Array, Q_acc: Array) -> None:
     r = M.shape[0]
     PM = np.empty((r, n))
     for i in range(r):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += M[i, k] * P[k, j]
-            PM[i, j] = acc
+        _row_times(M, i, P, PM[i])
     for i in range(r):
         for j in range(i, r):
             a = 0.0
