@@ -133,11 +133,19 @@ def nees_of(error: ArrayLike, P: ArrayLike) -> Array:
     C = np.asarray(P, dtype=np.float64)
     out = np.full(e.shape[0], np.nan)
     known = np.isfinite(e)
-    patterns, group = np.unique(known, axis=0, return_inverse=True)
-    for g, pattern in enumerate(patterns):
-        rows = np.flatnonzero(group.reshape(-1) == g)
-        e_g = e[np.ix_(rows, pattern)]
-        C_g = C[np.ix_(rows, pattern, pattern)]
+    if not known.size or np.all(known == known[0]):
+        # One pattern (a track's usual case): no sorting of the patterns, no copies.
+        groups = [(np.arange(e.shape[0]), known[0] if known.size else known.reshape(-1))]
+    else:
+        patterns, group = np.unique(known, axis=0, return_inverse=True)
+        groups = [(np.flatnonzero(group.reshape(-1) == g), pattern)
+                  for g, pattern in enumerate(patterns)]
+    for rows, pattern in groups:
+        if rows.size == e.shape[0] and np.all(pattern):
+            e_g, C_g = e, C
+        else:
+            e_g = e[np.ix_(rows, pattern)]
+            C_g = C[np.ix_(rows, pattern, pattern)]
         try:
             x = np.linalg.solve(C_g, e_g[..., None])[..., 0]
         except np.linalg.LinAlgError:
