@@ -536,20 +536,20 @@ def _transition_rows(A: Array, B: Array, T: float, Phi: Array) -> None:
     The navigation rows of the second-order transition (the sensor rows of ``A`` are zero).
 
     ``Phi_nn = I + A_nn + A_nn^2 / 2`` and ``Phi_ns = A_ns + A_nn B_ns / T``
-    (:func:`propagate_kernel`). The products run row by row (:func:`_row_times`).
+    (:func:`propagate_kernel`): both products are ``A_nn [A_nn B_ns]``, formed row by row
+    (:func:`_row_times`).
     """
     n = A.shape[0]
     r = Phi.shape[0]
+    AB = np.empty((r, n))
+    for k in range(r):
+        for j in range(r):
+            AB[k, j] = A[k, j]
+        for j in range(r, n):
+            AB[k, j] = B[k, j]
     acc = np.empty(n)
     for i in range(r):
-        acc[:] = 0.0
-        for k in range(r):
-            a = A[i, k]
-            if a != 0.0:
-                for j in range(r):
-                    acc[j] += a * A[k, j]
-                for j in range(r, n):
-                    acc[j] += a * B[k, j]
+        _row_times(A, i, AB, acc)
         for j in range(r):
             Phi[i, j] = A[i, j] + 0.5 * acc[j]
         for j in range(r, n):
