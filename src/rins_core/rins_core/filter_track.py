@@ -60,8 +60,8 @@ def residual_sensor_errors_of(layout: StateLayout, calibrations: Sequence[Calibr
     """
     :func:`residual_sensor_errors` of each calibration, stacked (the same numbers).
 
-    One set of stacked numpy calls for all of them: a fine alignment feeds its estimates
-    back at every epoch, so a chunk of it holds hundreds of calibrations.
+    The inverses and products of all of them in stacked numpy calls: a fine alignment feeds
+    its estimates back at every epoch, so a chunk of it holds hundreds of calibrations.
 
     Returns
     -------
