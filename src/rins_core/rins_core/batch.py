@@ -35,7 +35,12 @@ from rins_core.compensation import (
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.error_reduce import ReducedErrors, ReducedSeries
 from rins_core.filter_nav import VELOCITY_B, EpochRecords, FilterNavigator, FilterSettings
-from rins_core.filter_track import FilterTrack, concatenate_tracks, track_from_records
+from rins_core.filter_track import (
+    FilterTrack,
+    concatenate_tracks,
+    residual_sensor_errors_of,
+    track_from_records,
+)
 from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
 from rins_core.imu_truth import TruthChunk, TruthGenerator
 from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
@@ -596,6 +601,9 @@ class BatchRun:
                 initial=initial)
         # The last covariance the filter kept (outputs before the next kept one carry it).
         self._last_P: Array | None = None
+        # The residual sensor errors of the last calibration of the last chunk: the next
+        # chunk's records start with it (unchanged through a navigation without fixes).
+        self._last_residuals: tuple[Calibration, Array] | None = None
         self._k = 0
         self._measured_k = 0
 
@@ -766,6 +774,15 @@ class BatchRun:
         # An epoch at the chunk's start (the fine-alignment start k_c = k0) has its encoder
         # reading in the previous chunk: the chunk's first is used (one sample later).
         index = np.maximum(sample - (k0 + 1), 0)
+        calibrations = records.calibrations
+        last = self._last_residuals
+        if last is not None and calibrations and calibrations[0] is last[0]:
+            residuals = np.concatenate([last[1][None], residual_sensor_errors_of(
+                nav_filter.layout, calibrations[1:], cfg.errors)])
+        else:
+            residuals = residual_sensor_errors_of(nav_filter.layout, calibrations, cfg.errors)
+        if calibrations:
+            self._last_residuals = (calibrations[-1], residuals[-1])
         true_C_b_n = cfg.scenario.C_b_n(t)
         true_lat, true_lon, _ = cfg.scenario.position(t)
         track = track_from_records(
@@ -773,7 +790,8 @@ class BatchRun:
             true_C_m_n=true_C_b_n @ cfg.turntable.C_p_b(t) @ cfg.C_m_p,
             true_C_b_n=true_C_b_n, true_v_n=cfg.scenario.velocity_n(t),
             true_latitude=true_lat, true_longitude=true_lon,
-            C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors)
+            C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors,
+            residuals=residuals)
         return nav, track, records
 
     def chunks(self, n: int = DEFAULT_CHUNK, *, threads: bool = False

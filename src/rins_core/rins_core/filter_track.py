@@ -209,7 +209,7 @@ def track_from_records(
     records: EpochRecords, layout: StateLayout, *, rate_hz: float,
     true_C_m_n: ArrayLike, true_C_b_n: ArrayLike, true_v_n: ArrayLike,
     true_latitude: ArrayLike, true_longitude: ArrayLike, C_m_b: ArrayLike,
-    errors: ImuErrorModel,
+    errors: ImuErrorModel, residuals: ArrayLike | None = None,
 ) -> FilterTrack:
     """
     Compare epoch records with the truth at the same samples.
@@ -223,6 +223,8 @@ def track_from_records(
     true_v_n : (E, 3) array, m/s; true_latitude, true_longitude : (E,) rad
     C_m_b : (E, 3, 3) array, IMU to vehicle from the encoder readings (as the navigator)
     errors : ImuErrorModel, the IMU's true errors
+    residuals : (C, n - 7) array or None, :func:`residual_sensor_errors_of` the records'
+        calibrations, if the caller has them (None: computed here)
     """
     E = len(records)
     n = layout.size
@@ -233,8 +235,9 @@ def track_from_records(
     error[:, DLAT] = records.latitude - np.asarray(true_latitude)
     error[:, DLON] = records.longitude - np.asarray(true_longitude)
     if E:
-        error[:, layout.nav_size:] = residual_sensor_errors_of(
-            layout, records.calibrations, errors)[records.calibration_index]
+        sensor = (residual_sensor_errors_of(layout, records.calibrations, errors)
+                  if residuals is None else np.asarray(residuals, dtype=np.float64))
+        error[:, layout.nav_size:] = sensor[records.calibration_index]
     if layout.vertical:
         # The records carry no height or vertical velocity: those errors are unknown here
         # (NaN), and nees() leaves them out (scripts/filter_vertical_study.py
