@@ -599,11 +599,11 @@ class BatchRun:
                 aiding_source=SimulatedAiding(sc, config.nav_filter, config.rate_hz,
                                               config.seed),
                 initial=initial)
-        # The last covariance the filter kept (outputs before the next kept one carry it).
-        self._last_P: Array | None = None
         # The residual sensor errors of the last calibration of the last chunk: the next
         # chunk's records start with it (unchanged through a navigation without fixes).
         self._last_residuals: tuple[Calibration, Array] | None = None
+        # The last covariance the filter kept (outputs before the next kept one carry it).
+        self._last_P: Array | None = None
         self._k = 0
         self._measured_k = 0
 
@@ -774,15 +774,6 @@ class BatchRun:
         # An epoch at the chunk's start (the fine-alignment start k_c = k0) has its encoder
         # reading in the previous chunk: the chunk's first is used (one sample later).
         index = np.maximum(sample - (k0 + 1), 0)
-        calibrations = records.calibrations
-        last = self._last_residuals
-        if last is not None and calibrations and calibrations[0] is last[0]:
-            residuals = np.concatenate([last[1][None], residual_sensor_errors_of(
-                nav_filter.layout, calibrations[1:], cfg.errors)])
-        else:
-            residuals = residual_sensor_errors_of(nav_filter.layout, calibrations, cfg.errors)
-        if calibrations:
-            self._last_residuals = (calibrations[-1], residuals[-1])
         true_C_b_n = cfg.scenario.C_b_n(t)
         true_lat, true_lon, _ = cfg.scenario.position(t)
         track = track_from_records(
@@ -791,8 +782,28 @@ class BatchRun:
             true_C_b_n=true_C_b_n, true_v_n=cfg.scenario.velocity_n(t),
             true_latitude=true_lat, true_longitude=true_lon,
             C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors,
-            residuals=residuals)
+            residuals=self._residuals(records))
         return nav, track, records
+
+    def _residuals(self, records: EpochRecords) -> Array:
+        """
+        The residual sensor errors of the records' calibrations (for the filter track).
+
+        A chunk's first calibration is the one the last chunk ended with (the same object),
+        whose errors are kept: chunks in order (as the track is made).
+        """
+        assert self._filter_nav is not None
+        layout, errors = self._filter_nav.layout, self.config.errors
+        calibrations = records.calibrations
+        last = self._last_residuals
+        if last is not None and calibrations and calibrations[0] is last[0]:
+            residuals = np.concatenate([last[1][None], residual_sensor_errors_of(
+                layout, calibrations[1:], errors)])
+        else:
+            residuals = residual_sensor_errors_of(layout, calibrations, errors)
+        if calibrations:
+            self._last_residuals = (calibrations[-1], residuals[-1])
+        return residuals
 
     def chunks(self, n: int = DEFAULT_CHUNK, *, threads: bool = False
                ) -> Iterator[OutputChunk]:
