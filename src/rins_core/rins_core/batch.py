@@ -35,7 +35,12 @@ from rins_core.compensation import (
 from rins_core.earth import earth_rate_n, transport_rate_n
 from rins_core.error_reduce import ReducedErrors, ReducedSeries
 from rins_core.filter_nav import VELOCITY_B, EpochRecords, FilterNavigator, FilterSettings
-from rins_core.filter_track import FilterTrack, concatenate_tracks, track_from_records
+from rins_core.filter_track import (
+    FilterTrack,
+    concatenate_tracks,
+    residual_sensor_errors_of,
+    track_from_records,
+)
 from rins_core.imu_model import ImuErrorInjector, ImuErrorModel
 from rins_core.imu_truth import TruthChunk, TruthGenerator
 from rins_core.nav_errors import ErrorSeries, ErrorSummary, navigation_errors
@@ -605,6 +610,9 @@ class BatchRun:
                 aiding_source=SimulatedAiding(sc, config.nav_filter, config.rate_hz,
                                               config.seed),
                 initial=initial)
+        # The residual sensor errors of the last calibration of the last chunk: the next
+        # chunk's records start with it (unchanged through a navigation without fixes).
+        self._last_residuals: tuple[Calibration, Array] | None = None
         # The last covariance the filter kept (outputs before the next kept one carry it).
         self._last_P: Array | None = None
         self._k = 0
@@ -814,7 +822,28 @@ class BatchRun:
             true_C_m_n=true_C_b_n @ cfg.turntable.C_p_b(t) @ cfg.C_m_p,
             true_C_b_n=true_C_b_n, true_v_n=cfg.scenario.velocity_n(t),
             true_latitude=true_lat, true_longitude=true_lon,
-            C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors)
+            C_m_b=C_p_b(alpha_enc[index], beta_enc[index]) @ cfg.C_m_p, errors=cfg.errors,
+            residuals=self._residuals(records))
+
+    def _residuals(self, records: EpochRecords) -> Array:
+        """
+        The residual sensor errors of the records' calibrations (for the filter track).
+
+        A chunk's first calibration is the one the last chunk ended with (the same object),
+        whose errors are kept: chunks in order (as the track is made).
+        """
+        assert self._filter_nav is not None
+        layout, errors = self._filter_nav.layout, self.config.errors
+        calibrations = records.calibrations
+        last = self._last_residuals
+        if last is not None and calibrations and calibrations[0] is last[0]:
+            residuals = np.concatenate([last[1][None], residual_sensor_errors_of(
+                layout, calibrations[1:], errors)])
+        else:
+            residuals = residual_sensor_errors_of(layout, calibrations, errors)
+        if calibrations:
+            self._last_residuals = (calibrations[-1], residuals[-1])
+        return residuals
 
     def chunks(self, n: int = DEFAULT_CHUNK, *, threads: bool = False
                ) -> Iterator[OutputChunk]:
