@@ -1,5 +1,5 @@
 """
-glibc's allocator settings for the processes of the batch commands.
+glibc's allocator settings for ``rins simulate`` and the sweep's workers (one run a process).
 
 A run works in chunks whose temporaries are arrays of a few MB. glibc maps a block above its
 mmap threshold (128 KiB at first, raised by each mapped block freed, but pinned there by a

@@ -15,6 +15,7 @@ import sys
 import threading
 from typing import TYPE_CHECKING, Any
 
+from rins_bringup import allocator
 from rins_bringup.cli_support import (
     add_run_options,
     check_budget,
@@ -308,6 +309,9 @@ def simulate_run(args: argparse.Namespace) -> int:
         output_file(args.summary_json, option='--summary-json', suffixes=('.json',))
     budget = _budget({'run': config}, out, args)
     out.mkdir(parents=True, exist_ok=True)
+    # One run in one process: its chunks' temporaries reused from the heap. Not for compare,
+    # whose two mountings' heaps then kept its peak above 400 MiB for no time saved.
+    allocator.reuse_freed_chunks()
     print(f'rins simulate: {config.label}, errors {args.errors or "all"}, seed {config.seed}, '
           f'error draw {config.error_draw}, {config.duration_s / 3600:g} h at '
           f'{config.rate_hz:g} Hz ({config.n_samples} samples; {budget})', file=sys.stderr)

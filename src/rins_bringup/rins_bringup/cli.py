@@ -19,7 +19,6 @@ import argparse
 from collections.abc import Callable, Sequence
 import sys
 
-from rins_bringup import allocator
 from rins_bringup.bag import BagError
 from rins_bringup.cli_support import EXIT_FAILED, EXIT_USAGE, RunFailedError, UsageError
 from rins_core.batch import NonFiniteError
@@ -182,7 +181,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     args.ros_args = ros_args
-    allocator.reuse_freed_chunks()
     try:
         status: int = args.run(args)
     except (UsageError, ConfigError) as exc:

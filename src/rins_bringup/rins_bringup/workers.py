@@ -17,8 +17,6 @@ from multiprocessing.managers import SyncManager
 import os
 import signal
 
-from rins_bringup import allocator
-
 PR_SET_PDEATHSIG = 1
 """prctl(2) option: the signal this process gets when its parent thread exits."""
 
@@ -41,16 +39,10 @@ def spawn_context() -> SpawnContext:
     return multiprocessing.get_context('spawn')
 
 
-def _start_worker(signum: int, parent_pid: int) -> None:
-    signal_when_parent_dies(signum, parent_pid)
-    # A spawned worker starts a new interpreter: the command's allocator settings again.
-    allocator.reuse_freed_chunks()
-
-
 def worker_pool(workers: int) -> ProcessPoolExecutor:
     """A pool of ``workers`` spawned processes, each terminated (SIGTERM) if the command dies."""
     return ProcessPoolExecutor(max_workers=workers, mp_context=spawn_context(),
-                               initializer=_start_worker,
+                               initializer=signal_when_parent_dies,
                                initargs=(signal.SIGTERM, os.getpid()))
 
 
