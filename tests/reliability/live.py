@@ -18,6 +18,8 @@ import threading
 import time
 from typing import Self
 
+from rins_bringup.workers import children_by_parent
+
 RINS = [sys.executable, '-m', 'rins_bringup.cli']
 MountTmpfs = Callable[..., Path]
 """The ``mount_tmpfs`` fixture: ``mount(name, size='2m', read_only=False)`` -> its path."""
@@ -57,17 +59,7 @@ def wait_for(condition: Callable[[], object], *, timeout_s: float, what: str,
 
 
 def _children(pid: int) -> list[int]:
-    found = []
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / 'stat').read_text()
-        except OSError:
-            continue
-        if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
-            found.append(int(entry.name))
-    return found
+    return children_by_parent().get(pid, [])
 
 
 def _cmdline(pid: int) -> list[str]:

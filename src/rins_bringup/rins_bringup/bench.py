@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from rins_bringup.workers import process_tree
+
 FIGURES = ('simulate', 'simulate-nobag', 'simulate-align', 'compare', 'sweep', 'live', 'step')
 """Figures ``--figures`` may select; ``sweep`` and ``live`` take minutes."""
 
@@ -76,27 +78,6 @@ def load() -> str:
 PEAK_POLL_S = 0.25
 """Interval of the per-process peak poll: a worker lives for the whole sweep, so its
 high-water mark (VmHWM, kept by the kernel) is read long before it exits."""
-
-
-def _process_tree(root: int) -> list[int]:
-    """``root`` and its living descendants (from the parent fields of /proc/PID/stat)."""
-    children: dict[int, list[int]] = {}
-    for entry in Path('/proc').iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / 'stat').read_text()
-        except OSError:
-            continue
-        # The name in parentheses may hold spaces: the fields after its ')' are fixed.
-        ppid = int(stat[stat.rindex(')') + 2:].split()[1])
-        children.setdefault(ppid, []).append(int(entry.name))
-    tree, todo = [], [root]
-    while todo:
-        pid = todo.pop()
-        tree.append(pid)
-        todo.extend(children.get(pid, []))
-    return tree
 
 
 def _process_peak(pid: int) -> tuple[str, float] | None:
@@ -145,7 +126,7 @@ class ProcessPeaks:
 
     def _poll(self) -> None:
         while not self._stop.wait(PEAK_POLL_S):
-            for pid in _process_tree(self._pid):
+            for pid in process_tree(self._pid):
                 found = _process_peak(pid)
                 if found is not None and found[1] >= self.peaks.get(pid, ('', 0.0))[1]:
                     self.peaks[pid] = found

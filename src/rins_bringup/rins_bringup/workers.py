@@ -15,6 +15,7 @@ import multiprocessing
 from multiprocessing.context import SpawnContext
 from multiprocessing.managers import SyncManager
 import os
+from pathlib import Path
 import signal
 
 PR_SET_PDEATHSIG = 1
@@ -51,3 +52,30 @@ def worker_manager() -> SyncManager:
     manager = SyncManager(ctx=spawn_context())
     manager.start(signal_when_parent_dies, (signal.SIGTERM, os.getpid()))
     return manager
+
+
+def children_by_parent() -> dict[int, list[int]]:
+    """Every living process's children, from the parent fields of /proc/PID/stat."""
+    children: dict[int, list[int]] = {}
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / 'stat').read_text()
+        except OSError:
+            continue  # gone meanwhile
+        # The name in parentheses may hold spaces: the fields after its ')' are fixed.
+        ppid = int(stat[stat.rindex(')') + 2:].split()[1])
+        children.setdefault(ppid, []).append(int(entry.name))
+    return children
+
+
+def process_tree(root: int) -> list[int]:
+    """``root`` and its living descendants."""
+    children = children_by_parent()
+    tree, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        tree.append(pid)
+        todo.extend(children.get(pid, []))
+    return tree
