@@ -423,18 +423,23 @@ def test_specific_force_sums_of_a_turning_imu_are_third_order():
     assert np.array_equal(partial[diagonal], sums.flat()[diagonal])
 
 
-def test_grouped_time_updates_equal_the_epoch_by_epoch_ones():
-    layout = _full_layout()
-    rng = np.random.default_rng(11)
-    E = 37
+def _random_interval_rows(rng: np.random.Generator, epochs: int) -> np.ndarray:
+    """The sums of ``epochs`` intervals of 100 samples, tumbling attitude, random increments."""
     rows = []
-    for _ in range(E):
+    for _ in range(epochs):
         q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((101, 3)) * 1e-3, axis=0)
                                       + rng.standard_normal(3))
         rows.append(interval_sums(q, rng.standard_normal((100, 3)) * 1e-3,
                                   rng.standard_normal((100, 3)) * 1e-3 + [0, 0, 0.098],
                                   DT).flat())
-    rows = np.array(rows)
+    return np.array(rows)
+
+
+def test_grouped_time_updates_equal_the_epoch_by_epoch_ones():
+    layout = _full_layout()
+    rng = np.random.default_rng(11)
+    E = 37
+    rows = _random_interval_rows(rng, E)
     lat = np.full(E, 0.53)
     v = rng.standard_normal((E, 2))
     noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]), accel_vrw=np.full(3, 1e-5))
@@ -474,14 +479,7 @@ def test_time_update_keeping_is_the_time_updates_split_at_the_kept_epochs(random
                           installation_block(GYRO, 5 * ARCSEC)])
     rng = np.random.default_rng(12)
     E = 41
-    rows = []
-    for _ in range(E):
-        q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((101, 3)) * 1e-3, axis=0)
-                                      + rng.standard_normal(3))
-        rows.append(interval_sums(q, rng.standard_normal((100, 3)) * 1e-3,
-                                  rng.standard_normal((100, 3)) * 1e-3 + [0, 0, 0.098],
-                                  DT).flat())
-    rows = np.array(rows)
+    rows = _random_interval_rows(rng, E)
     lat = np.full(E, 0.53)
     v = rng.standard_normal((E, 2))
     noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]), accel_vrw=np.full(3, 1e-5))

@@ -9,7 +9,8 @@ however long the run and the result does not depend on the chunk size. Every
 
 A chunk is made in two stages: :meth:`BatchRun.measure` (the truth and the IMU errors:
 what the IMU simulator publishes) and :meth:`BatchRun.navigate` (the encoder readings, the
-navigator and the error figures). They take about the same time.
+navigator and the error figures: :meth:`BatchRun.integrate`, then :meth:`BatchRun.outputs`).
+They take about the same time.
 The second needs nothing of the first but its arrays, so with ``threads`` the next chunk is
 measured in another thread while this one is navigated (:func:`rins_core.pipeline.run_ahead`;
 both stages' kernels release the GIL); each stage runs the same operations in the same
@@ -658,7 +659,7 @@ class BatchRun:
         """Navigate measured samples (the next ones: chunks in order) and return the outputs."""
         return self.outputs(self.integrate(m))
 
-    def integrate(self, m: Measurements) -> 'Integrated':
+    def integrate(self, m: Measurements) -> Integrated:
         """
         The navigation's part of :meth:`navigate`: the navigator (and filter) over ``m``.
 
@@ -695,7 +696,7 @@ class BatchRun:
         self._k = k1
         return Integrated(m, gimbals, nav, records)
 
-    def outputs(self, done: 'Integrated') -> OutputChunk:
+    def outputs(self, done: Integrated) -> OutputChunk:
         """The outputs of a chunk :meth:`integrate` has navigated (chunks in order)."""
         cfg = self.config
         m, gimbals, nav = done.measurements, done.gimbals, done.nav
@@ -852,7 +853,8 @@ class BatchRun:
 
         With ``threads`` the truth of the chunk after next and the IMU errors of the next
         chunk are computed in two other threads while this one is navigated (the same bits;
-        about twice as fast when a second core is free).
+        about twice as fast when a second core is free); with the filter, the navigation
+        (:meth:`integrate`) runs in a third while this one makes the outputs.
         """
         if not threads:
             while not self.done:

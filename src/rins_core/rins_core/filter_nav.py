@@ -1053,8 +1053,6 @@ class _TriadTerms:
     matrix_state: IntArray
     matrix_row: IntArray
     matrix_column: IntArray
-    unique: bool
-    """No entry of ``E`` or ``e`` gets two states (every layout built by FilterSettings)."""
 
 
 @functools.lru_cache(maxsize=16)
@@ -1072,14 +1070,12 @@ def _triad_terms(layout: StateLayout, triad: str) -> _TriadTerms:
                     bias.append((s, i))
                 else:
                     matrix.append((s, i, j))
-    unique = (len({i for _, i in bias}) == len(bias)
-              and len({(i, j) for _, i, j in matrix}) == len(matrix))
 
     def column(rows: Sequence[tuple[int, ...]], c: int) -> IntArray:
         return np.array([r[c] for r in rows], dtype=np.int64)
 
     return _TriadTerms(column(bias, 0), column(bias, 1), column(matrix, 0), column(matrix, 1),
-                       column(matrix, 2), unique)
+                       column(matrix, 2))
 
 
 _OFF_DIAGONAL = (np.array([0, 0, 1, 1, 2, 2]), np.array([1, 2, 0, 2, 0, 1]))
@@ -1097,15 +1093,9 @@ def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibr
         terms = _triad_terms(layout, triad)
         E = np.zeros((3, 3))
         e = np.zeros(3)
-        if terms.unique:
-            # Each entry is 0 + its one state, as the accumulation below gives it (+ 0.0
-            # turns a -0.0 into 0.0 as that sum does).
-            E[terms.matrix_row, terms.matrix_column] = x[terms.matrix_state] + 0.0
-            e[terms.bias_axis] = x[terms.bias_state] + 0.0
-        else:
-            # Unbuffered, in state order: the sums of a per-state loop, bit for bit.
-            np.add.at(E, (terms.matrix_row, terms.matrix_column), x[terms.matrix_state])
-            np.add.at(e, terms.bias_axis, x[terms.bias_state])
+        # Unbuffered, in state order: the sums of a per-state loop, bit for bit.
+        np.add.at(E, (terms.matrix_row, terms.matrix_column), x[terms.matrix_state])
+        np.add.at(e, terms.bias_axis, x[terms.bias_state])
         bias = np.asarray(getattr(calibration, f'{triad}_bias')) + M @ e
         entry = {'bias': bias}
         if E.any():
