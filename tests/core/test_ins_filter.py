@@ -15,9 +15,12 @@ from rins_core import rotation
 from rins_core._filter_kernels import (
     NAV_STATES,
     SUM_C_DV,
+    SUM_MOMENT,
     SUMS_SIZE,
+    dcm_of,
     interval_sums_kernel,
     propagate_kernel,
+    sample_increments,
 )
 from rins_core.compensation import initial_state_from_truth
 from rins_core.imu_truth import TruthGenerator
@@ -558,3 +561,41 @@ def test_kernel_products_are_the_in_order_sums_to_the_bit():
             assert out[i, j] == want and out[j, i] == want, (i, j)
         assert np.array_equal(out[i, r:], PM[i, r:]) and np.array_equal(out[r:, i], PM[i, r:])
     assert np.array_equal(out[r:, r:], P[r:, r:])
+
+
+@pytest.mark.parametrize('full', [True, False])
+def test_the_sums_of_increments_added_a_block_at_a_time_equal_them_added_sample_by_sample(
+        full: bool) -> None:
+    # The kernel adds the increments SUMS_ROWS samples at a time and at every interval's end;
+    # the order of the additions into each sum and moment must be that of one sample after
+    # another (bit for bit), whatever the block boundaries: 3.5 intervals of 100 samples,
+    # entered at sample 37 of the first, cross both kinds of boundary.
+    rng = np.random.default_rng(5)
+    n, interval, position = 350, 100, 37
+    q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((n + 1, 3)) * 1e-2, axis=0))
+    dtheta = rng.standard_normal((n, 3)) * 1e-2
+    dv = rng.standard_normal((n, 3)) * 1e-2 + [0.0, 0.0, 0.098]
+    start = rng.standard_normal(SUMS_SIZE)
+    acc, out = start.copy(), np.zeros((4, SUMS_SIZE))
+    written = interval_sums_kernel(q[0], q[1:], dtheta, dv, dtheta[0], dv[0], False, DT,
+                                   position, interval, acc, out, full)
+    expected_acc, expected_out = start.copy(), []
+    row = np.zeros((1, SUM_MOMENT))
+    before = dcm_of(tuple(q[0]))
+    for k in range(n):
+        previous = (dtheta[k - 1], dv[k - 1]) if k > 0 else (dtheta[0], dv[0])
+        before = sample_increments.py_func(row, 0, before, tuple(q[k + 1]), tuple(dtheta[k]),
+                                           tuple(dv[k]), tuple(previous[0]),
+                                           tuple(previous[1]), k > 0, DT, full)
+        t_mid = (position + 0.5) * DT
+        for m in range(SUM_MOMENT):
+            expected_acc[m] += row[0, m]
+            expected_acc[SUM_MOMENT + m] += t_mid * row[0, m]
+        position += 1
+        if position == interval:
+            expected_out.append(expected_acc.copy())
+            expected_acc[:] = 0.0
+            position = 0
+    assert written == len(expected_out) == 3
+    assert np.array_equal(out[:written], np.array(expected_out))
+    assert np.array_equal(acc, expected_acc)

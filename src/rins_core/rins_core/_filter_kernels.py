@@ -49,6 +49,9 @@ SUM_C_DV = 36
 SUM_MOMENT = 63
 """Offset of the first moments ``integral (t - t0) X dt`` of the 63 sums before it."""
 SUMS_SIZE = 126
+SUMS_ROWS = 32
+"""Samples whose increments (:func:`sample_increments`) wait before they are added: a block
+small enough for the first-level cache (16 KiB), long enough to pay for the loop."""
 NAV_STATES = 7
 """Navigation states with the vertical channel held (``rins_core.ins_filter.NAV_SIZE``)."""
 NAV_STATES_VERTICAL = 9
@@ -97,7 +100,7 @@ def _corrected_row(c0: float, c1: float, c2: float, t0: float, t1: float, t2: fl
     Row ``c`` of the mean attitude as the specific-force sums weight ``dv`` and ``dv - dv_prev``.
 
     ``(e, p)``: ``c - ((c . dtheta) dtheta - |dtheta|^2 c + c x (dtheta - dtheta_prev)) *
-    scale`` and ``(c x dtheta) * scale`` (:func:`accumulate_interval_sums`), with ``tt =
+    scale`` and ``(c x dtheta) * scale`` (:func:`sample_increments`), with ``tt =
     |dtheta|^2`` and ``d = dtheta - dtheta_prev``.
     """
     ct = c0 * t0 + c1 * t1 + c2 * t2
@@ -111,14 +114,18 @@ def _corrected_row(c0: float, c1: float, c2: float, t0: float, t1: float, t2: fl
 
 
 @jit
-def accumulate_interval_sums(acc: Array, before: Dcm,
-                             q_new: tuple[float, float, float, float],
-                             dtheta: tuple[float, float, float], dv: tuple[float, float, float],
-                             dtheta_prev: tuple[float, float, float],
-                             dv_prev: tuple[float, float, float], previous: bool, dt: float,
-                             full: bool, t_mid: float) -> Dcm:
+def sample_increments(rows: Array, row: int, before: Dcm,
+                      q_new: tuple[float, float, float, float],
+                      dtheta: tuple[float, float, float], dv: tuple[float, float, float],
+                      dtheta_prev: tuple[float, float, float],
+                      dv_prev: tuple[float, float, float], previous: bool, dt: float,
+                      full: bool) -> Dcm:
     """
-    Add one sample to the interval sums ``acc`` (the stage the strapdown kernel runs).
+    One sample's increments of the 63 interval sums, into ``rows[row]`` (the first stage).
+
+    :func:`add_increments` adds them to the sums later, a block of samples at a time: one
+    loop over a row, which the compiler vectorises, instead of 126 scalar loads and stores
+    a sample. Every sum and moment takes the same operations in the same order either way.
 
     ``integral C_m_n dt`` and ``integral C_m_n[a, i] w_m[j] dt`` take the mean of the
     attitudes at the sample's two ends (midpoint rule: second order, enough for sums that
@@ -136,7 +143,8 @@ def accumulate_interval_sums(acc: Array, before: Dcm,
 
     Parameters
     ----------
-    acc : (SUMS_SIZE,) array, updated in place
+    rows : (R, SUM_MOMENT) array; ``rows[row]`` is written, in the layout of the sums
+    row : int
     before : ``C_m_n`` before the sample, row-major (:func:`dcm_of`)
     q_new : ``q_m_n`` after the sample, ``(x, y, z, w)``
     dtheta, dv : the sample's (compensated) increments in ``m``, rad and m/s
@@ -145,10 +153,7 @@ def accumulate_interval_sums(acc: Array, before: Dcm,
         third-order terms, as the strapdown's corrections)
     dt : float, s
     full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
-        the specific-force sums (all that bias-only states need), the rest left as they are
-    t_mid : float, s, the sample's midpoint from the interval's start: the first moments
-        ``integral (t - t0) X dt`` add each increment times it (midpoint rule, exact for
-        an ``X`` linear across the sample)
+        the specific-force sums (all that bias-only states need), zeros for the rest
 
     Returns
     -------
@@ -161,24 +166,18 @@ def accumulate_interval_sums(acc: Array, before: Dcm,
            0.5 * (before[4] + after[4]), 0.5 * (before[5] + after[5]),
            0.5 * (before[6] + after[6]), 0.5 * (before[7] + after[7]),
            0.5 * (before[8] + after[8]))
-    mo = SUM_MOMENT
-    for m in range(9):
-        x = mid[m] * dt
-        acc[SUM_C + m] += x
-        acc[mo + SUM_C + m] += t_mid * x
     t0, t1, t2 = dtheta
     v0, v1, v2 = dv
-    if full:
-        for m in range(9):
-            c = mid[m]
-            base = SUM_C_DTHETA + 3 * m
-            x0, x1, x2 = c * t0, c * t1, c * t2
-            acc[base] += x0
-            acc[base + 1] += x1
-            acc[base + 2] += x2
-            acc[mo + base] += t_mid * x0
-            acc[mo + base + 1] += t_mid * x1
-            acc[mo + base + 2] += t_mid * x2
+    for m in range(9):
+        c = mid[m]
+        rows[row, SUM_C + m] = c * dt
+        base = SUM_C_DTHETA + 3 * m
+        if full:
+            rows[row, base] = c * t0
+            rows[row, base + 1] = c * t1
+            rows[row, base + 2] = c * t2
+        else:
+            rows[row, base] = rows[row, base + 1] = rows[row, base + 2] = 0.0
     if previous:
         u0, u1, u2 = v0 - dv_prev[0], v1 - dv_prev[1], v2 - dv_prev[2]
         d0, d1, d2 = t0 - dtheta_prev[0], t1 - dtheta_prev[1], t2 - dtheta_prev[2]
@@ -191,28 +190,37 @@ def accumulate_interval_sums(acc: Array, before: Dcm,
         e0, e1, e2, p0, p1, p2 = _corrected_row(mid[3 * a], mid[3 * a + 1], mid[3 * a + 2],
                                                 t0, t1, t2, d0, d1, d2, tt, scale)
         base = SUM_C_DV + 9 * a
+        rows[row, base] = e0 * v0 + p0 * u0
+        rows[row, base + 4] = e1 * v1 + p1 * u1
+        rows[row, base + 8] = e2 * v2 + p2 * u2
         if full:
-            _add_sum(acc, base, e0 * v0 + p0 * u0, t_mid)
-            _add_sum(acc, base + 1, e0 * v1 + p0 * u1, t_mid)
-            _add_sum(acc, base + 2, e0 * v2 + p0 * u2, t_mid)
-            _add_sum(acc, base + 3, e1 * v0 + p1 * u0, t_mid)
-            _add_sum(acc, base + 4, e1 * v1 + p1 * u1, t_mid)
-            _add_sum(acc, base + 5, e1 * v2 + p1 * u2, t_mid)
-            _add_sum(acc, base + 6, e2 * v0 + p2 * u0, t_mid)
-            _add_sum(acc, base + 7, e2 * v1 + p2 * u1, t_mid)
-            _add_sum(acc, base + 8, e2 * v2 + p2 * u2, t_mid)
+            rows[row, base + 1] = e0 * v1 + p0 * u1
+            rows[row, base + 2] = e0 * v2 + p0 * u2
+            rows[row, base + 3] = e1 * v0 + p1 * u0
+            rows[row, base + 5] = e1 * v2 + p1 * u2
+            rows[row, base + 6] = e2 * v0 + p2 * u0
+            rows[row, base + 7] = e2 * v1 + p2 * u1
         else:
-            _add_sum(acc, base, e0 * v0 + p0 * u0, t_mid)
-            _add_sum(acc, base + 4, e1 * v1 + p1 * u1, t_mid)
-            _add_sum(acc, base + 8, e2 * v2 + p2 * u2, t_mid)
+            rows[row, base + 1] = rows[row, base + 2] = rows[row, base + 3] = 0.0
+            rows[row, base + 5] = rows[row, base + 6] = rows[row, base + 7] = 0.0
     return after
 
 
 @jit
-def _add_sum(acc: Array, index: int, increment: float, t_mid: float) -> None:
-    """Add one sample's ``increment`` to sum ``index`` and its first moment."""
-    acc[index] += increment
-    acc[SUM_MOMENT + index] += t_mid * increment
+def add_increments(acc: Array, rows: Array, n: int, position: int, dt: float) -> None:
+    """
+    Add the increments of ``n`` consecutive samples (:func:`sample_increments`) to ``acc``.
+
+    Each increment ``x`` of sum ``m`` adds to it and ``t_mid x`` to its first moment, ``t_mid``
+    the sample's midpoint from the interval's start (midpoint rule, exact for an ``X`` linear
+    across the sample). ``position``: samples of the interval before the first row.
+    """
+    for k in range(n):
+        t_mid = (position + k + 0.5) * dt
+        for m in range(SUM_MOMENT):
+            x = rows[k, m]
+            acc[m] += x
+            acc[SUM_MOMENT + m] += t_mid * x
 
 
 @jit
@@ -221,7 +229,7 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
                          position: int, interval: int, acc: Array, out: Array,
                          full: bool) -> int:
     """
-    :func:`accumulate_interval_sums` over ``N`` samples of given attitudes.
+    The interval sums of ``N`` samples of given attitudes (the strapdown's two stages).
 
     Parameters
     ----------
@@ -229,36 +237,42 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
     q : (N, 4) array, ``q_m_n`` after each sample
     dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s)
     dtheta_prev, dv_prev : (3,) arrays, the increments of the sample before the first
-    previous : bool, there is one (as :func:`accumulate_interval_sums`)
+    previous : bool, there is one (as :func:`sample_increments`)
     dt : float, s
     position : int, samples of the current interval already in ``acc`` (0 .. interval-1)
     interval : int, samples per interval
     acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
     out : (E, SUMS_SIZE) array, the sums of each interval completed here
-    full : bool, as :func:`accumulate_interval_sums`
+    full : bool, as :func:`sample_increments`
 
     Returns
     -------
     int, rows written (completed intervals)
     """
     written = 0
+    rows = np.empty((SUMS_ROWS, SUM_MOMENT))
+    waiting = 0
     C = dcm_of((q_start[0], q_start[1], q_start[2], q_start[3]))
     t_prev = (dtheta_prev[0], dtheta_prev[1], dtheta_prev[2])
     v_prev = (dv_prev[0], dv_prev[1], dv_prev[2])
     for k in range(q.shape[0]):
         t = (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2])
         v = (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2])
-        C = accumulate_interval_sums(acc, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v,
-                                     t_prev, v_prev, previous or k > 0, dt, full,
-                                     (position + 0.5) * dt)
+        C = sample_increments(rows, waiting, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v,
+                              t_prev, v_prev, previous or k > 0, dt, full)
         t_prev, v_prev = t, v
+        waiting += 1
         position += 1
+        if waiting == SUMS_ROWS or position == interval:
+            add_increments(acc, rows, waiting, position - waiting, dt)
+            waiting = 0
         if position == interval:
             for m in range(SUMS_SIZE):
                 out[written, m] = acc[m]
                 acc[m] = 0.0
             written += 1
             position = 0
+    add_increments(acc, rows, waiting, position - waiting, dt)
     return written
 
 
