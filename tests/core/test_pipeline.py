@@ -1,6 +1,8 @@
 """The pipeline stages: items in order in another thread, failures raised in the caller."""
 
 from collections.abc import Iterator
+import os
+import sys
 import threading
 
 import pytest
@@ -113,3 +115,23 @@ def test_map_ahead_raises_a_failure_at_its_item_and_stops_its_threads() -> None:
     assert not any(t.name.startswith('failing map') for t in threading.enumerate())
     with pytest.raises(ValueError, match='workers = 0'):
         next(map_ahead(work, [1], name='none', workers=0))
+
+
+@pytest.mark.skipif(not sys.platform.startswith('linux'), reason='per-thread nice is Linux')
+def test_a_lowered_stage_runs_at_the_lower_priority_and_the_caller_keeps_its_own() -> None:
+    def priority() -> int:
+        return os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+
+    caller = priority()
+    if caller > 19 - 5:
+        pytest.skip(f'the test runs at nice {caller}: no room to lower a thread by 5')
+
+    def produce() -> Iterator[int]:
+        for _ in range(3):
+            yield priority()
+
+    assert list(run_ahead(produce(), name='lowered', nice=5)) == [caller + 5] * 3
+    assert set(map_ahead(lambda _: priority(), [0, 1, 2, 3], name='lowered', workers=2,
+                         nice=5)) == {caller + 5}
+    assert list(run_ahead(produce(), name='as the caller')) == [caller] * 3
+    assert priority() == caller

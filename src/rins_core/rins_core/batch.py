@@ -70,6 +70,14 @@ DEFAULT_CHUNK = 100_000
 TRUTH_WORKERS = 2
 """Threads computing a threaded run's truth (:class:`MountedTruth`), chunks in turn."""
 
+AHEAD_NICE = 10
+"""How much lower the truth's and the IMU errors' threads are scheduled than the navigation.
+
+They only have to stay a chunk ahead (bounded queues): when the stages want more than the
+cores, the navigation, the pipeline's last stage and a run's critical path with the filter,
+then runs whenever it can, and the others take what is left. Otherwise the scheduler shares
+the cores evenly and the navigation waits for one: about a fifth of its time (design 5.6)."""
+
 
 @dataclass(frozen=True)
 class RunConfig:
@@ -494,7 +502,8 @@ class MountedTruth:
         # The truth is the largest stage of a run (about a third of its work): in two
         # threads, chunk about chunk, no thread of the run needs more than a core's half.
         # Each chunk is a function of its samples alone, so the bits are the same.
-        self._ahead = map_ahead(truth, spans, name='truth', workers=TRUTH_WORKERS, depth=1)
+        self._ahead = map_ahead(truth, spans, name='truth', workers=TRUTH_WORKERS, depth=1,
+                                nice=AHEAD_NICE)
         self._lock = threading.Lock()
         self._waiting: dict[tuple[int, int], list[TruthChunk | None]] = {}
 
@@ -876,7 +885,7 @@ class BatchRun:
                 yield self.measure(n)
 
         def integrated() -> Generator[Integrated, None, None]:
-            stream = run_ahead(measured(), name='IMU errors', depth=1)
+            stream = run_ahead(measured(), name='IMU errors', depth=1, nice=AHEAD_NICE)
             try:
                 for m in stream:
                     yield self.integrate(m)

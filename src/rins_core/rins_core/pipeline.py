@@ -17,7 +17,9 @@ A failure in a stage is raised in the caller, never lost.
 """
 
 from collections.abc import Callable, Generator, Iterable, Sequence
+import os
 import queue
+import sys
 import threading
 from typing import Any, TypeVar
 
@@ -30,7 +32,21 @@ _POLL_S = 0.05
 """How often a stage blocked on a full queue looks whether the consumer has gone."""
 
 
-def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Generator[T, None, None]:
+def lower_thread_priority(nice: int) -> None:
+    """
+    Lower the calling thread's scheduling priority by ``nice`` (Linux; elsewhere nothing).
+
+    Linux keeps a nice value per thread, and raising one's own needs no privilege. Only
+    this thread is affected, not the process (which ``os.setpriority`` would change on
+    other systems, hence the check).
+    """
+    if nice > 0 and sys.platform.startswith('linux'):
+        tid = threading.get_native_id()
+        os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + nice)
+
+
+def run_ahead(items: Iterable[T], *, name: str, depth: int = 1,
+              nice: int = 0) -> Generator[T, None, None]:
     """
     The items of ``items``, computed in a thread at most ``depth`` items ahead of the caller.
 
@@ -39,6 +55,9 @@ def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Generator[T, 
     items : the producer (an iterator whose work is done in the thread)
     name : the thread's name (for tracebacks and debuggers)
     depth : finished items that may wait for the caller (memory stays bounded)
+    nice : how much lower the thread's priority is than the caller's
+        (:func:`lower_thread_priority`): a stage that only has to stay ahead of a slower
+        consumer, whose thread then gets a core whenever it can run
 
     Yields
     ------
@@ -60,6 +79,7 @@ def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Generator[T, 
         return False
 
     def produce() -> None:
+        lower_thread_priority(nice)
         iterator = iter(items)
         try:
             for item in iterator:
@@ -92,7 +112,7 @@ def run_ahead(items: Iterable[T], *, name: str, depth: int = 1) -> Generator[T, 
 
 
 def map_ahead(function: Callable[[A], T], items: Sequence[A], *, name: str, workers: int = 2,
-              depth: int = 1) -> Generator[T, None, None]:
+              depth: int = 1, nice: int = 0) -> Generator[T, None, None]:
     """
     ``function(item)`` of every item, computed in ``workers`` threads ahead of the caller.
 
@@ -108,6 +128,7 @@ def map_ahead(function: Callable[[A], T], items: Sequence[A], *, name: str, work
     name : the threads' name (worker ``w`` is ``name`` and `` w``)
     workers : threads (>= 1)
     depth : finished items per thread that may wait for the caller
+    nice : as :func:`run_ahead`
 
     Yields
     ------
@@ -117,7 +138,8 @@ def map_ahead(function: Callable[[A], T], items: Sequence[A], *, name: str, work
     if workers < 1:
         raise ValueError(f'workers = {workers!r}: allowed: >= 1')
     streams = [run_ahead((function(item) for item in items[w::workers]),
-                         name=f'{name} {w}' if workers > 1 else name, depth=depth)
+                         name=f'{name} {w}' if workers > 1 else name, depth=depth,
+                         nice=nice)
                for w in range(workers)]
     try:
         for i in range(len(items)):
