@@ -537,7 +537,7 @@ def test_kernel_products_are_the_in_order_sums_to_the_bit():
     n, r = layout.size, NAV_STATES
     T = sums.duration
     Phi = np.empty((r, n))
-    _transition_rows(A, B, T, Phi)
+    _transition_rows(A, B, T, Phi, np.empty((r, n)), np.empty(n))
     for i in range(r):
         for j in range(n):
             if j < r:

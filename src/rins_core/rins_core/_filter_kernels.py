@@ -50,8 +50,13 @@ SUM_MOMENT = 63
 """Offset of the first moments ``integral (t - t0) X dt`` of the 63 sums before it."""
 SUMS_SIZE = 126
 SUMS_ROWS = 32
-"""Samples whose increments (:func:`sample_increments`) wait before they are added: a block
-small enough for the first-level cache (16 KiB), long enough to pay for the loop."""
+"""Samples staged (:func:`stage_sample`) before their sums are taken (:func:`add_staged`): a
+block small enough for the first-level cache (20 KiB), long enough to pay for the loop."""
+STAGED = SUM_MOMENT
+"""Column of a scratch row where the staged sample starts: ``q_m_n`` after it (4),
+``dtheta``, ``dv``, ``dtheta_prev``, ``dv_prev`` (3 each), 1.0 if there is a previous sample;
+the columns before it take the sample's increments (:func:`sample_increments`)."""
+SUMS_SCRATCH_WIDTH = STAGED + 17
 NAV_STATES = 7
 """Navigation states with the vertical channel held (``rins_core.ins_filter.NAV_SIZE``)."""
 NAV_STATES_VERTICAL = 9
@@ -123,9 +128,9 @@ def sample_increments(rows: Array, row: int, before: Dcm,
     """
     One sample's increments of the 63 interval sums, into ``rows[row]`` (the first stage).
 
-    :func:`add_increments` adds them to the sums later, a block of samples at a time: one
-    loop over a row, which the compiler vectorises, instead of 126 scalar loads and stores
-    a sample. Every sum and moment takes the same operations in the same order either way.
+    :func:`add_increments` adds them to the sums, a block of samples at a time: one loop
+    over a row, which the compiler vectorises, instead of 126 scalar loads and stores a
+    sample. Every sum and moment takes the same operations in the same order either way.
 
     ``integral C_m_n dt`` and ``integral C_m_n[a, i] w_m[j] dt`` take the mean of the
     attitudes at the sample's two ends (midpoint rule: second order, enough for sums that
@@ -223,13 +228,58 @@ def add_increments(acc: Array, rows: Array, n: int, position: int, dt: float) ->
             acc[SUM_MOMENT + m] += t_mid * x
 
 
+@jit_inline
+def stage_sample(scratch: Array, row: int, q_new: tuple[float, float, float, float],
+                 dtheta: tuple[float, float, float], dv: tuple[float, float, float],
+                 dtheta_prev: tuple[float, float, float], dv_prev: tuple[float, float, float],
+                 previous: bool) -> None:
+    """
+    Keep what a sample's sums need in ``scratch[row]`` (arguments as :func:`sample_increments`).
+
+    The strapdown's loop only stores its numbers here: the sums' own work, with its many
+    live values, runs later in a loop of its own (:func:`add_staged`), instead of spilling
+    the navigation's state at every sample.
+    """
+    scratch[row, STAGED], scratch[row, STAGED + 1] = q_new[0], q_new[1]
+    scratch[row, STAGED + 2], scratch[row, STAGED + 3] = q_new[2], q_new[3]
+    for i in range(3):
+        scratch[row, STAGED + 4 + i] = dtheta[i]
+        scratch[row, STAGED + 7 + i] = dv[i]
+        scratch[row, STAGED + 10 + i] = dtheta_prev[i]
+        scratch[row, STAGED + 13 + i] = dv_prev[i]
+    scratch[row, STAGED + 16] = 1.0 if previous else 0.0
+
+
+@jit
+def add_staged(acc: Array, scratch: Array, n: int, position: int, dt: float, full: bool,
+               before: Dcm) -> Dcm:
+    """
+    Add the sums of the ``n`` samples staged in ``scratch`` (:func:`stage_sample`) to ``acc``.
+
+    ``position``: samples of the interval before the first; ``before``: ``C_m_n`` before the
+    first. Returns ``C_m_n`` after the last (the next block's ``before``).
+    """
+    for r in range(n):
+        before = sample_increments(
+            scratch, r, before,
+            (scratch[r, STAGED], scratch[r, STAGED + 1], scratch[r, STAGED + 2],
+             scratch[r, STAGED + 3]),
+            (scratch[r, STAGED + 4], scratch[r, STAGED + 5], scratch[r, STAGED + 6]),
+            (scratch[r, STAGED + 7], scratch[r, STAGED + 8], scratch[r, STAGED + 9]),
+            (scratch[r, STAGED + 10], scratch[r, STAGED + 11], scratch[r, STAGED + 12]),
+            (scratch[r, STAGED + 13], scratch[r, STAGED + 14], scratch[r, STAGED + 15]),
+            scratch[r, STAGED + 16] != 0.0, dt, full)
+    add_increments(acc, scratch, n, position, dt)
+    return before
+
+
 @jit
 def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
                          dtheta_prev: Array, dv_prev: Array, previous: bool, dt: float,
                          position: int, interval: int, acc: Array, out: Array,
                          full: bool) -> int:
     """
-    The interval sums of ``N`` samples of given attitudes (the strapdown's two stages).
+    The interval sums of ``N`` samples of given attitudes (the strapdown's stages).
 
     Parameters
     ----------
@@ -250,29 +300,29 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
     int, rows written (completed intervals)
     """
     written = 0
-    rows = np.empty((SUMS_ROWS, SUM_MOMENT))
-    waiting = 0
+    scratch = np.empty((SUMS_ROWS, SUMS_SCRATCH_WIDTH))
+    staged = 0
     C = dcm_of((q_start[0], q_start[1], q_start[2], q_start[3]))
     t_prev = (dtheta_prev[0], dtheta_prev[1], dtheta_prev[2])
     v_prev = (dv_prev[0], dv_prev[1], dv_prev[2])
     for k in range(q.shape[0]):
         t = (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2])
         v = (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2])
-        C = sample_increments(rows, waiting, C, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v,
-                              t_prev, v_prev, previous or k > 0, dt, full)
+        stage_sample(scratch, staged, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v, t_prev,
+                     v_prev, previous or k > 0)
         t_prev, v_prev = t, v
-        waiting += 1
+        staged += 1
         position += 1
-        if waiting == SUMS_ROWS or position == interval:
-            add_increments(acc, rows, waiting, position - waiting, dt)
-            waiting = 0
+        if staged == SUMS_ROWS or position == interval:
+            C = add_staged(acc, scratch, staged, position - staged, dt, full, C)
+            staged = 0
         if position == interval:
             for m in range(SUMS_SIZE):
                 out[written, m] = acc[m]
                 acc[m] = 0.0
             written += 1
             position = 0
-    add_increments(acc, rows, waiting, position - waiting, dt)
+    add_staged(acc, scratch, staged, position - staged, dt, full, C)
     return written
 
 
@@ -491,7 +541,7 @@ def propagate_kernel(P: Array, A: Array, B: Array, Q: Array, T: float, work: Arr
     h = 0.5 * T
     Phi = work[:r]
     PM = work[r:]
-    _transition_rows(A, B, T, Phi)
+    _transition_rows(A, B, T, Phi, np.empty((r, n)), np.empty(n))
     # M = P + Q T / 2 where Q is non-zero: the navigation block and the diagonal.
     for i in range(r):
         for j in range(r):
@@ -562,23 +612,22 @@ def propagate_epochs_kernel(
 
 
 @jit
-def _transition_rows(A: Array, B: Array, T: float, Phi: Array) -> None:
+def _transition_rows(A: Array, B: Array, T: float, Phi: Array, AB: Array, acc: Array) -> None:
     """
     The navigation rows of the second-order transition (the sensor rows of ``A`` are zero).
 
     ``Phi_nn = I + A_nn + A_nn^2 / 2`` and ``Phi_ns = A_ns + A_nn B_ns / T``
     (:func:`propagate_kernel`): both products are ``A_nn [A_nn B_ns]``, formed row by row
-    (:func:`_row_times`).
+    (:func:`_row_times`). ``AB`` (``Phi``'s shape) and ``acc`` (``n``): scratch, the caller's,
+    so that an epoch allocates nothing.
     """
     n = A.shape[0]
     r = Phi.shape[0]
-    AB = np.empty((r, n))
     for k in range(r):
         for j in range(r):
             AB[k, j] = A[k, j]
         for j in range(r, n):
             AB[k, j] = B[k, j]
-    acc = np.empty(n)
     for i in range(r):
         _row_times(A, i, AB, acc)
         for j in range(r):
@@ -653,13 +702,14 @@ def propagate_grouped_kernel(
     no_walk = np.zeros(n - r)
     W = np.empty((r, r))
     row = np.empty(n)
+    AB = np.empty((r, n))
     h = 0.5 * T
     for e in range(sums.shape[0]):
         error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
                               term_i, term_j)
         sensor_moments_kernel(B, sums[e], T, triad, term_i, term_j)
         process_noise_kernel(Q, sums[e], T, gyro_arw, accel_vrw, no_walk)
-        _transition_rows(A, B, T, Phi)
+        _transition_rows(A, B, T, Phi, AB, row)
         # M <- Phi M: [Phi_nn M_nn, Phi_nn M_ns + Phi_ns].
         for i in range(r):
             _row_times(Phi, i, M, row)

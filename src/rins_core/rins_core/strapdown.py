@@ -120,12 +120,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core._filter_kernels import (
-    SUM_MOMENT,
     SUMS_ROWS,
+    SUMS_SCRATCH_WIDTH,
     SUMS_SIZE,
-    add_increments,
+    add_staged,
     dcm_of,
-    sample_increments,
+    stage_sample,
 )
 from rins_core._jit import jit, jit_inline
 from rins_core.earth import (
@@ -844,7 +844,7 @@ def strapdown_kernel(
     sums_every: int,
     sums_full: bool,
     sums_acc: Array,
-    sums_rows: Array,
+    sums_scratch: Array,
     out_sums: Array,
     out_epoch: Array,
     vertical_mode: int,
@@ -857,7 +857,8 @@ def strapdown_kernel(
 
     One update per sample, the stages of the module docstring in turn; optionally (a Kalman
     filter's time update) the interval sums of
-    :func:`rins_core._filter_kernels.sample_increments`, written out every
+    :func:`rins_core._filter_kernels.sample_increments` (staged, a block at a time: see
+    :func:`rins_core._filter_kernels.stage_sample`), written out every
     ``sums_every`` samples with the state there.
 
     Parameters
@@ -878,8 +879,8 @@ def strapdown_kernel(
         interval ends after sample ``k`` with ``k % sums_every == 0``)
     sums_full : bool, all sums or those of bias-only states
     sums_acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
-    sums_rows : (SUMS_ROWS, SUM_MOMENT) array, scratch: the increments of the samples not yet
-        added (all are, on return)
+    sums_scratch : (SUMS_ROWS, SUMS_SCRATCH_WIDTH) array, scratch: the samples staged for
+        the sums (all are added on return)
     out_sums : (E, SUMS_SIZE) array, the sums of each interval completed
     out_epoch : (E, 9) array, the state at each interval end: ``k``, ``q_m_n`` (4),
         ``v_E``, ``v_N``, latitude, longitude
@@ -918,8 +919,8 @@ def strapdown_kernel(
     # Countdowns instead of k % every at each sample: a 64-bit division costs tens of cycles.
     to_output = output_every - int(k) % output_every
     into_interval = int(k) % sums_every if sums_every > 0 else 0
-    # Samples of the interval whose increments wait in sums_rows (the last ones).
-    waiting = 0
+    # Samples of the interval staged in sums_scratch (the last ones), not yet in sums_acc.
+    staged = 0
     for i in range(dtheta_m.shape[0]):
         k += 1
         to_output -= 1
@@ -966,13 +967,14 @@ def strapdown_kernel(
         if sums_every > 0:
             # An interval ends after sample k with k % sums_every == 0: this sample is
             # (k - 1) % sums_every (into_interval) samples into its interval.
-            sums_C = sample_increments(sums_rows, waiting, sums_C, q_m_n, dtheta, dv,
-                                       dtheta_prev, dv_prev, bool(k >= 2), dt, sums_full)
-            waiting += 1
+            stage_sample(sums_scratch, staged, q_m_n, dtheta, dv, dtheta_prev, dv_prev,
+                         bool(k >= 2))
+            staged += 1
             into_interval += 1
-            if waiting == SUMS_ROWS or into_interval == sums_every:
-                add_increments(sums_acc, sums_rows, waiting, into_interval - waiting, dt)
-                waiting = 0
+            if staged == SUMS_ROWS or into_interval == sums_every:
+                sums_C = add_staged(sums_acc, sums_scratch, staged, into_interval - staged, dt,
+                                    sums_full, sums_C)
+                staged = 0
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
@@ -999,8 +1001,8 @@ def strapdown_kernel(
             out_epoch[n_sums, 7], out_epoch[n_sums, 8] = latitude, longitude
             n_sums += 1
 
-    if waiting > 0:
-        add_increments(sums_acc, sums_rows, waiting, into_interval - waiting, dt)
+    if staged > 0:
+        add_staged(sums_acc, sums_scratch, staged, into_interval - staged, dt, sums_full, sums_C)
     state[QX], state[QY], state[QZ], state[QW] = q_m_n
     state[VE], state[VN], state[VU] = v_n
     state[LAT], state[LON] = latitude, longitude
@@ -1172,7 +1174,7 @@ class Strapdown:
         self.set_calibration(calibration if calibration is not None else Calibration())
         # The running interval sums of run_with_interval_sums (untouched by run).
         self._sums_acc = np.zeros(SUMS_SIZE)
-        self._sums_rows = np.empty((SUMS_ROWS, SUM_MOMENT))
+        self._sums_scratch = np.empty((SUMS_ROWS, SUMS_SCRATCH_WIDTH))
         orthogonality = float(np.max(np.abs(initial.C_m_n @ initial.C_m_n.T - np.eye(3))))
         if orthogonality > 1e-9:
             raise StrapdownError(f'initial C_m_n: not orthonormal (max |C C^T - I| = '
@@ -1448,7 +1450,7 @@ class Strapdown:
             self._state, self._gyro_matrix, self._gyro_bias_increment, self._accel_matrix,
             self._accel_bias_increment, self._dt, dtheta, dv, every,
             out_sample, out_q, out_v, out_lat, out_lon, steps, self._coning_samples,
-            sums_every, sums_full, self._sums_acc, self._sums_rows, out_sums, out_epoch,
+            sums_every, sums_full, self._sums_acc, self._sums_scratch, out_sums, out_epoch,
             self._vertical_mode, self._vertical_gains, height_reference, out_height,
         )
         assert written == m and sums_written == e
