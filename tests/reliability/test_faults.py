@@ -497,11 +497,22 @@ def test_simulate_onto_a_full_disk_fails_with_the_repair_named(
     status, text = _simulate_while_the_disk_fills(out, disk, leave_bytes=0)
     assert status == EXIT_FAILED, text[-3000:]
     line = next((x for x in text.splitlines() if x.startswith('rins simulate: failed:')), text)
+    assert 'Traceback' not in text
+    assert not (out / 'summary.json').exists() and not _zero_byte_files(out)
+    closed = re.fullmatch(r'rins simulate: failed: (\S+): [\d.]+ MiB free on its file '
+                          r'system, below the 64 MiB limit: the bag is closed with (\d+) '
+                          r'messages', line)
+    if closed:
+        # The race the filling can win: the writer's free-space check after a write that
+        # stayed in its chunk buffer sees the full disk before a write meets ENOSPC. Then
+        # the bag must be closed and whole, as when the floor is crossed.
+        bag = Path(closed[1])
+        counted = {t: n for t, (_, n) in bag_topics(bag).items()}
+        assert counted == bag_stamps(bag).counts() and sum(counted.values()) == int(closed[2])
+        return
     assert re.fullmatch(r'rins simulate: failed: \S+: writing failed \(No space left on '
                         r'device\) after \d+ messages; the bag is left unfinished: rins bag '
                         r'reindex \S+ recovers every complete chunk', line), line
-    assert 'Traceback' not in text
-    assert not (out / 'summary.json').exists() and not _zero_byte_files(out)
     # Space freed, the repair the message names makes the bag readable.
     (disk / 'filler').unlink()
     bag = next(out.glob('bag_*'))
