@@ -34,9 +34,11 @@ from typing import Any
 
 import numpy as np
 
+from rins_bringup.align_study import cost_figures
 from rins_bringup.workers import process_tree
 
-FIGURES = ('simulate', 'simulate-nobag', 'simulate-align', 'compare', 'sweep', 'live', 'step')
+FIGURES = ('simulate', 'simulate-nobag', 'simulate-align', 'filter-cost', 'compare', 'sweep',
+           'live', 'step')
 """Figures ``--figures`` may select; ``sweep`` and ``live`` take minutes."""
 
 TARGETS = {
@@ -45,9 +47,11 @@ TARGETS = {
     'sweep': ('20 seeds x 2 mountings x 72 h', 'wall_s', '<=', 120.0),
     'live-100': ('live at 100 Hz, lossless', 'factor', '>=', 15.0),
     'live-1000': ('live at 1 kHz, lossless', 'factor', '>=', 1.0),
+    'filter-cost': ('a run with the Kalman filter / the pure-inertial run', 'ratio', '<=', 1.3),
 }
-"""Issue 16's targets on this project's 2-core machine, for the default workload (72 h,
-20 seeds); other workloads print their figures without a verdict."""
+"""Issue 16's targets, and issue 14's cost of the filter, on this project's 2-core machine, for
+the default workload (72 h, 20 seeds); other workloads print their figures without a
+verdict."""
 
 PEAK_RSS_TARGET_MIB = 400.0
 """Peak memory of any process of a figure."""
@@ -406,6 +410,18 @@ class Bench:
             data.update(ratio=ratios, outputs=identical, cpu_ratio=cpu_ratios)
         self.report(key, line, data)
 
+    def filter_cost_figure(self) -> None:
+        """The filter runs against the pure-inertial run, process pairs in turn (this tree)."""
+        rows = cost_figures(self.args.hours, None, self.args.pairs, 30.0)
+        lines = [f'{r["variant"]}: {r["ratio_median"]:.3f} (min {r["ratio_min"]:.3f}, max '
+                 f'{r["ratio_max"]:.3f}, {r["pairs"]} pairs), {r["filter_median_s"]:.2f} s '
+                 f'against {r["plain_median_s"]:.2f} s'
+                 + _verdict('filter-cost', r['ratio_median'], self.default_workload)
+                 for r in rows]
+        self.report('filter-cost', f'cost of the Kalman filter, rins simulate, '
+                    f'{self.args.hours:g} h, --no-bag, with it / without it (process pairs '
+                    f'in turn), load {load()}:\n    ' + '\n    '.join(lines), {'rows': rows})
+
     def live_figure(self, rate_hz: float) -> None:
         """Rate of the live system from two durations (start-up and shutdown cancel)."""
         short, long = self.args.live_seconds
@@ -450,6 +466,8 @@ class Bench:
             self.command_figure('simulate-align', f'rins simulate, {args.hours:g} h, --no-bag '
                                 '--start align', ['simulate', '--hours', hours, '--no-bag',
                                                   '--start', 'align'], outputs='runs')
+        if 'filter-cost' in figures:
+            self.filter_cost_figure()
         if 'compare' in figures:
             self.command_figure('compare', f'rins compare, {args.hours:g} h (2 mountings, '
                                 'bags, figures)', ['compare', '--hours', hours],
