@@ -180,7 +180,7 @@ def test_structured_time_update_equals_the_dense_formula(layout):
     Phi, Qd = discretise(A, Q, 1.0, B=W, nav_size=NAV_STATES)
     expected = Phi @ P @ Phi.T + Qd
     got = P.copy()
-    propagate_kernel(got, A.copy(), W, Q, 1.0, np.empty((2 * NAV_STATES, n)))
+    propagate_kernel(got, A.copy(), W, Q, 1.0, np.empty((NAV_STATES, n)))
     # Same sums in another order: round-off of O(n) operations on O(1) numbers.
     assert_allclose(got, expected, rtol=0.0, atol=1e-13 * np.max(np.abs(expected)))
     assert np.array_equal(got, got.T)

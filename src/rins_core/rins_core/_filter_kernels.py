@@ -534,43 +534,24 @@ def propagate_kernel(P: Array, A: Array, B: Array, Q: Array, T: float, work: Arr
         rows are read
     Q : (n, n) array, only its navigation block and diagonal are read
     T : float, s
-    work : (2 r, n) scratch array, ``r`` the number of navigation states (7 or 9)
+    work : (r, n) scratch array, ``r`` the number of navigation states (7 or 9): the
+        transition's navigation rows
     """
     n = P.shape[0]
-    r = work.shape[0] // 2
+    r = work.shape[0]
     h = 0.5 * T
-    Phi = work[:r]
-    PM = work[r:]
-    _transition_rows(A, B, T, Phi, np.empty((r, n)), np.empty(n))
+    _transition_rows(A, B, T, work, np.empty((r, n)), np.empty(n))
     # M = P + Q T / 2 where Q is non-zero: the navigation block and the diagonal.
+    half_Q = np.empty((r, r))
     for i in range(r):
         for j in range(r):
-            P[i, j] += h * Q[i, j]
+            half_Q[i, j] = h * Q[i, j]
+            P[i, j] += half_Q[i, j]
     for i in range(r, n):
         P[i, i] += h * Q[i, i]
-    # (Phi M) over the navigation rows.
-    for i in range(r):
-        for j in range(n):
-            acc = 0.0
-            for k in range(n):
-                acc += Phi[i, k] * P[k, j]
-            PM[i, j] = acc
-    # P_nn = (Phi M) Phi^T over the navigation columns, plus Q_nn T / 2, symmetrised.
-    for i in range(r):
-        for j in range(i, r):
-            a = 0.0
-            b = 0.0
-            for k in range(n):
-                a += PM[i, k] * Phi[j, k]
-                b += PM[j, k] * Phi[i, k]
-            value = 0.5 * (a + b) + h * Q[i, j]
-            P[i, j] = value
-            P[j, i] = value
-    # P_ns = (Phi M)_ns (the sensor rows of Phi are [0 I]); P_ss gains the second Q T / 2.
-    for i in range(r):
-        for j in range(r, n):
-            P[i, j] = PM[i, j]
-            P[j, i] = PM[i, j]
+    # P_nn <- (Phi M) Phi^T + Q_nn T / 2, symmetrised, and P_ns <- (Phi M)_ns.
+    _apply_transition(P, work, half_Q)
+    # P_ss gains the second Q T / 2.
     for i in range(r, n):
         P[i, i] += h * Q[i, i]
 
@@ -599,7 +580,7 @@ def propagate_epochs_kernel(
     A = np.zeros((n, n))
     B = np.zeros((n, n))
     Q = np.zeros((n, n))
-    work = np.empty((2 * (n - triad.shape[0]), n))
+    work = np.empty((n - triad.shape[0], n))
     for e in range(sums.shape[0]):
         # Every entry the kernels write is rewritten each time; the rest stays zero.
         error_dynamics_kernel(A, sums[e], T, latitude[e], height, v_e[e], v_north[e], triad,
