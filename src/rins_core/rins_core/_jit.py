@@ -2,7 +2,11 @@
 Typed wrapper around numba's ``njit``, so compiled kernels keep their signatures for mypy.
 
 Kernels are compiled on first use and cached on disk next to the source (``cache=True``),
-so later processes load them in milliseconds. They release the GIL while they run
+so later processes load them in milliseconds. The cache of a kernel is invalidated by a change
+of its own file only: a kernel that calls another module's kernel (the strapdown calling the
+interval sums of ``_filter_kernels``) keeps the old callee compiled into it. After editing a
+callee, delete ``src/*/*/__pycache__/*.nbi`` and ``*.nbc`` (or touch the caller's file); a fresh
+clone compiles everything. They release the GIL while they run
 (``nogil=True``), so threads running kernels (a run's truth beside its navigation, two
 mountings side by side) use several cores in one process; a kernel touches only the arrays
 it is given, and the callers give each thread its own.
