@@ -126,7 +126,7 @@ def sample_increments(rows: Array, row: int, before: Dcm,
                       dv_prev: tuple[float, float, float], previous: bool, dt: float,
                       full: bool) -> Dcm:
     """
-    One sample's increments of the 63 interval sums, into ``rows[row]`` (the first stage).
+    One sample's increments of the 63 interval sums, into ``rows[row]``.
 
     :func:`add_increments` adds them to the sums, a block of samples at a time: one loop
     over a row, which the compiler vectorises, instead of 126 scalar loads and stores a
@@ -148,7 +148,8 @@ def sample_increments(rows: Array, row: int, before: Dcm,
 
     Parameters
     ----------
-    rows : (R, SUM_MOMENT) array; ``rows[row]`` is written, in the layout of the sums
+    rows : (R, >= SUM_MOMENT) array; ``rows[row, :SUM_MOMENT]`` is written, in the layout of
+        the sums
     row : int
     before : ``C_m_n`` before the sample, row-major (:func:`dcm_of`)
     q_new : ``q_m_n`` after the sample, ``(x, y, z, w)``

@@ -395,8 +395,8 @@ def interval_sums(q_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike, dt: fl
     """
     :class:`IntervalSums` of ``N`` samples from the attitudes at their ``N + 1`` ticks.
 
-    The stage the strapdown runs (:func:`rins_core._filter_kernels.accumulate_interval_sums`:
-    the attitude sums by the midpoint rule, the specific-force sums third order).
+    The stages the strapdown runs (:func:`rins_core._filter_kernels.sample_increments`: the
+    attitude sums by the midpoint rule, the specific-force sums third order).
 
     Parameters
     ----------
