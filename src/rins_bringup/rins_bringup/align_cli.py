@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from rins_bringup.cli_support import output_file, output_folder
+from rins_bringup.plots import new_figure, save_figure
 from rins_bringup.progress import Progress
 from rins_bringup.report import rows_to_csv, write_json
 from rins_bringup.run_config import RunOptions, build_run_config
@@ -110,12 +111,9 @@ def format_table(track: FilterTrack, end_s: float) -> str:
 
 def plot_alignment(track: FilterTrack, path: Path, *, title: str) -> None:
     """Heading and level errors with the filter's 1- and 3-sigma bands, bias sigmas."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     t = track.time / 60.0
-    fig, axes = plt.subplots(2, 2, figsize=(13, 8.5), sharex=True)
+    fig = new_figure((13, 8.5), layout='tight')
+    axes = fig.subplots(2, 2, sharex=True)
     panels = [
         (axes[0, 0], 'heading error (vehicle)', track.heading_error / ARCSEC,
          track.sigma[:, PHI_U] / ARCSEC),
@@ -149,10 +147,7 @@ def plot_alignment(track: FilterTrack, path: Path, *, title: str) -> None:
     ax.legend(fontsize=8, ncol=2)
     for ax in axes[1]:
         ax.set_xlabel('time from power-on [min]')
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, title=title)
 
 
 def align_run(args: argparse.Namespace) -> int:

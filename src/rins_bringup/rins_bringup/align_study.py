@@ -50,6 +50,7 @@ import numpy as np
 
 from rins_bringup.align_cli import alignment_config, run_alignment
 from rins_bringup.cli_support import UsageError, output_folder
+from rins_bringup.plots import new_figure, save_figure
 from rins_bringup.report import write_json
 from rins_bringup.run_config import RunOptions, build_run_config
 from rins_bringup.workers import worker_pool
@@ -273,11 +274,8 @@ NEES_COLUMNS = (
 
 def plot_nees(results: list[dict[str, Any]], path: Path) -> None:
     """Seed-averaged NEES against time with the chi-square 95 % band."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(13, 8), sharex=True)
+    fig = new_figure((13, 8), layout='tight')
+    axes = fig.subplots(2, 2, sharex=True)
     for row, mount in enumerate(MOUNTS):
         for col, key in enumerate(('nees', 'nees_attitude')):
             ax = axes[row, col]
@@ -300,18 +298,13 @@ def plot_nees(results: list[dict[str, Any]], path: Path) -> None:
             ax.legend(fontsize=8)
     for ax in axes[1]:
         ax.set_xlabel('time from power-on [min]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_heading(results: list[dict[str, Any]], path: Path) -> None:
     """Heading error of every seed with the filter's mean 1-sigma, rotating and static."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(13, 8), sharex=True, sharey=True)
+    fig = new_figure((13, 8), layout='tight')
+    axes = fig.subplots(2, 2, sharex=True, sharey=True)
     for row, mount in enumerate(MOUNTS):
         for col, table in enumerate(TURNTABLES):
             ax = axes[row, col]
@@ -332,18 +325,13 @@ def plot_heading(results: list[dict[str, Any]], path: Path) -> None:
     axes[0, 0].legend(fontsize=8)
     for ax in axes[1]:
         ax.set_xlabel('time from power-on [min]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_observability(results: list[dict[str, Any]], path: Path) -> None:
     """Bias sigma against time, rotating against static, per mounting."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(2, 2, figsize=(13, 8), sharex=True)
+    fig = new_figure((13, 8), layout='tight')
+    axes = fig.subplots(2, 2, sharex=True)
     for row, mount in enumerate(MOUNTS):
         for col, (name, scale, unit, offset) in enumerate(
                 (('gyro', DEG_PER_H, 'deg/h', 0), ('accelerometer', MICRO_G, 'micro-g', 3))):
@@ -366,21 +354,16 @@ def plot_observability(results: list[dict[str, Any]], path: Path) -> None:
         ax.set_xlabel('time from power-on [min]')
     fig.suptitle('The rotation makes the biases observable: filter sigma, rotating (solid) '
                  'and static (dashed) turntable')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def plot_aided(results: list[dict[str, Any]], path: Path, period_s: float,
                sigma_m: float) -> None:
     """Position error of seed 1 with the filter's 3-sigma, both mountings."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     from rins_core.earth import radii_kernel
 
-    fig, axes = plt.subplots(2, 2, figsize=(13, 8), sharex=True)
+    fig = new_figure((13, 8), layout='tight')
+    axes = fig.subplots(2, 2, sharex=True)
     for row, mount in enumerate(MOUNTS):
         series = [r['series'] for r in results if r['job'].mount == mount and 'series' in r]
         if not series:
@@ -403,9 +386,7 @@ def plot_aided(results: list[dict[str, Any]], path: Path, period_s: float,
             ax.legend(fontsize=8)
     for ax in axes[1]:
         ax.set_xlabel('time from power-on [h]')
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 NAVIGATION_KEYS = ('lat_error_final_nmi', 'lat_error_max_nmi', 'lon_error_final_nmi',

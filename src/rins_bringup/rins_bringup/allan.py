@@ -42,6 +42,7 @@ from numpy.typing import NDArray
 
 from rins_bringup.bag import bag_topics, read_bag
 from rins_bringup.cli_support import UsageError, output_file, output_folder
+from rins_bringup.plots import new_figure, save_figure
 from rins_bringup.run_config import RunOptions, effective_parameters
 from rins_core.allan import (
     FLICKER_FLOOR,
@@ -428,12 +429,9 @@ def curves_csv(results: dict[Triad, list[AxisResult]]) -> str:
 
 def plot(results: dict[Triad, list[AxisResult]], path: Path, *, title: str) -> None:
     """Log-log Allan deviation per triad: curves, 1-sigma bands, fitted lines, markers."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     colors = ('tab:red', 'tab:green', 'tab:blue')
-    fig, axes = plt.subplots(1, 2, figsize=(14, 6))
+    fig = new_figure((14, 6), layout='tight')
+    axes = fig.subplots(1, 2)
     for ax, triad in zip(axes, TRIADS, strict=True):
         unit, scale = _PLOT_UNIT[triad]
         # The curves set the view; a line read far below them (a small random walk at
@@ -466,10 +464,7 @@ def plot(results: dict[Triad, list[AxisResult]], path: Path, *, title: str) -> N
         ax.grid(True, which='both', alpha=0.3)
         ax.legend(title='axis (lines: -1/2 --, floor :, +1/2 -.; open marker: bound)',
                   fontsize=8, title_fontsize=8, loc='best')
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, title=title)
 
 
 def format_table(record: Record, results: dict[Triad, list[AxisResult]]) -> str:

@@ -41,6 +41,7 @@ import numpy as np
 import yaml
 
 from rins_bringup.cli_support import UsageError, output_file, output_folder
+from rins_bringup.plots import MOUNT_COLORS, new_figure, save_figure
 from rins_bringup.progress import Progress
 from rins_bringup.report import write_json
 from rins_bringup.run_config import RunOptions, build_run_config
@@ -196,12 +197,9 @@ def summary(result: CalibrationResult, config: RunConfig, hours: float) -> dict[
 
 def plot_sigma(result: CalibrationResult, path: Path, *, title: str) -> None:
     """The filter's 1-sigma of every term against time, one panel per term, log scale."""
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     t = result.track.time / 60.0
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5), sharex=True)
+    fig = new_figure((15, 8.5), layout='tight')
+    axes = fig.subplots(2, 3, sharex=True)
     labels = {'bias': ('x', 'y', 'z'), 'scale_factor': ('x', 'y', 'z'),
               'installation': ('k12', 'k13', 'k21', 'k23', 'k31', 'k32')}
     for ax, term in zip(axes.reshape(-1), TERMS, strict=True):
@@ -213,10 +211,7 @@ def plot_sigma(result: CalibrationResult, path: Path, *, title: str) -> None:
         ax.legend(fontsize=8, ncol=2)
     for ax in axes[1]:
         ax.set_xlabel('time from power-on [min]')
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, title=title)
 
 
 def _single(args: argparse.Namespace) -> int:
@@ -348,14 +343,10 @@ def plot_study_terms(rows: list[dict[str, Any]], path: Path, *, title: str) -> N
     One panel per term, log scale, the target p95 as a line: a value is consistent when its
     sigma marker sits on its RMS bar (within 1.5), and met when its p95 is under the line.
     """
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     labels = {'bias': ('x', 'y', 'z'), 'scale_factor': ('x', 'y', 'z'),
               'installation': ('k12', 'k13', 'k21', 'k23', 'k31', 'k32')}
-    colours = {'traditional': 'tab:blue', 'body_diagonal': 'tab:orange'}
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8.5))
+    fig = new_figure((15, 8.5), layout='tight')
+    axes = fig.subplots(2, 3)
     for ax, term in zip(axes.reshape(-1), TERMS, strict=True):
         names = labels[term.kind]
         x = np.arange(len(names))
@@ -365,23 +356,20 @@ def plot_study_terms(rows: list[dict[str, Any]], path: Path, *, title: str) -> N
             if not group:
                 continue
             offset = (m - 0.5) * 0.38
-            c = colours[mount]
+            c = MOUNT_COLORS[mount]
             ax.bar(x + offset, [r['error_rms'] for r in group], width=0.36, color=c,
                    alpha=0.35, label=f'{mount}: error RMS')
             ax.plot(x + offset, [r['error_p95'] for r in group], 'v', color=c,
                     label=f'{mount}: |error| p95')
             ax.plot(x + offset, [r['sigma_rms'] for r in group], '_', color='k', ms=14,
                     mew=2, label='filter sigma' if m == 0 else None)
-        ax.axhline(TARGET_P95[term.key], color='tab:red', lw=1, ls='--', label='target p95')
+        ax.axhline(TARGET_P95[term.key], color='tab:gray', lw=1, ls='--', label='target p95')
         ax.set_yscale('log')
         ax.set_xticks(x, names)
         ax.set_title(term.key)
         ax.grid(alpha=0.3, which='both', axis='y')
     axes[0, 0].legend(fontsize=7)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path, title=title)
 
 
 def study_navigation_table(results: list[dict[str, Any]]) -> list[dict[str, Any]]:

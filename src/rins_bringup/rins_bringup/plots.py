@@ -44,6 +44,13 @@ def new_figure(size: tuple[float, float], *, layout: str = 'constrained') -> Fig
     return fig
 
 
+def save_figure(fig: Figure, path: Path, *, title: str | None = None) -> None:
+    """Finish a figure drawn outside this module: its title, then the PNG at 110 dpi."""
+    if title is not None:
+        fig.suptitle(title)
+    fig.savefig(path, dpi=110)
+
+
 def image_types() -> list[str]:
     """The file suffixes (without the dot) the Agg canvas can write."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
