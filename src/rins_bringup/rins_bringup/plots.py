@@ -1,9 +1,12 @@
 """
-Every figure rins draws, on matplotlib's Agg canvas (no display, no global pyplot state).
+The figures rins draws, on matplotlib's Agg canvas (no display, no global pyplot state).
 
-The command modules compute; this module draws. All figures are PNG-ready
-:class:`~matplotlib.figure.Figure` objects made by :func:`new_figure`, and every mounting
-has one colour in every figure (:data:`MOUNT_COLORS`).
+The command modules compute; this module draws the comparison, modulation, IMU-output and
+sweep figures. The figures of one command's own results (rins align, calibrate, allan and
+align-study) are drawn beside them, on the same footing: every figure is a PNG-ready
+:class:`~matplotlib.figure.Figure` made by :func:`new_figure` and written by
+:func:`save_figure` (or ``savefig`` at the same 110 dpi), and every mounting has one colour
+in every figure (:data:`MOUNT_COLORS`).
 """
 
 from __future__ import annotations
