@@ -438,15 +438,20 @@ def _random_interval_rows(rng: np.random.Generator, epochs: int) -> np.ndarray:
     return np.array(rows)
 
 
+def _time_update_inputs(rng: np.random.Generator, epochs: int, layout: StateLayout
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, ProcessNoise, np.ndarray]:
+    """Interval sums, latitude, velocity, noise and a diagonal P0 for time-update tests."""
+    rows = _random_interval_rows(rng, epochs)
+    v = rng.standard_normal((epochs, 2))
+    noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]), accel_vrw=np.full(3, 1e-5))
+    return (rows, np.full(epochs, 0.53), v, noise,
+            np.diag(np.linspace(1.0, 3.0, layout.size) * 1e-9))
+
+
 def test_grouped_time_updates_equal_the_epoch_by_epoch_ones():
     layout = _full_layout()
-    rng = np.random.default_rng(11)
     E = 37
-    rows = _random_interval_rows(rng, E)
-    lat = np.full(E, 0.53)
-    v = rng.standard_normal((E, 2))
-    noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]), accel_vrw=np.full(3, 1e-5))
-    P0 = np.diag(np.linspace(1.0, 3.0, layout.size) * 1e-9)
+    rows, lat, v, noise, P0 = _time_update_inputs(np.random.default_rng(11), E, layout)
     each = ErrorStateFilter(layout, P0)
     sigma_each = each.time_update(rows, duration=1.0, latitude=lat, v_e=v[:, 0],
                                   v_north=v[:, 1], height=5.0, noise=noise)
@@ -480,13 +485,8 @@ def test_time_update_keeping_is_the_time_updates_split_at_the_kept_epochs(random
     layout = StateLayout([bias_block(GYRO, 0.001 * DEG_PER_H, random_walk),
                           bias_block(ACCEL, 10 * MICRO_G), scale_factor_block(GYRO, 5 * PPM),
                           installation_block(GYRO, 5 * ARCSEC)])
-    rng = np.random.default_rng(12)
     E = 41
-    rows = _random_interval_rows(rng, E)
-    lat = np.full(E, 0.53)
-    v = rng.standard_normal((E, 2))
-    noise = ProcessNoise(gyro_arw=np.array([1e-7, 2e-7, 1.5e-7]), accel_vrw=np.full(3, 1e-5))
-    P0 = np.diag(np.linspace(1.0, 3.0, layout.size) * 1e-9)
+    rows, lat, v, noise, P0 = _time_update_inputs(np.random.default_rng(12), E, layout)
     apply = np.zeros(E, dtype=bool)
     apply[[4, 9, 19, 20, 30, 40]] = True
     keep = np.zeros(E, dtype=bool)

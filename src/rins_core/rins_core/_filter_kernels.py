@@ -56,7 +56,8 @@ STAGED = SUM_MOMENT
 """Column of a scratch row where the staged sample starts: ``q_m_n`` after it (4),
 ``dtheta``, ``dv``, ``dtheta_prev``, ``dv_prev`` (3 each), 1.0 if there is a previous sample;
 the columns before it take the sample's increments (:func:`sample_increments`)."""
-SUMS_SCRATCH_WIDTH = STAGED + 17
+SUMS_SCRATCH_WIDTH = STAGED + 4 + 4 * 3 + 1
+"""A scratch row: the increments, then the staged sample (as :data:`STAGED` lists it)."""
 NAV_STATES = 7
 """Navigation states with the vertical channel held (``rins_core.ins_filter.NAV_SIZE``)."""
 NAV_STATES_VERTICAL = 9
