@@ -158,27 +158,36 @@ def test_fed_back_sensor_errors_compose_with_the_known_ones():
 
 
 def _fed_back_loop(calibration, layout, x):
-    """The feedback of the module docstring, state by state (the oracle of _fed_back)."""
+    """
+    The feedback of the module docstring, state by state in Python floats (the oracle).
+
+    ``bias + M e`` and ``M (I + E) = M + M E``, each sum from left to right: the kernel's
+    operations, so the results agree to the last bit.
+    """
     out = {}
     for triad in (GYRO, ACCEL):
         M = error_matrix(getattr(calibration, f'{triad}_scale_factor'),
-                         getattr(calibration, f'{triad}_installation'))
-        E = np.zeros((3, 3))
-        e = np.zeros(3)
+                         getattr(calibration, f'{triad}_installation')).tolist()
+        E = [[0.0] * 3 for _ in range(3)]
+        e = [0.0] * 3
         for block in layout.blocks:
             if block.triad == triad:
-                for value, term in zip(x[layout.index(block.name)], block.terms, strict=True):
+                for value, term in zip(x[layout.index(block.name)].tolist(), block.terms,
+                                       strict=True):
                     for i, j in term:
                         if j is None:
                             e[i] += value
                         else:
-                            E[i, j] += value
-        out[f'{triad}_bias'] = getattr(calibration, f'{triad}_bias') + M @ e
-        if np.any(E):
-            M_new = M @ (np.eye(3) + E)
-            out[f'{triad}_scale_factor'] = np.diagonal(M_new) - 1.0
+                            E[i][j] += value
+        bias = getattr(calibration, f'{triad}_bias').tolist()
+        out[f'{triad}_bias'] = np.array(
+            [bias[i] + (M[i][0] * e[0] + M[i][1] * e[1] + M[i][2] * e[2]) for i in range(3)])
+        if any(v != 0.0 for row in E for v in row):
+            M_new = [[M[i][j] + M[i][0] * E[0][j] + M[i][1] * E[1][j] + M[i][2] * E[2][j]
+                      for j in range(3)] for i in range(3)]
+            out[f'{triad}_scale_factor'] = np.array([M_new[i][i] - 1.0 for i in range(3)])
             out[f'{triad}_installation'] = np.array(
-                [M_new[i, j] for i, j in ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))])
+                [M_new[i][j] for i, j in ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))])
         else:
             out[f'{triad}_scale_factor'] = getattr(calibration, f'{triad}_scale_factor')
             out[f'{triad}_installation'] = getattr(calibration, f'{triad}_installation')
@@ -213,6 +222,21 @@ def test_fed_back_equals_the_state_by_state_feedback_bit_for_bit(blocks):
             # The same floating-point operations: equal to the last bit, zeros' signs too.
             assert np.array_equal(getattr(new, name), value), name
             assert np.array_equal(np.signbit(getattr(new, name)), np.signbit(value)), name
+        for triad, M, M_new in zip((GYRO, ACCEL), known.error_matrices(),
+                                   new.error_matrices(), strict=True):
+            # And the matrix product itself (numpy's, summed in its own order): the new
+            # I + K + A to a few units in the last place of its unit diagonal.
+            E = np.zeros((3, 3))
+            for block in layout.blocks:
+                if block.triad == triad:
+                    for value, term in zip(x[layout.index(block.name)], block.terms,
+                                           strict=True):
+                        for i, j in term:
+                            if j is not None:
+                                E[i, j] += value
+            expected = M @ (np.eye(3) + E)
+            assert_allclose(M_new, expected, rtol=0,
+                            atol=4 * np.finfo(float).eps)
         known = new
 
 

@@ -240,6 +240,53 @@ def test_kalman_update_scalar_closed_form_and_joseph_form():
     assert not np.any(f.x)
 
 
+def test_kalman_update_matches_the_joseph_form_of_the_textbook_with_dense_h_and_r():
+    # A dense H and a correlated R exercise every product of the kernel's factored form;
+    # the reference is the Joseph form written out with a general solve.
+    layout = _full_layout()
+    n = layout.size
+    rng = np.random.default_rng(7)
+    G = rng.standard_normal((n, n))
+    P0 = G @ G.T + n * np.eye(n)
+    H = rng.standard_normal((5, n))
+    W = rng.standard_normal((5, 5))
+    R = W @ W.T + np.eye(5)
+    x0 = 1e-3 * rng.standard_normal(n)
+    residual = rng.standard_normal(5)
+    f = ErrorStateFilter(layout, P0)
+    f.x[:] = x0
+    result = f.update(residual, H, R, block_stops=np.array([2, 5]))
+    innovation = residual - H @ x0
+    S = H @ P0 @ H.T + R
+    K = np.linalg.solve(S, H @ P0).T
+    IKH = np.eye(n) - K @ H
+    P1 = IKH @ P0 @ IKH.T + K @ R @ K.T
+    # Round-off of sums of n terms around |P| ~ n: 1e-12 of the largest entry is 100 ulp.
+    scale = np.max(np.abs(P0))
+    assert_allclose(result.innovation, innovation, rtol=0, atol=1e-14 * np.max(np.abs(innovation)))
+    assert_allclose(result.innovation_covariance, S, rtol=0, atol=1e-12 * np.max(np.abs(S)))
+    assert_allclose(f.x, x0 + K @ innovation, rtol=0, atol=1e-12)
+    assert_allclose(f.P, P1, rtol=0, atol=1e-12 * scale)
+    assert np.array_equal(f.P, f.P.T)
+    # Each block's NIS from its own part of S; the whole one from all of S.
+    for b, (a, c) in enumerate(((0, 2), (2, 5))):
+        expected = innovation[a:c] @ np.linalg.solve(S[a:c, a:c], innovation[a:c])
+        assert result.block_nis[b] == pytest.approx(expected, rel=1e-12)
+    assert result.nis == pytest.approx(innovation @ np.linalg.solve(S, innovation), rel=1e-12)
+
+
+def test_kalman_update_with_a_broken_covariance_fails_and_changes_nothing():
+    layout = StateLayout([])
+    P0 = np.diag([4.0, 1.0, 9.0, 2.0, 3.0, 5.0, 6.0])
+    H = np.zeros((1, layout.size))
+    H[0, DV_E] = 1.0
+    for R in ([[-5.0]], [[np.nan]]):
+        f = ErrorStateFilter(layout, P0)
+        with pytest.raises(FilterError, match='not positive definite'):
+            f.update([1.5], H, R)
+        assert np.array_equal(f.P, P0) and not np.any(f.x)
+
+
 def test_velocity_b_jacobian_matches_finite_differences():
     layout = StateLayout([])
     C_b_n = rotation.dcm_from_euler(0.7, 0.05, -0.03)

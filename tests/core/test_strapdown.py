@@ -541,7 +541,10 @@ def test_inverse_matrices_refuse_exactly_the_ill_conditioned(scale_factor, insta
         else:
             gyro_inv, accel_inv = cal.inverse_matrices()
             inv = gyro_inv if triad == 'gyro' else accel_inv
-            assert np.array_equal(inv, np.linalg.inv(M))
+            # An inverse to round-off: a few units in the last place, times the condition.
+            bound = 8 * np.finfo(float).eps * np.linalg.cond(M)
+            assert_allclose(inv @ M, np.eye(3), rtol=0, atol=bound)
+            assert_allclose(inv, np.linalg.inv(M), rtol=0, atol=bound * np.max(np.abs(inv)))
 
 
 def test_calibration_cache_is_read_only_and_left_out_of_pickles():
@@ -549,7 +552,10 @@ def test_calibration_cache_is_read_only_and_left_out_of_pickles():
     gyro, accel = cal.error_matrices()
     assert cal.error_matrices()[0] is gyro
     assert not gyro.flags.writeable and not accel.flags.writeable
+    inverses = cal.inverse_matrices()
+    assert cal.inverse_matrices()[1] is inverses[1] and not inverses[1].flags.writeable
     again = pickle.loads(pickle.dumps(cal))
-    assert '_error_matrices' not in vars(again)
+    assert '_error_matrices' not in vars(again) and '_inverse_matrices' not in vars(again)
+    assert np.array_equal(again.inverse_matrices()[0], inverses[0])
     assert np.array_equal(again.error_matrices()[1], accel)
     assert not again.error_matrices()[1].flags.writeable

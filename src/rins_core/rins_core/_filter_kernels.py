@@ -757,3 +757,212 @@ def _apply_transition(P: Array, M: Array, Q_acc: Array) -> None:
         for j in range(r, n):
             P[i, j] = PM[i, j]
             P[j, i] = PM[i, j]
+
+
+# --------------------------------------------------------------------------- measurement update
+
+@jit
+def _cholesky(S: Array, a: int, b: int, L: Array) -> bool:
+    """``L L^T = S[a:b, a:b]`` in ``L[:b-a, :b-a]``; False unless positive definite (or NaN)."""
+    m = b - a
+    for i in range(m):
+        for j in range(i + 1):
+            s = S[a + i, a + j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                # Also false for NaN: a garbage S stops the update, it does not spread.
+                if not s > 0.0:
+                    return False
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+        for j in range(i + 1, m):
+            L[i, j] = 0.0
+    return True
+
+
+@jit
+def _cholesky_solve(L: Array, m: int, y: Array) -> None:
+    """``y <- (L L^T)^-1 y`` for the first ``m`` entries (``L`` from :func:`_cholesky`)."""
+    for i in range(m):
+        s = y[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, m):
+            s -= L[k, i] * y[k]
+        y[i] = s / L[i, i]
+
+
+@jit
+def update_kernel(P: Array, x: Array, residual: Array, H: Array, R: Array, block_stops: IntArray,
+                  innovation: Array, S: Array, nis: Array) -> bool:
+    """
+    One measurement update, in place: ``x``, ``P`` (Joseph form, symmetrised).
+
+    ``innovation = residual - H x``, ``S = H P H^T + R``, ``K = P H^T S^-1``,
+    ``x <- x + K innovation``, ``P <- (I - K H) P (I - K H)^T + K R K^T``. The products of
+    the Joseph form are taken through ``H P`` (``m`` rows), which costs ``n^2 m`` rather than
+    ``n^3``. ``nis[b]`` is the normalised innovation squared of the measurement block ending
+    at row ``block_stops[b]`` (its own part of ``S``: the blocks' noises are independent).
+
+    Returns False, with ``x`` and ``P`` untouched, unless ``S`` is positive definite.
+    """
+    n = P.shape[0]
+    m = H.shape[0]
+    HP = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            HP[i, j] = 0.0
+        for k in range(n):
+            h = H[i, k]
+            if h != 0.0:
+                for j in range(n):
+                    HP[i, j] += h * P[k, j]
+    for i in range(m):
+        s = residual[i]
+        for k in range(n):
+            s -= H[i, k] * x[k]
+        innovation[i] = s
+        for j in range(m):
+            s = R[i, j]
+            for k in range(n):
+                s += HP[i, k] * H[j, k]
+            S[i, j] = s
+    L = np.empty((m, m))
+    if not _cholesky(S, 0, m, L):
+        return False
+    # K^T = S^-1 H P (P symmetric), one column of it at a time.
+    Kt = HP.copy()
+    column = np.empty(m)
+    for j in range(n):
+        for i in range(m):
+            column[i] = Kt[i, j]
+        _cholesky_solve(L, m, column)
+        for i in range(m):
+            Kt[i, j] = column[i]
+    for j in range(n):
+        s = 0.0
+        for i in range(m):
+            s += Kt[i, j] * innovation[i]
+        x[j] += s
+    # A = (I - K H) P = P - K (H P); A (I - K H)^T = A - (A H^T) K^T.
+    A_ = P.copy()
+    for i in range(m):
+        for r in range(n):
+            k = Kt[i, r]
+            for c in range(n):
+                A_[r, c] -= k * HP[i, c]
+    AHt = np.zeros((n, m))
+    for r in range(n):
+        for i in range(m):
+            s = 0.0
+            for k in range(n):
+                s += A_[r, k] * H[i, k]
+            AHt[r, i] = s
+    KR = np.zeros((n, m))
+    for r in range(n):
+        for i in range(m):
+            s = 0.0
+            for k in range(m):
+                s += Kt[k, r] * R[k, i]
+            KR[r, i] = s
+    for r in range(n):
+        for c in range(r, n):
+            a = A_[r, c]
+            b = A_[c, r]
+            for i in range(m):
+                a += KR[r, i] * Kt[i, c] - AHt[r, i] * Kt[i, c]
+                b += KR[c, i] * Kt[i, r] - AHt[c, i] * Kt[i, r]
+            value = 0.5 * (a + b)
+            P[r, c] = value
+            P[c, r] = value
+    start = 0
+    y = np.empty(m)
+    for b in range(block_stops.shape[0]):
+        stop = block_stops[b]
+        if start == 0 and stop == m:
+            Lb = L
+        else:
+            Lb = np.empty((stop - start, stop - start))
+            _cholesky(S, start, stop, Lb)
+        for i in range(stop - start):
+            y[i] = innovation[start + i]
+        _cholesky_solve(Lb, stop - start, y)
+        s = 0.0
+        for i in range(stop - start):
+            s += innovation[start + i] * y[i]
+        nis[b] = s
+        start = stop
+    return True
+
+
+# --------------------------------------------------------------------------- calibration feedback
+
+@jit
+def inverse3_kernel(M: Array, out: Array) -> float:
+    """``out = M^-1`` of a 3x3 matrix (adjugate over determinant); returns the determinant."""
+    c00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
+    c01 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
+    c02 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
+    det = M[0, 0] * c00 + M[0, 1] * c01 + M[0, 2] * c02
+    if det == 0.0 or not math.isfinite(det):
+        return det
+    out[0, 0] = c00 / det
+    out[1, 0] = c01 / det
+    out[2, 0] = c02 / det
+    out[0, 1] = (M[0, 2] * M[2, 1] - M[0, 1] * M[2, 2]) / det
+    out[1, 1] = (M[0, 0] * M[2, 2] - M[0, 2] * M[2, 0]) / det
+    out[2, 1] = (M[0, 1] * M[2, 0] - M[0, 0] * M[2, 1]) / det
+    out[0, 2] = (M[0, 1] * M[1, 2] - M[0, 2] * M[1, 1]) / det
+    out[1, 2] = (M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]) / det
+    out[2, 2] = (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]) / det
+    return det
+
+
+@jit
+def triad_feedback_kernel(x: Array, bias_state: IntArray, bias_axis: IntArray,
+                          matrix_state: IntArray, matrix_row: IntArray, matrix_column: IntArray,
+                          M: Array, bias: Array, scale_factor: Array, installation: Array,
+                          off_rows: IntArray, off_columns: IntArray, new_bias: Array,
+                          new_scale_factor: Array, new_installation: Array) -> bool:
+    """
+    One triad's known errors with the filter's estimates ``x`` added.
+
+    ``e`` and ``E`` (the states' bias and matrix terms, summed in state order),
+    ``bias + M e`` and ``M (I + E)``; its diagonal minus one and its off-diagonal entries at
+    ``(off_rows, off_columns)`` (the installation order) are the new scale factors and
+    installation angles. Without matrix terms (or with all of them zero) they are the old
+    ones, bit for bit. Returns whether every new value is finite.
+    """
+    E = np.zeros((3, 3))
+    e = np.zeros(3)
+    for t in range(matrix_state.shape[0]):
+        E[matrix_row[t], matrix_column[t]] += x[matrix_state[t]]
+    for t in range(bias_state.shape[0]):
+        e[bias_axis[t]] += x[bias_state[t]]
+    ok = True
+    for i in range(3):
+        new_bias[i] = bias[i] + (M[i, 0] * e[0] + M[i, 1] * e[1] + M[i, 2] * e[2])
+        ok = ok and math.isfinite(new_bias[i])
+    if not np.any(E != 0.0):
+        new_scale_factor[:] = scale_factor
+        new_installation[:] = installation
+        return ok
+    M_new = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            s = M[i, j]
+            for k in range(3):
+                s += M[i, k] * E[k, j]
+            M_new[i, j] = s
+    for i in range(3):
+        new_scale_factor[i] = M_new[i, i] - 1.0
+        ok = ok and math.isfinite(new_scale_factor[i])
+    for t in range(off_rows.shape[0]):
+        new_installation[t] = M_new[off_rows[t], off_columns[t]]
+        ok = ok and math.isfinite(new_installation[t])
+    return ok

@@ -266,8 +266,9 @@ class CoarseAlignment:
         self._every = int(every)
         cal = calibration if calibration is not None else Calibration()
         gyro_matrix, accel_matrix = cal.inverse_matrices()
-        self._gyro_matrix = gyro_matrix
-        self._accel_matrix = accel_matrix
+        # Writable copies: the kernels take one array type (the calibration's are read-only).
+        self._gyro_matrix = np.array(gyro_matrix)
+        self._accel_matrix = np.array(accel_matrix)
         self._gyro_bias = np.array(cal.gyro_bias)
         self._accel_bias = np.array(cal.accel_bias)
         self._state = np.zeros(_STATE_SIZE)

@@ -73,9 +73,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core._filter_kernels import SUM_C_DV
+from rins_core._filter_kernels import SUM_C_DV, triad_feedback_kernel
 from rins_core.coarse_alignment import CoarseAlignment
 from rins_core.earth import OMEGA_IE, normal_gravity, radii_kernel, radii_of_curvature
+from rins_core.imu_model import INSTALLATION_COLUMNS, INSTALLATION_ROWS
 from rins_core.ins_filter import (
     ACCEL,
     DH,
@@ -928,19 +929,11 @@ class FilterNavigator:
                 H.setflags(write=False)
                 self._rows_cache[key] = H
         assert H is not None
+        # Each measurement is a block of its own: their noises are independent.
+        stops = np.cumsum([len(r) for r in residuals], dtype=np.int64)
         result = self._filter.update(np.concatenate(residuals), H,
-                                     np.diag(np.concatenate(noises)))
-        if len(residuals) == 1:
-            # The one block's S and innovation are the whole ones: the same solve.
-            return [result.nis]
-        nis = []
-        start = 0
-        for r in residuals:
-            stop = start + len(r)
-            innovation = result.innovation[start:stop]
-            S = result.innovation_covariance[start:stop, start:stop]
-            nis.append(float(innovation @ np.linalg.solve(S, innovation)))
-            start = stop
+                                     np.diag(np.concatenate(noises)), block_stops=stops)
+        nis: list[float] = result.block_nis.tolist()
         return nis
 
     def _configured_sigma(self, kind: str) -> Array:
@@ -1078,36 +1071,21 @@ def _triad_terms(layout: StateLayout, triad: str) -> _TriadTerms:
                        column(matrix, 2))
 
 
-_OFF_DIAGONAL = (np.array([0, 0, 1, 1, 2, 2]), np.array([1, 2, 0, 2, 0, 1]))
-"""``k12 k13 k21 k23 k31 k32`` (:func:`rins_core.strapdown.error_matrix`) as indices."""
-_EYE3 = np.eye(3)
-_EYE3.setflags(write=False)
-
-
 def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibration:
     """The known errors with the filter's sensor-error estimates ``x`` added (see above)."""
-    triads: dict[str, dict[str, Array]] = {}
-    matrices = dict(zip((GYRO, ACCEL), calibration.error_matrices(), strict=True))
-    for triad in (GYRO, ACCEL):
-        M = matrices[triad]
+    values: dict[str, Array] = {}
+    for triad, M in zip((GYRO, ACCEL), calibration.error_matrices(), strict=True):
         terms = _triad_terms(layout, triad)
-        E = np.zeros((3, 3))
-        e = np.zeros(3)
-        # Unbuffered, in state order: the sums of a per-state loop, bit for bit.
-        np.add.at(E, (terms.matrix_row, terms.matrix_column), x[terms.matrix_state])
-        np.add.at(e, terms.bias_axis, x[terms.bias_state])
-        bias = np.asarray(getattr(calibration, f'{triad}_bias')) + M @ e
-        entry = {'bias': bias}
-        if E.any():
-            M_new = M @ (_EYE3 + E)
-            entry['scale_factor'] = np.diagonal(M_new) - 1.0
-            entry['installation'] = M_new[_OFF_DIAGONAL]
-        else:
-            entry['scale_factor'] = np.asarray(getattr(calibration, f'{triad}_scale_factor'))
-            entry['installation'] = np.asarray(getattr(calibration, f'{triad}_installation'))
-        triads[triad] = entry
-    return Calibration(
-        gyro_bias=triads[GYRO]['bias'], gyro_scale_factor=triads[GYRO]['scale_factor'],
-        gyro_installation=triads[GYRO]['installation'], accel_bias=triads[ACCEL]['bias'],
-        accel_scale_factor=triads[ACCEL]['scale_factor'],
-        accel_installation=triads[ACCEL]['installation'])
+        bias, scale_factor, installation = np.empty(3), np.empty(3), np.empty(6)
+        if not triad_feedback_kernel(
+                x, terms.bias_state, terms.bias_axis, terms.matrix_state, terms.matrix_row,
+                terms.matrix_column, M, getattr(calibration, f'{triad}_bias'),
+                getattr(calibration, f'{triad}_scale_factor'),
+                getattr(calibration, f'{triad}_installation'), INSTALLATION_ROWS,
+                INSTALLATION_COLUMNS, bias, scale_factor, installation):
+            raise FilterError(f'feedback: the {triad} error estimates are not finite (x = '
+                              f'{x.tolist()}): the filter has diverged')
+        values[f'{triad}_bias'] = bias
+        values[f'{triad}_scale_factor'] = scale_factor
+        values[f'{triad}_installation'] = installation
+    return Calibration.of_checked(**values)

@@ -69,8 +69,11 @@ INSTALLATION_ORDER = ('k12', 'k13', 'k21', 'k23', 'k31', 'k32')
 """Order of the six installation angles; ``kij`` is ``A[i-1, j-1]``."""
 
 _INSTALLATION_INDEX = ((0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1))
-_INSTALLATION_ROWS = np.array([i for i, _ in _INSTALLATION_INDEX])
-_INSTALLATION_COLUMNS = np.array([j for _, j in _INSTALLATION_INDEX])
+INSTALLATION_ROWS = np.array([i for i, _ in _INSTALLATION_INDEX], dtype=np.int64)
+INSTALLATION_COLUMNS = np.array([j for _, j in _INSTALLATION_INDEX], dtype=np.int64)
+"""Row and column of each installation angle in ``A``, in :data:`INSTALLATION_ORDER`."""
+INSTALLATION_ROWS.setflags(write=False)
+INSTALLATION_COLUMNS.setflags(write=False)
 
 RANDOM_STREAMS: dict[str, int] = {
     'gyro_white_noise': 0,
@@ -128,7 +131,7 @@ def scale_installation_matrix(scale_factor: ArrayLike, installation: ArrayLike) 
     """
     E = np.diag(np.asarray(scale_factor, dtype=np.float64))
     # One fancy assignment rather than six (a filter's feedback builds these per update).
-    E[_INSTALLATION_ROWS, _INSTALLATION_COLUMNS] = np.asarray(installation, dtype=np.float64)
+    E[INSTALLATION_ROWS, INSTALLATION_COLUMNS] = np.asarray(installation, dtype=np.float64)
     return E
 
 

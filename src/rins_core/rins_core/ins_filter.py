@@ -113,6 +113,7 @@ from rins_core._filter_kernels import (
     propagate_epochs_kernel,
     propagate_grouped_kernel,
     sensor_moments_kernel,
+    update_kernel,
 )
 from rins_core.earth import radii_kernel
 from rins_core.params import ConfigError
@@ -554,18 +555,19 @@ class UpdateResult:
     ----------
     innovation : (m,) array, measurement residual before the update
     innovation_covariance : (m, m) array
+    block_nis : (B,) array, the normalised innovation squared of each measurement block
+        (:meth:`ErrorStateFilter.update`'s ``block_stops``; one block: the whole)
     """
 
     innovation: Array
     innovation_covariance: Array
+    block_nis: Array
 
     @functools.cached_property
     def nis(self) -> float:
-        """
-        Normalised innovation squared, chi-square with m degrees of freedom if consistent.
-
-        Computed when first asked (a navigator with several measurements wants theirs).
-        """
+        """Normalised innovation squared, chi-square with m degrees of freedom if consistent."""
+        if self.block_nis.shape[0] == 1:
+            return float(self.block_nis[0])
         return float(self.innovation @ np.linalg.solve(self.innovation_covariance,
                                                        self.innovation))
 
@@ -595,11 +597,9 @@ class ErrorStateFilter:
         # time updates, random-constant sensor states only).
         r = layout.nav_size
         self._M = np.eye(r, layout.size)
-        # What _M is with nothing pending, and the identity of an update: made once.
+        # What _M is with nothing pending: made once.
         self._M_clear = np.eye(r, layout.size)
-        self._identity = np.eye(layout.size)
         self._M_clear.setflags(write=False)
-        self._identity.setflags(write=False)
         self._Q_acc = np.zeros((r, r))
         self._grouping = not np.any(self._kernel.random_walk)
 
@@ -713,30 +713,40 @@ class ErrorStateFilter:
             start = stop
         return sigma, kept
 
-    def update(self, residual: ArrayLike, H: ArrayLike, R: ArrayLike) -> UpdateResult:
+    def update(self, residual: ArrayLike, H: ArrayLike, R: ArrayLike, *,
+               block_stops: IntArray | None = None) -> UpdateResult:
         """
         Measurement update with ``residual = H x_true + noise`` (navigation minus measured).
+
+        Joseph form, compiled (:func:`rins_core._filter_kernels.update_kernel`): a filter
+        updates at every second of its alignment.
 
         Parameters
         ----------
         residual : (m,) array
         H : (m, n) array
         R : (m, m) array, measurement noise covariance
+        block_stops : (B,) int array or None, the row after each block of independent
+            measurements, whose NIS is wanted on its own (None: one block)
         """
         if not np.array_equal(self._M, self._M_clear):
             raise FilterError('update: grouped time updates pending (P is not up to date)')
-        r = np.asarray(residual, dtype=np.float64).reshape(-1)
-        Hm = np.asarray(H, dtype=np.float64)
-        Rm = np.asarray(R, dtype=np.float64)
-        innovation = r - Hm @ self.x
-        PHt = self.P @ Hm.T
-        S = Hm @ PHt + Rm
-        K = np.linalg.solve(S, PHt.T).T
-        self.x = self.x + K @ innovation
-        IKH = self._identity - K @ Hm
-        P = IKH @ self.P @ IKH.T + K @ Rm @ K.T
-        self.P = np.ascontiguousarray(0.5 * (P + P.T))
-        return UpdateResult(innovation=innovation, innovation_covariance=S)
+        r = np.ascontiguousarray(residual, dtype=np.float64).reshape(-1)
+        m = r.shape[0]
+        Hm = np.ascontiguousarray(H, dtype=np.float64)
+        Rm = np.ascontiguousarray(R, dtype=np.float64)
+        if Hm.shape != (m, self.layout.size) or Rm.shape != (m, m):
+            raise FilterError(f'update: residual {r.shape}, H {Hm.shape}, R {Rm.shape}: '
+                              f'expected (m,), (m, {self.layout.size}), (m, m)')
+        stops = np.array([m], dtype=np.int64) if block_stops is None else block_stops
+        innovation = np.empty(m)
+        S = np.empty((m, m))
+        nis = np.empty(stops.shape[0])
+        if not update_kernel(self.P, self.x, r, Hm, Rm, stops, innovation, S, nis):
+            raise FilterError('update: the innovation covariance H P H^T + R is not positive '
+                              f'definite (diagonal {np.diagonal(S).tolist()}): P or R is '
+                              'broken')
+        return UpdateResult(innovation=innovation, innovation_covariance=S, block_nis=nis)
 
     def reset(self) -> None:
         """Zero the error state after its feedback into the navigator (``P`` unchanged)."""

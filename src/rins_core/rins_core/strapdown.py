@@ -125,6 +125,7 @@ from rins_core._filter_kernels import (
     SUMS_SIZE,
     add_staged,
     dcm_of,
+    inverse3_kernel,
     stage_sample,
 )
 from rins_core._jit import jit, jit_inline
@@ -366,9 +367,31 @@ class Calibration:
         object.__setattr__(self, 'accel_installation',
                            _triple(accel_installation, 'accel_installation', 6))
 
+    @classmethod
+    def of_checked(cls, *, gyro_bias: Array, gyro_scale_factor: Array,
+                   gyro_installation: Array, accel_bias: Array, accel_scale_factor: Array,
+                   accel_installation: Array) -> 'Calibration':
+        """
+        A calibration of float arrays already known to be finite and of the right shapes.
+
+        A filter's feedback makes one at every update, from a kernel that checks its values
+        (:func:`rins_core._filter_kernels.triad_feedback_kernel`); the arrays become the
+        calibration's own (made read-only).
+        """
+        self = object.__new__(cls)
+        for name, value in (('gyro_bias', gyro_bias), ('gyro_scale_factor', gyro_scale_factor),
+                            ('gyro_installation', gyro_installation),
+                            ('accel_bias', accel_bias),
+                            ('accel_scale_factor', accel_scale_factor),
+                            ('accel_installation', accel_installation)):
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        return self
+
     def __getstate__(self) -> dict[str, Any]:
         # The cached matrices stay out of a pickle (they would come back writable).
-        return {k: v for k, v in self.__dict__.items() if k != '_error_matrices'}
+        return {k: v for k, v in self.__dict__.items()
+                if k not in ('_error_matrices', '_inverse_matrices')}
 
     def error_matrices(self) -> tuple[Array, Array]:
         """
@@ -388,8 +411,12 @@ class Calibration:
         return cached
 
     def inverse_matrices(self) -> tuple[Array, Array]:
-        """``inv(I + K + A)`` of the gyro and the accelerometer triad."""
+        """``inv(I + K + A)`` of the gyro and the accelerometer triad (computed once)."""
+        cached: tuple[Array, Array] | None = getattr(self, '_inverse_matrices', None)
+        if cached is not None:
+            return cached
         gyro, accel = self.error_matrices()
+        inverses = []
         for name, M, K, k in (
                 ('gyro', gyro, self.gyro_scale_factor, self.gyro_installation),
                 ('accel', accel, self.accel_scale_factor, self.accel_installation)):
@@ -401,9 +428,15 @@ class Calibration:
             if not frobenius <= 0.5 and np.linalg.cond(M) > 1e3:
                 raise StrapdownError(f'{name} scale factor / installation: I + K + A is '
                                      'near singular; allowed: small errors')
-        inverse_gyro = np.asarray(np.linalg.inv(gyro), dtype=np.float64)
-        inverse_accel = np.asarray(np.linalg.inv(accel), dtype=np.float64)
-        return inverse_gyro, inverse_accel
+            # The adjugate over the determinant: exact to round-off for a matrix this well
+            # conditioned, and a fraction of a general inverse's call.
+            inverse = np.empty((3, 3))
+            inverse3_kernel(M, inverse)
+            inverse.setflags(write=False)
+            inverses.append(inverse)
+        cached = (inverses[0], inverses[1])
+        object.__setattr__(self, '_inverse_matrices', cached)
+        return cached
 
 
 @dataclass(frozen=True, eq=False)
@@ -1331,8 +1364,9 @@ class Strapdown:
         """
         gyro_matrix, accel_matrix = calibration.inverse_matrices()
         self._calibration = calibration
-        self._gyro_matrix = np.ascontiguousarray(gyro_matrix)
-        self._accel_matrix = np.ascontiguousarray(accel_matrix)
+        # Writable copies: the kernels take one array type (the calibration's are read-only).
+        self._gyro_matrix = np.array(gyro_matrix)
+        self._accel_matrix = np.array(accel_matrix)
         self._gyro_bias_increment = np.array(calibration.gyro_bias * self._dt)
         self._accel_bias_increment = np.array(calibration.accel_bias * self._dt)
 
