@@ -767,24 +767,39 @@ class FilterNavigator:
         assert self._filter is not None
         T = self._interval * self._dt
         k = epochs.sample + self._k_coarse
-        epoch = (k - self._k_coarse) // self._interval
-        fine = k <= self._k_align
-        keep = fine | (epoch % self._cov_every == 0)
-        # Records: every epoch of the alignment, the navigation's every record_every-th, and
-        # a measurement epoch (restated after its feedback). P is brought up to date there
-        # only (grouped time updates), and kept at some.
-        rec = fine | (epoch % self._record_every == 0)
-        rec[-1] |= ends_at_measurement
+        E = k.shape[0]
+        every_epoch = bool(k[-1] <= self._k_align)
+        if every_epoch:
+            # All in the fine alignment (an epoch per call, 1680 in 28 min): each keeps its
+            # P and has its record.
+            rec = keep = np.ones(E, dtype=bool)
+        else:
+            epoch = (k - self._k_coarse) // self._interval
+            fine = k <= self._k_align
+            keep = fine | (epoch % self._cov_every == 0)
+            # Records: every epoch of the alignment, the navigation's every record_every-th,
+            # and a measurement epoch (restated after its feedback). P is brought up to date
+            # there only (grouped time updates), and kept at some.
+            rec = fine | (epoch % self._record_every == 0)
+            rec[-1] |= ends_at_measurement
         # One compiled call; it hands back P after each epoch that keeps it.
         sigma, kept = self._filter.time_update_keeping(
             epochs.sums, duration=T, latitude=epochs.latitude, v_e=epochs.v_n[:, 0],
             v_north=epochs.v_n[:, 1], height=self._filter_height, noise=self._noise,
             apply=rec, keep=keep)
-        P_index = np.full(len(k), -1, dtype=np.int64)
-        P_index[keep] = len(self._records.P) + np.arange(kept.shape[0])
+        first = len(self._records.P)
         self._records.P.extend(kept)
-        phase = np.where(fine, PHASE_FINE, PHASE_NAVIGATION)
         cal = self._records.calibration_index(self._calibration)
+        if every_epoch:
+            self._records.add(
+                sample=k, phase=np.full(E, PHASE_FINE, dtype=np.int64), q_m_n=epochs.q_m_n,
+                v_n=epochs.v_n, latitude=epochs.latitude, longitude=epochs.longitude,
+                sigma=sigma, P_index=first + np.arange(E, dtype=np.int64),
+                calibration_index=np.full(E, cal, dtype=np.int64))
+            return
+        P_index = np.full(E, -1, dtype=np.int64)
+        P_index[keep] = first + np.arange(kept.shape[0])
+        phase = np.where(fine, PHASE_FINE, PHASE_NAVIGATION)
         self._records.add(
             sample=k[rec].astype(np.int64), phase=phase[rec].astype(np.int64),
             q_m_n=epochs.q_m_n[rec], v_n=epochs.v_n[rec], latitude=epochs.latitude[rec],

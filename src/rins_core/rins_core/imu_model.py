@@ -126,13 +126,30 @@ def scale_installation_matrix(scale_factor: ArrayLike, installation: ArrayLike) 
     ``K + A`` of one triad: ``diag(scale_factor)`` plus the six installation angles.
 
     ``A[0,1] = k12``, ``A[0,2] = k13``, ``A[1,0] = k21``, ``A[1,2] = k23``, ``A[2,0] = k31``,
-    ``A[2,1] = k32`` (:data:`INSTALLATION_ORDER`). The one construction of this matrix: the
-    error injector applies ``I + K + A``, the navigator inverts it for calibrated errors.
+    ``A[2,1] = k32`` (:data:`INSTALLATION_ORDER`). The error injector applies ``I + K + A``,
+    the navigator inverts it for calibrated errors; both are made by
+    :func:`triad_matrix_kernel`, the one construction of this matrix.
     """
-    E = np.diag(np.asarray(scale_factor, dtype=np.float64))
-    # One fancy assignment rather than six (a filter's feedback builds these per update).
-    E[INSTALLATION_ROWS, INSTALLATION_COLUMNS] = np.asarray(installation, dtype=np.float64)
+    K = np.asarray(scale_factor, dtype=np.float64)
+    k = np.asarray(installation, dtype=np.float64)
+    if K.shape != (3,) or k.shape != (6,):
+        raise ImuErrorModelError(f'scale factor {K.shape} / installation {k.shape}: expected '
+                                 '3 and 6 values')
+    E = np.empty((3, 3))
+    triad_matrix_kernel(0.0, K, k, E)
     return E
+
+
+@jit
+def triad_matrix_kernel(diagonal: float, scale_factor: Array, installation: Array,
+                        out: Array) -> None:
+    """``out = diagonal I + K + A`` (``diagonal`` 0: ``K + A``; 1: ``I + K + A``)."""
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = 0.0
+        out[i, i] = diagonal + scale_factor[i]
+    for t in range(6):
+        out[INSTALLATION_ROWS[t], INSTALLATION_COLUMNS[t]] = installation[t]
 
 
 class TriadErrors:

@@ -135,7 +135,7 @@ from rins_core.earth import (
     radii_kernel,
     vertical_gravity_gradient,
 )
-from rins_core.imu_model import scale_installation_matrix
+from rins_core.imu_model import triad_matrix_kernel
 from rins_core.params import ConfigError
 from rins_core.rotation import (
     dcm_from_quat,
@@ -308,7 +308,9 @@ def error_matrix(scale_factor: ArrayLike, installation: ArrayLike) -> Array:
         raise StrapdownError(
             f'scale factor {K.shape} / installation {k.shape}: expected 3 and 6 values'
         )
-    result: Array = np.eye(3) + scale_installation_matrix(K, k)
+    result = np.empty((3, 3))
+    # A filter's feedback makes these at every update: compiled, straight into I + K + A.
+    triad_matrix_kernel(1.0, K, k, result)
     return result
 
 
