@@ -512,6 +512,8 @@ class FilterNavigator:
         """Queued external measurements: (epoch sample, kind, value, sigma), by epoch."""
         self._rows_cache: dict[tuple[str, ...], Array] = {}
         """H of each set of measurement kinds that does not depend on the state."""
+        self._stops_cache: dict[tuple[str, ...], IntArray] = {}
+        """The end row of each measurement's block, per set of kinds."""
         self._sigma_cache: dict[str, Array] = {}
         """The configured noise sigma of each simulated measurement kind."""
         if settings.start == 'align':
@@ -751,6 +753,9 @@ class FilterNavigator:
             if self.settings.vertical_measurement:
                 self._integrate_vertical(epochs)
         self._k += n
+        if self._k < self._k_align:
+            # Nothing is output during the alignment (an epoch a call, 1680 of them).
+            return _NO_OUTPUT
         k_abs = out.sample + self._k_coarse
         keep = (k_abs >= self._k_align) & (k_abs % output_every == 0)
         return _Output(k_abs[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
@@ -944,8 +949,12 @@ class FilterNavigator:
                 H.setflags(write=False)
                 self._rows_cache[key] = H
         assert H is not None
-        # Each measurement is a block of its own: their noises are independent.
-        stops = np.cumsum([len(r) for r in residuals], dtype=np.int64)
+        # Each measurement is a block of its own (their noises are independent); the
+        # blocks' ends follow from the kinds, as H.
+        stops = self._stops_cache.get(key)
+        if stops is None:
+            stops = np.cumsum([len(r) for r in residuals], dtype=np.int64)
+            self._stops_cache[key] = stops
         result = self._filter.update(np.concatenate(residuals), H,
                                      np.diag(np.concatenate(noises)), block_stops=stops)
         nis: list[float] = result.block_nis.tolist()
@@ -1010,7 +1019,7 @@ class FilterNavigator:
             self._nav.correct(attitude_error_n=x[PHI],
                               velocity_error_n=np.array([x[DV_E], x[DV_N], 0.0]),
                               latitude_error=float(x[DLAT]), longitude_error=float(x[DLON]))
-        if np.any(x[self.layout.nav_size:]):
+        if x[self.layout.nav_size:].any():
             self._calibration = _fed_back(self._calibration, self.layout, x)
             self._nav.set_calibration(self._calibration)
         self._filter.reset()
@@ -1032,6 +1041,12 @@ class _Output:
     def without_last(self) -> '_Output':
         return _Output(self.sample[:-1], self.q_m_n[:-1], self.v_n[:-1], self.latitude[:-1],
                        self.longitude[:-1], self.height[:-1])
+
+
+_NO_OUTPUT = _Output(np.zeros(0, dtype=np.int64), np.zeros((0, 4)), np.zeros((0, 3)),
+                     np.zeros(0), np.zeros(0), np.zeros(0))
+for _array in vars(_NO_OUTPUT).values():
+    _array.setflags(write=False)
 
 
 def _collect(pieces: Sequence[_Output], rate_hz: float, height: float | None) -> NavOutput:

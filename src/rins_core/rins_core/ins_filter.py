@@ -670,7 +670,7 @@ class ErrorStateFilter:
                      v_e: ArrayLike, v_north: ArrayLike, height: float, noise: ProcessNoise,
                      apply: ArrayLike | None, keep: ArrayLike | None
                      ) -> tuple[Array, Array]:
-        if np.any(self.x):
+        if self.x.any():
             raise FilterError('time_update: the error state is not zero (feed it back first)')
         rows = np.ascontiguousarray(sums, dtype=np.float64).reshape(-1, SUMS_SIZE)
         E = rows.shape[0]
