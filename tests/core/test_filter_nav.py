@@ -127,6 +127,43 @@ def test_chunking_does_not_change_the_run(chunk):
         assert np.array_equal(a, b), name
 
 
+@pytest.mark.parametrize('vertical', ['held', 'free'])
+def test_compiled_fine_alignment_equals_the_epoch_by_epoch_path_bit_for_bit(vertical):
+    # The compiled loop (rins_core._fine_alignment) against the Python path it replaces in
+    # the fine alignment: every output, record, P, calibration and NIS to the last bit. The
+    # chunk of 2345 samples makes epochs start and end inside chunks.
+    settings = _settings(vertical_channel=vertical)
+    scenario, dtheta, dv, steps = _inputs(50.0)
+    runs = []
+    for compiled in (True, False):
+        nav = _navigator(settings, scenario)
+        nav._fine_compiled = compiled
+        outs, records = [], []
+        for k in range(0, len(dtheta), 2345):
+            outs.append(nav.run(dtheta[k:k + 2345], dv[k:k + 2345], output_every=50,
+                                gimbal_rate_change=steps[k:k + 2345]))
+            records.append(nav.take_records())
+        runs.append((outs, records))
+    (outs_a, rec_a), (outs_b, rec_b) = runs
+    for name in ('sample', 'q_m_n', 'v_n', 'latitude', 'longitude', 'height'):
+        a = np.concatenate([getattr(o, name) for o in outs_a])
+        b = np.concatenate([getattr(o, name) for o in outs_b])
+        assert np.array_equal(a, b), name
+    for a, b in zip(rec_a, rec_b, strict=True):
+        for name in ('sample', 'phase', 'q_m_n', 'v_n', 'latitude', 'longitude', 'sigma',
+                     'P_index', 'calibration_index', 'P'):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert a.measurements == b.measurements
+        assert len(a.calibrations) == len(b.calibrations)
+        for ca, cb in zip(a.calibrations, b.calibrations, strict=True):
+            for name in ('gyro_bias', 'gyro_scale_factor', 'gyro_installation', 'accel_bias',
+                         'accel_scale_factor', 'accel_installation'):
+                assert np.array_equal(getattr(ca, name), getattr(cb, name)), name
+    # Every fine epoch fed back new known errors (the comparison is not of untouched
+    # calibrations): the first chunk's 14 records (k_c and 13 epochs), 14 calibrations.
+    assert len(rec_a[0].calibrations) == np.count_nonzero(rec_a[0].phase == PHASE_FINE) == 14
+
+
 def test_fed_back_sensor_errors_compose_with_the_known_ones():
     layout = StateLayout([bias_block(GYRO, 1.0), bias_block(ACCEL, 1.0),
                           scale_factor_block(GYRO, 1.0), scale_factor_block(ACCEL, 1.0),

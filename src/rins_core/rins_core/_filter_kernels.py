@@ -966,3 +966,13 @@ def triad_feedback_kernel(x: Array, bias_state: IntArray, bias_axis: IntArray,
         new_installation[t] = M_new[off_rows[t], off_columns[t]]
         ok = ok and math.isfinite(new_installation[t])
     return ok
+
+
+@jit
+def position_noise_kernel(sigma_north: float, sigma_east: float, latitude: float,
+                          height: float) -> tuple[float, float]:
+    """The latitude and longitude variances (rad^2) of a fix with these sigmas (m)."""
+    R_M, R_N = radii_kernel(latitude)
+    north = sigma_north / (R_M + height)
+    east = sigma_east / ((R_N + height) * math.cos(latitude))
+    return north * north, east * east

@@ -74,6 +74,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core._filter_kernels import SUM_C_DV, triad_feedback_kernel
+from rins_core._fine_alignment import (
+    CALIBRATION_WIDTH,
+    CHECK_CONDITION,
+    NOT_FINITE,
+    NOT_POSITIVE_DEFINITE,
+    fine_epochs_kernel,
+)
 from rins_core.coarse_alignment import CoarseAlignment
 from rins_core.earth import OMEGA_IE, normal_gravity, radii_kernel, radii_of_curvature
 from rins_core.imu_model import INSTALLATION_COLUMNS, INSTALLATION_ROWS
@@ -112,6 +119,9 @@ from rins_core.strapdown import (
     NavState,
     Strapdown,
 )
+
+_NO_HEIGHT_REFERENCE = np.empty(0)
+"""The strapdown kernel's height references when its channel is not damped (never read)."""
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -516,6 +526,9 @@ class FilterNavigator:
         """The end row of each measurement's block, per set of kinds."""
         self._sigma_cache: dict[str, Array] = {}
         """The configured noise sigma of each simulated measurement kind."""
+        self._fine_compiled = not settings.vertical_measurement
+        """Fine-alignment epochs in one compiled loop (:mod:`rins_core._fine_alignment`);
+        the integrated vertical velocity of ``vertical_measurement`` is not in it."""
         if settings.start == 'align':
             self._coarse = CoarseAlignment(latitude=latitude, height=height, rate_hz=rate_hz,
                                            calibration=calibration)
@@ -694,6 +707,14 @@ class FilterNavigator:
                     if self._k >= self._k_align and self._k % output_every == 0:
                         pieces.append(self._current_output())
                 continue
+            if self._phase == PHASE_FINE and self._fine_compiled:
+                done = self._fine_epochs(dtheta[i:], dv[i:], steps[i:])
+                if done:
+                    i += done
+                    # The output at the alignment's end is the state after its feedback.
+                    if self._k >= self._k_align and self._k % output_every == 0:
+                        pieces.append(self._current_output())
+                    continue
             stop = self._next_measurement_epoch()
             take = n - i if stop is None else min(n - i, stop - self._k)
             pieces.append(self._segment(dtheta[i:i + take], dv[i:i + take],
@@ -728,6 +749,110 @@ class FilterNavigator:
         return _Output(np.array([self._k], dtype=np.int64), nav.q_m_n[None, :],
                        nav.v_n[None, :], np.array([nav.latitude]), np.array([nav.longitude]),
                        np.array([nav.height]))
+
+    def _fine_epochs(self, dtheta: Array, dv: Array, steps: Array) -> int:
+        """
+        The fine alignment's epochs that end in these samples, in one compiled call.
+
+        The same steps and numbers as :meth:`_segment` and :meth:`_measurement_epoch` epoch
+        by epoch (:mod:`rins_core._fine_alignment`); returns the samples used (0: no epoch
+        ends in them).
+        """
+        assert self._nav is not None and self._filter is not None
+        interval = self._interval
+        last_end = min(self._k + dtheta.shape[0], self._k_align)
+        first = (self._k - self._k_coarse) // interval
+        count = (last_end - self._k_coarse) // interval - first
+        if count <= 0:
+            return 0
+        ends = self._k_coarse + interval * (first + 1 + np.arange(count))
+        values = np.array([np.concatenate([self._source(ZERO_VELOCITY, int(k)),
+                                           self._source(MOORING_POSITION, int(k))])
+                           for k in ends.tolist()])
+        H, stops = self._mooring_rows()
+        M, Q_acc, grouped, triad, term_i, term_j, random_walk = \
+            self._filter.propagation_arguments()
+        (state, gyro_matrix, gyro_bias_increment, accel_matrix, accel_bias_increment, dt,
+         coning, sums_acc, sums_scratch, vertical_mode, vertical_gains) = \
+            self._nav.kernel_arguments()
+        terms, term_stops = _packed_triad_terms(self.layout)
+        calibration = _calibration_rows(self._calibration)
+        error_matrices = np.array(self._calibration.error_matrices())
+        n = self.layout.size
+        out_sample = np.empty(count, dtype=np.int64)
+        out_state = np.empty((count, 8))
+        out_sigma = np.empty((count, n))
+        out_P = np.empty((count, n, n))
+        out_calibration = np.empty((count, 2, CALIBRATION_WIDTH))
+        out_changed = np.zeros(count, dtype=np.bool_)
+        out_nis = np.empty((count, stops.shape[0]))
+        done, status = fine_epochs_kernel(
+            count, interval, math.nan if self._vertical else self._position[2],
+            interval * self._dt, state, gyro_matrix, gyro_bias_increment, accel_matrix,
+            accel_bias_increment, dt, dtheta, dv, steps, coning, self._full_sums, sums_acc,
+            sums_scratch, vertical_mode, vertical_gains, _NO_HEIGHT_REFERENCE, self._filter.P,
+            M, Q_acc, self._filter.x, grouped, triad, term_i, term_j, random_walk,
+            self._noise.gyro_arw, self._noise.accel_vrw, values,
+            self._configured_sigma(ZERO_VELOCITY), self._configured_sigma(MOORING_POSITION),
+            H, stops, terms, term_stops, calibration, error_matrices, out_sample, out_state,
+            out_sigma, out_P, out_calibration, out_changed, out_nis)
+        used = int(ends[done - 1]) - self._k if done else 0
+        self._k += used
+        # The records, as the epoch-by-epoch path leaves them: each epoch's row and P after
+        # its feedback, the known errors it made.
+        indices = np.empty(done, dtype=np.int64)
+        for e in range(done):
+            if out_changed[e]:
+                self._calibration = _calibration_of_rows(out_calibration[e])
+            indices[e] = self._records.calibration_index(self._calibration)
+        if done:
+            P_first = len(self._records.P)
+            self._records.P.extend(out_P[:done])
+            self._records.add(
+                sample=ends[:done], phase=np.full(done, PHASE_FINE, dtype=np.int64),
+                q_m_n=out_state[:done, 0:4], v_n=out_state[:done, 4:6],
+                latitude=out_state[:done, 6], longitude=out_state[:done, 7],
+                sigma=out_sigma[:done], P_index=P_first + np.arange(done, dtype=np.int64),
+                calibration_index=indices)
+            self._records.measurements.extend(
+                (int(k), kind, nis) for k, row in zip(ends[:done].tolist(),
+                                                      out_nis[:done].tolist(), strict=True)
+                for kind, nis in zip((ZERO_VELOCITY, MOORING_POSITION), row, strict=True))
+            if out_changed[:done].any():
+                # The same numbers the loop put there, with the calibration they come from
+                # (its condition checked, as at every feedback).
+                self._nav.set_calibration(self._calibration)
+        if status == NOT_POSITIVE_DEFINITE:
+            raise FilterError('update: the innovation covariance H P H^T + R is not positive '
+                              f'definite at sample {int(ends[done])}: P or R is broken')
+        if status == NOT_FINITE:
+            raise FilterError(f'feedback: the sensor error estimates are not finite at sample '
+                              f'{int(ends[done])} (x = {self._filter.x.tolist()}): the '
+                              'filter has diverged')
+        if status == CHECK_CONDITION:
+            self._calibration.inverse_matrices()
+        if self._k >= self._k_align:
+            self._phase = PHASE_NAVIGATION
+        return used
+
+    def _mooring_rows(self) -> tuple[Array, IntArray]:
+        """``H`` of the fine alignment's measurements and the end of each one's block."""
+        key = (ZERO_VELOCITY, MOORING_POSITION)
+        H = self._rows_cache.get(key)
+        if H is None:
+            n = self.layout.size
+            position = position_measurement(n)
+            if self._vertical:
+                position = np.concatenate([position, height_measurement(n)])
+            H = np.concatenate([velocity_n_measurement(n, vertical=self._vertical), position])
+            H.setflags(write=False)
+            self._rows_cache[key] = H
+        stops = self._stops_cache.get(key)
+        if stops is None:
+            nv = 3 if self._vertical else 2
+            stops = np.array([nv, H.shape[0]], dtype=np.int64)
+            self._stops_cache[key] = stops
+        return H, stops
 
     def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int, *,
                  ends_at_measurement: bool) -> '_Output':
@@ -1119,3 +1244,44 @@ def _fed_back(calibration: Calibration, layout: StateLayout, x: Array) -> Calibr
         values[f'{triad}_scale_factor'] = scale_factor
         values[f'{triad}_installation'] = installation
     return Calibration.of_checked(**values)
+
+
+@functools.lru_cache(maxsize=16)
+def _packed_triad_terms(layout: StateLayout) -> tuple[IntArray, IntArray]:
+    """
+    The layout's feedback terms for :func:`rins_core._fine_alignment.fine_epochs_kernel`.
+
+    Columns: the gyro's bias terms (state, axis), its matrix terms (state, row, column),
+    then the accelerometers' likewise; and where each of those groups starts, and the end.
+    """
+    columns: list[tuple[int, int, int]] = []
+    stops = [0]
+    for triad in (GYRO, ACCEL):
+        terms = _triad_terms(layout, triad)
+        columns += [(int(s), int(a), 0) for s, a in zip(terms.bias_state, terms.bias_axis,
+                                                        strict=True)]
+        stops.append(len(columns))
+        columns += [(int(s), int(r), int(c)) for s, r, c in zip(
+            terms.matrix_state, terms.matrix_row, terms.matrix_column, strict=True)]
+        stops.append(len(columns))
+    packed = np.array(columns, dtype=np.int64).reshape(-1, 3).T.copy()
+    packed.setflags(write=False)
+    ends = np.array(stops, dtype=np.int64)
+    ends.setflags(write=False)
+    return packed, ends
+
+
+def _calibration_rows(calibration: Calibration) -> Array:
+    """The known errors as the compiled loop holds them: per triad bias, scale, installation."""
+    return np.array([np.concatenate([getattr(calibration, f'{triad}_bias'),
+                                     getattr(calibration, f'{triad}_scale_factor'),
+                                     getattr(calibration, f'{triad}_installation')])
+                     for triad in (GYRO, ACCEL)])
+
+
+def _calibration_of_rows(rows: Array) -> Calibration:
+    """The calibration of :func:`_calibration_rows`'s layout (values checked by the loop)."""
+    return Calibration.of_checked(
+        gyro_bias=rows[0, 0:3].copy(), gyro_scale_factor=rows[0, 3:6].copy(),
+        gyro_installation=rows[0, 6:12].copy(), accel_bias=rows[1, 0:3].copy(),
+        accel_scale_factor=rows[1, 3:6].copy(), accel_installation=rows[1, 6:12].copy())

@@ -109,13 +109,13 @@ from rins_core._filter_kernels import (
     SUMS_SIZE,
     error_dynamics_kernel,
     interval_sums_kernel,
+    position_noise_kernel,
     process_noise_kernel,
     propagate_epochs_kernel,
     propagate_grouped_kernel,
     sensor_moments_kernel,
     update_kernel,
 )
-from rins_core.earth import radii_kernel
 from rins_core.params import ConfigError
 from rins_core.rotation import skew
 
@@ -603,6 +603,19 @@ class ErrorStateFilter:
         self._Q_acc = np.zeros((r, r))
         self._grouping = not np.any(self._kernel.random_walk)
 
+    def propagation_arguments(self) -> tuple[Array, Array, bool, IntArray, IntArray,
+                                             IntArray, Array]:
+        """
+        The time update's own arrays, for a compiled loop that runs its kernels.
+
+        ``M`` and ``Q_acc`` (the grouped updates' pending transition and noise, updated in
+        place), whether the updates are grouped (random-constant sensor states), and the
+        sensor states' ``triad``, ``term_i``, ``term_j`` and random walk.
+        """
+        k = self._kernel
+        return (self._M, self._Q_acc, self._grouping, k.triad, k.term_i, k.term_j,
+                k.random_walk)
+
     def predict(self, Phi: Array, Qd: Array) -> None:
         """Time update ``x = Phi x``, ``P = Phi P Phi^T + Q_d`` with a given transition."""
         self.x = Phi @ self.x
@@ -793,9 +806,7 @@ def position_noise(sigma_north: float, sigma_east: float, *, latitude: float,
 def position_noise_diagonal(sigma_north: float, sigma_east: float, *, latitude: float,
                             height: float) -> Array:
     """The diagonal of :func:`position_noise` (its only non-zero elements), (2,) rad^2."""
-    R_M, R_N = radii_kernel(latitude)
-    return np.array([(sigma_north / (R_M + height))**2,
-                     (sigma_east / ((R_N + height) * math.cos(latitude)))**2])
+    return np.array(position_noise_kernel(sigma_north, sigma_east, latitude, height))
 
 
 def velocity_b_measurement(n_states: int, C_b_n: ArrayLike, v_n: ArrayLike, *,

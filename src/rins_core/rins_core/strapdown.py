@@ -859,6 +859,42 @@ def attitude_update(q_m_n: Quat, phi: Vec3, zeta: Vec3) -> Quat:
 
 
 @jit
+def correct_kernel(state: Array, phi_e: float, phi_n: float, phi_u: float, dv_e: float,
+                   dv_n: float, dv_u: float, latitude_error: float, longitude_error: float,
+                   height_error: float, vertical_mode: int) -> None:
+    """
+    :meth:`Strapdown.correct` on the state array (checked inputs), in place.
+
+    ``v_U`` and ``h`` are corrected only when the vertical channel is not held.
+    """
+    # Zero errors leave every bit as it is (no renormalisation, no summation step).
+    if phi_e != 0.0 or phi_n != 0.0 or phi_u != 0.0:
+        q = _quat_multiply(_quat_from_rotvec((phi_e, phi_n, phi_u)),
+                           (state[QX], state[QY], state[QZ], state[QW]))
+        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        state[QX] = q[0] / norm
+        state[QY] = q[1] / norm
+        state[QZ] = q[2] / norm
+        state[QW] = q[3] / norm
+    state[VE] -= dv_e
+    state[VN] -= dv_n
+    if vertical_mode != 0:
+        state[VU] -= dv_u
+        state[HEIGHT] -= height_error
+    # Through the compensated sums, so that their carried low-order parts stay valid.
+    if latitude_error != 0.0:
+        y = -latitude_error - state[LAT_COMP]
+        t = state[LAT] + y
+        state[LAT_COMP] = (t - state[LAT]) - y
+        state[LAT] = t
+    if longitude_error != 0.0:
+        y = -longitude_error - state[LON_COMP]
+        t = state[LON] + y
+        state[LON_COMP] = (t - state[LON]) - y
+        state[LON] = t
+
+
+@jit
 def strapdown_kernel(
     state: Array,
     gyro_matrix: Array,
@@ -1334,28 +1370,25 @@ class Strapdown:
         if self._vertical_mode == 0 and float(height_error) != 0.0:
             raise StrapdownError(f'height_error = {height_error!r}: allowed: 0 with the '
                                  "vertical channel 'held'")
-        s = self._state
-        # Zero errors leave every bit as it is (no renormalisation, no summation step).
-        if phi[0] != 0.0 or phi[1] != 0.0 or phi[2] != 0.0:
-            # The kernel's stages on tuples: a few microseconds, at every filter update.
-            q = _quat_multiply(_quat_from_rotvec((phi[0], phi[1], phi[2])),
-                               (float(s[QX]), float(s[QY]), float(s[QZ]), float(s[QW])))
-            norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-            s[QX], s[QY], s[QZ], s[QW] = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
-        s[VE] -= dv[0]
-        s[VN] -= dv[1]
-        if self._vertical_mode != 0:
-            s[VU] -= dv[2]
-            s[HEIGHT] -= float(height_error)
-        # Through the compensated sums, so that their carried low-order parts stay valid.
-        for index, comp, delta in ((LAT, LAT_COMP, latitude_error),
-                                   (LON, LON_COMP, longitude_error)):
-            if float(delta) == 0.0:
-                continue
-            y = -float(delta) - s[comp]
-            t = s[index] + y
-            s[comp] = (t - s[index]) - y
-            s[index] = t
+        correct_kernel(self._state, phi[0], phi[1], phi[2], dv[0], dv[1], dv[2],
+                       float(latitude_error), float(longitude_error), float(height_error),
+                       self._vertical_mode)
+
+    def kernel_arguments(self) -> tuple[Array, Array, Array, Array, Array, float, int, Array,
+                                        Array, int, Array]:
+        """
+        What :func:`strapdown_kernel` integrates with, for a compiled loop that calls it.
+
+        ``state``, the gyro's and the accelerometers' compensation matrix and bias
+        increment, ``dt``, the coning samples, the interval sums' running sums and scratch,
+        the vertical mode and gains. The arrays are this strapdown's own, updated in place
+        by the loop; a calibration it feeds back is handed back through
+        :meth:`set_calibration` (which puts the same numbers there).
+        """
+        return (self._state, self._gyro_matrix, self._gyro_bias_increment,
+                self._accel_matrix, self._accel_bias_increment, self._dt,
+                self._coning_samples, self._sums_acc, self._sums_scratch,
+                self._vertical_mode, self._vertical_gains)
 
     def set_calibration(self, calibration: Calibration) -> None:
         """
