@@ -38,7 +38,7 @@ from rins_core.ins_filter import (
     scale_factor_block,
 )
 from rins_core.schedule import builtin_scheme
-from rins_core.strapdown import Calibration, error_matrix
+from rins_core.strapdown import Calibration, StrapdownError, error_matrix
 from rins_core.trajectory import Scenario
 from rins_core.turntable import BODY_DIAGONAL_C_M_P, C_p_b, Turntable
 from rins_core.units import ARCSEC, DEG, DEG_PER_H, DEG_PER_SQRT_H, MICRO_G, PPM
@@ -162,6 +162,17 @@ def test_compiled_fine_alignment_equals_the_epoch_by_epoch_path_bit_for_bit(vert
     # Every fine epoch fed back new known errors (the comparison is not of untouched
     # calibrations): the first chunk's 14 records (k_c and 13 epochs), 14 calibrations.
     assert len(rec_a[0].calibrations) == np.count_nonzero(rec_a[0].phase == PHASE_FINE) == 14
+
+
+def test_a_non_finite_increment_in_the_fine_alignment_is_refused_by_both_paths():
+    settings = _settings()
+    scenario, dtheta, dv, steps = _inputs(20.0)
+    dtheta[1550, 1] = np.nan
+    for compiled in (True, False):
+        nav = _navigator(settings, scenario)
+        nav._fine_compiled = compiled
+        with pytest.raises(StrapdownError, match='dtheta_m: contains non-finite values'):
+            nav.run(dtheta, dv, output_every=50, gimbal_rate_change=steps)
 
 
 def test_fed_back_sensor_errors_compose_with_the_known_ones():

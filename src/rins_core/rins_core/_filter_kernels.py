@@ -904,13 +904,17 @@ def update_kernel(P: Array, x: Array, residual: Array, H: Array, R: Array, block
 
 @jit
 def inverse3_kernel(M: Array, out: Array) -> float:
-    """``out = M^-1`` of a 3x3 matrix (adjugate over determinant); returns the determinant."""
+    """
+    ``out = M^-1`` of a 3x3 matrix (adjugate over determinant); returns the determinant.
+
+    ``out`` is left as it is when the determinant is zero or not finite.
+    """
     c00 = M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]
     c01 = M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]
     c02 = M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]
     det = M[0, 0] * c00 + M[0, 1] * c01 + M[0, 2] * c02
     if det == 0.0 or not math.isfinite(det):
-        return det
+        return float(det)
     out[0, 0] = c00 / det
     out[1, 0] = c01 / det
     out[2, 0] = c02 / det
@@ -920,7 +924,7 @@ def inverse3_kernel(M: Array, out: Array) -> float:
     out[0, 2] = (M[0, 1] * M[1, 2] - M[0, 2] * M[1, 1]) / det
     out[1, 2] = (M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]) / det
     out[2, 2] = (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]) / det
-    return det
+    return float(det)
 
 
 @jit

@@ -56,7 +56,7 @@ DONE = 0
 NOT_POSITIVE_DEFINITE = 1
 """Status: the last epoch's ``H P H^T + R`` was not positive definite (its update not made)."""
 NOT_FINITE = 2
-"""Status: the last epoch's fed-back sensor errors were not finite (not applied)."""
+"""Status: the last epoch's fed-back sensor errors (or their I + K + A) were not finite."""
 CHECK_CONDITION = 3
 """Status: the last epoch's new ``I + K + A`` has a Frobenius norm of ``K + A`` above 0.5:
 Python checks its condition (:meth:`rins_core.strapdown.Calibration.inverse_matrices`)."""
@@ -212,8 +212,11 @@ def fine_epochs_kernel(
                     frobenius2 += calibration[t, i] * calibration[t, i]
                 if not math.sqrt(frobenius2) <= 0.5:
                     status = CHECK_CONDITION
-            inverse3_kernel(error_matrices[0], gyro_matrix)
-            inverse3_kernel(error_matrices[1], accel_matrix)
+            gyro_det = inverse3_kernel(error_matrices[0], gyro_matrix)
+            accel_det = inverse3_kernel(error_matrices[1], accel_matrix)
+            if not (math.isfinite(gyro_det) and gyro_det != 0.0 and math.isfinite(accel_det)
+                    and accel_det != 0.0):
+                return e, NOT_FINITE
             for i in range(3):
                 gyro_bias_increment[i] = calibration[0, i] * dt
                 accel_bias_increment[i] = calibration[1, i] * dt

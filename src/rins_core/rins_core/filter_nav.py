@@ -51,7 +51,10 @@ so the transition follows the IMU's turn inside the interval (6 deg a second on 
 turntable) instead of the attitudes at its ends. The strapdown runs once over each stretch
 between measurement epochs (a whole chunk in pure-inertial navigation), and the covariance is
 propagated over the stretch's intervals in one compiled call (split where a covariance is
-kept).
+kept). The fine alignment's epochs, one a second, run in one compiled loop per call
+(:mod:`rins_core._fine_alignment`: the same kernels in the same order, bit for bit the
+epoch-by-epoch path, which stays for the navigation phase's aiding and for
+``vertical_measurement``).
 
 Increments go in with :meth:`FilterNavigator.run` in chunks of any length (one sample for
 a live node): every state is carried between calls, so chunking does not change the result.
@@ -766,6 +769,10 @@ class FilterNavigator:
         if count <= 0:
             return 0
         ends = self._k_coarse + interval * (first + 1 + np.arange(count))
+        # The checks of the strapdown's own calls, on the samples the epochs use.
+        span = int(ends[-1]) - self._k
+        dtheta, dv, _, steps = self._nav.checked_inputs(dtheta[:span], dv[:span], 1,
+                                                        steps[:span])
         values = np.array([np.concatenate([self._source(ZERO_VELOCITY, int(k)),
                                            self._source(MOORING_POSITION, int(k))])
                            for k in ends.tolist()])

@@ -433,7 +433,10 @@ class Calibration:
             # The adjugate over the determinant: exact to round-off for a matrix this well
             # conditioned, and a fraction of a general inverse's call.
             inverse = np.empty((3, 3))
-            inverse3_kernel(M, inverse)
+            determinant = inverse3_kernel(M, inverse)
+            if determinant == 0.0 or not math.isfinite(determinant):
+                raise StrapdownError(f'{name} scale factor / installation: I + K + A is '
+                                     'singular; allowed: small errors')
             inverse.setflags(write=False)
             inverses.append(inverse)
         cached = (inverses[0], inverses[1])
@@ -1433,7 +1436,7 @@ class Strapdown:
         -------
         NavOutput, the recorded states (possibly none)
         """
-        dtheta, dv, every, steps = self._inputs(dtheta_m, dv_m, output_every,
+        dtheta, dv, every, steps = self.checked_inputs(dtheta_m, dv_m, output_every,
                                                 gimbal_rate_change)
         out, _ = self._run(dtheta, dv, every, steps, 0, False,
                            self._height_reference(height_reference, dtheta.shape[0]))
@@ -1462,7 +1465,7 @@ class Strapdown:
         -------
         NavOutput, the recorded states; EpochSums, the intervals completed
         """
-        dtheta, dv, every, steps = self._inputs(dtheta_m, dv_m, output_every,
+        dtheta, dv, every, steps = self.checked_inputs(dtheta_m, dv_m, output_every,
                                                 gimbal_rate_change)
         if isinstance(interval, bool) or not isinstance(interval, int | np.integer) \
                 or interval < 1:
@@ -1481,8 +1484,13 @@ class Strapdown:
             raise StrapdownError('height_reference: contains infinite values (NaN: none)')
         return h if self._vertical_mode == 2 else _NO_REFERENCE
 
-    def _inputs(self, dtheta_m: ArrayLike, dv_m: ArrayLike, output_every: int,
-                gimbal_rate_change: ArrayLike | None) -> tuple[Array, Array, int, Array]:
+    def checked_inputs(self, dtheta_m: ArrayLike, dv_m: ArrayLike, output_every: int,
+                       gimbal_rate_change: ArrayLike | None) -> tuple[Array, Array, int, Array]:
+        """
+        The inputs of :meth:`run` checked (shapes, finite values) and as the kernel takes them.
+
+        Also for a compiled loop that runs the kernel itself (:meth:`kernel_arguments`).
+        """
         dtheta = _increments(dtheta_m, 'dtheta_m')
         dv = _increments(dv_m, 'dv_m')
         if dtheta.shape != dv.shape:
