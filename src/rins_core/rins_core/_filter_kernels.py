@@ -849,20 +849,20 @@ def update_kernel(P: Array, x: Array, residual: Array, H: Array, R: Array, block
         for i in range(m):
             s += Kt[i, j] * innovation[i]
         x[j] += s
-    # A = (I - K H) P = P - K (H P); A (I - K H)^T = A - (A H^T) K^T.
-    A_ = P.copy()
+    # (I - K H) P = P - K (H P), and (I - K H) P (I - K H)^T = that - (that H^T) K^T.
+    IKHP = P.copy()
     for i in range(m):
         for r in range(n):
             k = Kt[i, r]
             for c in range(n):
-                A_[r, c] -= k * HP[i, c]
-    AHt = np.zeros((n, m))
+                IKHP[r, c] -= k * HP[i, c]
+    IKHPHt = np.zeros((n, m))
     for r in range(n):
         for i in range(m):
             s = 0.0
             for k in range(n):
-                s += A_[r, k] * H[i, k]
-            AHt[r, i] = s
+                s += IKHP[r, k] * H[i, k]
+            IKHPHt[r, i] = s
     KR = np.zeros((n, m))
     for r in range(n):
         for i in range(m):
@@ -872,11 +872,11 @@ def update_kernel(P: Array, x: Array, residual: Array, H: Array, R: Array, block
             KR[r, i] = s
     for r in range(n):
         for c in range(r, n):
-            a = A_[r, c]
-            b = A_[c, r]
+            a = IKHP[r, c]
+            b = IKHP[c, r]
             for i in range(m):
-                a += KR[r, i] * Kt[i, c] - AHt[r, i] * Kt[i, c]
-                b += KR[c, i] * Kt[i, r] - AHt[c, i] * Kt[i, r]
+                a += KR[r, i] * Kt[i, c] - IKHPHt[r, i] * Kt[i, c]
+                b += KR[c, i] * Kt[i, r] - IKHPHt[c, i] * Kt[i, r]
             value = 0.5 * (a + b)
             P[r, c] = value
             P[c, r] = value
