@@ -116,15 +116,13 @@ from rins_core.ins_filter import (
     vertical_velocity_rows,
 )
 from rins_core.strapdown import (
+    NO_HEIGHT_REFERENCE,
     Calibration,
     EpochSums,
     NavOutput,
     NavState,
     Strapdown,
 )
-
-_NO_HEIGHT_REFERENCE = np.empty(0)
-"""The strapdown kernel's height references when its channel is not damped (never read)."""
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -797,7 +795,7 @@ class FilterNavigator:
             count, interval, math.nan if self._vertical else self._position[2],
             interval * self._dt, state, gyro_matrix, gyro_bias_increment, accel_matrix,
             accel_bias_increment, dt, dtheta, dv, steps, coning, self._full_sums, sums_acc,
-            sums_scratch, vertical_mode, vertical_gains, _NO_HEIGHT_REFERENCE, self._filter.P,
+            sums_scratch, vertical_mode, vertical_gains, NO_HEIGHT_REFERENCE, self._filter.P,
             M, Q_acc, self._filter.x, grouped, triad, term_i, term_j, random_walk,
             self._noise.gyro_arw, self._noise.accel_vrw, values,
             self._configured_sigma(ZERO_VELOCITY), self._configured_sigma(MOORING_POSITION),
@@ -805,30 +803,11 @@ class FilterNavigator:
             out_sigma, out_P, out_calibration, out_changed, out_nis)
         used = int(ends[done - 1]) - self._k if done else 0
         self._k += used
-        # The records, as the epoch-by-epoch path leaves them: each epoch's row and P after
-        # its feedback, the known errors it made.
-        indices = np.empty(done, dtype=np.int64)
-        for e in range(done):
-            if out_changed[e]:
-                self._calibration = _calibration_of_rows(out_calibration[e])
-            indices[e] = self._records.calibration_index(self._calibration)
+        assert np.array_equal(out_sample[:done] + self._k_coarse, ends[:done])
         if done:
-            P_first = len(self._records.P)
-            self._records.P.extend(out_P[:done])
-            self._records.add(
-                sample=ends[:done], phase=np.full(done, PHASE_FINE, dtype=np.int64),
-                q_m_n=out_state[:done, 0:4], v_n=out_state[:done, 4:6],
-                latitude=out_state[:done, 6], longitude=out_state[:done, 7],
-                sigma=out_sigma[:done], P_index=P_first + np.arange(done, dtype=np.int64),
-                calibration_index=indices)
-            self._records.measurements.extend(
-                (int(k), kind, nis) for k, row in zip(ends[:done].tolist(),
-                                                      out_nis[:done].tolist(), strict=True)
-                for kind, nis in zip((ZERO_VELOCITY, MOORING_POSITION), row, strict=True))
-            if out_changed[:done].any():
-                # The same numbers the loop put there, with the calibration they come from
-                # (its condition checked, as at every feedback).
-                self._nav.set_calibration(self._calibration)
+            self._record_fine_epochs(ends[:done], out_state[:done], out_sigma[:done],
+                                     out_P[:done], out_calibration[:done], out_changed[:done],
+                                     out_nis[:done])
         if status == NOT_POSITIVE_DEFINITE:
             raise FilterError('update: the innovation covariance H P H^T + R is not positive '
                               f'definite at sample {int(ends[done])}: P or R is broken')
@@ -841,6 +820,37 @@ class FilterNavigator:
         if self._k >= self._k_align:
             self._phase = PHASE_NAVIGATION
         return used
+
+    def _record_fine_epochs(self, sample: IntArray, state: Array, sigma: Array, P: Array,
+                            calibration: Array, changed: NDArray[np.bool_],
+                            nis: Array) -> None:
+        """
+        The records of the compiled loop's epochs, as the epoch-by-epoch path leaves them.
+
+        Each epoch's row and ``P`` after its feedback, the known errors it made, and the
+        NIS of its two measurements.
+        """
+        assert self._nav is not None
+        indices = np.empty(sample.shape[0], dtype=np.int64)
+        for e in range(sample.shape[0]):
+            if changed[e]:
+                self._calibration = _calibration_of_rows(calibration[e])
+            indices[e] = self._records.calibration_index(self._calibration)
+        first = len(self._records.P)
+        self._records.P.extend(P)
+        self._records.add(
+            sample=sample, phase=np.full(sample.shape[0], PHASE_FINE, dtype=np.int64),
+            q_m_n=state[:, 0:4], v_n=state[:, 4:6], latitude=state[:, 6],
+            longitude=state[:, 7], sigma=sigma,
+            P_index=first + np.arange(sample.shape[0], dtype=np.int64),
+            calibration_index=indices)
+        self._records.measurements.extend(
+            (int(k), kind, value) for k, row in zip(sample.tolist(), nis.tolist(), strict=True)
+            for kind, value in zip((ZERO_VELOCITY, MOORING_POSITION), row, strict=True))
+        if changed.any():
+            # The same numbers the loop put there, with the calibration they come from (its
+            # condition checked, as at every feedback).
+            self._nav.set_calibration(self._calibration)
 
     def _mooring_rows(self) -> tuple[Array, IntArray]:
         """``H`` of the fine alignment's measurements and the end of each one's block."""

@@ -1094,7 +1094,7 @@ def strapdown_kernel(
     return n_out, n_sums
 
 
-_NO_REFERENCE = np.empty(0)
+NO_HEIGHT_REFERENCE = np.empty(0)
 """The height references passed to the kernel when the channel is not damped (never read)."""
 
 DEFAULT_VERTICAL_TIME_CONSTANT_S = 100.0
@@ -1476,13 +1476,13 @@ class Strapdown:
     def _height_reference(self, value: ArrayLike | None, n: int) -> Array:
         # Only the damped channel reads the references: the others get an empty array.
         if value is None:
-            return np.full(n, np.nan) if self._vertical_mode == 2 else _NO_REFERENCE
+            return np.full(n, np.nan) if self._vertical_mode == 2 else NO_HEIGHT_REFERENCE
         h = np.ascontiguousarray(value, dtype=np.float64)
         if h.shape != (n,):
             raise StrapdownError(f'height_reference: expected shape ({n},), got {h.shape}')
         if np.any(np.isinf(h)):
             raise StrapdownError('height_reference: contains infinite values (NaN: none)')
-        return h if self._vertical_mode == 2 else _NO_REFERENCE
+        return h if self._vertical_mode == 2 else NO_HEIGHT_REFERENCE
 
     def checked_inputs(self, dtheta_m: ArrayLike, dv_m: ArrayLike, output_every: int,
                        gimbal_rate_change: ArrayLike | None) -> tuple[Array, Array, int, Array]:
