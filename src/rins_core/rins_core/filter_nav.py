@@ -79,7 +79,6 @@ from numpy.typing import ArrayLike, NDArray
 from rins_core._filter_kernels import SUM_C_DV, triad_feedback_kernel
 from rins_core._fine_alignment import (
     CALIBRATION_WIDTH,
-    CHECK_CONDITION,
     NOT_FINITE,
     NOT_POSITIVE_DEFINITE,
     fine_epochs_kernel,
@@ -815,8 +814,6 @@ class FilterNavigator:
             raise FilterError(f'feedback: the sensor error estimates are not finite at sample '
                               f'{int(ends[done])} (x = {self._filter.x.tolist()}): the '
                               'filter has diverged')
-        if status == CHECK_CONDITION:
-            self._calibration.inverse_matrices()
         if self._k >= self._k_align:
             self._phase = PHASE_NAVIGATION
         return used
@@ -848,8 +845,9 @@ class FilterNavigator:
             (int(k), kind, value) for k, row in zip(sample.tolist(), nis.tolist(), strict=True)
             for kind, value in zip((ZERO_VELOCITY, MOORING_POSITION), row, strict=True))
         if changed.any():
-            # The same numbers the loop put there, with the calibration they come from (its
-            # condition checked, as at every feedback).
+            # The same numbers the loop put there, with the calibration they come from. Its
+            # condition is checked here, as at every feedback: the loop stops after an epoch
+            # that needs the check (CHECK_CONDITION), so none runs on before it.
             self._nav.set_calibration(self._calibration)
 
     def _mooring_rows(self) -> tuple[Array, IntArray]:
@@ -895,9 +893,6 @@ class FilterNavigator:
             if self.settings.vertical_measurement:
                 self._integrate_vertical(epochs)
         self._k += n
-        if self._k < self._k_align:
-            # Nothing is output during the alignment (an epoch a call, 1680 of them).
-            return _NO_OUTPUT
         k_abs = out.sample + self._k_coarse
         keep = (k_abs >= self._k_align) & (k_abs % output_every == 0)
         return _Output(k_abs[keep], out.q_m_n[keep], out.v_n[keep], out.latitude[keep],
@@ -915,20 +910,14 @@ class FilterNavigator:
         T = self._interval * self._dt
         k = epochs.sample + self._k_coarse
         E = k.shape[0]
-        every_epoch = bool(k[-1] <= self._k_align)
-        if every_epoch:
-            # All in the fine alignment (an epoch per call, 1680 in 28 min): each keeps its
-            # P and has its record.
-            rec = keep = np.ones(E, dtype=bool)
-        else:
-            epoch = (k - self._k_coarse) // self._interval
-            fine = k <= self._k_align
-            keep = fine | (epoch % self._cov_every == 0)
-            # Records: every epoch of the alignment, the navigation's every record_every-th,
-            # and a measurement epoch (restated after its feedback). P is brought up to date
-            # there only (grouped time updates), and kept at some.
-            rec = fine | (epoch % self._record_every == 0)
-            rec[-1] |= ends_at_measurement
+        epoch = (k - self._k_coarse) // self._interval
+        fine = k <= self._k_align
+        keep = fine | (epoch % self._cov_every == 0)
+        # Records: every epoch of the alignment, the navigation's every record_every-th, and
+        # a measurement epoch (restated after its feedback). P is brought up to date there
+        # only (grouped time updates), and kept at some.
+        rec = fine | (epoch % self._record_every == 0)
+        rec[-1] |= ends_at_measurement
         # One compiled call; it hands back P after each epoch that keeps it.
         sigma, kept = self._filter.time_update_keeping(
             epochs.sums, duration=T, latitude=epochs.latitude, v_e=epochs.v_n[:, 0],
@@ -937,13 +926,6 @@ class FilterNavigator:
         first = len(self._records.P)
         self._records.P.extend(kept)
         cal = self._records.calibration_index(self._calibration)
-        if every_epoch:
-            self._records.add(
-                sample=k, phase=np.full(E, PHASE_FINE, dtype=np.int64), q_m_n=epochs.q_m_n,
-                v_n=epochs.v_n, latitude=epochs.latitude, longitude=epochs.longitude,
-                sigma=sigma, P_index=first + np.arange(E, dtype=np.int64),
-                calibration_index=np.full(E, cal, dtype=np.int64))
-            return
         P_index = np.full(E, -1, dtype=np.int64)
         P_index[keep] = first + np.arange(kept.shape[0])
         phase = np.where(fine, PHASE_FINE, PHASE_NAVIGATION)
@@ -1183,12 +1165,6 @@ class _Output:
     def without_last(self) -> '_Output':
         return _Output(self.sample[:-1], self.q_m_n[:-1], self.v_n[:-1], self.latitude[:-1],
                        self.longitude[:-1], self.height[:-1])
-
-
-_NO_OUTPUT = _Output(np.zeros(0, dtype=np.int64), np.zeros((0, 4)), np.zeros((0, 3)),
-                     np.zeros(0), np.zeros(0), np.zeros(0))
-for _array in vars(_NO_OUTPUT).values():
-    _array.setflags(write=False)
 
 
 def _collect(pieces: Sequence[_Output], rate_hz: float, height: float | None) -> NavOutput:
