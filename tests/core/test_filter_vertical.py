@@ -71,7 +71,7 @@ def _static_sums(T=1.0, f_n=(0.0, 0.0, G0)):
     # Constant integrands: each first moment is T / 2 times its sum.
     return IntervalSums(duration=T, C_dt=C_M_N * T, C_dtheta=np.zeros((3, 3, 3)), C_dv=C_dv,
                         C_dt_moment=C_M_N * T * T / 2, C_dtheta_moment=np.zeros((3, 3, 3)),
-                        C_dv_moment=C_dv * T / 2)
+                        C_dv_moment=C_dv * T / 2, dv_n=np.asarray(f_n) * T)
 
 
 def test_layout_places_the_vertical_states_after_the_position():

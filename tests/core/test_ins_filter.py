@@ -14,15 +14,16 @@ import pytest
 from rins_core import rotation
 from rins_core._filter_kernels import (
     NAV_STATES,
-    SUM_C_DV,
     SUM_MOMENT,
     SUMS_SIZE,
     dcm_of,
     interval_sums_kernel,
+    pair_increments,
     propagate_kernel,
     sample_increments,
 )
 from rins_core.compensation import initial_state_from_truth
+from rins_core.earth import OMEGA_IE
 from rins_core.imu_truth import TruthGenerator
 from rins_core.ins_filter import (
     ACCEL,
@@ -52,7 +53,13 @@ from rins_core.ins_filter import (
 )
 from rins_core.nav_errors import attitude_error
 from rins_core.schedule import builtin_scheme
-from rins_core.strapdown import Strapdown, error_matrix, perturbed_state
+from rins_core.strapdown import (
+    Strapdown,
+    error_matrix,
+    perturbed_state,
+    specific_force_increment,
+    specific_force_n,
+)
 from rins_core.trajectory import Scenario
 from rins_core.turntable import BODY_DIAGONAL_C_M_P, Turntable
 from rins_core.units import ARCSEC, DEG_PER_H, MICRO_G, PPM
@@ -403,10 +410,17 @@ def test_transition_of_a_turning_imu_equals_the_fine_step_product(w_deg):
         return float(np.max(np.abs(Phi[block] - fine[block]) / scale))
 
     # Left out of a second-order transition: the third-order terms, of relative size
-    # Omega T / 2 = 3.6e-5 (the Earth rate in A_nn; measured 3.6e-5 to 4.1e-5 at 6 and
-    # 90 deg/s); 1e-4 bounds them. Taken at its mean attitude the IMU is off by about a
-    # sixth of its turn per interval (0.21 at 90 deg, 0.017 at 6 deg): it fails.
-    assert relative(transition(sums)) < 1e-4
+    # Omega T / 2 = 3.6e-5 (the Earth rate in A_nn). And the sums' midpoint rule over pairs
+    # of samples misses, in the first moments, the Euler-Maclaurin end term (2 dt)^2 / 12
+    # (C(T) - C(0)), at most (2 / 3) (dt / T)^2 w T of a moment: 1.05e-4 at 90 deg/s, 7e-6
+    # at 6. Measured 1.35e-4 and 4.0e-5, the two terms added; their sum, plus a quarter,
+    # bounds them. Taken at its mean
+    # attitude the IMU is off by about a sixth of its turn per interval (0.21 at 90 deg,
+    # 0.017 at 6 deg): it fails.
+    T_interval = INTERVAL * DT
+    bound = 1.25 * (OMEGA_IE * T_interval / 2.0 + 2.0 / 3.0 * (DT / T_interval) ** 2
+                    * w * T_interval)
+    assert relative(transition(sums)) < bound
     assert relative(transition(sums, mean_attitude=True)) > 0.01
     # The closed form of the gyro-bias columns' velocity rows: dv_E' = -g phi_N,
     # dv_N' = g phi_E and phi' = -C_m_n b, so Phi_v,b = g integral (T - s) C(s) ds rows N,
@@ -439,7 +453,7 @@ def _turning_imu(t):
     return C, w_m, np.einsum('tji,tj->ti', C, f_n)
 
 
-def test_specific_force_sums_of_a_turning_imu_are_third_order():
+def test_specific_force_of_a_turning_imu_third_order_and_its_sums_second_order():
     # Against the integrals by Gauss-Legendre quadrature (8 nodes a sample: round-off for
     # these smooth motions), one interval that has a sample before it.
     nodes, weights = np.polynomial.legendre.leggauss(8)
@@ -453,24 +467,44 @@ def test_specific_force_sums_of_a_turning_imu_are_third_order():
         dv[k] = 0.5 * DT * weights @ f_m
         if k > 0:
             exact += 0.5 * DT * np.einsum('q,qai,qj->aij', weights, C, f_m)
+    exact_f_n = np.einsum('aii->a', exact)
     C_ticks = _turning_imu(t0 + DT * np.arange(n + 1))[0]
     q = rotation.quat_from_dcm(C_ticks)
-    sums = interval_sums(q, dtheta[1:], dv[1:], DT, dtheta_prev=dtheta[0], dv_prev=dv[0])
     g_T = 9.79 * n * DT
-    # Fourth order left: about (w dt)^3 / 12 = 2.6e-9 of g T at 18 deg/s and 100 Hz (measured
-    # 2.7e-9 for the largest entry, 1.0e-9 for the Up specific force). The midpoint rule
-    # alone leaves (w dt)^2 / 6 = 1.6e-6 of the gravity across the axis (measured 1.6e-6 on
-    # Up: a scale-factor error of 1.6 ppm of the accelerometer along gravity).
-    assert np.max(np.abs(sums.C_dv - exact)) < 5e-9 * g_T
-    assert abs(sums.dv_n[2] - np.einsum('aii->a', exact)[2]) < 2e-9 * g_T
-    midpoint = np.einsum('kai,kj->aij', 0.5 * (C_ticks[:-1] + C_ticks[1:]), dv[1:])
-    assert abs(np.einsum('aii->a', midpoint)[2] - np.einsum('aii->a', exact)[2]) > 1e-6 * g_T
-    # The bias-only sums (i = j entries) are the same numbers.
+    # The specific force the filter takes, integral f_n dt, is the strapdown's: its stages
+    # (rotation compensation and sculling, then C_m_n at the sample's start; no frame turn
+    # here) leave fourth order, about (W dt)^3 / 12 = 2.6e-9 of g T at W = 18 deg/s and
+    # 100 Hz (measured 2.0e-9 on North and Up, 1.3e-10 on East).
+    w_dt = math.radians(18.0) * DT
+    f_n = sum(np.array(specific_force_n.py_func(
+        tuple(q[k]), specific_force_increment.py_func(
+            tuple(dtheta[k + 1]), tuple(dv[k + 1]), tuple(dtheta[k]), tuple(dv[k])),
+        (0.0, 0.0, 0.0))) for k in range(n))
+    assert np.max(np.abs(f_n - exact_f_n)) < 1.2 * w_dt**3 / 12.0 * g_T
+    # The sums are the midpoint rule's over pairs of samples (the sums' stage, against the
+    # formula: the attitude at the tick between the two times their summed increments):
+    # second order. Turning at W about an axis across gravity, the pair's increment
+    # under-reads the specific force across the axis by (2 W dt)^2 / 24 = (W dt)^2 / 6 =
+    # 1.64e-6 of g T on Up (measured 1.56e-6: the sway turns the axis a little), a relative
+    # error of the scale-factor and misalignment states' effect. A single entry, without the
+    # trace's cancellation, misses 2 dt^3 / 3 (C' f'^T + C'' f^T / 2) a pair: with |C'| = W,
+    # |C''| = W^2 and |f'| = W g, at most (W dt)^2 / 2 = 4.9e-6 of g T (measured 2.6e-6).
+    sums = interval_sums(q, dtheta[1:], dv[1:], DT)
+    midpoint = np.einsum('kai,kj->aij', C_ticks[1:-1:2], dv[1::2] + dv[2::2])
+    assert_allclose(sums.C_dv, midpoint, rtol=0.0, atol=1e-14 * g_T)
+    second_order = w_dt**2 / 6.0
+    up_error = (sums.dv_n[2] - exact_f_n[2]) / g_T
+    assert -1.1 * second_order < up_error < -0.9 * second_order
+    assert np.max(np.abs(sums.C_dv - exact)) < w_dt**2 / 2.0 * g_T
+    # The bias-only sums (integral C dt and its moments) are the same numbers; the rest of
+    # them, which bias-only states do not read, zero.
     partial = np.zeros(SUMS_SIZE)
-    interval_sums_kernel(q[0], q[1:], dtheta[1:], dv[1:], dtheta[0], dv[0], True, DT, 0,
-                         n + 1, partial, np.zeros((1, SUMS_SIZE)), False)
-    diagonal = [SUM_C_DV + 9 * a + 4 * i for a in range(3) for i in range(3)]
-    assert np.array_equal(partial[diagonal], sums.flat()[diagonal])
+    interval_sums_kernel(q[0], q[1:], dtheta[1:], dv[1:], DT, 0, n + 1, partial,
+                         np.zeros((1, SUMS_SIZE)), False)
+    bias_only = np.zeros(SUMS_SIZE, dtype=bool)
+    bias_only[:9] = bias_only[SUM_MOMENT:SUM_MOMENT + 9] = True
+    assert np.array_equal(partial[bias_only], sums.flat()[bias_only])
+    assert not np.any(partial[~bias_only])
 
 
 def _random_interval_rows(rng: np.random.Generator, epochs: int) -> np.ndarray:
@@ -611,38 +645,49 @@ def test_kernel_products_are_the_in_order_sums_to_the_bit():
 
 
 @pytest.mark.parametrize('full', [True, False])
-def test_the_sums_of_increments_added_a_block_at_a_time_equal_them_added_sample_by_sample(
-        full: bool) -> None:
-    # The kernel adds the increments SUMS_ROWS samples at a time and at every interval's end;
-    # the order of the additions into each sum and moment must be that of one sample after
-    # another (bit for bit), whatever the block boundaries: 3.5 intervals of 100 samples,
-    # entered at sample 37 of the first, cross both kinds of boundary.
+@pytest.mark.parametrize(('interval', 'position', 'intervals'), [(100, 37, 3), (33, 8, 10)])
+def test_the_sums_of_increments_added_a_block_at_a_time_equal_them_added_pair_by_pair(
+        full: bool, interval: int, position: int, intervals: int) -> None:
+    # The kernel takes the samples SUMS_ROWS at a time and at every interval's end, in pairs
+    # from the even places of each interval (a sample at an odd place with no partner
+    # before it, or the last of an odd interval, alone); the additions into each sum and
+    # moment must be those of one pair after another (bit for bit), whatever the block
+    # boundaries: 350 samples entered at an odd place (37 of 100) or an even one (8 of an
+    # odd 33) cross every kind of boundary.
     rng = np.random.default_rng(5)
-    n, interval, position = 350, 100, 37
+    n = 350
     q = rotation.quat_from_rotvec(np.cumsum(rng.standard_normal((n + 1, 3)) * 1e-2, axis=0))
     dtheta = rng.standard_normal((n, 3)) * 1e-2
     dv = rng.standard_normal((n, 3)) * 1e-2 + [0.0, 0.0, 0.098]
     start = rng.standard_normal(SUMS_SIZE)
-    acc, out = start.copy(), np.zeros((4, SUMS_SIZE))
-    written = interval_sums_kernel(q[0], q[1:], dtheta, dv, dtheta[0], dv[0], False, DT,
-                                   position, interval, acc, out, full)
+    acc, out = start.copy(), np.zeros((intervals + 1, SUMS_SIZE))
+    written = interval_sums_kernel(q[0], q[1:], dtheta, dv, DT, position, interval, acc, out,
+                                   full)
     expected_acc, expected_out = start.copy(), []
     row = np.zeros((1, SUM_MOMENT))
-    before = dcm_of(tuple(q[0]))
-    for k in range(n):
-        previous = (dtheta[k - 1], dv[k - 1]) if k > 0 else (dtheta[0], dv[0])
-        before = sample_increments.py_func(row, 0, before, tuple(q[k + 1]), tuple(dtheta[k]),
-                                           tuple(dv[k]), tuple(previous[0]),
-                                           tuple(previous[1]), k > 0, DT, full)
-        t_mid = (position + 0.5) * DT
+    k = 0
+    lone = 0
+    while k < n:
+        if position % 2 == 0 and k + 1 < n and position + 1 < interval:
+            pair_increments.py_func(row, 0, tuple(q[k + 1]), tuple(dtheta[k] + dtheta[k + 1]),
+                                    tuple(dv[k] + dv[k + 1]), DT, full)
+            t_mid, step = (position + 1.0) * DT, 2
+        else:
+            sample_increments.py_func(row, 0, dcm_of(tuple(q[k])), tuple(q[k + 1]),
+                                      tuple(dtheta[k]), tuple(dv[k]), DT, full)
+            t_mid, step = (position + 0.5) * DT, 1
+            lone += 1
         for m in range(SUM_MOMENT):
             expected_acc[m] += row[0, m]
             expected_acc[SUM_MOMENT + m] += t_mid * row[0, m]
-        position += 1
+        k += step
+        position += step
         if position == interval:
             expected_out.append(expected_acc.copy())
             expected_acc[:] = 0.0
             position = 0
-    assert written == len(expected_out) == 3
+    assert written == len(expected_out) == intervals
+    # Alone: the first (odd place) and the last; or the last of each odd interval.
+    assert lone == (2 if interval == 100 else intervals)
     assert np.array_equal(out[:written], np.array(expected_out))
     assert np.array_equal(acc, expected_acc)

@@ -11,7 +11,14 @@ Interval sums, one row of ``SUMS_SIZE`` numbers: ``integral C_m_n dt`` (9, row-m
 ``integral C_m_n[a, i] w_m[j] dt`` (27, index ``9 + 9 a + 3 i + j``) and
 ``integral C_m_n[a, i] f_m[j] dt`` (27, index ``36 + 9 a + 3 i + j``), then the same 63
 integrals weighted by the time since the interval's start, ``integral (t - t0) X dt``, at
-``SUM_MOMENT + index`` (the first moments: the transition's second-order term, below).
+``SUM_MOMENT + index`` (the first moments: the transition's second-order term, below), then
+``integral f_n dt`` (3, E N U, at ``SUM_F_N``): the specific-force increment in ``n`` as the
+strapdown's velocity update integrates it (:func:`rins_core.strapdown.specific_force_n`),
+which the error dynamics take for ``f_n x phi``.
+
+Bias-only states (no scale-factor or installation states) read ``integral C_m_n dt``, its
+moments and ``integral f_n dt`` alone: only those are accumulated then (``full`` False), the
+other entries are zero.
 
 Sensor-error states (after the 7 navigation states, or 9 with the vertical channel
 integrated: the kernels take the number from the array shapes), one row per state:
@@ -48,15 +55,19 @@ SUM_C_DTHETA = 9
 SUM_C_DV = 36
 SUM_MOMENT = 63
 """Offset of the first moments ``integral (t - t0) X dt`` of the 63 sums before it."""
-SUMS_SIZE = 126
+SUM_F_N = 2 * SUM_MOMENT
+"""Offset of ``integral f_n dt`` (3), the strapdown's specific-force increment in ``n``."""
+SUMS_SIZE = SUM_F_N + 3
 SUMS_ROWS = 32
 """Samples staged (:func:`stage_sample`) before their sums are taken (:func:`add_staged`): a
 block small enough for the first-level cache (20 KiB), long enough to pay for the loop."""
 STAGED = SUM_MOMENT
 """Column of a scratch row where the staged sample starts: ``q_m_n`` after it (4),
-``dtheta``, ``dv``, ``dtheta_prev``, ``dv_prev`` (3 each), 1.0 if there is a previous sample;
-the columns before it take the sample's increments (:func:`sample_increments`)."""
-SUMS_SCRATCH_WIDTH = STAGED + 4 + 4 * 3 + 1
+``dtheta``, ``dv`` (3 each); the columns before it take the increments of a pair of samples
+or of one (:func:`pair_increments`, :func:`sample_increments`), and the column after it
+their midpoint's time in the interval (:data:`T_MID`)."""
+T_MID = STAGED + 10
+SUMS_SCRATCH_WIDTH = T_MID + 1
 """A scratch row: the increments, then the staged sample (as :data:`STAGED` lists it)."""
 NAV_STATES = 7
 """Navigation states with the vertical channel held (``rins_core.ins_filter.NAV_SIZE``)."""
@@ -98,69 +109,29 @@ def dcm_of(q: tuple[float, float, float, float]) -> Dcm:
             2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
 
 
-@jit_inline
-def _corrected_row(c0: float, c1: float, c2: float, t0: float, t1: float, t2: float,
-                   d0: float, d1: float, d2: float, tt: float, scale: float
-                   ) -> tuple[float, float, float, float, float, float]:
-    """
-    Row ``c`` of the mean attitude as the specific-force sums weight ``dv`` and ``dv - dv_prev``.
-
-    ``(e, p)``: ``c - ((c . dtheta) dtheta - |dtheta|^2 c + c x (dtheta - dtheta_prev)) *
-    scale`` and ``(c x dtheta) * scale`` (:func:`sample_increments`), with ``tt =
-    |dtheta|^2`` and ``d = dtheta - dtheta_prev``.
-    """
-    ct = c0 * t0 + c1 * t1 + c2 * t2
-    e0 = c0 - scale * (ct * t0 - tt * c0 + c1 * d2 - c2 * d1)
-    e1 = c1 - scale * (ct * t1 - tt * c1 + c2 * d0 - c0 * d2)
-    e2 = c2 - scale * (ct * t2 - tt * c2 + c0 * d1 - c1 * d0)
-    p0 = scale * (c1 * t2 - c2 * t1)
-    p1 = scale * (c2 * t0 - c0 * t2)
-    p2 = scale * (c0 * t1 - c1 * t0)
-    return e0, e1, e2, p0, p1, p2
-
-
 @jit
 def sample_increments(rows: Array, row: int, before: Dcm,
                       q_new: tuple[float, float, float, float],
                       dtheta: tuple[float, float, float], dv: tuple[float, float, float],
-                      dtheta_prev: tuple[float, float, float],
-                      dv_prev: tuple[float, float, float], previous: bool, dt: float,
-                      full: bool) -> Dcm:
+                      dt: float, full: bool) -> Dcm:
     """
-    One sample's increments of the 63 interval sums, into ``rows[row]``.
+    One sample's increments of the 63 interval sums, into ``rows[row]``, taken alone.
 
-    :func:`add_increments` adds them to the sums, a block of samples at a time: one loop
-    over a row, which the compiler vectorises, instead of 126 scalar loads and stores a
-    sample. Every sum and moment takes the same operations in the same order either way.
-
-    ``integral C_m_n dt`` and ``integral C_m_n[a, i] w_m[j] dt`` take the mean of the
-    attitudes at the sample's two ends (midpoint rule: second order, enough for sums that
-    only multiply small error states). The specific-force sums are third order: the midpoint
-    rule under-reads ``integral C_m_n f_m dt`` by ``(w dt)^2 / 6`` of the specific force
-    across the rotation axis (1.6 ppm of gravity, 1.6 micro-g, at 18 deg/s and 100 Hz), and
-    their trace is the specific-force increment in ``n`` that a vertical channel integrates
-    (:meth:`rins_core.filter_nav.FilterNavigator`, calibration), where that is a scale-factor
-    error of the accelerometer along gravity. For ``C(t) f(t)^T`` over one sample the
-    midpoint rule misses ``dt^3 / 12 (C' f'^T - C'' f^T)``, with ``C' dt = C [dtheta x]``,
-    ``C'' dt^2 = C ([dtheta x]^2 + [(dtheta - dtheta_prev) x])`` and
-    ``f' dt^2 = dv - dv_prev`` (backward differences, as the strapdown's sculling term): the
-    rows ``c`` of the mean attitude become ``c - ((c . dtheta) dtheta - |dtheta|^2 c + c x
-    (dtheta - dtheta_prev)) / 12`` and gain ``(c x dtheta) (dv - dv_prev)^T / 12``.
+    The mean of the attitudes at the sample's two ends times ``dt``, ``dtheta`` or ``dv``:
+    for the last sample of an interval of odd length, which has no partner for
+    :func:`pair_increments` (whose rule and accuracy it shares, to a factor of order one).
 
     Parameters
     ----------
     rows : (R, >= SUM_MOMENT) array; ``rows[row, :SUM_MOMENT]`` is written, in the layout of
-        the sums
+        the sums (``full``), else ``rows[row, :SUM_C_DTHETA]``
     row : int
     before : ``C_m_n`` before the sample, row-major (:func:`dcm_of`)
     q_new : ``q_m_n`` after the sample, ``(x, y, z, w)``
     dtheta, dv : the sample's (compensated) increments in ``m``, rad and m/s
-    dtheta_prev, dv_prev : the previous sample's, as the strapdown's corrections use them
-    previous : bool, there is a previous sample (False for the first of a run: no
-        third-order terms, as the strapdown's corrections)
     dt : float, s
-    full : bool, all sums; False: only ``integral C_m_n dt`` and the ``i = j`` entries of
-        the specific-force sums (all that bias-only states need), zeros for the rest
+    full : bool, all sums; False: only ``integral C_m_n dt`` (with ``integral f_n dt``
+        all that bias-only states need); the increments are then not read
 
     Returns
     -------
@@ -173,83 +144,123 @@ def sample_increments(rows: Array, row: int, before: Dcm,
            0.5 * (before[4] + after[4]), 0.5 * (before[5] + after[5]),
            0.5 * (before[6] + after[6]), 0.5 * (before[7] + after[7]),
            0.5 * (before[8] + after[8]))
+    for m in range(9):
+        rows[row, SUM_C + m] = mid[m] * dt
+    if not full:
+        return after
     t0, t1, t2 = dtheta
     v0, v1, v2 = dv
     for m in range(9):
         c = mid[m]
-        rows[row, SUM_C + m] = c * dt
         base = SUM_C_DTHETA + 3 * m
-        if full:
-            rows[row, base] = c * t0
-            rows[row, base + 1] = c * t1
-            rows[row, base + 2] = c * t2
-        else:
-            rows[row, base] = rows[row, base + 1] = rows[row, base + 2] = 0.0
-    if previous:
-        u0, u1, u2 = v0 - dv_prev[0], v1 - dv_prev[1], v2 - dv_prev[2]
-        d0, d1, d2 = t0 - dtheta_prev[0], t1 - dtheta_prev[1], t2 - dtheta_prev[2]
-    else:
-        u0 = u1 = u2 = d0 = d1 = d2 = 0.0
-    tt = t0 * t0 + t1 * t1 + t2 * t2
-    scale = 1.0 / 12.0 if previous else 0.0
-    for a in range(3):
-        # Row a of C - C'' dt^2 / 12 and of C' dt / 12 (see above).
-        e0, e1, e2, p0, p1, p2 = _corrected_row(mid[3 * a], mid[3 * a + 1], mid[3 * a + 2],
-                                                t0, t1, t2, d0, d1, d2, tt, scale)
-        base = SUM_C_DV + 9 * a
-        rows[row, base] = e0 * v0 + p0 * u0
-        rows[row, base + 4] = e1 * v1 + p1 * u1
-        rows[row, base + 8] = e2 * v2 + p2 * u2
-        if full:
-            rows[row, base + 1] = e0 * v1 + p0 * u1
-            rows[row, base + 2] = e0 * v2 + p0 * u2
-            rows[row, base + 3] = e1 * v0 + p1 * u0
-            rows[row, base + 5] = e1 * v2 + p1 * u2
-            rows[row, base + 6] = e2 * v0 + p2 * u0
-            rows[row, base + 7] = e2 * v1 + p2 * u1
-        else:
-            rows[row, base + 1] = rows[row, base + 2] = rows[row, base + 3] = 0.0
-            rows[row, base + 5] = rows[row, base + 6] = rows[row, base + 7] = 0.0
+        rows[row, base] = c * t0
+        rows[row, base + 1] = c * t1
+        rows[row, base + 2] = c * t2
+        base = SUM_C_DV + 3 * m
+        rows[row, base] = c * v0
+        rows[row, base + 1] = c * v1
+        rows[row, base + 2] = c * v2
     return after
 
 
 @jit
-def add_increments(acc: Array, rows: Array, n: int, position: int, dt: float) -> None:
+def pair_increments(rows: Array, row: int, q_mid: tuple[float, float, float, float],
+                    dtheta: tuple[float, float, float], dv: tuple[float, float, float],
+                    dt: float, full: bool) -> None:
     """
-    Add the increments of ``n`` consecutive samples (:func:`sample_increments`) to ``acc``.
+    Two consecutive samples' increments of the 63 interval sums, into ``rows[row]``.
 
-    Each increment ``x`` of sum ``m`` adds to it and ``t_mid x`` to its first moment, ``t_mid``
-    the sample's midpoint from the interval's start (midpoint rule, exact for an ``X`` linear
-    across the sample). ``position``: samples of the interval before the first row.
+    The midpoint rule over the pair: the attitude at the tick between the two samples
+    (``q_mid``, after the first) times ``2 dt`` and times the pair's summed increments
+    (``dtheta``, ``dv``). :func:`add_increments` adds them to the sums, a block of pairs at a
+    time: one loop over a row, which the compiler vectorises, instead of 126 scalar loads and
+    stores. The pairs start at even places of the interval, so that the sums do not depend on
+    how the samples are split into calls.
+
+    Second order, which is enough: these sums only multiply error states (a sensor's bias,
+    scale factor or misalignment), and for an IMU turning at ``w`` the rule's error is about
+    ``(2 w dt)^2 / 24 = (w dt)^2 / 6`` of a sum across the turn (1.6e-6 at 18 deg/s and
+    100 Hz, 0.2e-6 at zha16's 6 deg/s: a relative error of those states' effect), as for
+    the mean of the attitudes at one sample's two ends, at half the work. The one integral
+    the filter needs to the last micro-g, the specific force in ``n`` (``f_n x phi`` and a
+    calibration's vertical velocity), is not taken from these sums but from the strapdown's
+    velocity update (:data:`SUM_F_N`).
+
+    Parameters
+    ----------
+    rows : (R, >= SUM_MOMENT) array; ``rows[row, :SUM_MOMENT]`` is written, in the layout of
+        the sums (``full``), else ``rows[row, :SUM_C_DTHETA]``
+    row : int
+    q_mid : ``q_m_n`` after the first sample, ``(x, y, z, w)``
+    dtheta, dv : the two samples' (compensated) increments in ``m``, summed, rad and m/s
+    dt : float, s, a sample's
+    full : bool, as :func:`sample_increments`
     """
-    for k in range(n):
-        t_mid = (position + k + 0.5) * dt
-        for m in range(SUM_MOMENT):
-            x = rows[k, m]
-            acc[m] += x
-            acc[SUM_MOMENT + m] += t_mid * x
+    C = dcm_of(q_mid)
+    T = 2.0 * dt
+    for m in range(9):
+        rows[row, SUM_C + m] = C[m] * T
+    if not full:
+        return
+    t0, t1, t2 = dtheta
+    v0, v1, v2 = dv
+    for m in range(9):
+        c = C[m]
+        base = SUM_C_DTHETA + 3 * m
+        rows[row, base] = c * t0
+        rows[row, base + 1] = c * t1
+        rows[row, base + 2] = c * t2
+        base = SUM_C_DV + 3 * m
+        rows[row, base] = c * v0
+        rows[row, base + 1] = c * v1
+        rows[row, base + 2] = c * v2
+
+
+@jit
+def add_increments(acc: Array, rows: Array, n: int, dt: float, full: bool) -> None:
+    """
+    Add the increments of ``n`` rows (:func:`pair_increments`, :func:`sample_increments`).
+
+    Each increment ``x`` of sum ``m`` adds to it and ``t_mid x`` to its first moment,
+    ``t_mid`` the time of the row's midpoint from the interval's start (column
+    :data:`T_MID`, in samples; the midpoint rule). ``full`` as :func:`sample_increments`
+    (False: ``integral C_m_n dt`` alone).
+    """
+    # A constant trip count in each branch, which the compiler vectorises whole.
+    if full:
+        for k in range(n):
+            t_mid = rows[k, T_MID] * dt
+            for m in range(SUM_MOMENT):
+                x = rows[k, m]
+                acc[m] += x
+                acc[SUM_MOMENT + m] += t_mid * x
+    else:
+        for k in range(n):
+            t_mid = rows[k, T_MID] * dt
+            for m in range(SUM_C_DTHETA):
+                x = rows[k, m]
+                acc[m] += x
+                acc[SUM_MOMENT + m] += t_mid * x
 
 
 @jit_inline
 def stage_sample(scratch: Array, row: int, q_new: tuple[float, float, float, float],
                  dtheta: tuple[float, float, float], dv: tuple[float, float, float],
-                 dtheta_prev: tuple[float, float, float], dv_prev: tuple[float, float, float],
-                 previous: bool) -> None:
+                 full: bool) -> None:
     """
     Keep what a sample's sums need in ``scratch[row]`` (arguments as :func:`sample_increments`).
 
     The strapdown's loop only stores its numbers here: the sums' own work, with its many
     live values, runs later in a loop of its own (:func:`add_staged`), instead of spilling
-    the navigation's state at every sample.
+    the navigation's state at every sample. Without ``full`` the attitude alone.
     """
     scratch[row, STAGED], scratch[row, STAGED + 1] = q_new[0], q_new[1]
     scratch[row, STAGED + 2], scratch[row, STAGED + 3] = q_new[2], q_new[3]
+    if not full:
+        return
     for i in range(3):
         scratch[row, STAGED + 4 + i] = dtheta[i]
         scratch[row, STAGED + 7 + i] = dv[i]
-        scratch[row, STAGED + 10 + i] = dtheta_prev[i]
-        scratch[row, STAGED + 13 + i] = dv_prev[i]
-    scratch[row, STAGED + 16] = 1.0 if previous else 0.0
 
 
 @jit
@@ -259,37 +270,90 @@ def add_staged(acc: Array, scratch: Array, n: int, position: int, dt: float, ful
     Add the sums of the ``n`` samples staged in ``scratch`` (:func:`stage_sample`) to ``acc``.
 
     ``position``: samples of the interval before the first; ``before``: ``C_m_n`` before the
-    first. Returns ``C_m_n`` after the last (the next block's ``before``).
+    first. A sample at an even place with a staged successor is taken with it
+    (:func:`pair_increments`), any other alone (:func:`sample_increments`): callers keep a
+    sample at an even place back until its successor comes, unless it ends its interval.
+    Returns ``C_m_n`` after the last (the next block's ``before``).
     """
-    for r in range(n):
-        before = sample_increments(
-            scratch, r, before,
-            (scratch[r, STAGED], scratch[r, STAGED + 1], scratch[r, STAGED + 2],
-             scratch[r, STAGED + 3]),
-            (scratch[r, STAGED + 4], scratch[r, STAGED + 5], scratch[r, STAGED + 6]),
-            (scratch[r, STAGED + 7], scratch[r, STAGED + 8], scratch[r, STAGED + 9]),
-            (scratch[r, STAGED + 10], scratch[r, STAGED + 11], scratch[r, STAGED + 12]),
-            (scratch[r, STAGED + 13], scratch[r, STAGED + 14], scratch[r, STAGED + 15]),
-            scratch[r, STAGED + 16] != 0.0, dt, full)
-    add_increments(acc, scratch, n, position, dt)
-    return before
+    r = 0
+    out = 0
+    while r < n:
+        place = position + r
+        q = (scratch[r, STAGED], scratch[r, STAGED + 1], scratch[r, STAGED + 2],
+             scratch[r, STAGED + 3])
+        if place % 2 == 0 and r + 1 < n:
+            if full:
+                dtheta = (scratch[r, STAGED + 4] + scratch[r + 1, STAGED + 4],
+                          scratch[r, STAGED + 5] + scratch[r + 1, STAGED + 5],
+                          scratch[r, STAGED + 6] + scratch[r + 1, STAGED + 6])
+                dv = (scratch[r, STAGED + 7] + scratch[r + 1, STAGED + 7],
+                      scratch[r, STAGED + 8] + scratch[r + 1, STAGED + 8],
+                      scratch[r, STAGED + 9] + scratch[r + 1, STAGED + 9])
+            else:
+                # Only the attitude was staged (stage_sample): the increments are not read.
+                dtheta = dv = (0.0, 0.0, 0.0)
+            pair_increments(scratch, out, q, dtheta, dv, dt, full)
+            scratch[out, T_MID] = place + 1.0
+            r += 2
+        else:
+            if r > 0:
+                before = dcm_of((scratch[r - 1, STAGED], scratch[r - 1, STAGED + 1],
+                                 scratch[r - 1, STAGED + 2], scratch[r - 1, STAGED + 3]))
+            if full:
+                dtheta = (scratch[r, STAGED + 4], scratch[r, STAGED + 5],
+                          scratch[r, STAGED + 6])
+                dv = (scratch[r, STAGED + 7], scratch[r, STAGED + 8], scratch[r, STAGED + 9])
+            else:
+                dtheta = dv = (0.0, 0.0, 0.0)
+            sample_increments(scratch, out, before, q, dtheta, dv, dt, full)
+            scratch[out, T_MID] = place + 0.5
+            r += 1
+        out += 1
+    add_increments(acc, scratch, out, dt, full)
+    last = n - 1
+    return dcm_of((scratch[last, STAGED], scratch[last, STAGED + 1], scratch[last, STAGED + 2],
+                   scratch[last, STAGED + 3]))
 
 
 @jit
-def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
-                         dtheta_prev: Array, dv_prev: Array, previous: bool, dt: float,
+def flush_staged(acc: Array, scratch: Array, staged: int, position: int, dt: float,
+                 full: bool, before: Dcm, interval_end: bool) -> tuple[Dcm, int]:
+    """
+    :func:`add_staged` for the ``staged`` samples, but one at an even place kept back.
+
+    Unless the block ends its interval (``interval_end``), a last sample at an even place of
+    the interval waits in row 0 for its successor, its pair (:func:`pair_increments`): the
+    sums are then the same however the samples come in blocks and calls. Returns ``C_m_n``
+    after the last sample added (``before`` if none) and the samples left staged (0 or 1).
+    """
+    keep = 1 if not interval_end and (position + staged - 1) % 2 == 0 else 0
+    if staged > keep:
+        before = add_staged(acc, scratch, staged - keep, position, dt, full, before)
+    if keep:
+        for c in range(STAGED, T_MID):
+            scratch[0, c] = scratch[staged - 1, c]
+    return before, keep
+
+
+@jit
+def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array, dt: float,
                          position: int, interval: int, acc: Array, out: Array,
                          full: bool) -> int:
     """
     The interval sums of ``N`` samples of given attitudes (the strapdown's stages).
+
+    The samples pair from even places of the interval (``position`` even, as the strapdown's
+    blocks start); the last of them, at an even place, is taken alone, as the last of an
+    interval.
+
+    Without a strapdown there is no ``integral f_n dt``: its entries (:data:`SUM_F_N`) of
+    ``acc`` are left as they are, and copied into ``out`` with the rest.
 
     Parameters
     ----------
     q_start : (4,) array, ``q_m_n`` before the first sample
     q : (N, 4) array, ``q_m_n`` after each sample
     dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s)
-    dtheta_prev, dv_prev : (3,) arrays, the increments of the sample before the first
-    previous : bool, there is one (as :func:`sample_increments`)
     dt : float, s
     position : int, samples of the current interval already in ``acc`` (0 .. interval-1)
     interval : int, samples per interval
@@ -305,26 +369,24 @@ def interval_sums_kernel(q_start: Array, q: Array, dtheta_m: Array, dv_m: Array,
     scratch = np.empty((SUMS_ROWS, SUMS_SCRATCH_WIDTH))
     staged = 0
     C = dcm_of((q_start[0], q_start[1], q_start[2], q_start[3]))
-    t_prev = (dtheta_prev[0], dtheta_prev[1], dtheta_prev[2])
-    v_prev = (dv_prev[0], dv_prev[1], dv_prev[2])
     for k in range(q.shape[0]):
         t = (dtheta_m[k, 0], dtheta_m[k, 1], dtheta_m[k, 2])
         v = (dv_m[k, 0], dv_m[k, 1], dv_m[k, 2])
-        stage_sample(scratch, staged, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v, t_prev,
-                     v_prev, previous or k > 0)
-        t_prev, v_prev = t, v
+        stage_sample(scratch, staged, (q[k, 0], q[k, 1], q[k, 2], q[k, 3]), t, v, full)
         staged += 1
         position += 1
         if staged == SUMS_ROWS or position == interval:
-            C = add_staged(acc, scratch, staged, position - staged, dt, full, C)
-            staged = 0
+            C, staged = flush_staged(acc, scratch, staged, position - staged, dt, full, C,
+                                     position == interval)
         if position == interval:
             for m in range(SUMS_SIZE):
                 out[written, m] = acc[m]
                 acc[m] = 0.0
             written += 1
             position = 0
-    add_staged(acc, scratch, staged, position - staged, dt, full, C)
+    # The samples end here: the last is taken alone if it has no pair.
+    if staged > 0:
+        add_staged(acc, scratch, staged, position - staged, dt, full, C)
     return written
 
 
@@ -374,9 +436,7 @@ def error_dynamics_kernel(A: Array, sums: Array, T: float, latitude: float, heig
     A[1, 5] = -OMEGA_IE * s * T
     A[2, 5] = (OMEGA_IE * c + v_e / (c * c * rn)) * T
     # f_n x phi with integral f_n dt, horizontal rows.
-    f0 = sums[SUM_C_DV + 0] + sums[SUM_C_DV + 4] + sums[SUM_C_DV + 8]
-    f1 = sums[SUM_C_DV + 9] + sums[SUM_C_DV + 13] + sums[SUM_C_DV + 17]
-    f2 = sums[SUM_C_DV + 18] + sums[SUM_C_DV + 22] + sums[SUM_C_DV + 26]
+    f0, f1, f2 = sums[SUM_F_N], sums[SUM_F_N + 1], sums[SUM_F_N + 2]
     A[3, 1] = -f2
     A[3, 2] = f1
     A[4, 0] = f2

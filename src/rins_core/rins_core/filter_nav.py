@@ -76,7 +76,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rins_core._filter_kernels import SUM_C_DV, triad_feedback_kernel
+from rins_core._filter_kernels import SUM_F_N, triad_feedback_kernel
 from rins_core._fine_alignment import (
     CALIBRATION_WIDTH,
     NOT_FINITE,
@@ -1122,7 +1122,7 @@ class FilterNavigator:
         R_M, R_N = radii_of_curvature(lat)
         coriolis_up = v_north**2 / (R_M + h) + (2.0 * OMEGA_IE * np.cos(lat)
                                                + v_e / (R_N + h)) * v_e
-        f_up = sums[:, SUM_C_DV + 18] + sums[:, SUM_C_DV + 22] + sums[:, SUM_C_DV + 26]
+        f_up = sums[:, SUM_F_N + 2]
         self._v_up += float(np.sum(f_up + (coriolis_up - normal_gravity(lat, h)) * T))
         self._G += np.sum(vertical_velocity_rows(self.layout, sums), axis=0)
 

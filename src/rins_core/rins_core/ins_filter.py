@@ -73,9 +73,10 @@ attitude over the interval, 21 % off at 90 deg of turn per interval and 1.7 % at
 (``scripts/calibration_rate_study.py``, table 1). The terms that turn with the IMU
 (``C_m_n``, 6 deg in a second on the turntable) and the specific force are integrated at
 the full rate into :class:`IntervalSums` (``integral C_m_n dt``, ``integral C_m_n[:, i]
-w_m[j] dt``, ``integral C_m_n[:, i] f_m[j] dt``; the last to third order, since its trace is
-the specific-force increment a vertical channel integrates; and the first moments
-``integral (t - t0) X dt`` of each) rather than taken at the interval ends;
+w_m[j] dt``, ``integral C_m_n[:, i] f_m[j] dt`` by the midpoint rule, and the first moments
+``integral (t - t0) X dt`` of each; ``integral f_n dt``, which ``f_n x phi`` and a vertical
+channel need to the micro-g, is the strapdown velocity update's own) rather than taken at
+the interval ends;
 the slow terms (Earth and transport rate, radii) come from the navigation state. Process
 noise: the gyro angle random walk ``N_g`` and accelerometer velocity random walk ``N_a``
 (the interval mean of ``C_m_n diag(N^2) C_m_n^T``: exact for the isotropic part) and the
@@ -105,6 +106,7 @@ from rins_core._filter_kernels import (
     SUM_C,
     SUM_C_DTHETA,
     SUM_C_DV,
+    SUM_F_N,
     SUM_MOMENT,
     SUMS_SIZE,
     error_dynamics_kernel,
@@ -349,11 +351,13 @@ class IntervalSums:
     duration : float, s
     C_dt : (3, 3) array, s: ``integral C_m_n dt``
     C_dtheta : (3, 3, 3) array, rad: ``[a, i, j] = integral C_m_n[a, i] w_m[j] dt``
-    C_dv : (3, 3, 3) array, m/s: ``[a, i, j] = integral C_m_n[a, i] f_m[j] dt``;
-        its trace over ``i = j`` is the specific-force increment in ``n``
+    C_dv : (3, 3, 3) array, m/s: ``[a, i, j] = integral C_m_n[a, i] f_m[j] dt``
     C_dt_moment, C_dtheta_moment, C_dv_moment : the same integrals weighted by the time
         since the interval's start, ``integral (t - t0) X dt`` (units times s): the
         transition's second-order term of the sensor-error states (module docstring)
+    dv_n : (3,) array, m/s: ``integral f_n dt`` (E N U), the specific-force increment in
+        ``n`` of the strapdown's velocity update (third order); the trace of ``C_dv`` over
+        ``i = j`` is the same integral to second order (:func:`interval_sums` takes it)
     """
 
     duration: float
@@ -363,63 +367,53 @@ class IntervalSums:
     C_dt_moment: Array
     C_dtheta_moment: Array
     C_dv_moment: Array
-
-    @property
-    def dv_n(self) -> Array:
-        """``integral f_n dt`` (m/s, E N U)."""
-        result: Array = np.einsum('aii->a', self.C_dv)
-        return result
+    dv_n: Array
 
     def flat(self) -> Array:
         """The row of :mod:`rins_core._filter_kernels` (``SUMS_SIZE`` numbers)."""
         return np.concatenate([self.C_dt.reshape(-1), self.C_dtheta.reshape(-1),
                                self.C_dv.reshape(-1), self.C_dt_moment.reshape(-1),
                                self.C_dtheta_moment.reshape(-1),
-                               self.C_dv_moment.reshape(-1)])
+                               self.C_dv_moment.reshape(-1), self.dv_n.reshape(3)])
 
     @classmethod
     def from_flat(cls, row: ArrayLike, duration: float) -> 'IntervalSums':
         """The inverse of :meth:`flat`."""
         r = np.asarray(row, dtype=np.float64)
-        m = r[SUM_MOMENT:SUMS_SIZE]
+        m = r[SUM_MOMENT:SUM_F_N]
         return cls(duration=duration, C_dt=r[SUM_C:SUM_C_DTHETA].reshape(3, 3),
                    C_dtheta=r[SUM_C_DTHETA:SUM_C_DV].reshape(3, 3, 3),
                    C_dv=r[SUM_C_DV:SUM_MOMENT].reshape(3, 3, 3),
                    C_dt_moment=m[SUM_C:SUM_C_DTHETA].reshape(3, 3),
                    C_dtheta_moment=m[SUM_C_DTHETA:SUM_C_DV].reshape(3, 3, 3),
-                   C_dv_moment=m[SUM_C_DV:SUM_MOMENT].reshape(3, 3, 3))
+                   C_dv_moment=m[SUM_C_DV:SUM_MOMENT].reshape(3, 3, 3),
+                   dv_n=r[SUM_F_N:SUMS_SIZE])
 
 
-def interval_sums(q_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike, dt: float, *,
-                  dtheta_prev: ArrayLike | None = None,
-                  dv_prev: ArrayLike | None = None) -> IntervalSums:
+def interval_sums(q_m_n: ArrayLike, dtheta_m: ArrayLike, dv_m: ArrayLike, dt: float
+                  ) -> IntervalSums:
     """
     :class:`IntervalSums` of ``N`` samples from the attitudes at their ``N + 1`` ticks.
 
-    The stages the strapdown runs (:func:`rins_core._filter_kernels.sample_increments`: the
-    attitude sums by the midpoint rule, the specific-force sums third order).
+    The stage the strapdown runs (:func:`rins_core._filter_kernels.sample_increments`, the
+    midpoint rule). With no strapdown velocity update to take it from, ``dv_n`` is the
+    trace of ``C_dv`` (second order, as the sums).
 
     Parameters
     ----------
     q_m_n : (N + 1, 4) array, ``q_m_n`` at the interval start and after each sample
     dtheta_m, dv_m : (N, 3) arrays, the samples' increments (rad, m/s) in ``m``
     dt : float, s, sample interval
-    dtheta_prev, dv_prev : (3,) arrays or None, the increments of the sample before the
-        first (None: the first sample of a run, which has none; both or neither)
     """
     q = np.ascontiguousarray(q_m_n, dtype=np.float64)
     theta = np.ascontiguousarray(dtheta_m, dtype=np.float64)
     vel = np.ascontiguousarray(dv_m, dtype=np.float64)
-    if (dtheta_prev is None) != (dv_prev is None):
-        raise FilterError('interval_sums: give both dtheta_prev and dv_prev, or neither')
-    previous = dtheta_prev is not None
-    t_prev = np.zeros(3) if dtheta_prev is None else np.asarray(dtheta_prev, dtype=np.float64)
-    v_prev = np.zeros(3) if dv_prev is None else np.asarray(dv_prev, dtype=np.float64)
     n = theta.shape[0]
     acc = np.zeros(SUMS_SIZE)
     out = np.zeros((1, SUMS_SIZE))
-    interval_sums_kernel(q[0], q[1:], theta, vel, t_prev.reshape(3), v_prev.reshape(3),
-                         previous, dt, 0, n + 1, acc, out, True)
+    interval_sums_kernel(q[0], q[1:], theta, vel, dt, 0, n + 1, acc, out, True)
+    C_dv = acc[SUM_C_DV:SUM_MOMENT].reshape(3, 3, 3)
+    acc[SUM_F_N:SUMS_SIZE] = [C_dv[a, 0, 0] + C_dv[a, 1, 1] + C_dv[a, 2, 2] for a in range(3)]
     return IntervalSums.from_flat(acc, dt * n)
 
 

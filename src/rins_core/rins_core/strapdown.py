@@ -120,11 +120,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rins_core._filter_kernels import (
+    SUM_F_N,
     SUMS_ROWS,
     SUMS_SCRATCH_WIDTH,
     SUMS_SIZE,
-    add_staged,
     dcm_of,
+    flush_staged,
     inverse3_kernel,
     stage_sample,
 )
@@ -188,7 +189,10 @@ HEIGHT_REFERENCE = 28
 """The latest height reference (m) the damped loop compares with."""
 HEIGHT_REFERENCE_VALID = 29
 """1.0 once a height reference has arrived (the damped loop acts from then on), else 0.0."""
-STATE_SIZE = 30
+SUMS_STAGED = 30
+"""Samples staged for the interval sums and not yet added (0 or 1: one waiting for its pair,
+:func:`rins_core._filter_kernels.flush_staged`)."""
+STATE_SIZE = 31
 
 VERTICAL_CHANNELS = {'held': 0, 'free': 1, 'damped': 2}
 """Vertical channel modes by name, and the kernel's code of each (module docstring)."""
@@ -696,6 +700,22 @@ def specific_force_increment(dtheta: Vec3, dv: Vec3, dtheta_prev: Vec3, dv_prev:
     )
 
 
+@jit_inline
+def specific_force_n(q_m_n: Quat, dv_sf_m: Vec3, zeta: Vec3) -> Vec3:
+    """
+    ``dv_sf_n = (I - 1/2 [zeta x]) C_m_n(k-1) dv_sf_m``: the specific-force increment in ``n``.
+
+    Referred to the mid-interval ``n`` frame to first order in ``zeta`` (the neglected
+    ``zeta^2 / 8 ~ 1e-13`` is relative). The velocity updates take its components (the
+    horizontal ones :func:`velocity_update`, the Up one :func:`vertical_update`), and a
+    Kalman filter's interval sums its interval total (:func:`strapdown_kernel`).
+    """
+    dv_sf_n_prev = _quat_rotate(q_m_n, dv_sf_m)  # in n(k-1)
+    frame_turn = _cross(zeta, dv_sf_n_prev)
+    return (dv_sf_n_prev[0] - 0.5 * frame_turn[0], dv_sf_n_prev[1] - 0.5 * frame_turn[1],
+            dv_sf_n_prev[2] - 0.5 * frame_turn[2])
+
+
 @jit
 def velocity_update(v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3, zeta: Vec3,
                     w_ie_n: Vec3, w_en_n: Vec3, dt: float) -> Vec3:
@@ -722,15 +742,11 @@ def velocity_update(v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3, zeta: Ve
     Notes
     -----
     ``(I - 1/2 [zeta x])`` refers the specific-force increment to the mid-interval ``n``
-    frame to first order in ``zeta``; the neglected ``zeta^2 / 8 ~ 1e-13`` is relative.
-    Gravity ``g_n = [0, 0, -g]`` and the Up specific force act on the vertical channel only,
-    which is not integrated, so neither is evaluated; a vertical channel would add the Up
-    component here (and its height in :func:`position_increment`).
+    frame (:func:`specific_force_n`). Gravity ``g_n = [0, 0, -g]`` and the Up specific force
+    act on the vertical channel only, which is not integrated, so neither is evaluated; a
+    vertical channel adds the Up component (:func:`vertical_update`).
     """
-    dv_sf_n_prev = _quat_rotate(q_m_n, dv_sf_m)  # in n(k-1)
-    frame_turn = _cross(zeta, dv_sf_n_prev)
-    dv_sf_e = dv_sf_n_prev[0] - 0.5 * frame_turn[0]
-    dv_sf_north = dv_sf_n_prev[1] - 0.5 * frame_turn[1]
+    dv_sf_e, dv_sf_north, _ = specific_force_n(q_m_n, dv_sf_m, zeta)
     # Coriolis -(2 w_ie_n + w_en_n) x v_mid with v_U = 0: its horizontal components need the
     # Up component of 2 w_ie_n + w_en_n alone.
     coriolis_rate_u = 2.0 * w_ie_n[2] + w_en_n[2]
@@ -799,9 +815,7 @@ def vertical_update(v_new: Vec3, v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: V
     The loop terms are Euler steps: its time constants are tens of seconds or more, 1e3 and
     more samples. Gravity and the Up specific force are those :func:`velocity_update` drops.
     """
-    dv_sf_n_prev = _quat_rotate(q_m_n, dv_sf_m)  # in n(k-1)
-    frame_turn = _cross(zeta, dv_sf_n_prev)
-    dv_sf_u = dv_sf_n_prev[2] - 0.5 * frame_turn[2]
+    dv_sf_u = specific_force_n(q_m_n, dv_sf_m, zeta)[2]
     rate_x = w_en_n[0]  # (2 w_ie_n + w_en_n)_E: w_ie_n has no East component
     rate_y = 2.0 * w_ie_n[1] + w_en_n[1]
     coriolis_u = rate_y * v_mid[0] - rate_x * v_mid[1]
@@ -932,7 +946,8 @@ def strapdown_kernel(
     One update per sample, the stages of the module docstring in turn; optionally (a Kalman
     filter's time update) the interval sums of
     :func:`rins_core._filter_kernels.sample_increments` (staged, a block at a time: see
-    :func:`rins_core._filter_kernels.stage_sample`), written out every
+    :func:`rins_core._filter_kernels.stage_sample`) and the specific-force increment in
+    ``n`` of the velocity update (:func:`specific_force_n`), written out every
     ``sums_every`` samples with the state there.
 
     Parameters
@@ -953,8 +968,8 @@ def strapdown_kernel(
         interval ends after sample ``k`` with ``k % sums_every == 0``)
     sums_full : bool, all sums or those of bias-only states
     sums_acc : (SUMS_SIZE,) array, the running sums of the current interval (updated)
-    sums_scratch : (SUMS_ROWS, SUMS_SCRATCH_WIDTH) array, scratch: the samples staged for
-        the sums (all are added on return)
+    sums_scratch : (SUMS_ROWS, SUMS_SCRATCH_WIDTH) array, the samples staged for the sums
+        (all are added on return but one waiting for its pair, counted in the state)
     out_sums : (E, SUMS_SIZE) array, the sums of each interval completed
     out_epoch : (E, 9) array, the state at each interval end: ``k``, ``q_m_n`` (4),
         ``v_E``, ``v_N``, latitude, longitude
@@ -993,8 +1008,9 @@ def strapdown_kernel(
     # Countdowns instead of k % every at each sample: a 64-bit division costs tens of cycles.
     to_output = output_every - int(k) % output_every
     into_interval = int(k) % sums_every if sums_every > 0 else 0
-    # Samples of the interval staged in sums_scratch (the last ones), not yet in sums_acc.
-    staged = 0
+    # Samples of the interval staged in sums_scratch (the last ones), not yet in sums_acc:
+    # the last call may have left one waiting for its pair.
+    staged = int(state[SUMS_STAGED])
     for i in range(dtheta_m.shape[0]):
         k += 1
         to_output -= 1
@@ -1017,6 +1033,12 @@ def strapdown_kernel(
         zeta = navigation_frame_rotation(w_ie_n, w_en_n, dt)
         dv_sf_m = specific_force_increment(dtheta, dv, dtheta_prev, dv_prev)
         v_new = velocity_update(v_n, v_mid, q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n, dt)
+        if sums_every > 0:
+            # The filter's f_n is the specific force this update integrates, summed in order.
+            dv_sf_n = specific_force_n(q_m_n, dv_sf_m, zeta)
+            sums_acc[SUM_F_N] += dv_sf_n[0]
+            sums_acc[SUM_F_N + 1] += dv_sf_n[1]
+            sums_acc[SUM_F_N + 2] += dv_sf_n[2]
         if vertical_mode != 0:
             # The damped loop compares the height at t_{k-1} with the latest reference.
             error = height - h_ref if vertical_mode == 2 and h_ref_valid else 0.0
@@ -1041,14 +1063,13 @@ def strapdown_kernel(
         if sums_every > 0:
             # An interval ends after sample k with k % sums_every == 0: this sample is
             # (k - 1) % sums_every (into_interval) samples into its interval.
-            stage_sample(sums_scratch, staged, q_m_n, dtheta, dv, dtheta_prev, dv_prev,
-                         bool(k >= 2))
+            stage_sample(sums_scratch, staged, q_m_n, dtheta, dv, sums_full)
             staged += 1
             into_interval += 1
             if staged == SUMS_ROWS or into_interval == sums_every:
-                sums_C = add_staged(sums_acc, sums_scratch, staged, into_interval - staged, dt,
-                                    sums_full, sums_C)
-                staged = 0
+                sums_C, staged = flush_staged(sums_acc, sums_scratch, staged,
+                                              into_interval - staged, dt, sums_full, sums_C,
+                                              into_interval == sums_every)
         # What the next sample's corrections and extrapolation need.
         delta_v_prev = (v_new[0] - v_n[0], v_new[1] - v_n[1], v_new[2] - v_n[2])
         delta_lat_prev = delta_lat
@@ -1076,7 +1097,9 @@ def strapdown_kernel(
             n_sums += 1
 
     if staged > 0:
-        add_staged(sums_acc, sums_scratch, staged, into_interval - staged, dt, sums_full, sums_C)
+        _, staged = flush_staged(sums_acc, sums_scratch, staged, into_interval - staged, dt,
+                                 sums_full, sums_C, False)
+    state[SUMS_STAGED] = float(staged)
     state[QX], state[QY], state[QZ], state[QW] = q_m_n
     state[VE], state[VN], state[VU] = v_n
     state[LAT], state[LON] = latitude, longitude
@@ -1511,6 +1534,9 @@ class Strapdown:
 
     def _run(self, dtheta: Array, dv: Array, every: int, steps: Array, sums_every: int,
              sums_full: bool, height_reference: Array) -> tuple[NavOutput, 'EpochSums']:
+        if sums_every == 0 and self._state[SUMS_STAGED] != 0.0:
+            raise StrapdownError('run(): the interval sums hold a sample that waits for the '
+                                 'next one, its pair: go on with run_with_interval_sums')
         n = dtheta.shape[0]
         k0 = self.sample
         m = (k0 + n) // every - k0 // every
