@@ -109,6 +109,36 @@ def dcm_of(q: tuple[float, float, float, float]) -> Dcm:
             2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y))
 
 
+@jit_inline
+def _attitude_increments(rows: Array, row: int, C: Dcm, duration: float,
+                         dtheta: tuple[float, float, float], dv: tuple[float, float, float],
+                         full: bool) -> None:
+    """
+    ``C`` times ``duration``, ``dtheta`` and ``dv``, into ``rows[row]`` in the sums' layout.
+
+    The one attitude of a sample or a pair by the midpoint rule (:func:`sample_increments`,
+    :func:`pair_increments`); without ``full``, ``C`` times ``duration`` alone. Inlined
+    although it takes an array: as a call it cost 9 ns a sample more (the attitude passed
+    through memory); the array's reference count costs nothing measurable here.
+    """
+    for m in range(9):
+        rows[row, SUM_C + m] = C[m] * duration
+    if not full:
+        return
+    t0, t1, t2 = dtheta
+    v0, v1, v2 = dv
+    for m in range(9):
+        c = C[m]
+        base = SUM_C_DTHETA + 3 * m
+        rows[row, base] = c * t0
+        rows[row, base + 1] = c * t1
+        rows[row, base + 2] = c * t2
+        base = SUM_C_DV + 3 * m
+        rows[row, base] = c * v0
+        rows[row, base + 1] = c * v1
+        rows[row, base + 2] = c * v2
+
+
 @jit
 def sample_increments(rows: Array, row: int, before: Dcm,
                       q_new: tuple[float, float, float, float],
@@ -144,22 +174,7 @@ def sample_increments(rows: Array, row: int, before: Dcm,
            0.5 * (before[4] + after[4]), 0.5 * (before[5] + after[5]),
            0.5 * (before[6] + after[6]), 0.5 * (before[7] + after[7]),
            0.5 * (before[8] + after[8]))
-    for m in range(9):
-        rows[row, SUM_C + m] = mid[m] * dt
-    if not full:
-        return after
-    t0, t1, t2 = dtheta
-    v0, v1, v2 = dv
-    for m in range(9):
-        c = mid[m]
-        base = SUM_C_DTHETA + 3 * m
-        rows[row, base] = c * t0
-        rows[row, base + 1] = c * t1
-        rows[row, base + 2] = c * t2
-        base = SUM_C_DV + 3 * m
-        rows[row, base] = c * v0
-        rows[row, base + 1] = c * v1
-        rows[row, base + 2] = c * v2
+    _attitude_increments(rows, row, mid, dt, dtheta, dv, full)
     return after
 
 
@@ -196,24 +211,7 @@ def pair_increments(rows: Array, row: int, q_mid: tuple[float, float, float, flo
     dt : float, s, a sample's
     full : bool, as :func:`sample_increments`
     """
-    C = dcm_of(q_mid)
-    T = 2.0 * dt
-    for m in range(9):
-        rows[row, SUM_C + m] = C[m] * T
-    if not full:
-        return
-    t0, t1, t2 = dtheta
-    v0, v1, v2 = dv
-    for m in range(9):
-        c = C[m]
-        base = SUM_C_DTHETA + 3 * m
-        rows[row, base] = c * t0
-        rows[row, base + 1] = c * t1
-        rows[row, base + 2] = c * t2
-        base = SUM_C_DV + 3 * m
-        rows[row, base] = c * v0
-        rows[row, base + 1] = c * v1
-        rows[row, base + 2] = c * v2
+    _attitude_increments(rows, row, dcm_of(q_mid), 2.0 * dt, dtheta, dv, full)
 
 
 @jit
