@@ -19,6 +19,7 @@ from rins_core.strapdown import (
     navigation_frame_rotation,
     position_increment,
     specific_force_increment,
+    specific_force_n,
     velocity_update,
 )
 from rins_core.units import ARCSEC, DEG
@@ -116,8 +117,8 @@ def test_velocity_update_keeps_an_imu_at_rest_at_rest():
     dtheta = C_m_n.T @ np.array(w_ie_n) * DT
     dv = C_m_n.T @ np.array([0.0, 0.0, g]) * DT
     dv_sf_m = specific_force_increment(_t(dtheta), _t(dv), _t(dtheta), _t(dv))
-    v_new = velocity_update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), q_m_n, dv_sf_m, zeta, w_ie_n,
-                            w_en_n, DT)
+    v_new = velocity_update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                            specific_force_n(q_m_n, dv_sf_m, zeta), w_ie_n, w_en_n, DT)
     assert v_new[2] == 0.0  # the vertical channel is held
     assert np.max(np.abs(v_new[:2])) < 1e-14
 
@@ -129,7 +130,7 @@ def test_velocity_update_coriolis_of_a_moving_vehicle():
     v = (10.0, -4.0, 0.0)
     w_ie_n, w_en_n, *_ = earth_and_transport_rate(lat, h, v)
     zero = (0.0, 0.0, 0.0)
-    v_new = velocity_update(v, v, (0.0, 0.0, 0.0, 1.0), zero, zero, w_ie_n, w_en_n, DT)
+    v_new = velocity_update(v, v, zero, w_ie_n, w_en_n, DT)
     expected = np.array(v) - np.cross(2 * np.array(w_ie_n) + np.array(w_en_n), v) * DT
     # Round-off of |v| (1e-14 m/s); the change itself is 1e-5 m/s.
     assert_allclose(v_new[:2], expected[:2], rtol=0, atol=4 * EPS * 10.0)

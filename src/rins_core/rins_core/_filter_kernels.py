@@ -143,7 +143,7 @@ def _attitude_increments(rows: Array, row: int, C: Dcm, duration: float,
 def sample_increments(rows: Array, row: int, before: Dcm,
                       q_new: tuple[float, float, float, float],
                       dtheta: tuple[float, float, float], dv: tuple[float, float, float],
-                      dt: float, full: bool) -> Dcm:
+                      dt: float, full: bool) -> None:
     """
     One sample's increments of the 63 interval sums, into ``rows[row]``, taken alone.
 
@@ -162,10 +162,6 @@ def sample_increments(rows: Array, row: int, before: Dcm,
     dt : float, s
     full : bool, all sums; False: only ``integral C_m_n dt`` (with ``integral f_n dt``
         all that bias-only states need); the increments are then not read
-
-    Returns
-    -------
-    ``C_m_n`` after the sample (the next sample's ``before``)
     """
     # The attitudes as numbers, not arrays: they stay in registers across the kernel's loop.
     after = dcm_of(q_new)
@@ -175,7 +171,6 @@ def sample_increments(rows: Array, row: int, before: Dcm,
            0.5 * (before[6] + after[6]), 0.5 * (before[7] + after[7]),
            0.5 * (before[8] + after[8]))
     _attitude_increments(rows, row, mid, dt, dtheta, dv, full)
-    return after
 
 
 @jit

@@ -717,8 +717,8 @@ def specific_force_n(q_m_n: Quat, dv_sf_m: Vec3, zeta: Vec3) -> Vec3:
 
 
 @jit
-def velocity_update(v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3, zeta: Vec3,
-                    w_ie_n: Vec3, w_en_n: Vec3, dt: float) -> Vec3:
+def velocity_update(v_n: Vec3, v_mid: Vec3, dv_sf_n: Vec3, w_ie_n: Vec3, w_en_n: Vec3,
+                    dt: float) -> Vec3:
     """
     ``v_n`` at ``t_k`` from ``v_n`` at ``t_{k-1}``, the vertical channel held.
 
@@ -729,9 +729,9 @@ def velocity_update(v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3, zeta: Ve
     ----------
     v_n : (3,) tuple, m/s, E N U, at ``t_{k-1}``
     v_mid : (3,) tuple, m/s, the velocity at the interval midpoint (extrapolated)
-    q_m_n : (4,) tuple, attitude ``C_m_n`` at ``t_{k-1}``, ``[x, y, z, w]``
-    dv_sf_m : (3,) tuple, m/s, :func:`specific_force_increment`, in ``m(k-1)``
-    zeta : (3,) tuple, rad, :func:`navigation_frame_rotation`
+    dv_sf_n : (3,) tuple, m/s, the specific-force increment in ``n``
+        (:func:`specific_force_n` of ``C_m_n(k-1)``, :func:`specific_force_increment` and
+        :func:`navigation_frame_rotation`)
     w_ie_n, w_en_n : (3,) tuples, rad/s, at the midpoint (:func:`earth_and_transport_rate`)
     dt : float, s
 
@@ -746,7 +746,7 @@ def velocity_update(v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3, zeta: Ve
     act on the vertical channel only, which is not integrated, so neither is evaluated; a
     vertical channel adds the Up component (:func:`vertical_update`).
     """
-    dv_sf_e, dv_sf_north, _ = specific_force_n(q_m_n, dv_sf_m, zeta)
+    dv_sf_e, dv_sf_north = dv_sf_n[0], dv_sf_n[1]
     # Coriolis -(2 w_ie_n + w_en_n) x v_mid with v_U = 0: its horizontal components need the
     # Up component of 2 w_ie_n + w_en_n alone.
     coriolis_rate_u = 2.0 * w_ie_n[2] + w_en_n[2]
@@ -778,8 +778,8 @@ def position_increment(v_prev: Vec3, v_new: Vec3, R_M_h: float, R_N_h: float,
 
 
 @jit
-def vertical_update(v_new: Vec3, v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: Vec3,
-                    zeta: Vec3, w_ie_n: Vec3, w_en_n: Vec3, lat_mid: float, h_mid: float,
+def vertical_update(v_new: Vec3, v_n: Vec3, v_mid: Vec3, dv_sf_n: Vec3,
+                    w_ie_n: Vec3, w_en_n: Vec3, lat_mid: float, h_mid: float,
                     height: float, accel_correction: float, height_error: float,
                     gains: Array, dt: float) -> tuple[Vec3, float, float]:
     """
@@ -798,7 +798,7 @@ def vertical_update(v_new: Vec3, v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: V
     ----------
     v_new : (3,) tuple, m/s, the horizontal update of :func:`velocity_update`
     v_n, v_mid : (3,) tuples, m/s, the velocity at ``t_{k-1}`` and extrapolated to the midpoint
-    q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n : as :func:`velocity_update`
+    dv_sf_n, w_ie_n, w_en_n : as :func:`velocity_update`
     lat_mid, h_mid : float, rad and m, the extrapolated midpoint
     height : float, m, at ``t_{k-1}``
     accel_correction : float, m/s^2, the loop's ``a_c``
@@ -815,7 +815,7 @@ def vertical_update(v_new: Vec3, v_n: Vec3, v_mid: Vec3, q_m_n: Quat, dv_sf_m: V
     The loop terms are Euler steps: its time constants are tens of seconds or more, 1e3 and
     more samples. Gravity and the Up specific force are those :func:`velocity_update` drops.
     """
-    dv_sf_u = specific_force_n(q_m_n, dv_sf_m, zeta)[2]
+    dv_sf_u = dv_sf_n[2]
     rate_x = w_en_n[0]  # (2 w_ie_n + w_en_n)_E: w_ie_n has no East component
     rate_y = 2.0 * w_ie_n[1] + w_en_n[1]
     coriolis_u = rate_y * v_mid[0] - rate_x * v_mid[1]
@@ -1032,10 +1032,10 @@ def strapdown_kernel(
                                                                          v_mid)
         zeta = navigation_frame_rotation(w_ie_n, w_en_n, dt)
         dv_sf_m = specific_force_increment(dtheta, dv, dtheta_prev, dv_prev)
-        v_new = velocity_update(v_n, v_mid, q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n, dt)
+        dv_sf_n = specific_force_n(q_m_n, dv_sf_m, zeta)
+        v_new = velocity_update(v_n, v_mid, dv_sf_n, w_ie_n, w_en_n, dt)
         if sums_every > 0:
             # The filter's f_n is the specific force this update integrates, summed in order.
-            dv_sf_n = specific_force_n(q_m_n, dv_sf_m, zeta)
             sums_acc[SUM_F_N] += dv_sf_n[0]
             sums_acc[SUM_F_N + 1] += dv_sf_n[1]
             sums_acc[SUM_F_N + 2] += dv_sf_n[2]
@@ -1043,8 +1043,8 @@ def strapdown_kernel(
             # The damped loop compares the height at t_{k-1} with the latest reference.
             error = height - h_ref if vertical_mode == 2 and h_ref_valid else 0.0
             v_new, new_height, accel_correction = vertical_update(
-                v_new, v_n, v_mid, q_m_n, dv_sf_m, zeta, w_ie_n, w_en_n, lat_mid, h_mid,
-                height, accel_correction, error, vertical_gains, dt)
+                v_new, v_n, v_mid, dv_sf_n, w_ie_n, w_en_n, lat_mid, h_mid, height,
+                accel_correction, error, vertical_gains, dt)
             delta_h_prev = new_height - height
             height = new_height
             if vertical_mode == 2 and not math.isnan(height_reference[i]):
