@@ -145,6 +145,8 @@ HEIGHT = 'height'
 ZERO_VERTICAL_VELOCITY = 'zero_vertical_velocity'
 AIDING_KINDS = (POSITION_FIX, VELOCITY_N, VELOCITY_B, HEIGHT)
 MEASUREMENT_KINDS = (ZERO_VELOCITY, MOORING_POSITION, ZERO_VERTICAL_VELOCITY) + AIDING_KINDS
+STATE_FREE_ROWS = (ZERO_VELOCITY, MOORING_POSITION, POSITION_FIX, VELOCITY_N, HEIGHT)
+"""The kinds whose rows of ``H`` do not depend on the state (``FilterNavigator._measure``)."""
 
 
 @dataclass(frozen=True)
@@ -853,21 +855,31 @@ class FilterNavigator:
     def _mooring_rows(self) -> tuple[Array, IntArray]:
         """``H`` of the fine alignment's measurements and the end of each one's block."""
         key = (ZERO_VELOCITY, MOORING_POSITION)
+        blocks = [self._state_free_rows(kind) for kind in key]
         H = self._rows_cache.get(key)
         if H is None:
-            n = self.layout.size
-            position = position_measurement(n)
-            if self._vertical:
-                position = np.concatenate([position, height_measurement(n)])
-            H = np.concatenate([velocity_n_measurement(n, vertical=self._vertical), position])
+            H = np.concatenate(blocks)
             H.setflags(write=False)
             self._rows_cache[key] = H
         stops = self._stops_cache.get(key)
         if stops is None:
-            nv = 3 if self._vertical else 2
-            stops = np.array([nv, H.shape[0]], dtype=np.int64)
+            stops = np.cumsum([len(b) for b in blocks], dtype=np.int64)
             self._stops_cache[key] = stops
         return H, stops
+
+    def _state_free_rows(self, kind: str) -> Array:
+        """The rows of ``H`` of a measurement kind that does not depend on the state."""
+        n = self.layout.size
+        if kind in (ZERO_VELOCITY, VELOCITY_N):
+            # The integrated channel: the moored ship's vertical velocity is zero too.
+            return velocity_n_measurement(n, vertical=self._vertical and kind == ZERO_VELOCITY)
+        if kind == MOORING_POSITION and self._vertical:
+            # The known mooring height too.
+            return np.concatenate([position_measurement(n), height_measurement(n)])
+        if kind in (MOORING_POSITION, POSITION_FIX):
+            return position_measurement(n)
+        assert kind == HEIGHT
+        return height_measurement(n)
 
     def _segment(self, dtheta: Array, dv: Array, steps: Array, output_every: int, *,
                  ends_at_measurement: bool) -> '_Output':
@@ -1023,36 +1035,27 @@ class FilterNavigator:
             value = (np.asarray(self._source(kind, self._k), dtype=np.float64) if given is None
                      else given)
             sigma = given_sigma if given_sigma is not None else self._configured_sigma(kind)
+            if build and kind in STATE_FREE_ROWS:
+                rows.append(self._state_free_rows(kind))
             if kind == ZERO_VELOCITY and vertical:
                 # The integrated channel: the moored ship's vertical velocity is zero too.
                 residuals.append(v_n - value)
-                if build:
-                    rows.append(velocity_n_measurement(n, vertical=True))
                 noises.append(sigma**2)
             elif kind in (ZERO_VELOCITY, VELOCITY_N):
                 residuals.append(v_n[:2] - value)
-                if build:
-                    rows.append(velocity_n_measurement(n))
                 noises.append(sigma[:2]**2)
             elif kind == MOORING_POSITION and vertical:
                 # The known mooring height too, with the mooring position's sigma.
                 residuals.append(np.array([lat - value[0], lon - value[1], h - value[2]]))
-                if build:
-                    rows.append(np.concatenate([position_measurement(n),
-                                                height_measurement(n)]))
                 noises.append(np.concatenate([
                     position_noise_diagonal(float(sigma[0]), float(sigma[1]), latitude=lat,
                                             height=h), sigma[2:3]**2]))
             elif kind in (MOORING_POSITION, POSITION_FIX):
                 residuals.append(np.array([lat - value[0], lon - value[1]]))
-                if build:
-                    rows.append(position_measurement(n))
                 noises.append(position_noise_diagonal(float(sigma[0]), float(sigma[1]),
                                                       latitude=lat, height=h))
             elif kind == HEIGHT:
                 residuals.append(np.array([h - value[0]]))
-                if build:
-                    rows.append(height_measurement(n))
                 noises.append(sigma[:1]**2)
             elif kind == ZERO_VERTICAL_VELOCITY:
                 residuals.append(np.array([self._v_up - value[0]]))
